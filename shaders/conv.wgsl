@@ -1,0 +1,128 @@
+// 2-D convolution on NCHW tensors, after activation.wgsl.
+// `conv2d`: implicit GEMM per group, C[cout, pixel] = sum_k W[cout, k] * X[k, pixel] with
+// k = (cin, kh, kw) gathered on the fly (zero outside the padded input); each thread computes 4
+// output channels x 4 output pixels in registers. Bias per output channel, then the activation.
+// `conv_transpose2d`: the adjoint gather, one output element per thread.
+//
+// params: [N, Cin, H, W, Cout, Ho, Wo, KH, KW, stride_h, stride_w, pad_h, pad_w, dil_h, dil_w, groups]
+
+override WG_X: u32 = 16u;
+override WG_Y: u32 = 8u;
+override ACT: u32 = 0u;
+override BIAS: bool = false;
+
+@group(0) @binding(0) var<storage, read> params: array<u32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(2) var<storage, read> input: array<f32>;
+@group(0) @binding(3) var<storage, read> weight: array<f32>;
+@group(0) @binding(4) var<storage, read> bias: array<f32>;
+
+struct Conv {
+    n: u32, cin: u32, h: u32, w: u32, cout: u32, ho: u32, wo: u32, kh: u32, kw: u32,
+    sh: i32, sw: i32, ph: i32, pw: i32, dh: i32, dw: i32, groups: u32,
+}
+
+fn conv_params() -> Conv {
+    return Conv(params[0], params[1], params[2], params[3], params[4], params[5], params[6],
+                params[7], params[8], i32(params[9]), i32(params[10]), i32(params[11]),
+                i32(params[12]), i32(params[13]), i32(params[14]), params[15]);
+}
+
+@compute @workgroup_size(WG_X, WG_Y)
+fn conv2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let c = conv_params();
+    let cin_g = c.cin / c.groups;
+    let cout_g = c.cout / c.groups;
+    let pixels = c.ho * c.wo;
+    let p0 = (wid.x * WG_X + lid.x) * 4u;
+    let co0 = (wid.y * WG_Y + lid.y) * 4u;
+    if (p0 >= pixels || co0 >= cout_g) { return; }
+    let sample = wid.z / c.groups;
+    let group = wid.z % c.groups;
+
+    var oh: vec4<i32>;
+    var ow: vec4<i32>;
+    var w_rows: vec4<u32>;
+    for (var j = 0u; j < 4u; j++) {
+        let p = min(p0 + j, pixels - 1u);
+        oh[j] = i32(p / c.wo) * c.sh - c.ph;
+        ow[j] = i32(p % c.wo) * c.sw - c.pw;
+        w_rows[j] = (group * cout_g + min(co0 + j, cout_g - 1u)) * cin_g * c.kh * c.kw;
+    }
+    let plane = c.h * c.w;
+    var acc: array<vec4<f32>, 4>;
+    for (var ci = 0u; ci < cin_g; ci++) {
+        let x_base = (sample * c.cin + group * cin_g + ci) * plane;
+        let w_ci = ci * c.kh * c.kw;
+        for (var ky = 0u; ky < c.kh; ky++) {
+            let ih = oh + vec4<i32>(i32(ky) * c.dh);
+            let row_ok = ih >= vec4<i32>(0) & ih < vec4<i32>(i32(c.h));
+            for (var kx = 0u; kx < c.kw; kx++) {
+                let iw = ow + vec4<i32>(i32(kx) * c.dw);
+                let ok = row_ok & iw >= vec4<i32>(0) & iw < vec4<i32>(i32(c.w));
+                let offsets = vec4<u32>(max(ih, vec4<i32>(0)) * i32(c.w) + max(iw, vec4<i32>(0)));
+                let x = vec4<f32>(
+                    select(0.0, input[x_base + min(offsets.x, plane - 1u)], ok.x),
+                    select(0.0, input[x_base + min(offsets.y, plane - 1u)], ok.y),
+                    select(0.0, input[x_base + min(offsets.z, plane - 1u)], ok.z),
+                    select(0.0, input[x_base + min(offsets.w, plane - 1u)], ok.w));
+                let k = w_ci + ky * c.kw + kx;
+                acc[0] += weight[w_rows.x + k] * x;
+                acc[1] += weight[w_rows.y + k] * x;
+                acc[2] += weight[w_rows.z + k] * x;
+                acc[3] += weight[w_rows.w + k] * x;
+            }
+        }
+    }
+    for (var i = 0u; i < 4u; i++) {
+        let co = co0 + i;
+        if (co >= cout_g) { break; }
+        let channel = group * cout_g + co;
+        let out_base = (sample * c.cout + channel) * pixels;
+        for (var j = 0u; j < 4u; j++) {
+            let p = p0 + j;
+            if (p >= pixels) { break; }
+            var v = acc[i][j];
+            if (BIAS) { v += bias[channel]; }
+            dst[out_base + p] = activate(ACT, v);
+        }
+    }
+}
+
+// Weight layout [Cin, Cout / groups, KH, KW] as PyTorch's ConvTranspose2d.
+@compute @workgroup_size(256)
+fn conv_transpose2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                    @builtin(local_invocation_index) lid: u32) {
+    let c = conv_params();
+    let index = (wid.x + wid.y * nwg.x) * 256u + lid;
+    if (index >= c.n * c.cout * c.ho * c.wo) { return; }
+    let ow = i32(index % c.wo);
+    let oh = i32((index / c.wo) % c.ho);
+    let channel = (index / (c.wo * c.ho)) % c.cout;
+    let sample = index / (c.wo * c.ho * c.cout);
+    let cin_g = c.cin / c.groups;
+    let cout_g = c.cout / c.groups;
+    let group = channel / cout_g;
+    let co = channel % cout_g;
+    var acc = 0.0;
+    for (var ci = 0u; ci < cin_g; ci++) {
+        let cin = group * cin_g + ci;
+        let x_base = (sample * c.cin + cin) * c.h * c.w;
+        let w_base = (cin * cout_g + co) * c.kh * c.kw;
+        for (var ky = 0u; ky < c.kh; ky++) {
+            let ty = oh + c.ph - i32(ky) * c.dh;
+            if (ty < 0 || ty % c.sh != 0) { continue; }
+            let ih = ty / c.sh;
+            if (ih >= i32(c.h)) { continue; }
+            for (var kx = 0u; kx < c.kw; kx++) {
+                let tx = ow + c.pw - i32(kx) * c.dw;
+                if (tx < 0 || tx % c.sw != 0) { continue; }
+                let iw = tx / c.sw;
+                if (iw >= i32(c.w)) { continue; }
+                acc += input[x_base + u32(ih) * c.w + u32(iw)] * weight[w_base + ky * c.kw + kx];
+            }
+        }
+    }
+    if (BIAS) { acc += bias[channel]; }
+    dst[index] = activate(ACT, acc);
+}

@@ -1,0 +1,149 @@
+// Batched matrix multiply C = act(alpha * A @ B + bias), after activation.wgsl.
+// A is [batch, M, K] and B [batch, K, N] read through strides, so transposed operands and
+// (outer, inner) batch layouts such as [B, L, H, D] attention heads need no copy. C is contiguous
+// [batch, M, N]. Each thread computes a 4x4 block of C in registers (no workgroup memory: on the
+// software adapter that is the fastest form measured); a workgroup covers (4 WG_Y) x (4 WG_X).
+// Loads are clamped to the last row/column instead of branching, and only in-range results store.
+//
+// params: [M, N, K, batch_inner, a_sm, a_sk, a_sb_outer, a_sb_inner,
+//          b_sk, b_sn, b_sb_outer, b_sb_inner, alpha bits]
+
+override WG_X: u32 = 16u;
+override WG_Y: u32 = 16u;
+// Activation code (see activation.wgsl), applied after the bias.
+override ACT: u32 = 0u;
+// Whether a bias of length N (binding 4) is added to every row.
+override BIAS: bool = false;
+
+@group(0) @binding(0) var<storage, read> params: array<u32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(2) var<storage, read> lhs: array<f32>;
+@group(0) @binding(3) var<storage, read> rhs: array<f32>;
+@group(0) @binding(4) var<storage, read> bias: array<f32>;
+@group(0) @binding(5) var<storage, read> lhs4: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> rhs4: array<vec4<f32>>;
+
+struct Tile {
+    m0: u32,
+    n0: u32,
+    a_base: u32,
+    b_base: u32,
+    c_base: u32,
+}
+
+fn tile_of(wid: vec3<u32>, lid: vec3<u32>) -> Tile {
+    let batch_inner = params[3];
+    let outer = wid.z / batch_inner;
+    let inner = wid.z % batch_inner;
+    var t: Tile;
+    t.m0 = (wid.y * WG_Y + lid.y) * 4u;
+    t.n0 = (wid.x * WG_X + lid.x) * 4u;
+    t.a_base = outer * params[6] + inner * params[7];
+    t.b_base = outer * params[10] + inner * params[11];
+    t.c_base = wid.z * params[0] * params[1];
+    return t;
+}
+
+fn store_block(t: Tile, acc: array<vec4<f32>, 4>) {
+    let m = params[0];
+    let n = params[1];
+    let alpha = bitcast<f32>(params[12]);
+    for (var i = 0u; i < 4u; i++) {
+        let row = t.m0 + i;
+        if (row >= m) { break; }
+        for (var j = 0u; j < 4u; j++) {
+            let col = t.n0 + j;
+            if (col >= n) { break; }
+            var v = alpha * acc[i][j];
+            if (BIAS) { v += bias[col]; }
+            dst[t.c_base + row * n + col] = activate(ACT, v);
+        }
+    }
+}
+
+// Any strides.
+@compute @workgroup_size(WG_X, WG_Y)
+fn matmul_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let t = tile_of(wid, lid);
+    let m = params[0];
+    let n = params[1];
+    let k = params[2];
+    if (t.m0 >= m || t.n0 >= n) { return; }
+    var a_rows: vec4<u32>;
+    var b_cols: vec4<u32>;
+    for (var i = 0u; i < 4u; i++) {
+        a_rows[i] = t.a_base + min(t.m0 + i, m - 1u) * params[4];
+        b_cols[i] = t.b_base + min(t.n0 + i, n - 1u) * params[9];
+    }
+    let a_sk = params[5];
+    let b_sk = params[8];
+    var acc: array<vec4<f32>, 4>;
+    for (var kk = 0u; kk < k; kk++) {
+        let b = vec4<f32>(rhs[b_cols.x + kk * b_sk], rhs[b_cols.y + kk * b_sk],
+                          rhs[b_cols.z + kk * b_sk], rhs[b_cols.w + kk * b_sk]);
+        acc[0] += lhs[a_rows.x + kk * a_sk] * b;
+        acc[1] += lhs[a_rows.y + kk * a_sk] * b;
+        acc[2] += lhs[a_rows.z + kk * a_sk] * b;
+        acc[3] += lhs[a_rows.w + kk * a_sk] * b;
+    }
+    store_block(t, acc);
+}
+
+// A and B both contiguous along K (C = A @ Bt, e.g. a Linear layer's x @ W^T): vec4 loads along K.
+// Needs K, the row strides and the batch strides to be multiples of 4.
+@compute @workgroup_size(WG_X, WG_Y)
+fn matmul_nt_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let t = tile_of(wid, lid);
+    let m = params[0];
+    let n = params[1];
+    let k4 = params[2] / 4u;
+    if (t.m0 >= m || t.n0 >= n) { return; }
+    var a_rows: vec4<u32>;
+    var b_rows: vec4<u32>;
+    for (var i = 0u; i < 4u; i++) {
+        a_rows[i] = (t.a_base + min(t.m0 + i, m - 1u) * params[4]) / 4u;
+        b_rows[i] = (t.b_base + min(t.n0 + i, n - 1u) * params[9]) / 4u;
+    }
+    var acc: array<vec4<f32>, 4>;
+    for (var kk = 0u; kk < k4; kk++) {
+        let b0 = rhs4[b_rows.x + kk];
+        let b1 = rhs4[b_rows.y + kk];
+        let b2 = rhs4[b_rows.z + kk];
+        let b3 = rhs4[b_rows.w + kk];
+        for (var i = 0u; i < 4u; i++) {
+            let a = lhs4[a_rows[i] + kk];
+            acc[i] += vec4<f32>(dot(a, b0), dot(a, b1), dot(a, b2), dot(a, b3));
+        }
+    }
+    store_block(t, acc);
+}
+
+// A contiguous along K and B contiguous along N (C = A @ B, row-major both): vec4 loads of A
+// along K and of B along N. Needs K, N, the row strides and the batch strides to be multiples of 4.
+@compute @workgroup_size(WG_X, WG_Y)
+fn matmul_nn_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let t = tile_of(wid, lid);
+    let m = params[0];
+    let n = params[1];
+    let k4 = params[2] / 4u;
+    if (t.m0 >= m || t.n0 >= n) { return; }
+    var a_rows: vec4<u32>;
+    for (var i = 0u; i < 4u; i++) {
+        a_rows[i] = (t.a_base + min(t.m0 + i, m - 1u) * params[4]) / 4u;
+    }
+    let b_sk4 = params[8] / 4u;
+    let b_col4 = (t.b_base + t.n0) / 4u;
+    var acc: array<vec4<f32>, 4>;
+    for (var kk = 0u; kk < k4; kk++) {
+        let b_row = b_col4 + kk * 4u * b_sk4;
+        let b0 = rhs4[b_row];
+        let b1 = rhs4[b_row + b_sk4];
+        let b2 = rhs4[b_row + 2u * b_sk4];
+        let b3 = rhs4[b_row + 3u * b_sk4];
+        for (var i = 0u; i < 4u; i++) {
+            let a = lhs4[a_rows[i] + kk];
+            acc[i] += a.x * b0 + a.y * b1 + a.z * b2 + a.w * b3;
+        }
+    }
+    store_block(t, acc);
+}

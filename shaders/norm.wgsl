@@ -1,0 +1,60 @@
+// Normalisation over contiguous groups of a tensor: group norm (a group = channels_per_group
+// channels x spatial positions of one sample) and layer norm (a group = one row, channels = row
+// length, spatial = 1). One workgroup per group; two-pass mean and variance (population variance,
+// as PyTorch's group_norm and layer_norm use). The affine scale and shift apply per channel.
+
+const WG: u32 = 256u;
+
+// Whether gamma (binding 3) and beta (binding 4) are applied.
+override AFFINE: bool = true;
+
+@group(0) @binding(0) var<storage, read> params: array<u32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(2) var<storage, read> src: array<f32>;
+@group(0) @binding(3) var<storage, read> gamma: array<f32>;
+@group(0) @binding(4) var<storage, read> beta: array<f32>;
+
+var<workgroup> partial: array<f32, WG>;
+
+fn workgroup_sum(lid: u32, value: f32) -> f32 {
+    partial[lid] = value;
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (lid < stride) { partial[lid] = partial[lid] + partial[lid + stride]; }
+        workgroupBarrier();
+    }
+    let result = partial[0];
+    workgroupBarrier();
+    return result;
+}
+
+// params: [groups, channels_per_group, spatial, groups_per_sample, eps bits]
+@compute @workgroup_size(256)
+fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                    @builtin(local_invocation_index) lid: u32) {
+    let group = wid.x + wid.y * nwg.x;
+    if (group >= params[0]) { return; }
+    let channels = params[1];
+    let spatial = params[2];
+    let len = channels * spatial;
+    let base = group * len;
+    let eps = bitcast<f32>(params[4]);
+    var sum = 0.0;
+    for (var j = lid; j < len; j += WG) { sum += src[base + j]; }
+    let mean = workgroup_sum(lid, sum) / f32(len);
+    var squares = 0.0;
+    for (var j = lid; j < len; j += WG) {
+        let d = src[base + j] - mean;
+        squares += d * d;
+    }
+    let rstd = inverseSqrt(workgroup_sum(lid, squares) / f32(len) + eps);
+    let first_channel = (group % params[3]) * channels;
+    for (var j = lid; j < len; j += WG) {
+        var y = (src[base + j] - mean) * rstd;
+        if (AFFINE) {
+            let c = first_channel + j / spatial;
+            y = y * gamma[c] + beta[c];
+        }
+        dst[base + j] = y;
+    }
+}

@@ -1,0 +1,173 @@
+// Reductions along one axis of a tensor viewed as [outer, len, inner].
+// `reduce_rows` (inner = 1): one workgroup per row, a tree reduction in workgroup memory.
+// `reduce_strided` (inner > 1): one thread per output, walking the axis.
+// Variance is two-pass (mean first, then squared deviations) for accuracy.
+
+const WG: u32 = 256u;
+
+// 0 sum, 1 mean, 2 max, 3 min, 4 variance, 5 argmax (see `ReduceOp` in src/ops/reduce.rs).
+override OP: u32 = 0u;
+
+@group(0) @binding(0) var<storage, read> params: array<u32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(2) var<storage, read> src: array<f32>;
+@group(0) @binding(3) var<storage, read_write> indices: array<u32>;
+
+var<workgroup> partial: array<f32, WG>;
+var<workgroup> partial_index: array<u32, WG>;
+
+fn identity() -> f32 {
+    switch OP {
+        case 2u, 5u: { return -3.4028235e38; }
+        case 3u: { return 3.4028235e38; }
+        default: { return 0.0; }
+    }
+}
+
+fn combine(a: f32, b: f32) -> f32 {
+    switch OP {
+        case 2u: { return max(a, b); }
+        case 3u: { return min(a, b); }
+        default: { return a + b; }
+    }
+}
+
+// Workgroup-wide sum/max/min of each thread's `value`; every thread gets the result.
+fn workgroup_combine(lid: u32, value: f32) -> f32 {
+    partial[lid] = value;
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (lid < stride) {
+            partial[lid] = combine(partial[lid], partial[lid + stride]);
+        }
+        workgroupBarrier();
+    }
+    let result = partial[0];
+    workgroupBarrier();
+    return result;
+}
+
+fn row_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
+    return wid.x + wid.y * nwg.x;
+}
+
+// params: [rows, len, correction bits] ; sum/mean/max/min/variance
+@compute @workgroup_size(256)
+fn reduce_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+               @builtin(local_invocation_index) lid: u32) {
+    let row = row_index(wid, nwg);
+    if (row >= params[0]) { return; }
+    let len = params[1];
+    let base = row * len;
+    var acc = identity();
+    for (var j = lid; j < len; j += WG) {
+        acc = combine(acc, src[base + j]);
+    }
+    let total = workgroup_combine(lid, acc);
+    if (OP != 4u) {
+        if (lid == 0u) {
+            dst[row] = select(total, total / f32(len), OP == 1u);
+        }
+        return;
+    }
+    let mean = total / f32(len);
+    var squares = 0.0;
+    for (var j = lid; j < len; j += WG) {
+        let d = src[base + j] - mean;
+        squares += d * d;
+    }
+    let sum_squares = workgroup_combine(lid, squares);
+    if (lid == 0u) {
+        dst[row] = sum_squares / (f32(len) - bitcast<f32>(params[2]));
+    }
+}
+
+// params: [rows, len] ; the first index of the maximum, like torch.argmax
+@compute @workgroup_size(256)
+fn argmax_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+               @builtin(local_invocation_index) lid: u32) {
+    let row = row_index(wid, nwg);
+    if (row >= params[0]) { return; }
+    let len = params[1];
+    let base = row * len;
+    var best = -3.4028235e38;
+    var best_index = 0xffffffffu;
+    for (var j = lid; j < len; j += WG) {
+        let v = src[base + j];
+        if (v > best || best_index == 0xffffffffu) {
+            best = v;
+            best_index = j;
+        }
+    }
+    partial[lid] = best;
+    partial_index[lid] = best_index;
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (lid < stride) {
+            let other = partial[lid + stride];
+            let other_index = partial_index[lid + stride];
+            let mine_index = partial_index[lid];
+            let better = other_index != 0xffffffffu && (mine_index == 0xffffffffu
+                || other > partial[lid] || (other == partial[lid] && other_index < mine_index));
+            if (better) {
+                partial[lid] = other;
+                partial_index[lid] = other_index;
+            }
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u) {
+        indices[row] = partial_index[0];
+    }
+}
+
+fn thread_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
+    return (wid.x + wid.y * nwg.x) * WG + lid;
+}
+
+// params: [outer * inner, len, inner, correction bits] ; sum/mean/max/min/variance
+@compute @workgroup_size(256)
+fn reduce_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let i = thread_index(wid, nwg, lid);
+    if (i >= params[0]) { return; }
+    let len = params[1];
+    let inner = params[2];
+    let base = (i / inner) * len * inner + i % inner;
+    var acc = identity();
+    for (var j = 0u; j < len; j++) {
+        acc = combine(acc, src[base + j * inner]);
+    }
+    if (OP != 4u) {
+        dst[i] = select(acc, acc / f32(len), OP == 1u);
+        return;
+    }
+    let mean = acc / f32(len);
+    var squares = 0.0;
+    for (var j = 0u; j < len; j++) {
+        let d = src[base + j * inner] - mean;
+        squares += d * d;
+    }
+    dst[i] = squares / (f32(len) - bitcast<f32>(params[3]));
+}
+
+// params: [outer * inner, len, inner]
+@compute @workgroup_size(256)
+fn argmax_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let i = thread_index(wid, nwg, lid);
+    if (i >= params[0]) { return; }
+    let len = params[1];
+    let inner = params[2];
+    let base = (i / inner) * len * inner + i % inner;
+    var best = src[base];
+    var best_index = 0u;
+    for (var j = 1u; j < len; j++) {
+        let v = src[base + j * inner];
+        if (v > best) {
+            best = v;
+            best_index = j;
+        }
+    }
+    indices[i] = best_index;
+}

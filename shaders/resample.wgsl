@@ -1,0 +1,66 @@
+// Resampling of NCHW tensors: nearest upsampling by an integer factor, and 2-D average and max
+// pooling (average counts padded cells, as PyTorch's default count_include_pad does).
+// One output element per thread.
+
+const WG: u32 = 256u;
+
+// true: max pooling; false: average pooling.
+override MAX_POOL: bool = false;
+
+@group(0) @binding(0) var<storage, read> params: array<u32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(2) var<storage, read> src: array<f32>;
+
+fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
+    return (wid.x + wid.y * nwg.x) * WG + lid;
+}
+
+// params: [N*C, H, W, factor]
+@compute @workgroup_size(256)
+fn upsample_nearest(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                    @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    let h = params[1];
+    let w = params[2];
+    let f = params[3];
+    let wo = w * f;
+    let ho = h * f;
+    if (i >= params[0] * ho * wo) { return; }
+    let x = i % wo;
+    let y = (i / wo) % ho;
+    let plane = i / (wo * ho);
+    dst[i] = src[(plane * h + y / f) * w + x / f];
+}
+
+// params: [N*C, H, W, Ho, Wo, KH, KW, stride_h, stride_w, pad_h, pad_w]
+@compute @workgroup_size(256)
+fn pool2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+          @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    let h = params[1];
+    let w = params[2];
+    let ho = params[3];
+    let wo = params[4];
+    if (i >= params[0] * ho * wo) { return; }
+    let kh = params[5];
+    let kw = params[6];
+    let ox = i % wo;
+    let oy = (i / wo) % ho;
+    let plane = i / (wo * ho);
+    let y0 = i32(oy * params[7]) - i32(params[9]);
+    let x0 = i32(ox * params[8]) - i32(params[10]);
+    var best = -3.4028235e38;
+    var sum = 0.0;
+    for (var ky = 0u; ky < kh; ky++) {
+        let y = y0 + i32(ky);
+        if (y < 0 || y >= i32(h)) { continue; }
+        for (var kx = 0u; kx < kw; kx++) {
+            let x = x0 + i32(kx);
+            if (x < 0 || x >= i32(w)) { continue; }
+            let v = src[(plane * h + u32(y)) * w + u32(x)];
+            best = max(best, v);
+            sum += v;
+        }
+    }
+    dst[i] = select(sum / f32(kh * kw), best, MAX_POOL);
+}

@@ -1,0 +1,60 @@
+// Softmax and log-softmax along the last axis: one workgroup per row, max-subtracted so that
+// large logits never overflow.
+
+const WG: u32 = 256u;
+
+// true: log-softmax; false: softmax.
+override LOG: bool = false;
+
+@group(0) @binding(0) var<storage, read> params: array<u32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(2) var<storage, read> src: array<f32>;
+
+var<workgroup> partial: array<f32, WG>;
+
+fn workgroup_max(lid: u32, value: f32) -> f32 {
+    partial[lid] = value;
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (lid < stride) { partial[lid] = max(partial[lid], partial[lid + stride]); }
+        workgroupBarrier();
+    }
+    let result = partial[0];
+    workgroupBarrier();
+    return result;
+}
+
+fn workgroup_sum(lid: u32, value: f32) -> f32 {
+    partial[lid] = value;
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (lid < stride) { partial[lid] = partial[lid] + partial[lid + stride]; }
+        workgroupBarrier();
+    }
+    let result = partial[0];
+    workgroupBarrier();
+    return result;
+}
+
+// params: [rows, len]
+@compute @workgroup_size(256)
+fn softmax_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                @builtin(local_invocation_index) lid: u32) {
+    let row = wid.x + wid.y * nwg.x;
+    if (row >= params[0]) { return; }
+    let len = params[1];
+    let base = row * len;
+    var local_max = -3.4028235e38;
+    for (var j = lid; j < len; j += WG) { local_max = max(local_max, src[base + j]); }
+    let row_max = workgroup_max(lid, local_max);
+    var local_sum = 0.0;
+    for (var j = lid; j < len; j += WG) { local_sum += exp(src[base + j] - row_max); }
+    let total = workgroup_sum(lid, local_sum);
+    if (LOG) {
+        let log_total = log(total);
+        for (var j = lid; j < len; j += WG) { dst[base + j] = src[base + j] - row_max - log_total; }
+    } else {
+        let inv = 1.0 / total;
+        for (var j = lid; j < len; j += WG) { dst[base + j] = exp(src[base + j] - row_max) * inv; }
+    }
+}

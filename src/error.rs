@@ -1,0 +1,89 @@
+//! The library's error type: every failure says what was wrong and how to fix it.
+
+use crate::tensor::Shape;
+
+/// Everything that can go wrong in lfvoid's engine.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// No adapter matched the request; lists what was found.
+    #[error(
+        "no GPU adapter matched {wanted}; found: [{}]. Install a GPU driver, or on a machine \
+         without a GPU Mesa's software Vulkan (Debian/Ubuntu: `apt-get install mesa-vulkan-drivers`), \
+         or set LFVOID_ADAPTER to `software` or to part of one of the names above",
+        found.join("; ")
+    )]
+    NoAdapter {
+        /// What was asked for (the value of LFVOID_ADAPTER or "any adapter").
+        wanted: String,
+        /// The adapters that were found, as "name (backend, type)".
+        found: Vec<String>,
+    },
+
+    /// The adapter refused to create a device.
+    #[error("the adapter {adapter} could not open a device: {reason}")]
+    DeviceRequest {
+        /// The adapter's name.
+        adapter: String,
+        /// wgpu's reason.
+        reason: String,
+    },
+
+    /// The device reported an error (validation, out of memory, lost device).
+    #[error("GPU error during {during}: {reason}")]
+    Gpu {
+        /// What the engine was doing.
+        during: &'static str,
+        /// wgpu's message.
+        reason: String,
+    },
+
+    /// Two shapes that must agree do not.
+    #[error("{op}: shapes {lhs} and {rhs} do not fit: {why}")]
+    ShapeMismatch {
+        /// The operation that was asked for.
+        op: &'static str,
+        /// The first operand's shape.
+        lhs: Shape,
+        /// The second operand's shape.
+        rhs: Shape,
+        /// What rule the shapes break.
+        why: String,
+    },
+
+    /// An argument is outside the range the operation accepts.
+    #[error("{op}: {why}")]
+    InvalidArgument {
+        /// The operation that was asked for.
+        op: &'static str,
+        /// What is wrong and what would be accepted.
+        why: String,
+    },
+
+    /// A tensor holds a different element type than the operation needs.
+    #[error("{op}: expected a {expected:?} tensor, got {got:?}")]
+    DType {
+        /// The operation that was asked for.
+        op: &'static str,
+        /// The element type it needs.
+        expected: crate::tensor::DType,
+        /// The element type it was given.
+        got: crate::tensor::DType,
+    },
+
+    /// A tensor is larger than the device can bind or allocate.
+    #[error(
+        "{what} needs {bytes} bytes but this adapter allows at most {limit} in one buffer; \
+         use smaller batches or a GPU with larger limits"
+    )]
+    TooLarge {
+        /// What was being allocated.
+        what: String,
+        /// Bytes needed.
+        bytes: u64,
+        /// The adapter's limit.
+        limit: u64,
+    },
+}
+
+/// Result with lfvoid's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;

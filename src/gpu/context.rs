@@ -1,0 +1,265 @@
+//! The GPU context: one device and queue, the pipeline cache, the buffer pool and the command
+//! encoder that consecutive ops share.
+
+use std::sync::{Arc, Mutex};
+
+use wgpu::util::DeviceExt;
+
+use super::adapter::{choose_adapter, describe_adapter, AdapterChoice};
+use super::grid::Grid;
+use super::kernel::Kernel;
+use super::pipeline::{Constants, PipelineCache};
+use super::pool::{BufferPool, PoolStats};
+use crate::{Error, Result};
+
+/// Optional device features lfvoid uses where the adapter has them; none is required.
+pub const WANTED_FEATURES: wgpu::Features = wgpu::Features::SHADER_F16
+    .union(wgpu::Features::SUBGROUP)
+    .union(wgpu::Features::TIMESTAMP_QUERY);
+
+/// How to open the GPU context.
+#[derive(Debug, Clone)]
+pub struct GpuOptions {
+    /// Which adapter (default: [`AdapterChoice::from_env`], i.e. `LFVOID_ADAPTER` or the best).
+    pub adapter: AdapterChoice,
+    /// Dispatches recorded before the encoder is submitted even without a readback
+    /// (default: 256). Larger batches amortise submission; smaller ones start the GPU sooner.
+    pub dispatches_per_submit: u32,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        Self { adapter: AdapterChoice::from_env(), dispatches_per_submit: 256 }
+    }
+}
+
+/// A handle to the one GPU context; cheap to clone, shared by every tensor made on it.
+#[derive(Clone)]
+pub struct Gpu {
+    inner: Arc<GpuInner>,
+}
+
+struct GpuInner {
+    adapter_info: wgpu::AdapterInfo,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipelines: PipelineCache,
+    pool: BufferPool,
+    recorder: Mutex<Recorder>,
+    dispatches_per_submit: u32,
+    device_error: Arc<Mutex<Option<String>>>,
+}
+
+#[derive(Default)]
+struct Recorder {
+    encoder: Option<wgpu::CommandEncoder>,
+    dispatches: u32,
+}
+
+impl std::fmt::Debug for Gpu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Gpu({})", describe_adapter(&self.inner.adapter_info))
+    }
+}
+
+impl Gpu {
+    /// Opens the adapter chosen by `options` with its real limits and the optional features it has.
+    pub fn new(options: &GpuOptions) -> Result<Self> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = choose_adapter(&instance, &options.adapter)?;
+        let adapter_info = adapter.get_info();
+        let features = adapter.features() & WANTED_FEATURES;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("lfvoid"),
+            required_features: features,
+            required_limits: adapter.limits(),
+            ..Default::default()
+        }))
+        .map_err(|e| Error::DeviceRequest { adapter: adapter_info.name.clone(), reason: e.to_string() })?;
+        let device_error = Arc::new(Mutex::new(None));
+        let sink = device_error.clone();
+        device.on_uncaptured_error(Arc::new(move |error: wgpu::Error| {
+            let mut slot = sink.lock().expect("device error slot poisoned");
+            slot.get_or_insert_with(|| error.to_string());
+        }));
+        Ok(Self {
+            inner: Arc::new(GpuInner {
+                adapter_info,
+                device,
+                queue,
+                pipelines: PipelineCache::default(),
+                pool: BufferPool::default(),
+                recorder: Mutex::new(Recorder::default()),
+                dispatches_per_submit: options.dispatches_per_submit.max(1),
+                device_error,
+            }),
+        })
+    }
+
+    /// Opens the adapter named by `LFVOID_ADAPTER`, or the best one.
+    pub fn from_env() -> Result<Self> {
+        Self::new(&GpuOptions::default())
+    }
+
+    /// The wgpu device, for code that brings its own pipelines (e.g. the renderer).
+    pub fn device(&self) -> &wgpu::Device {
+        &self.inner.device
+    }
+
+    /// The wgpu queue.
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.inner.queue
+    }
+
+    /// Name, backend, device type and driver of the adapter in use.
+    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
+        &self.inner.adapter_info
+    }
+
+    /// The optional features that were turned on.
+    pub fn features(&self) -> wgpu::Features {
+        self.inner.device.features()
+    }
+
+    /// The limits in force (the adapter's own).
+    pub fn limits(&self) -> wgpu::Limits {
+        self.inner.device.limits()
+    }
+
+    /// Current and peak device memory held by tensors.
+    pub fn memory(&self) -> PoolStats {
+        self.inner.pool.stats()
+    }
+
+    /// Frees buffers kept for reuse.
+    pub fn trim_memory(&self) {
+        self.inner.pool.trim()
+    }
+
+    pub(crate) fn pool(&self) -> &BufferPool {
+        &self.inner.pool
+    }
+
+    /// The pipeline cache, e.g. to compile every shader up front.
+    pub fn pipelines(&self) -> &PipelineCache {
+        &self.inner.pipelines
+    }
+
+    /// Records one dispatch of `kernel`: binding 0 gets `params` (u32 words, f32 as bits), each
+    /// `(binding, buffer)` pair its buffer. Nothing runs until a readback or a full batch submits.
+    pub fn dispatch(
+        &self,
+        kernel: Kernel,
+        constants: &Constants,
+        params: &[u32],
+        bindings: &[(u32, &wgpu::Buffer)],
+        grid: Grid,
+    ) -> Result<()> {
+        let workgroups = grid.dims()?;
+        if workgroups[0] == 0 {
+            return Ok(());
+        }
+        let device = &self.inner.device;
+        let pipeline = self.inner.pipelines.get(device, kernel, constants)?;
+        let words: &[u32] = if params.is_empty() { &[0] } else { params };
+        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("params"),
+            contents: bytemuck::cast_slice(words),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
+        entries.extend(bindings.iter().map(|(binding, buffer)| wgpu::BindGroupEntry {
+            binding: *binding,
+            resource: buffer.as_entire_binding(),
+        }));
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(kernel.entry),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        self.record(|encoder| {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(kernel.entry),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&pipeline);
+            pass.set_bind_group(0, &bind_group, &[]);
+            pass.dispatch_workgroups(workgroups[0], workgroups[1], workgroups[2]);
+        });
+        self.check_device_error("dispatch")
+    }
+
+    /// Records commands into the shared encoder (copies, clears), submitting when the batch is full.
+    pub fn record(&self, commands: impl FnOnce(&mut wgpu::CommandEncoder)) {
+        let mut recorder = self.inner.recorder.lock().expect("recorder poisoned");
+        let encoder = recorder.encoder.get_or_insert_with(|| {
+            self.inner.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("lfvoid ops") })
+        });
+        commands(encoder);
+        recorder.dispatches += 1;
+        if recorder.dispatches >= self.inner.dispatches_per_submit {
+            self.submit_locked(&mut recorder);
+        }
+    }
+
+    /// Submits everything recorded so far.
+    pub fn flush(&self) {
+        let mut recorder = self.inner.recorder.lock().expect("recorder poisoned");
+        self.submit_locked(&mut recorder);
+    }
+
+    fn submit_locked(&self, recorder: &mut Recorder) {
+        if let Some(encoder) = recorder.encoder.take() {
+            self.inner.queue.submit([encoder.finish()]);
+        }
+        recorder.dispatches = 0;
+    }
+
+    /// Waits for all submitted work.
+    pub fn synchronize(&self) -> Result<()> {
+        self.flush();
+        self.inner
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu { during: "synchronize", reason: e.to_string() })?;
+        self.check_device_error("synchronize")
+    }
+
+    /// Copies the first `bytes` of `buffer` back to the CPU, running everything recorded before.
+    pub fn read_buffer(&self, buffer: &wgpu::Buffer, bytes: u64) -> Result<Vec<u8>> {
+        let padded = bytes.div_ceil(wgpu::COPY_BUFFER_ALIGNMENT) * wgpu::COPY_BUFFER_ALIGNMENT;
+        let staging = self.inner.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded.max(4),
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        if padded > 0 {
+            self.record(|encoder| encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, padded));
+        }
+        self.flush();
+        let (sender, receiver) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |result| {
+            let _ = sender.send(result);
+        });
+        self.synchronize()?;
+        receiver
+            .recv()
+            .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?
+            .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?;
+        let view = staging
+            .get_mapped_range(..)
+            .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?;
+        let data = view[..bytes as usize].to_vec();
+        drop(view);
+        staging.unmap();
+        Ok(data)
+    }
+
+    fn check_device_error(&self, during: &'static str) -> Result<()> {
+        match self.inner.device_error.lock().expect("device error slot poisoned").take() {
+            Some(reason) => Err(Error::Gpu { during, reason }),
+            None => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,43 @@
+//! The `lfvoid` command line: each subcommand calls one library function.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use lfvoid::diagnostics::{self_check, SELF_CHECK_TOLERANCE};
+use lfvoid::gpu::{Gpu, GpuReport};
+
+/// Visual goals from a text-to-image model, and visual RL from those goals alone.
+#[derive(Parser)]
+#[command(name = "lfvoid", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the adapter, features and limits in use, then check a few kernels against their
+    /// CPU references. LFVOID_ADAPTER=software forces the CPU adapter.
+    Info,
+}
+
+fn info() -> Result<()> {
+    let gpu = Gpu::from_env().context("opening the GPU")?;
+    print!("{}", GpuReport(&gpu));
+    println!("self check (relative error, tolerance {SELF_CHECK_TOLERANCE:e})");
+    let mut failed = false;
+    for check in self_check(&gpu)? {
+        let ok = check.relative_error <= SELF_CHECK_TOLERANCE;
+        failed |= !ok;
+        println!("  {:<40} {:>9.2e}  {:>8.1} ms  {}", check.name, check.relative_error, check.millis, if ok { "ok" } else { "FAILED" });
+    }
+    if failed {
+        bail!("the adapter computed wrong results; try another adapter with LFVOID_ADAPTER");
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::Info => info(),
+    }
+}

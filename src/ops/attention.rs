@@ -1,0 +1,216 @@
+//! Scaled dot-product attention over [B, H, L, D] heads, by two paths: fused (online softmax, no
+//! probability tensor; the fast path) and materialised (returns the probabilities, so an
+//! attention controller can read or edit them before they multiply V).
+
+use super::elementwise::{binary, BinaryOp};
+use super::matmul::{strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
+use super::params::Params;
+use super::softmax::softmax;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Shape, Tensor};
+
+const ATTENTION_FUSED: Kernel = Kernel::new(Shader::Attention, "attention_fused");
+/// The largest head width the fused kernel keeps in registers.
+pub const MAX_HEAD_DIM: usize = 256;
+
+/// How a [B, H, L, D] operand is laid out in its buffer: element (b, h, l, d) sits at
+/// `b * strides[0] + h * strides[1] + l * strides[2] + d`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeadLayout {
+    /// Batch, head and sequence strides in elements (the head width is contiguous).
+    pub strides: [usize; 3],
+}
+
+impl HeadLayout {
+    /// A contiguous [B, H, L, D] tensor.
+    pub fn bhld(heads: usize, len: usize, dim: usize) -> Self {
+        Self { strides: [heads * len * dim, len * dim, dim] }
+    }
+
+    /// A contiguous [B, L, H * D] tensor (a projection's output) read as heads without a copy.
+    pub fn blhd(heads: usize, len: usize, dim: usize) -> Self {
+        Self { strides: [len * heads * dim, dim, heads * dim] }
+    }
+}
+
+/// Query, key and value heads: each a tensor, its layout and (batch, heads, len, dim).
+#[derive(Debug, Clone, Copy)]
+pub struct Heads<'a> {
+    /// The tensor holding the heads.
+    pub tensor: &'a Tensor,
+    /// How heads are laid out in it.
+    pub layout: HeadLayout,
+    /// Sequence length.
+    pub len: usize,
+}
+
+/// One attention call: shapes shared by q, k and v.
+#[derive(Debug, Clone, Copy)]
+pub struct AttentionInput<'a> {
+    /// Batch size.
+    pub batch: usize,
+    /// Number of heads.
+    pub heads: usize,
+    /// Head width D.
+    pub head_dim: usize,
+    /// Queries [B, H, Lq, D].
+    pub query: Heads<'a>,
+    /// Keys [B, H, Lk, D].
+    pub key: Heads<'a>,
+    /// Values [B, H, Lk, D].
+    pub value: Heads<'a>,
+    /// Factor on the logits (usually 1 / sqrt(D)).
+    pub scale: f32,
+    /// Additive mask broadcastable to [B, H, Lq, Lk].
+    pub mask: Option<&'a Tensor>,
+    /// Mask keys after each query (causal language models).
+    pub causal: bool,
+}
+
+fn check(input: &AttentionInput<'_>) -> Result<()> {
+    for t in [input.query.tensor, input.key.tensor, input.value.tensor] {
+        t.expect_dtype("attention", DType::F32)?;
+    }
+    if input.key.len != input.value.len {
+        return Err(Error::ShapeMismatch {
+            op: "attention",
+            lhs: Shape::new([input.key.len]),
+            rhs: Shape::new([input.value.len]),
+            why: "keys and values need the same length".into(),
+        });
+    }
+    for heads in [&input.query, &input.key, &input.value] {
+        let [sb, sh, sl] = heads.layout.strides;
+        let last = (input.batch.max(1) - 1) * sb + (input.heads.max(1) - 1) * sh + (heads.len.max(1) - 1) * sl + input.head_dim;
+        if heads.len > 0 && last > heads.tensor.numel() {
+            return Err(Error::InvalidArgument {
+                op: "attention",
+                why: format!(
+                    "a layout with strides {:?} over B={} H={} L={} D={} reads past the tensor of shape {}",
+                    heads.layout.strides, input.batch, input.heads, heads.len, input.head_dim, heads.tensor.shape()
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn mask_strides(input: &AttentionInput<'_>) -> Result<[usize; 4]> {
+    let Some(mask) = input.mask else { return Ok([0; 4]) };
+    let full = Shape::new([input.batch, input.heads, input.query.len, input.key.len]);
+    if Shape::broadcast("attention mask", mask.shape(), &full)? != full {
+        return Err(Error::ShapeMismatch {
+            op: "attention mask",
+            lhs: mask.shape().clone(),
+            rhs: full,
+            why: "the mask must broadcast to [B, H, Lq, Lk]".into(),
+        });
+    }
+    let s = mask.shape().broadcast_strides(&full);
+    Ok([s[0], s[1], s[2], s[3]])
+}
+
+/// softmax(Q K^T scale + mask) V without materialising the probabilities; output [B, H, Lq, D].
+pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
+    check(input)?;
+    if input.head_dim > MAX_HEAD_DIM {
+        return Err(Error::InvalidArgument {
+            op: "attention_fused",
+            why: format!("head width {} exceeds {MAX_HEAD_DIM}; use attention_materialised", input.head_dim),
+        });
+    }
+    let m = mask_strides(input)?;
+    let (b, h, lq, d) = (input.batch, input.heads, input.query.len, input.head_dim);
+    let out = Tensor::empty(input.query.tensor.gpu(), [b, h, lq, d], DType::F32)?;
+    let o = HeadLayout::bhld(h, lq, d).strides;
+    let params = Params::new()
+        .counts(&[b, h, lq, input.key.len, d])?
+        .float(input.scale)
+        .counts(&input.query.layout.strides)?
+        .counts(&input.key.layout.strides)?
+        .counts(&input.value.layout.strides)?
+        .counts(&o)?
+        .counts(&m)?;
+    // Without HAS_MASK the kernel never reads binding 5, but its layout still has the slot.
+    let mask = input.mask.unwrap_or(input.query.tensor);
+    let bindings = [
+        (1, out.buffer()),
+        (2, input.query.tensor.buffer()),
+        (3, input.key.tensor.buffer()),
+        (4, input.value.tensor.buffer()),
+        (5, mask.buffer()),
+    ];
+    let constants = [
+        ("HAS_MASK", if input.mask.is_some() { 1.0 } else { 0.0 }),
+        ("CAUSAL", if input.causal { 1.0 } else { 0.0 }),
+    ];
+    out.gpu().dispatch(ATTENTION_FUSED, &constants, params.words(), &bindings, Grid::covering((b * h * lq) as u64, 64))?;
+    Ok(out)
+}
+
+/// The attention probabilities softmax(Q K^T scale + mask), [B, H, Lq, Lk].
+pub fn attention_probabilities(input: &AttentionInput<'_>) -> Result<Tensor> {
+    check(input)?;
+    let (b, h, lq, lk) = (input.batch, input.heads, input.query.len, input.key.len);
+    let [qb, qh, ql] = input.query.layout.strides;
+    let [kb, kh, kl] = input.key.layout.strides;
+    let product = StridedProduct {
+        batch: [b, h],
+        m: lq,
+        n: lk,
+        k: input.head_dim,
+        a: OperandLayout { row_stride: ql, col_stride: 1, batch_strides: [qb, qh] },
+        b: OperandLayout { row_stride: 1, col_stride: kl, batch_strides: [kb, kh] },
+    };
+    let scores = strided_matmul(input.query.tensor, input.key.tensor, &product, &MatmulOptions { alpha: input.scale, ..Default::default() })?
+        .reshape([b, h, lq, lk])?;
+    let mut scores = match input.mask {
+        Some(mask) => {
+            mask_strides(input)?;
+            binary(&scores, mask, BinaryOp::Add)?
+        }
+        None => scores,
+    };
+    if input.causal {
+        let causal = causal_mask(scores.gpu(), lq, lk)?;
+        scores = binary(&scores, &causal, BinaryOp::Add)?;
+    }
+    softmax(&scores)
+}
+
+/// An additive [Lq, Lk] mask: 0 where key <= query, the lowest f32 elsewhere.
+pub fn causal_mask(gpu: &crate::Gpu, lq: usize, lk: usize) -> Result<Tensor> {
+    let data: Vec<f32> = (0..lq * lk).map(|i| if i % lk <= i / lk { 0.0 } else { f32::MIN }).collect();
+    Tensor::from_f32(gpu, &data, [lq, lk])
+}
+
+/// probabilities [B, H, Lq, Lk] @ V: the second half of the materialised path, [B, H, Lq, D].
+pub fn attend(probabilities: &Tensor, value: &Heads<'_>, head_dim: usize) -> Result<Tensor> {
+    let dims = probabilities.dims();
+    if dims.len() != 4 || dims[3] != value.len {
+        return Err(Error::ShapeMismatch {
+            op: "attend",
+            lhs: probabilities.shape().clone(),
+            rhs: Shape::new([value.len, head_dim]),
+            why: "probabilities must be [B, H, Lq, Lk] with Lk the values' length".into(),
+        });
+    }
+    let (b, h, lq, lk) = (dims[0], dims[1], dims[2], dims[3]);
+    let [vb, vh, vl] = value.layout.strides;
+    let product = StridedProduct {
+        batch: [b, h],
+        m: lq,
+        n: head_dim,
+        k: lk,
+        a: OperandLayout { row_stride: lk, col_stride: 1, batch_strides: [h * lq * lk, lq * lk] },
+        b: OperandLayout { row_stride: vl, col_stride: 1, batch_strides: [vb, vh] },
+    };
+    strided_matmul(probabilities, value.tensor, &product, &MatmulOptions::default())?.reshape([b, h, lq, head_dim])
+}
+
+/// The materialised path in one call: probabilities, then their product with V.
+pub fn attention_materialised(input: &AttentionInput<'_>) -> Result<(Tensor, Tensor)> {
+    let probabilities = attention_probabilities(input)?;
+    let out = attend(&probabilities, &input.value, input.head_dim)?;
+    Ok((out, probabilities))
+}

@@ -1,0 +1,181 @@
+//! 2-D convolution (NCHW) with stride, padding, dilation and groups, and its transpose.
+
+use super::activation::Activation;
+use super::params::Params;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Shape, Tensor};
+
+const CONV2D: Kernel = Kernel::new(Shader::Conv, "conv2d");
+const CONV_TRANSPOSE2D: Kernel = Kernel::new(Shader::Conv, "conv_transpose2d");
+const WG_X: usize = 16;
+const WG_Y: usize = 8;
+
+/// Geometry of a convolution, per spatial axis as (height, width).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Conv2dOptions {
+    /// Step between applications (default 1).
+    pub stride: (usize, usize),
+    /// Zeros added on each side (default 0).
+    pub padding: (usize, usize),
+    /// Spacing between kernel taps (default 1).
+    pub dilation: (usize, usize),
+    /// Channel groups; input and output channels must both divide (default 1).
+    pub groups: usize,
+    /// Extra rows/columns on the bottom/right of a transposed convolution's output (default 0).
+    pub output_padding: (usize, usize),
+}
+
+impl Default for Conv2dOptions {
+    fn default() -> Self {
+        Self { stride: (1, 1), padding: (0, 0), dilation: (1, 1), groups: 1, output_padding: (0, 0) }
+    }
+}
+
+impl Conv2dOptions {
+    /// Stride 1 with `padding` on every side: the U-Net's 3x3 convolutions use `same(1)`.
+    pub fn same(padding: usize) -> Self {
+        Self { padding: (padding, padding), ..Self::default() }
+    }
+}
+
+/// The fused epilogue of a convolution.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Epilogue<'a> {
+    /// One value per output channel.
+    pub bias: Option<&'a Tensor>,
+    /// Applied after the bias.
+    pub activation: Activation,
+}
+
+fn invalid(why: String) -> Error {
+    Error::InvalidArgument { op: "conv2d", why }
+}
+
+fn output_size(input: usize, kernel: usize, stride: usize, padding: usize, dilation: usize) -> Option<usize> {
+    let span = dilation * (kernel - 1) + 1;
+    (input + 2 * padding).checked_sub(span).map(|v| v / stride + 1)
+}
+
+struct Geometry {
+    words: Vec<usize>,
+}
+
+fn geometry(x: &Tensor, in_channels: usize, out_channels: usize, kernel: (usize, usize), out: (usize, usize), o: &Conv2dOptions) -> Geometry {
+    let d = x.dims();
+    Geometry {
+        words: vec![
+            d[0], in_channels, d[2], d[3], out_channels, out.0, out.1, kernel.0, kernel.1,
+            o.stride.0, o.stride.1, o.padding.0, o.padding.1, o.dilation.0, o.dilation.1, o.groups,
+        ],
+    }
+}
+
+fn check_common(x: &Tensor, weight: &Tensor, epilogue: &Epilogue<'_>, channels_out: usize, o: &Conv2dOptions) -> Result<()> {
+    x.expect_dtype("conv2d", DType::F32)?;
+    weight.expect_dtype("conv2d", DType::F32)?;
+    if x.rank() != 4 || weight.rank() != 4 {
+        return Err(Error::ShapeMismatch {
+            op: "conv2d",
+            lhs: x.shape().clone(),
+            rhs: weight.shape().clone(),
+            why: "input must be [N, C, H, W] and weight 4-D".into(),
+        });
+    }
+    if o.groups == 0 || o.stride.0 == 0 || o.stride.1 == 0 || o.dilation.0 == 0 || o.dilation.1 == 0 {
+        return Err(invalid(format!("groups, stride and dilation must be positive, got {o:?}")));
+    }
+    if let Some(bias) = epilogue.bias {
+        if bias.numel() != channels_out {
+            return Err(Error::ShapeMismatch {
+                op: "conv2d bias",
+                lhs: bias.shape().clone(),
+                rhs: Shape::new([channels_out]),
+                why: "the bias needs one value per output channel".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn bindings<'a>(out: &'a Tensor, x: &'a Tensor, weight: &'a Tensor, epilogue: &Epilogue<'a>) -> Vec<(u32, &'a wgpu::Buffer)> {
+    // The kernel never reads binding 4 without BIAS, but its layout still has the slot.
+    let bias = epilogue.bias.unwrap_or(x);
+    vec![(1, out.buffer()), (2, x.buffer()), (3, weight.buffer()), (4, bias.buffer())]
+}
+
+fn constants(epilogue: &Epilogue<'_>) -> [(&'static str, f64); 4] {
+    [
+        ("WG_X", WG_X as f64),
+        ("WG_Y", WG_Y as f64),
+        ("ACT", epilogue.activation.code() as f64),
+        ("BIAS", if epilogue.bias.is_some() { 1.0 } else { 0.0 }),
+    ]
+}
+
+/// Convolution of x [N, Cin, H, W] with weight [Cout, Cin / groups, KH, KW] (torch's conv2d).
+pub fn conv2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
+    check_common(x, weight, epilogue, weight.dims().first().copied().unwrap_or(0), options)?;
+    let [n, cin, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];
+    let [cout, cin_g, kh, kw] = [weight.dims()[0], weight.dims()[1], weight.dims()[2], weight.dims()[3]];
+    let g = options.groups;
+    if cin % g != 0 || cout % g != 0 || cin_g * g != cin {
+        return Err(Error::ShapeMismatch {
+            op: "conv2d",
+            lhs: x.shape().clone(),
+            rhs: weight.shape().clone(),
+            why: format!("with {g} groups the weight's second axis must be Cin / groups = {}", cin / g.max(1)),
+        });
+    }
+    let ho = output_size(h, kh, options.stride.0, options.padding.0, options.dilation.0);
+    let wo = output_size(w, kw, options.stride.1, options.padding.1, options.dilation.1);
+    let (Some(ho), Some(wo)) = (ho, wo) else {
+        return Err(invalid(format!("a {kh}x{kw} kernel does not fit the padded {h}x{w} input ({options:?})")));
+    };
+    let out = Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?;
+    let params = Params::new().counts(&geometry(x, cin, cout, (kh, kw), (ho, wo), options).words)?;
+    let grid = Grid::Dims([
+        (ho * wo).div_ceil(4 * WG_X) as u32,
+        (cout / g).div_ceil(4 * WG_Y) as u32,
+        u32::try_from(n * g).unwrap_or(u32::MAX),
+    ]);
+    x.gpu().dispatch(CONV2D, &constants(epilogue), params.words(), &bindings(&out, x, weight, epilogue), grid)?;
+    Ok(out)
+}
+
+/// Transposed convolution of x [N, Cin, H, W] with weight [Cin, Cout / groups, KH, KW]
+/// (torch's conv_transpose2d): the adjoint of [`conv2d`] with the same geometry.
+pub fn conv_transpose2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
+    let g = options.groups;
+    check_common(x, weight, epilogue, weight.dims().get(1).copied().unwrap_or(0) * g, options)?;
+    let [n, cin, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];
+    let [wcin, cout_g, kh, kw] = [weight.dims()[0], weight.dims()[1], weight.dims()[2], weight.dims()[3]];
+    if wcin != cin || cin % g != 0 {
+        return Err(Error::ShapeMismatch {
+            op: "conv_transpose2d",
+            lhs: x.shape().clone(),
+            rhs: weight.shape().clone(),
+            why: format!("the weight's first axis must be Cin = {cin}, divisible by {g} groups"),
+        });
+    }
+    let (s, p, d, op) = (options.stride, options.padding, options.dilation, options.output_padding);
+    let size = |input: usize, k: usize, s: usize, p: usize, d: usize, op: usize| {
+        ((input - 1) * s + d * (k - 1) + op + 1).checked_sub(2 * p)
+    };
+    let (Some(ho), Some(wo)) = (size(h, kh, s.0, p.0, d.0, op.0), size(w, kw, s.1, p.1, d.1, op.1)) else {
+        return Err(Error::InvalidArgument {
+            op: "conv_transpose2d",
+            why: format!("padding {p:?} removes the whole {h}x{w} output"),
+        });
+    };
+    let cout = cout_g * g;
+    let out = Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?;
+    let params = Params::new().counts(&geometry(x, cin, cout, (kh, kw), (ho, wo), options).words)?;
+    x.gpu().dispatch(
+        CONV_TRANSPOSE2D,
+        &constants(epilogue),
+        params.words(),
+        &bindings(&out, x, weight, epilogue),
+        Grid::covering(out.numel() as u64, 256),
+    )?;
+    Ok(out)
+}

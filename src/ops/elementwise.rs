@@ -1,0 +1,252 @@
+//! Elementwise maps: unary functions, broadcasting binary arithmetic and comparisons, `where`.
+
+use super::activation::Activation;
+use super::params::{check_rank, Params};
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Result, Shape, Tensor};
+
+const UNARY: Kernel = Kernel::new(Shader::Elementwise, "unary");
+const BINARY: Kernel = Kernel::new(Shader::Elementwise, "binary");
+const WHERE: Kernel = Kernel::new(Shader::Elementwise, "where_select");
+const WG: u64 = 256;
+
+/// A function of one element.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum UnaryOp {
+    /// An activation function.
+    Activation(Activation),
+    /// -x.
+    Neg,
+    /// e^x.
+    Exp,
+    /// Natural logarithm.
+    Log,
+    /// Square root.
+    Sqrt,
+    /// 1 / sqrt(x).
+    Rsqrt,
+    /// |x|.
+    Abs,
+    /// x^p for a constant p.
+    Pow(f32),
+    /// x clamped to [min, max].
+    Clamp {
+        /// Lower bound.
+        min: f32,
+        /// Upper bound.
+        max: f32,
+    },
+    /// x for x >= 0, slope * x otherwise.
+    LeakyRelu(f32),
+    /// x * mul + add: scaling and shifting by constants.
+    Affine {
+        /// Factor.
+        mul: f32,
+        /// Offset.
+        add: f32,
+    },
+    /// 1 / x.
+    Recip,
+    /// x * x.
+    Square,
+    /// sin(x).
+    Sin,
+    /// cos(x).
+    Cos,
+}
+
+impl UnaryOp {
+    /// The shader's operation code and its two constant arguments.
+    fn code(self) -> (u32, f32, f32) {
+        match self {
+            UnaryOp::Activation(a) => (a.code(), 0.0, 0.0),
+            UnaryOp::Neg => (8, 0.0, 0.0),
+            UnaryOp::Exp => (9, 0.0, 0.0),
+            UnaryOp::Log => (10, 0.0, 0.0),
+            UnaryOp::Sqrt => (11, 0.0, 0.0),
+            UnaryOp::Rsqrt => (12, 0.0, 0.0),
+            UnaryOp::Abs => (13, 0.0, 0.0),
+            UnaryOp::Pow(p) => (14, p, 0.0),
+            UnaryOp::Clamp { min, max } => (15, min, max),
+            UnaryOp::LeakyRelu(slope) => (16, slope, 0.0),
+            UnaryOp::Affine { mul, add } => (17, mul, add),
+            UnaryOp::Recip => (18, 0.0, 0.0),
+            UnaryOp::Square => (19, 0.0, 0.0),
+            UnaryOp::Sin => (20, 0.0, 0.0),
+            UnaryOp::Cos => (21, 0.0, 0.0),
+        }
+    }
+}
+
+/// An arithmetic function of two elements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BinaryOp {
+    /// a + b.
+    Add,
+    /// a - b.
+    Sub,
+    /// a * b.
+    Mul,
+    /// a / b.
+    Div,
+    /// a^b.
+    Pow,
+    /// max(a, b).
+    Maximum,
+    /// min(a, b).
+    Minimum,
+}
+
+/// A comparison giving 1.0 where it holds and 0.0 elsewhere.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CompareOp {
+    /// a == b.
+    Eq,
+    /// a != b.
+    Ne,
+    /// a < b.
+    Lt,
+    /// a <= b.
+    Le,
+    /// a > b.
+    Gt,
+    /// a >= b.
+    Ge,
+}
+
+impl BinaryOp {
+    fn code(self) -> u32 {
+        self as u32
+    }
+}
+
+impl CompareOp {
+    fn code(self) -> u32 {
+        7 + self as u32
+    }
+}
+
+/// Applies `op` to every element.
+pub fn unary(x: &Tensor, op: UnaryOp) -> Result<Tensor> {
+    x.expect_dtype("unary", DType::F32)?;
+    let (code, alpha, beta) = op.code();
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    let params = Params::new().count(x.numel())?.float(alpha).float(beta);
+    x.gpu().dispatch(
+        UNARY,
+        &[("OP", code as f64)],
+        params.words(),
+        &[(1, out.buffer()), (2, x.buffer())],
+        Grid::covering(x.numel() as u64, WG),
+    )?;
+    Ok(out)
+}
+
+/// Parameters for a kernel that reads up to three inputs broadcast to `out`.
+fn broadcast_params(out: &Shape, inputs: &[&Shape]) -> Result<Params> {
+    check_rank("broadcast", out.rank())?;
+    let mut params = Params::new().count(out.numel())?.count(out.rank())?.padded(out.dims())?;
+    for i in 0..3 {
+        let strides = inputs.get(i).map(|s| s.broadcast_strides(out)).unwrap_or_default();
+        params = params.padded(&strides)?;
+    }
+    Ok(params)
+}
+
+fn binary_code(a: &Tensor, b: &Tensor, code: u32, op: &'static str) -> Result<Tensor> {
+    a.expect_dtype(op, DType::F32)?;
+    b.expect_dtype(op, DType::F32)?;
+    let shape = Shape::broadcast(op, a.shape(), b.shape())?;
+    let params = broadcast_params(&shape, &[a.shape(), b.shape()])?;
+    let out = Tensor::empty(a.gpu(), shape, DType::F32)?;
+    a.gpu().dispatch(
+        BINARY,
+        &[("OP", code as f64)],
+        params.words(),
+        &[(1, out.buffer()), (2, a.buffer()), (3, b.buffer())],
+        Grid::covering(out.numel() as u64, WG),
+    )?;
+    Ok(out)
+}
+
+/// `op(a, b)` with numpy broadcasting.
+pub fn binary(a: &Tensor, b: &Tensor, op: BinaryOp) -> Result<Tensor> {
+    binary_code(a, b, op.code(), "binary")
+}
+
+/// 1.0 where `op(a, b)` holds, 0.0 elsewhere, with broadcasting.
+pub fn compare(a: &Tensor, b: &Tensor, op: CompareOp) -> Result<Tensor> {
+    binary_code(a, b, op.code(), "compare")
+}
+
+/// `on_true` where `condition` is non-zero, `on_false` elsewhere, all three broadcast together.
+pub fn where_(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result<Tensor> {
+    for t in [condition, on_true, on_false] {
+        t.expect_dtype("where", DType::F32)?;
+    }
+    let shape = Shape::broadcast("where", condition.shape(), on_true.shape())?;
+    let shape = Shape::broadcast("where", &shape, on_false.shape())?;
+    let params = broadcast_params(&shape, &[condition.shape(), on_true.shape(), on_false.shape()])?;
+    let out = Tensor::empty(condition.gpu(), shape, DType::F32)?;
+    condition.gpu().dispatch(
+        WHERE,
+        &[],
+        params.words(),
+        &[(1, out.buffer()), (2, condition.buffer()), (3, on_true.buffer()), (4, on_false.buffer())],
+        Grid::covering(out.numel() as u64, WG),
+    )?;
+    Ok(out)
+}
+
+/// Elementwise methods, so model code reads like the maths.
+impl Tensor {
+    /// self + other (broadcasting).
+    pub fn add(&self, other: &Tensor) -> Result<Tensor> {
+        binary(self, other, BinaryOp::Add)
+    }
+
+    /// self - other (broadcasting).
+    pub fn sub(&self, other: &Tensor) -> Result<Tensor> {
+        binary(self, other, BinaryOp::Sub)
+    }
+
+    /// self * other (broadcasting).
+    pub fn mul(&self, other: &Tensor) -> Result<Tensor> {
+        binary(self, other, BinaryOp::Mul)
+    }
+
+    /// self / other (broadcasting).
+    pub fn div(&self, other: &Tensor) -> Result<Tensor> {
+        binary(self, other, BinaryOp::Div)
+    }
+
+    /// self * mul + add for constants.
+    pub fn affine(&self, mul: f32, add: f32) -> Result<Tensor> {
+        unary(self, UnaryOp::Affine { mul, add })
+    }
+
+    /// self * factor.
+    pub fn scale(&self, factor: f32) -> Result<Tensor> {
+        self.affine(factor, 0.0)
+    }
+
+    /// An activation function of every element.
+    pub fn activate(&self, activation: Activation) -> Result<Tensor> {
+        unary(self, UnaryOp::Activation(activation))
+    }
+
+    /// e^self.
+    pub fn exp(&self) -> Result<Tensor> {
+        unary(self, UnaryOp::Exp)
+    }
+
+    /// -self.
+    pub fn neg(&self) -> Result<Tensor> {
+        unary(self, UnaryOp::Neg)
+    }
+
+    /// sqrt(self).
+    pub fn sqrt(&self) -> Result<Tensor> {
+        unary(self, UnaryOp::Sqrt)
+    }
+}

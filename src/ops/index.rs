@@ -1,0 +1,52 @@
+//! Gathers by u32 ids: embedding lookup, index-select along an axis, one-hot encoding.
+
+use super::params::Params;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Tensor};
+
+const INDEX_SELECT: Kernel = Kernel::new(Shader::Index, "index_select");
+const ONE_HOT: Kernel = Kernel::new(Shader::Index, "one_hot");
+
+/// Entries of `x` along `axis` picked by `ids` (u32, any shape, flattened); the axis is replaced
+/// by the ids' count. An id past the axis gives NaN entries.
+pub fn index_select(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> {
+    x.expect_dtype("index_select", DType::F32)?;
+    ids.expect_dtype("index_select", DType::U32)?;
+    let axis = x.shape().axis("index_select", axis)?;
+    let outer: usize = x.dims()[..axis].iter().product();
+    let inner: usize = x.dims()[axis + 1..].iter().product();
+    let mut dims = x.dims().to_vec();
+    dims[axis] = ids.numel();
+    let out = Tensor::empty(x.gpu(), dims, DType::F32)?;
+    let params = Params::new().counts(&[outer, x.dims()[axis], inner, ids.numel()])?;
+    x.gpu().dispatch(
+        INDEX_SELECT,
+        &[],
+        params.words(),
+        &[(1, out.buffer()), (2, x.buffer()), (3, ids.buffer())],
+        Grid::covering(out.numel() as u64, 256),
+    )?;
+    Ok(out)
+}
+
+/// Rows of `table` [V, D] for each id: output is the ids' shape + [D].
+pub fn embedding(table: &Tensor, ids: &Tensor) -> Result<Tensor> {
+    if table.rank() != 2 {
+        return Err(Error::InvalidArgument { op: "embedding", why: format!("the table must be [V, D], got {}", table.shape()) });
+    }
+    let rows = index_select(table, 0, ids)?;
+    let mut dims = ids.dims().to_vec();
+    dims.push(table.dims()[1]);
+    rows.reshape(dims)
+}
+
+/// 1.0 at each id's class and 0.0 elsewhere: ids' shape + [classes].
+pub fn one_hot(ids: &Tensor, classes: usize) -> Result<Tensor> {
+    ids.expect_dtype("one_hot", DType::U32)?;
+    let mut dims = ids.dims().to_vec();
+    dims.push(classes);
+    let out = Tensor::empty(ids.gpu(), dims, DType::F32)?;
+    let params = Params::new().counts(&[ids.numel(), classes])?;
+    ids.gpu().dispatch(ONE_HOT, &[], params.words(), &[(1, out.buffer()), (3, ids.buffer())], Grid::covering(out.numel() as u64, 256))?;
+    Ok(out)
+}

@@ -1,0 +1,199 @@
+//! Batched matrix multiply with transposed operands and a fused bias + activation epilogue.
+
+use super::activation::Activation;
+use super::layout::broadcast_to;
+use super::params::Params;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Shape, Tensor};
+
+const MATMUL_STRIDED: Kernel = Kernel::new(Shader::Matmul, "matmul_strided");
+const MATMUL_NT_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nt_vec4");
+const MATMUL_NN_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nn_vec4");
+/// Threads per workgroup along N and M; each thread computes a 4x4 block.
+const WG_X: usize = 16;
+const WG_Y: usize = 16;
+
+/// Options of [`matmul_with`].
+#[derive(Debug, Clone, Copy)]
+pub struct MatmulOptions<'a> {
+    /// Use the last two axes of `a` swapped (a^T).
+    pub transpose_a: bool,
+    /// Use the last two axes of `b` swapped (b^T), e.g. a Linear weight stored [out, in].
+    pub transpose_b: bool,
+    /// Factor on the product (default 1).
+    pub alpha: f32,
+    /// Added to every row of the result; length N.
+    pub bias: Option<&'a Tensor>,
+    /// Applied last.
+    pub activation: Activation,
+}
+
+impl Default for MatmulOptions<'_> {
+    fn default() -> Self {
+        Self { transpose_a: false, transpose_b: false, alpha: 1.0, bias: None, activation: Activation::Identity }
+    }
+}
+
+/// How one operand is read: element (row, col) of batch (outer, inner) lives at
+/// `outer * batch_strides[0] + inner * batch_strides[1] + row * row_stride + col * col_stride`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OperandLayout {
+    /// Elements between consecutive rows.
+    pub row_stride: usize,
+    /// Elements between consecutive columns.
+    pub col_stride: usize,
+    /// Elements between consecutive (outer, inner) batch entries.
+    pub batch_strides: [usize; 2],
+}
+
+/// A batched product over strided views: `batch = [outer, inner]`, A is M x K and B is K x N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StridedProduct {
+    /// Outer and inner batch counts.
+    pub batch: [usize; 2],
+    /// Rows of A and C.
+    pub m: usize,
+    /// Columns of B and C.
+    pub n: usize,
+    /// The contracted dimension.
+    pub k: usize,
+    /// How A is read.
+    pub a: OperandLayout,
+    /// How B is read.
+    pub b: OperandLayout,
+}
+
+impl StridedProduct {
+    fn kernel(&self) -> Kernel {
+        let aligned = |v: usize| v % 4 == 0;
+        let batch_aligned = self.a.batch_strides.iter().chain(&self.b.batch_strides).all(|&s| aligned(s));
+        let a_rows_k = self.a.col_stride == 1 && aligned(self.a.row_stride);
+        if aligned(self.k) && batch_aligned && a_rows_k {
+            if self.b.row_stride == 1 && aligned(self.b.col_stride) {
+                return MATMUL_NT_VEC4;
+            }
+            if self.b.col_stride == 1 && aligned(self.b.row_stride) && aligned(self.n) {
+                return MATMUL_NN_VEC4;
+            }
+        }
+        MATMUL_STRIDED
+    }
+}
+
+/// C [outer * inner, M, N] = act(alpha * A @ B + bias) over strided views of `a` and `b`'s buffers.
+/// The entry point for callers that already know their layout (attention heads, convolution
+/// backward); [`matmul_with`] derives the layout from shapes.
+pub fn strided_matmul(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &MatmulOptions<'_>) -> Result<Tensor> {
+    a.expect_dtype("matmul", DType::F32)?;
+    b.expect_dtype("matmul", DType::F32)?;
+    let StridedProduct { batch, m, n, k, a: la, b: lb } = *product;
+    if let Some(bias) = options.bias {
+        if bias.numel() != n {
+            return Err(Error::ShapeMismatch {
+                op: "matmul bias",
+                lhs: bias.shape().clone(),
+                rhs: Shape::new([n]),
+                why: "the bias needs one value per output column".into(),
+            });
+        }
+    }
+    let batches = batch[0] * batch[1];
+    let out = Tensor::empty(a.gpu(), [batches, m, n], DType::F32)?;
+    if batches == 0 || m == 0 || n == 0 {
+        return Ok(out);
+    }
+    let params = Params::new()
+        .counts(&[m, n, k, batch[1].max(1)])?
+        .counts(&[la.row_stride, la.col_stride, la.batch_strides[0], la.batch_strides[1]])?
+        .counts(&[lb.row_stride, lb.col_stride, lb.batch_strides[0], lb.batch_strides[1]])?
+        .float(options.alpha);
+    let kernel = product.kernel();
+    let (a_slot, b_slot) = if kernel == MATMUL_STRIDED { (2, 3) } else { (5, 6) };
+    // The kernel never reads binding 4 without BIAS, but its layout still has the slot.
+    let bias = options.bias.unwrap_or(a);
+    let bindings = [(1, out.buffer()), (a_slot, a.buffer()), (b_slot, b.buffer()), (4, bias.buffer())];
+    let grid = Grid::Dims([
+        n.div_ceil(4 * WG_X) as u32,
+        m.div_ceil(4 * WG_Y) as u32,
+        u32::try_from(batches).unwrap_or(u32::MAX),
+    ]);
+    let constants = [
+        ("WG_X", WG_X as f64),
+        ("WG_Y", WG_Y as f64),
+        ("ACT", options.activation.code() as f64),
+        ("BIAS", if options.bias.is_some() { 1.0 } else { 0.0 }),
+    ];
+    a.gpu().dispatch(kernel, &constants, params.words(), &bindings, grid)?;
+    Ok(out)
+}
+
+/// a @ b over the last two axes, with leading batch axes broadcast (numpy's matmul rules).
+pub fn matmul(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    matmul_with(a, b, &MatmulOptions::default())
+}
+
+/// [`matmul`] with transposes, scaling, bias and activation.
+pub fn matmul_with(a: &Tensor, b: &Tensor, options: &MatmulOptions<'_>) -> Result<Tensor> {
+    if a.rank() < 2 || b.rank() < 2 {
+        return Err(Error::ShapeMismatch {
+            op: "matmul",
+            lhs: a.shape().clone(),
+            rhs: b.shape().clone(),
+            why: "both operands need at least two axes".into(),
+        });
+    }
+    let (ar, ac) = (a.dims()[a.rank() - 2], a.dims()[a.rank() - 1]);
+    let (br, bc) = (b.dims()[b.rank() - 2], b.dims()[b.rank() - 1]);
+    let (m, k) = if options.transpose_a { (ac, ar) } else { (ar, ac) };
+    let (kb, n) = if options.transpose_b { (bc, br) } else { (br, bc) };
+    if k != kb {
+        return Err(Error::ShapeMismatch {
+            op: "matmul",
+            lhs: a.shape().clone(),
+            rhs: b.shape().clone(),
+            why: format!(
+                "the contracted dimensions differ: {k} against {kb} (transpose_a {}, transpose_b {})",
+                options.transpose_a, options.transpose_b
+            ),
+        });
+    }
+    let a_batch = Shape::new(&a.dims()[..a.rank() - 2]);
+    let b_batch = Shape::new(&b.dims()[..b.rank() - 2]);
+    let batch = Shape::broadcast("matmul", &a_batch, &b_batch).map_err(|_| Error::ShapeMismatch {
+        op: "matmul",
+        lhs: a.shape().clone(),
+        rhs: b.shape().clone(),
+        why: "the batch axes do not broadcast".into(),
+    })?;
+    let a = batched_operand(a, &a_batch, &batch)?;
+    let b = batched_operand(b, &b_batch, &batch)?;
+    let layout = |rows: usize, cols: usize, transpose: bool, batched: bool| {
+        let (row_stride, col_stride) = if transpose { (1, cols) } else { (cols, 1) };
+        OperandLayout { row_stride, col_stride, batch_strides: [0, if batched { rows * cols } else { 0 }] }
+    };
+    let a_layout = layout(ar, ac, options.transpose_a, a.1);
+    let b_layout = layout(br, bc, options.transpose_b, b.1);
+    let product = StridedProduct { batch: [1, batch.numel()], m, n, k, a: a_layout, b: b_layout };
+    let out = strided_matmul(&a.0, &b.0, &product, options)?;
+    let mut dims = batch.dims().to_vec();
+    dims.extend([m, n]);
+    out.reshape(dims)
+}
+
+/// The operand, materialised when it is only partly broadcast, and whether it has a batch stride.
+fn batched_operand(t: &Tensor, own: &Shape, batch: &Shape) -> Result<(Tensor, bool)> {
+    if own.numel() == 1 {
+        return Ok((t.clone(), false));
+    }
+    if own.numel() == batch.numel() {
+        return Ok((t.clone(), true));
+    }
+    let mut dims = batch.dims().to_vec();
+    dims.extend_from_slice(&t.dims()[t.rank() - 2..]);
+    Ok((broadcast_to(t, dims)?, true))
+}
+
+/// x @ weight^T + bias with weight stored [out, in] as PyTorch's Linear keeps it.
+pub fn linear(x: &Tensor, weight: &Tensor, bias: Option<&Tensor>, activation: Activation) -> Result<Tensor> {
+    matmul_with(x, weight, &MatmulOptions { transpose_b: true, bias, activation, ..Default::default() })
+}

@@ -1,0 +1,19 @@
+//! The kernels' typed fronts, one file per op family; each shader lives in `shaders/` and its
+//! plain-Rust twin in [`crate::reference`].
+
+pub mod activation;
+pub mod attention;
+pub mod conv;
+pub mod elementwise;
+pub mod index;
+pub mod layout;
+pub mod matmul;
+pub mod norm;
+mod params;
+pub mod random;
+pub mod reduce;
+pub mod resample;
+pub mod softmax;
+
+pub use activation::Activation;
+pub use params::MAX_RANK;

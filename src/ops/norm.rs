@@ -1,0 +1,90 @@
+//! Group norm and layer norm with an optional per-channel affine.
+
+use super::params::Params;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Shape, Tensor};
+
+const NORMALIZE_GROUPS: Kernel = Kernel::new(Shader::Norm, "normalize_groups");
+
+/// The per-channel scale (gamma) and shift (beta).
+#[derive(Debug, Clone, Copy)]
+pub struct Affine<'a> {
+    /// Scale, one per channel.
+    pub weight: &'a Tensor,
+    /// Shift, one per channel.
+    pub bias: &'a Tensor,
+}
+
+fn check_affine(op: &'static str, affine: Option<Affine<'_>>, channels: usize) -> Result<()> {
+    if let Some(affine) = affine {
+        for t in [affine.weight, affine.bias] {
+            if t.numel() != channels {
+                return Err(Error::ShapeMismatch {
+                    op,
+                    lhs: t.shape().clone(),
+                    rhs: Shape::new([channels]),
+                    why: "the affine parameters need one value per channel".into(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+struct Groups {
+    count: usize,
+    channels_per_group: usize,
+    spatial: usize,
+    groups_per_sample: usize,
+}
+
+fn normalize(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    let params = Params::new()
+        .counts(&[groups.count, groups.channels_per_group, groups.spatial, groups.groups_per_sample])?
+        .float(eps);
+    // Without AFFINE the kernel never reads bindings 3 and 4, but its layout still has the slots.
+    let (weight, bias) = affine.map_or((x, x), |a| (a.weight, a.bias));
+    let bindings = [(1, out.buffer()), (2, x.buffer()), (3, weight.buffer()), (4, bias.buffer())];
+    x.gpu().dispatch(
+        NORMALIZE_GROUPS,
+        &[("AFFINE", if affine.is_some() { 1.0 } else { 0.0 })],
+        params.words(),
+        &bindings,
+        Grid::Linear(groups.count as u64),
+    )?;
+    Ok(out)
+}
+
+/// Group norm of x [N, C, ...] with `groups` groups of channels (torch.nn.GroupNorm).
+pub fn group_norm(x: &Tensor, groups: usize, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
+    x.expect_dtype("group_norm", DType::F32)?;
+    if x.rank() < 2 || groups == 0 || x.dims()[1] % groups != 0 {
+        return Err(Error::InvalidArgument {
+            op: "group_norm",
+            why: format!("needs [N, C, ...] with C divisible by {groups} groups, got {}", x.shape()),
+        });
+    }
+    let channels = x.dims()[1];
+    check_affine("group_norm", affine, channels)?;
+    let spatial: usize = x.dims()[2..].iter().product();
+    let groups = Groups {
+        count: x.dims()[0] * groups,
+        channels_per_group: channels / groups,
+        spatial,
+        groups_per_sample: groups,
+    };
+    normalize(x, groups, eps, affine)
+}
+
+/// Layer norm over the last axis (torch.nn.LayerNorm with one normalised dimension).
+pub fn layer_norm(x: &Tensor, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
+    x.expect_dtype("layer_norm", DType::F32)?;
+    let width = *x.dims().last().ok_or(Error::InvalidArgument {
+        op: "layer_norm",
+        why: "a scalar has no last axis to normalise".into(),
+    })?;
+    check_affine("layer_norm", affine, width)?;
+    let rows = x.numel() / width.max(1);
+    normalize(x, Groups { count: rows, channels_per_group: width, spatial: 1, groups_per_sample: 1 }, eps, affine)
+}

@@ -1,0 +1,109 @@
+//! Reductions along one axis: sum, mean, max, min, variance, argmax.
+
+use super::params::Params;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Result, Tensor};
+
+const REDUCE_ROWS: Kernel = Kernel::new(Shader::Reduce, "reduce_rows");
+const REDUCE_STRIDED: Kernel = Kernel::new(Shader::Reduce, "reduce_strided");
+const ARGMAX_ROWS: Kernel = Kernel::new(Shader::Reduce, "argmax_rows");
+const ARGMAX_STRIDED: Kernel = Kernel::new(Shader::Reduce, "argmax_strided");
+const WG: u64 = 256;
+
+/// What to reduce an axis to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReduceOp {
+    /// The sum.
+    Sum,
+    /// The mean.
+    Mean,
+    /// The largest element.
+    Max,
+    /// The smallest element.
+    Min,
+    /// sum((x - mean)^2) / (n - correction): 0 for the population variance (normalisation
+    /// layers), 1 for the unbiased estimate (torch.var's default).
+    Variance {
+        /// Subtracted from the count in the denominator.
+        correction: f32,
+    },
+}
+
+impl ReduceOp {
+    fn code(self) -> (u32, f32) {
+        match self {
+            ReduceOp::Sum => (0, 0.0),
+            ReduceOp::Mean => (1, 0.0),
+            ReduceOp::Max => (2, 0.0),
+            ReduceOp::Min => (3, 0.0),
+            ReduceOp::Variance { correction } => (4, correction),
+        }
+    }
+}
+
+/// The tensor as [outer, len, inner] around `axis`, and the reduced shape.
+fn split_at_axis(x: &Tensor, axis: isize, keep_dim: bool, op: &'static str) -> Result<(usize, usize, usize, Vec<usize>)> {
+    let axis = x.shape().axis(op, axis)?;
+    let dims = x.dims();
+    let outer: usize = dims[..axis].iter().product();
+    let inner: usize = dims[axis + 1..].iter().product();
+    let mut out_dims = dims.to_vec();
+    if keep_dim {
+        out_dims[axis] = 1;
+    } else {
+        out_dims.remove(axis);
+    }
+    Ok((outer, dims[axis], inner, out_dims))
+}
+
+/// Reduces `axis` (negative counts from the end); `keep_dim` leaves it as size 1.
+pub fn reduce(x: &Tensor, op: ReduceOp, axis: isize, keep_dim: bool) -> Result<Tensor> {
+    x.expect_dtype("reduce", DType::F32)?;
+    let (outer, len, inner, out_dims) = split_at_axis(x, axis, keep_dim, "reduce")?;
+    let (code, correction) = op.code();
+    let out = Tensor::empty(x.gpu(), out_dims, DType::F32)?;
+    let constants = [("OP", code as f64)];
+    let bindings = [(1, out.buffer()), (2, x.buffer())];
+    if inner == 1 {
+        let params = Params::new().counts(&[outer, len])?.float(correction);
+        x.gpu().dispatch(REDUCE_ROWS, &constants, params.words(), &bindings, Grid::Linear(outer as u64))?;
+    } else {
+        let params = Params::new().counts(&[outer * inner, len, inner])?.float(correction);
+        x.gpu().dispatch(REDUCE_STRIDED, &constants, params.words(), &bindings, Grid::covering((outer * inner) as u64, WG))?;
+    }
+    Ok(out)
+}
+
+/// The index of the largest element along `axis` (the first one on ties), as u32.
+pub fn argmax(x: &Tensor, axis: isize, keep_dim: bool) -> Result<Tensor> {
+    x.expect_dtype("argmax", DType::F32)?;
+    let (outer, len, inner, out_dims) = split_at_axis(x, axis, keep_dim, "argmax")?;
+    let out = Tensor::empty(x.gpu(), out_dims, DType::U32)?;
+    let bindings = [(2, x.buffer()), (3, out.buffer())];
+    if inner == 1 {
+        let params = Params::new().counts(&[outer, len])?;
+        x.gpu().dispatch(ARGMAX_ROWS, &[("OP", 5.0)], params.words(), &bindings, Grid::Linear(outer as u64))?;
+    } else {
+        let params = Params::new().counts(&[outer * inner, len, inner])?;
+        x.gpu().dispatch(ARGMAX_STRIDED, &[("OP", 5.0)], params.words(), &bindings, Grid::covering((outer * inner) as u64, WG))?;
+    }
+    Ok(out)
+}
+
+/// Reduction methods.
+impl Tensor {
+    /// Sum over `axis`.
+    pub fn sum(&self, axis: isize, keep_dim: bool) -> Result<Tensor> {
+        reduce(self, ReduceOp::Sum, axis, keep_dim)
+    }
+
+    /// Mean over `axis`.
+    pub fn mean(&self, axis: isize, keep_dim: bool) -> Result<Tensor> {
+        reduce(self, ReduceOp::Mean, axis, keep_dim)
+    }
+
+    /// Sum of every element, as a one-element tensor.
+    pub fn sum_all(&self) -> Result<Tensor> {
+        self.reshape([self.numel()])?.sum(0, false)
+    }
+}

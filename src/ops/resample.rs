@@ -1,0 +1,74 @@
+//! Nearest upsampling and 2-D pooling of NCHW tensors.
+
+use super::params::Params;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Tensor};
+
+const UPSAMPLE_NEAREST: Kernel = Kernel::new(Shader::Resample, "upsample_nearest");
+const POOL2D: Kernel = Kernel::new(Shader::Resample, "pool2d");
+
+fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
+    x.expect_dtype(op, DType::F32)?;
+    match x.dims() {
+        &[n, c, h, w] => Ok([n, c, h, w]),
+        _ => Err(Error::InvalidArgument { op, why: format!("needs an [N, C, H, W] tensor, got {}", x.shape()) }),
+    }
+}
+
+/// Each pixel repeated `factor` x `factor` times (the U-Net's Upsample2D uses 2).
+pub fn upsample_nearest(x: &Tensor, factor: usize) -> Result<Tensor> {
+    let [n, c, h, w] = expect_nchw("upsample_nearest", x)?;
+    if factor == 0 {
+        return Err(Error::InvalidArgument { op: "upsample_nearest", why: "the factor must be at least 1".into() });
+    }
+    let out = Tensor::empty(x.gpu(), [n, c, h * factor, w * factor], DType::F32)?;
+    let params = Params::new().counts(&[n * c, h, w, factor])?;
+    x.gpu().dispatch(UPSAMPLE_NEAREST, &[], params.words(), &[(1, out.buffer()), (2, x.buffer())], Grid::covering(out.numel() as u64, 256))?;
+    Ok(out)
+}
+
+/// Which statistic a pooling window takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PoolKind {
+    /// The mean over the window, padding counted as zeros.
+    Average,
+    /// The largest element in the window (padding ignored).
+    Max,
+}
+
+/// Window, stride and padding of a pooling, as (height, width).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pool2dOptions {
+    /// Window size.
+    pub kernel: (usize, usize),
+    /// Step between windows.
+    pub stride: (usize, usize),
+    /// Padding on each side; at most half the window.
+    pub padding: (usize, usize),
+}
+
+/// 2-D pooling (torch's avg_pool2d / max_pool2d, floor mode).
+pub fn pool2d(x: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<Tensor> {
+    let [n, c, h, w] = expect_nchw("pool2d", x)?;
+    let Pool2dOptions { kernel: k, stride: s, padding: p } = *options;
+    let valid = k.0 > 0 && k.1 > 0 && s.0 > 0 && s.1 > 0 && 2 * p.0 <= k.0 && 2 * p.1 <= k.1
+        && h + 2 * p.0 >= k.0 && w + 2 * p.1 >= k.1;
+    if !valid {
+        return Err(Error::InvalidArgument {
+            op: "pool2d",
+            why: format!("window {k:?}, stride {s:?}, padding {p:?} do not fit a {h}x{w} input (padding at most half the window)"),
+        });
+    }
+    let ho = (h + 2 * p.0 - k.0) / s.0 + 1;
+    let wo = (w + 2 * p.1 - k.1) / s.1 + 1;
+    let out = Tensor::empty(x.gpu(), [n, c, ho, wo], DType::F32)?;
+    let params = Params::new().counts(&[n * c, h, w, ho, wo, k.0, k.1, s.0, s.1, p.0, p.1])?;
+    x.gpu().dispatch(
+        POOL2D,
+        &[("MAX_POOL", if kind == PoolKind::Max { 1.0 } else { 0.0 })],
+        params.words(),
+        &[(1, out.buffer()), (2, x.buffer())],
+        Grid::covering(out.numel() as u64, 256),
+    )?;
+    Ok(out)
+}

@@ -1,0 +1,36 @@
+//! Softmax and log-softmax along the last axis.
+
+use super::params::Params;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Tensor};
+
+const SOFTMAX_ROWS: Kernel = Kernel::new(Shader::Softmax, "softmax_rows");
+
+fn softmax_kind(x: &Tensor, log: bool) -> Result<Tensor> {
+    x.expect_dtype("softmax", DType::F32)?;
+    let len = *x.dims().last().ok_or(Error::InvalidArgument {
+        op: "softmax",
+        why: "a scalar has no last axis to normalise".into(),
+    })?;
+    let rows = x.numel() / len.max(1);
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    let params = Params::new().counts(&[rows, len])?;
+    x.gpu().dispatch(
+        SOFTMAX_ROWS,
+        &[("LOG", if log { 1.0 } else { 0.0 })],
+        params.words(),
+        &[(1, out.buffer()), (2, x.buffer())],
+        Grid::Linear(rows as u64),
+    )?;
+    Ok(out)
+}
+
+/// exp(x - max) / sum(exp(x - max)) along the last axis.
+pub fn softmax(x: &Tensor) -> Result<Tensor> {
+    softmax_kind(x, false)
+}
+
+/// x - max - log(sum(exp(x - max))) along the last axis.
+pub fn log_softmax(x: &Tensor) -> Result<Tensor> {
+    softmax_kind(x, true)
+}

@@ -1,0 +1,19 @@
+//! Plain-Rust implementations of every kernel, written for clarity rather than speed: the ground
+//! truth the WGSL kernels are tested against, and the CPU side of the benches' comparisons.
+//! Tensors here are row-major `&[f32]` with their dimensions passed beside them.
+
+pub mod attention;
+pub mod conv;
+pub mod elementwise;
+pub mod index;
+pub mod layout;
+pub mod matmul;
+pub mod norm;
+pub mod random;
+pub mod reduce;
+pub mod resample;
+
+/// Row-major strides of `dims`.
+pub fn strides(dims: &[usize]) -> Vec<usize> {
+    crate::Shape::new(dims).strides()
+}

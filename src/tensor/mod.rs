@@ -1,0 +1,181 @@
+//! Tensors: a shape, an element type and a pooled GPU buffer. Row-major and contiguous; reshape
+//! is a view, every other change of layout is a copy kernel (see [`crate::ops::layout`]).
+
+mod shape;
+mod storage;
+
+use std::sync::Arc;
+
+pub use shape::Shape;
+use storage::Storage;
+
+use crate::{Error, Gpu, Result};
+
+/// Element types a tensor can hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum DType {
+    /// 32-bit float: every activation and weight.
+    F32,
+    /// 32-bit unsigned integer: token ids, indices, argmax results.
+    U32,
+}
+
+impl DType {
+    /// Bytes per element.
+    pub fn size(self) -> usize {
+        4
+    }
+}
+
+/// A shaped GPU buffer. Cloning shares the buffer; dropping the last clone returns it to the pool.
+#[derive(Clone)]
+pub struct Tensor {
+    shape: Shape,
+    dtype: DType,
+    storage: Arc<Storage>,
+}
+
+impl std::fmt::Debug for Tensor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Tensor({:?}, {})", self.dtype, self.shape)
+    }
+}
+
+impl Tensor {
+    /// An uninitialised tensor for a kernel to write.
+    pub fn empty(gpu: &Gpu, shape: impl Into<Shape>, dtype: DType) -> Result<Self> {
+        let shape = shape.into();
+        let bytes = Self::checked_bytes(gpu, &shape, dtype)?;
+        Ok(Self { storage: Arc::new(Storage::new(gpu, bytes)), shape, dtype })
+    }
+
+    /// Uploads f32 data; `data.len()` must equal the shape's element count.
+    pub fn from_f32(gpu: &Gpu, data: &[f32], shape: impl Into<Shape>) -> Result<Self> {
+        Self::upload(gpu, bytemuck::cast_slice(data), data.len(), shape.into(), DType::F32)
+    }
+
+    /// Uploads u32 data (ids, indices).
+    pub fn from_u32(gpu: &Gpu, data: &[u32], shape: impl Into<Shape>) -> Result<Self> {
+        Self::upload(gpu, bytemuck::cast_slice(data), data.len(), shape.into(), DType::U32)
+    }
+
+    /// A tensor of zeros.
+    pub fn zeros(gpu: &Gpu, shape: impl Into<Shape>, dtype: DType) -> Result<Self> {
+        let tensor = Self::empty(gpu, shape, dtype)?;
+        let buffer = tensor.buffer();
+        gpu.record(|encoder| encoder.clear_buffer(buffer, 0, None));
+        Ok(tensor)
+    }
+
+    fn upload(gpu: &Gpu, bytes: &[u8], len: usize, shape: Shape, dtype: DType) -> Result<Self> {
+        if len != shape.numel() {
+            return Err(Error::ShapeMismatch {
+                op: "upload",
+                lhs: Shape::new([len]),
+                rhs: shape,
+                why: "the data's length must equal the shape's element count".into(),
+            });
+        }
+        Self::checked_bytes(gpu, &shape, dtype)?;
+        Ok(Self { storage: Arc::new(Storage::with_data(gpu, bytes)?), shape, dtype })
+    }
+
+    fn checked_bytes(gpu: &Gpu, shape: &Shape, dtype: DType) -> Result<u64> {
+        let bytes = (shape.numel() * dtype.size()) as u64;
+        let limit = gpu.limits().max_storage_buffer_binding_size as u64;
+        if bytes > limit {
+            return Err(Error::TooLarge { what: format!("a tensor of shape {shape}"), bytes, limit });
+        }
+        Ok(bytes)
+    }
+
+    /// Reads the tensor back as f32 (runs all recorded work first).
+    pub fn to_vec_f32(&self) -> Result<Vec<f32>> {
+        self.expect_dtype("to_vec_f32", DType::F32)?;
+        Ok(bytemuck::cast_slice(&self.read_bytes()?).to_vec())
+    }
+
+    /// Reads the tensor back as u32.
+    pub fn to_vec_u32(&self) -> Result<Vec<u32>> {
+        self.expect_dtype("to_vec_u32", DType::U32)?;
+        Ok(bytemuck::cast_slice(&self.read_bytes()?).to_vec())
+    }
+
+    /// Reads a one-element f32 tensor.
+    pub fn to_scalar(&self) -> Result<f32> {
+        if self.numel() != 1 {
+            return Err(Error::InvalidArgument {
+                op: "to_scalar",
+                why: format!("the tensor has shape {}, not one element", self.shape),
+            });
+        }
+        Ok(self.to_vec_f32()?[0])
+    }
+
+    fn read_bytes(&self) -> Result<Vec<u8>> {
+        let bytes = (self.numel() * self.dtype.size()) as u64;
+        self.storage.gpu().read_buffer(self.buffer(), bytes)
+    }
+
+    /// The same data under another shape with the same element count.
+    pub fn reshape(&self, shape: impl Into<Shape>) -> Result<Self> {
+        let shape = shape.into();
+        if shape.numel() != self.numel() {
+            return Err(Error::ShapeMismatch {
+                op: "reshape",
+                lhs: self.shape.clone(),
+                rhs: shape,
+                why: "a reshape keeps the element count".into(),
+            });
+        }
+        Ok(Self { shape, dtype: self.dtype, storage: self.storage.clone() })
+    }
+
+    /// Errors unless the tensor holds `dtype`.
+    pub fn expect_dtype(&self, op: &'static str, dtype: DType) -> Result<()> {
+        if self.dtype != dtype {
+            return Err(Error::DType { op, expected: dtype, got: self.dtype });
+        }
+        Ok(())
+    }
+
+    /// The shape.
+    pub fn shape(&self) -> &Shape {
+        &self.shape
+    }
+
+    /// The dimensions.
+    pub fn dims(&self) -> &[usize] {
+        self.shape.dims()
+    }
+
+    /// Number of elements.
+    pub fn numel(&self) -> usize {
+        self.shape.numel()
+    }
+
+    /// Number of dimensions.
+    pub fn rank(&self) -> usize {
+        self.shape.rank()
+    }
+
+    /// The element type.
+    pub fn dtype(&self) -> DType {
+        self.dtype
+    }
+
+    /// The context the tensor lives on.
+    pub fn gpu(&self) -> &Gpu {
+        self.storage.gpu()
+    }
+
+    /// The buffer, for kernels. It may be larger than the tensor (pool size classes).
+    pub fn buffer(&self) -> &wgpu::Buffer {
+        self.storage.buffer()
+    }
+
+    /// Whether two tensors share one buffer.
+    pub fn same_storage(&self, other: &Tensor) -> bool {
+        Arc::ptr_eq(&self.storage, &other.storage)
+    }
+}
