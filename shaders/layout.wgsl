@@ -20,17 +20,17 @@ fn strided_copy(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     if (i >= params[0]) { return; }
     let rank = params[1];
     var rest = i;
-    var from = params[2];
-    var to = params[3];
+    var src_at = params[2];
+    var dst_at = params[3];
     for (var d = 0u; d < rank; d++) {
         let axis = rank - 1u - d;
         let dim = params[4u + axis];
         let coord = rest % dim;
         rest = rest / dim;
-        from += coord * params[4u + MAX_RANK + axis];
-        to += coord * params[4u + 2u * MAX_RANK + axis];
+        src_at += coord * params[4u + MAX_RANK + axis];
+        dst_at += coord * params[4u + 2u * MAX_RANK + axis];
     }
-    dst[to] = src[from];
+    dst[dst_at] = src[src_at];
 }
 
 // params: [n, value bits]

@@ -1,0 +1,94 @@
+//! Fused and materialised attention against the reference, in both head layouts, with masks.
+
+use lfvoid::ops::attention::{attention_fused, attention_materialised, causal_mask, AttentionInput, HeadLayout, Heads};
+use lfvoid::reference;
+use lfvoid::Tensor;
+use proptest::prelude::*;
+
+use crate::common::{assert_close, data, gpu, tensor};
+
+/// Softmax weights sum to 1 and values lie in [-1, 1]; the logits' f32 dot products carry
+/// ~2e-6 sqrt(D) error into exp, so 5e-6 absolute on outputs and probabilities.
+const ATOL: f32 = 5e-6;
+
+/// Reference data [B*H, L, D] rearranged to [B, L, H, D].
+fn to_blhd(x: &[f32], b: usize, h: usize, l: usize, d: usize) -> Vec<f32> {
+    reference::layout::permute(x, &[b, h, l, d], &[0, 2, 1, 3])
+}
+
+fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd: bool) {
+    let (q, k, v) = (data(b * h * lq * d, 1), data(b * h * lk * d, 2), data(b * h * lk * d, 3));
+    // Large negative entries mask keys; key 0 stays visible so no row is fully masked (a fully
+    // masked row's logits all round to -1e9 in f32, which the f64 reference would not see).
+    let mask: Vec<f32> = data(lq * lk, 4).iter().enumerate().map(|(i, m)| if *m > 0.6 && i % lk != 0 { -1e9 } else { *m }).collect();
+    let full_mask: Vec<f32> = (0..b * h).flat_map(|_| mask.clone()).collect();
+    let scale = 1.0 / (d as f32).sqrt();
+    let (want, want_probs) = reference::attention::attention(&q, &k, &v, b * h, lq, lk, d, scale, masked.then_some(&full_mask[..]));
+    let upload = |x: &[f32], l: usize| -> (Tensor, HeadLayout) {
+        if blhd {
+            (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]), HeadLayout::blhd(h, l, d))
+        } else {
+            (tensor(x, &[b, h, l, d]), HeadLayout::bhld(h, l, d))
+        }
+    };
+    let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
+    let mask_tensor = tensor(&mask, &[lq, lk]);
+    let input = AttentionInput {
+        batch: b,
+        heads: h,
+        head_dim: d,
+        query: Heads { tensor: &qt, layout: ql, len: lq },
+        key: Heads { tensor: &kt, layout: kl, len: lk },
+        value: Heads { tensor: &vt, layout: vl, len: lk },
+        scale,
+        mask: masked.then_some(&mask_tensor),
+        causal: false,
+    };
+    let what = format!("b{b} h{h} lq{lq} lk{lk} d{d} mask={masked} blhd={blhd}");
+    let fused = attention_fused(&input).unwrap();
+    assert_eq!(fused.dims(), &[b, h, lq, d]);
+    assert_close(&format!("fused {what}"), &fused.to_vec_f32().unwrap(), &want, 0.0, ATOL);
+    let (out, probs) = attention_materialised(&input).unwrap();
+    assert_eq!(probs.dims(), &[b, h, lq, lk]);
+    assert_close(&format!("materialised {what}"), &out.to_vec_f32().unwrap(), &want, 0.0, ATOL);
+    assert_close(&format!("probabilities {what}"), &probs.to_vec_f32().unwrap(), &want_probs, 0.0, ATOL);
+}
+
+#[test]
+fn awkward_shapes_and_layouts() {
+    for blhd in [false, true] {
+        check(1, 1, 1, 1, 1, false, blhd);
+        check(2, 8, 17, 77, 40, true, blhd);
+        check(1, 3, 77, 77, 64, false, blhd);
+        check(7, 2, 5, 3, 3, true, blhd);
+        check(1, 1, 300, 1000, 8, false, blhd);
+    }
+}
+
+#[test]
+fn causal_masking_matches_an_explicit_mask() {
+    let (h, l, d) = (3, 19, 16);
+    let (q, k, v) = (data(h * l * d, 5), data(h * l * d, 6), data(h * l * d, 7));
+    let layout = HeadLayout::bhld(h, l, d);
+    let (qt, kt, vt) = (tensor(&q, &[1, h, l, d]), tensor(&k, &[1, h, l, d]), tensor(&v, &[1, h, l, d]));
+    let mask = causal_mask(gpu(), l, l).unwrap();
+    let heads = |t| Heads { tensor: t, layout, len: l };
+    let mut input = AttentionInput { batch: 1, heads: h, head_dim: d, query: heads(&qt), key: heads(&kt), value: heads(&vt), scale: 0.25, mask: None, causal: true };
+    let causal_fused = attention_fused(&input).unwrap().to_vec_f32().unwrap();
+    let (causal_materialised, _) = attention_materialised(&input).unwrap();
+    input.causal = false;
+    input.mask = Some(&mask);
+    let full_mask: Vec<f32> = (0..h).flat_map(|_| mask.to_vec_f32().unwrap()).collect();
+    let (want, _) = reference::attention::attention(&q, &k, &v, h, l, l, d, 0.25, Some(&full_mask));
+    assert_close("causal fused", &causal_fused, &want, 0.0, ATOL);
+    assert_close("causal materialised", &causal_materialised.to_vec_f32().unwrap(), &want, 0.0, ATOL);
+    assert_close("explicit mask", &attention_fused(&input).unwrap().to_vec_f32().unwrap(), &want, 0.0, ATOL);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+    #[test]
+    fn random_shapes(b in 1usize..3, h in 1usize..5, lq in 1usize..90, lk in 1usize..90, d in 1usize..70, masked: bool, blhd: bool) {
+        check(b, h, lq, lk, d, masked, blhd);
+    }
+}

@@ -1,0 +1,76 @@
+//! conv2d (stride, padding, dilation, groups, bias + activation) and conv_transpose2d.
+
+use lfvoid::ops::conv::{conv2d, conv_transpose2d, Conv2dOptions, Epilogue};
+use lfvoid::ops::Activation;
+use lfvoid::reference::conv::{self as reference, ConvDims};
+use lfvoid::reference::elementwise::activate;
+use proptest::prelude::*;
+
+use crate::common::{assert_close, data, tensor};
+// Same accumulation argument as matmul: K = Cin/g * KH * KW terms in [-1, 1].
+use crate::matmul::tolerance;
+
+
+fn check(input: [usize; 4], cout: usize, kernel: (usize, usize), options: Conv2dOptions, with_bias: bool) {
+    let [n, cin, h, w] = input;
+    let g = options.groups;
+    let weight = [cout, cin / g, kernel.0, kernel.1];
+    let x = data(input.iter().product(), (cin * 7 + h) as u64);
+    let wt = data(weight.iter().product(), (cout * 3 + kernel.0) as u64);
+    let bias = data(cout, 99);
+    let bias_tensor = tensor(&bias, &[cout]);
+    let epilogue = Epilogue { bias: with_bias.then_some(&bias_tensor), activation: Activation::Silu };
+    let got = conv2d(&tensor(&x, &input), &tensor(&wt, &weight), &options, &epilogue).unwrap();
+    let (want, dims) = reference::conv2d(&x, &wt, with_bias.then_some(&bias[..]), ConvDims { input, weight }, &options);
+    let want: Vec<f32> = want.iter().map(|&v| activate(Activation::Silu, v)).collect();
+    assert_eq!(got.dims(), dims.as_slice());
+    let what = format!("conv2d {input:?} -> {cout}, k {kernel:?}, {options:?}");
+    assert_close(&what, &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(weight[1] * kernel.0 * kernel.1));
+}
+
+#[test]
+fn awkward_shapes() {
+    let o = Conv2dOptions::default();
+    check([1, 1, 1, 1], 1, (1, 1), o, false);
+    check([7, 3, 17, 13], 5, (3, 3), Conv2dOptions::same(1), true);
+    check([2, 4, 9, 11], 6, (3, 3), Conv2dOptions { stride: (2, 2), padding: (1, 1), ..o }, true);
+    check([1, 6, 12, 10], 9, (3, 5), Conv2dOptions { dilation: (2, 1), padding: (2, 2), groups: 3, ..o }, true);
+    check([1, 77, 5, 5], 3, (1, 1), o, false);
+    check([1, 320, 6, 6], 4, (3, 3), Conv2dOptions::same(1), true);
+    check([3, 9, 21, 21], 32, (3, 3), Conv2dOptions { stride: (2, 2), ..o }, true);
+}
+
+fn check_transpose(input: [usize; 4], cout_g: usize, kernel: (usize, usize), options: Conv2dOptions) {
+    let [_, cin, h, _] = input;
+    let weight = [cin, cout_g, kernel.0, kernel.1];
+    let x = data(input.iter().product(), (cin + h) as u64);
+    let wt = data(weight.iter().product(), (cout_g + kernel.1) as u64);
+    let bias = data(cout_g * options.groups, 7);
+    let bias_tensor = tensor(&bias, &[bias.len()]);
+    let epilogue = Epilogue { bias: Some(&bias_tensor), activation: Activation::Identity };
+    let got = conv_transpose2d(&tensor(&x, &input), &tensor(&wt, &weight), &options, &epilogue).unwrap();
+    let (want, dims) = reference::conv_transpose2d(&x, &wt, Some(&bias), ConvDims { input, weight }, &options);
+    assert_eq!(got.dims(), dims.as_slice());
+    assert_close(&format!("conv_transpose2d {input:?} {options:?}"), &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(cin / options.groups * kernel.0 * kernel.1));
+}
+
+#[test]
+fn transposed_awkward_shapes() {
+    let o = Conv2dOptions::default();
+    check_transpose([1, 1, 1, 1], 1, (1, 1), o);
+    check_transpose([2, 3, 5, 7], 4, (3, 3), Conv2dOptions { stride: (2, 2), padding: (1, 1), output_padding: (1, 0), ..o });
+    check_transpose([1, 6, 4, 4], 2, (4, 4), Conv2dOptions { stride: (2, 2), padding: (1, 1), groups: 3, ..o });
+    check_transpose([7, 2, 3, 3], 3, (3, 3), Conv2dOptions { dilation: (2, 2), ..o });
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+    #[test]
+    fn random_geometry(n in 1usize..3, groups in 1usize..3, cin_g in 1usize..5, cout_g in 1usize..7,
+                       h in 3usize..14, w in 3usize..14, k in 1usize..4, stride in 1usize..3, dilation in 1usize..3, bias: bool) {
+        let padding = (k * dilation) / 2;
+        let options = Conv2dOptions { stride: (stride, stride), padding: (padding, padding), dilation: (dilation, dilation), groups, ..Default::default() };
+        prop_assume!(h + 2 * padding >= dilation * (k - 1) + 1 && w + 2 * padding >= dilation * (k - 1) + 1);
+        check([n, cin_g * groups, h, w], cout_g * groups, (k, k), options, bias);
+    }
+}

@@ -1,0 +1,68 @@
+//! Group norm and layer norm, with and without affine.
+
+use lfvoid::ops::norm::{group_norm, layer_norm, Affine};
+use lfvoid::reference::norm::normalize_groups;
+use proptest::prelude::*;
+
+use crate::common::{assert_close, data, tensor};
+
+/// Normalised outputs are O(1)-O(10); two-pass f32 statistics over up to ~10^5 elements stay
+/// within 2e-5 relative of the f64 reference.
+const RTOL: f32 = 2e-5;
+const ATOL: f32 = 2e-5;
+
+fn check_group(dims: &[usize], groups: usize, affine: bool) {
+    let c = dims[1];
+    let spatial: usize = dims[2..].iter().product();
+    let x: Vec<f32> = data(dims.iter().product(), c as u64).iter().map(|v| v * 3.0 + 0.5).collect();
+    let (gamma, beta) = (data(c, 1), data(c, 2));
+    let (g, b) = (tensor(&gamma, &[c]), tensor(&beta, &[c]));
+    let got = group_norm(&tensor(&x, dims), groups, 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
+    let want = normalize_groups(&x, c / groups, spatial, groups, 1e-5, affine.then_some((&gamma[..], &beta[..])));
+    assert_close(&format!("group_norm {dims:?} g{groups} affine={affine}"), &got.to_vec_f32().unwrap(), &want, RTOL, ATOL);
+}
+
+fn check_layer(dims: &[usize], affine: bool) {
+    let width = *dims.last().unwrap();
+    let x: Vec<f32> = data(dims.iter().product(), width as u64).iter().map(|v| v * 2.0 - 0.3).collect();
+    let (gamma, beta) = (data(width, 3), data(width, 4));
+    let (g, b) = (tensor(&gamma, &[width]), tensor(&beta, &[width]));
+    let got = layer_norm(&tensor(&x, dims), 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
+    let want = normalize_groups(&x, width, 1, 1, 1e-5, affine.then_some((&gamma[..], &beta[..])));
+    assert_close(&format!("layer_norm {dims:?} affine={affine}"), &got.to_vec_f32().unwrap(), &want, RTOL, ATOL);
+}
+
+#[test]
+fn group_norm_awkward_shapes() {
+    for affine in [false, true] {
+        check_group(&[1, 1, 1, 1], 1, affine);
+        check_group(&[7, 6, 5, 3], 3, affine);
+        check_group(&[2, 32, 17, 17], 32, affine);
+        check_group(&[1, 64, 32, 32], 8, affine);
+        check_group(&[3, 12, 77], 4, affine);
+    }
+}
+
+#[test]
+fn layer_norm_awkward_shapes() {
+    for affine in [false, true] {
+        check_layer(&[1], affine);
+        check_layer(&[7, 3], affine);
+        check_layer(&[2, 77, 17], affine);
+        check_layer(&[5, 1000], affine);
+        check_layer(&[3, 1280], affine);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+    #[test]
+    fn random_group_norms(n in 1usize..4, groups in 1usize..5, per_group in 1usize..6, h in 1usize..12, w in 1usize..12, affine: bool) {
+        check_group(&[n, groups * per_group, h, w], groups, affine);
+    }
+
+    #[test]
+    fn random_layer_norms(rows in 1usize..20, width in 1usize..600, affine: bool) {
+        check_layer(&[rows, width], affine);
+    }
+}
