@@ -1,0 +1,26 @@
+"""Atomic writes for fixture files: write a temp file in the same folder, then rename."""
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+
+def write_text(path, text):
+    """Write text to path atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as out:
+            out.write(text)
+        os.chmod(temp, 0o644)
+        os.replace(temp, path)
+    except BaseException:
+        os.unlink(temp)
+        raise
+
+
+def write_json(path, value, indent=2):
+    """Write value as JSON (UTF-8, keys in insertion order) atomically."""
+    write_text(path, json.dumps(value, indent=indent, ensure_ascii=False) + "\n")
