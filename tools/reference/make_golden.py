@@ -17,6 +17,7 @@ from diffusers import StableDiffusionPipeline
 
 from fixture_io import write_json, write_safetensors
 from magnitudes import check_magnitudes
+from recipe_check import check_recipe
 from tiny_configs import config
 
 INPUTS = {
@@ -146,8 +147,11 @@ def main():
     tensors = {name: t if t.dtype == torch.int32 else t.to(torch.float32) for name, t in tensors.items()}
     check_magnitudes(pipe, tensors, INPUTS, lambda p, n, i: run_pipeline(pipe, p, n, i, INPUTS, image_shape))
 
+    golden = golden_json(pipe, tensors, image_shape)
+    check_recipe(pipe, tensors, golden)
+
     write_safetensors(args.folder / "golden.safetensors", tensors)
-    write_json(args.folder / "golden.json", golden_json(pipe, tensors, image_shape))
+    write_json(args.folder / "golden.json", golden)
     print(f"{args.folder}: wrote golden.safetensors ({len(tensors)} tensors) and golden.json")
 
 

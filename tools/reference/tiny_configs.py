@@ -20,94 +20,74 @@ SCHEDULER = {
     "timestep_spacing": "leading",
 }
 
+def text_encoder(hidden_size, layers, heads):
+    """A CLIP text-encoder config with the real 49,408-token vocabulary and 77 positions."""
+    return {
+        "vocab_size": 49408,
+        "hidden_size": hidden_size,
+        "intermediate_size": 2 * hidden_size,
+        "num_hidden_layers": layers,
+        "num_attention_heads": heads,
+        "max_position_embeddings": 77,
+        "hidden_act": "quick_gelu",
+        "layer_norm_eps": 1e-5,
+        "projection_dim": hidden_size,
+        "bos_token_id": 49406,
+        "eos_token_id": 49407,
+        "pad_token_id": 49407,
+    }
+
+
+def vae(block_out_channels, layers_per_block, norm_num_groups):
+    """An AutoencoderKL config with SD 1.x's four levels (latents are 1/8 of the image)."""
+    return {
+        "in_channels": 3,
+        "out_channels": 3,
+        "latent_channels": 4,
+        "block_out_channels": block_out_channels,
+        "layers_per_block": layers_per_block,
+        "down_block_types": ["DownEncoderBlock2D"] * 4,
+        "up_block_types": ["UpDecoderBlock2D"] * 4,
+        "norm_num_groups": norm_num_groups,
+        "sample_size": 64,
+        "scaling_factor": 0.18215,
+    }
+
+
+def unet(block_out_channels, layers_per_block, attention_head_dim, cross_attention_dim, norm_num_groups, use_linear_projection):
+    """A UNet2DConditionModel config: cross-attention levels first, one plain level last, as in SD 1.x."""
+    levels = len(block_out_channels)
+    return {
+        "sample_size": 8,
+        "in_channels": 4,
+        "out_channels": 4,
+        "block_out_channels": block_out_channels,
+        "layers_per_block": layers_per_block,
+        "down_block_types": ["CrossAttnDownBlock2D"] * (levels - 1) + ["DownBlock2D"],
+        "up_block_types": ["UpBlock2D"] + ["CrossAttnUpBlock2D"] * (levels - 1),
+        "attention_head_dim": attention_head_dim,
+        "cross_attention_dim": cross_attention_dim,
+        "norm_num_groups": norm_num_groups,
+        "use_linear_projection": use_linear_projection,
+    }
+
+
 CONFIGS = {
     "tiny-a": {
         "seed": 1001,
         "dtype": "float32",
         "image_size": {"height": 64, "width": 64},
-        "text_encoder": {
-            "vocab_size": 49408,
-            "hidden_size": 16,
-            "intermediate_size": 32,
-            "num_hidden_layers": 2,
-            "num_attention_heads": 2,
-            "max_position_embeddings": 77,
-            "hidden_act": "quick_gelu",
-            "layer_norm_eps": 1e-5,
-            "projection_dim": 16,
-            "bos_token_id": 49406,
-            "eos_token_id": 49407,
-            "pad_token_id": 49407,
-        },
-        "unet": {
-            "sample_size": 8,
-            "in_channels": 4,
-            "out_channels": 4,
-            "block_out_channels": [24, 48],
-            "layers_per_block": 1,
-            "down_block_types": ["CrossAttnDownBlock2D", "DownBlock2D"],
-            "up_block_types": ["UpBlock2D", "CrossAttnUpBlock2D"],
-            "attention_head_dim": 2,
-            "cross_attention_dim": 16,
-            "norm_num_groups": 8,
-            "use_linear_projection": False,
-        },
-        "vae": {
-            "in_channels": 3,
-            "out_channels": 3,
-            "latent_channels": 4,
-            "block_out_channels": [8, 16, 16, 16],
-            "layers_per_block": 1,
-            "down_block_types": ["DownEncoderBlock2D"] * 4,
-            "up_block_types": ["UpDecoderBlock2D"] * 4,
-            "norm_num_groups": 4,
-            "sample_size": 64,
-            "scaling_factor": 0.18215,
-        },
+        "text_encoder": text_encoder(hidden_size=16, layers=2, heads=2),
+        "unet": unet([24, 48], 1, attention_head_dim=2, cross_attention_dim=16, norm_num_groups=8, use_linear_projection=False),
+        "vae": vae([8, 16, 16, 16], layers_per_block=1, norm_num_groups=4),
     },
     "tiny-b": {
         "seed": 2002,
         "dtype": "float16",
         "image_size": {"height": 64, "width": 96},
-        "text_encoder": {
-            "vocab_size": 49408,
-            "hidden_size": 24,
-            "intermediate_size": 48,
-            "num_hidden_layers": 3,
-            "num_attention_heads": 3,
-            "max_position_embeddings": 77,
-            "hidden_act": "quick_gelu",
-            "layer_norm_eps": 1e-5,
-            "projection_dim": 24,
-            "bos_token_id": 49406,
-            "eos_token_id": 49407,
-            "pad_token_id": 49407,
-        },
-        "unet": {
-            "sample_size": 8,
-            "in_channels": 4,
-            "out_channels": 4,
-            "block_out_channels": [32, 48, 48],
-            "layers_per_block": 2,
-            "down_block_types": ["CrossAttnDownBlock2D", "CrossAttnDownBlock2D", "DownBlock2D"],
-            "up_block_types": ["UpBlock2D", "CrossAttnUpBlock2D", "CrossAttnUpBlock2D"],
-            "attention_head_dim": [2, 4, 4],
-            "cross_attention_dim": 24,
-            "norm_num_groups": 16,
-            "use_linear_projection": True,
-        },
-        "vae": {
-            "in_channels": 3,
-            "out_channels": 3,
-            "latent_channels": 4,
-            "block_out_channels": [16, 16, 32, 32],
-            "layers_per_block": 2,
-            "down_block_types": ["DownEncoderBlock2D"] * 4,
-            "up_block_types": ["UpDecoderBlock2D"] * 4,
-            "norm_num_groups": 8,
-            "sample_size": 64,
-            "scaling_factor": 0.18215,
-        },
+        "text_encoder": text_encoder(hidden_size=24, layers=3, heads=3),
+        "unet": unet([32, 48, 48], 2, attention_head_dim=[2, 4, 4], cross_attention_dim=24, norm_num_groups=16, use_linear_projection=True),
+        "vae": vae([16, 16, 32, 32], layers_per_block=2, norm_num_groups=8),
     },
 }
 

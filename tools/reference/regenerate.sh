@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Regenerates every Stable Diffusion reference fixture under tests/fixtures.
+# Usage: tools/reference/regenerate.sh [PYTHON]   (PYTHON: an interpreter with requirements.txt installed; default python3)
+set -euo pipefail
+
+python=${1:-python3}
+reference=$(cd "$(dirname "$0")" && pwd)
+fixtures=$(cd "$reference/../.." && pwd)/tests/fixtures
+run() { "$python" "$reference/$1" "${@:2}"; }
+
+run make_tokenizer.py "$fixtures/tokenizer"
+run make_prompts.py "$fixtures/tokenizer" "$fixtures/tokenizer/prompts.json"
+for name in tiny-a tiny-b; do
+    run make_tiny_sd.py "$name" "$fixtures/sd/$name" --tokenizer "$fixtures/tokenizer"
+    run make_golden.py "$name" "$fixtures/sd/$name"
+done
+run make_single_file.py "$fixtures/sd/tiny-a" "$fixtures/sd/tiny-a-single.safetensors" "$fixtures/sd/tiny-a-single-keys.json"
+
+echo "tests/fixtures: $(du -sh "$fixtures" | cut -f1) in total"
