@@ -1,0 +1,177 @@
+//! Reading a component's config.json strictly: every key is either a field of the raw serde type or
+//! a known piece of metadata, and anything else is an error naming the key and the file.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::diffusion::error::{DiffusionError, Result};
+
+/// A raw config type: serde fields for the keys that shape the model, plus a catch-all map that
+/// collects every other key so it can be checked against the class's metadata keys.
+pub(crate) trait ConfigJson: DeserializeOwned {
+    /// The diffusers/transformers class whose `save_pretrained` writes this file.
+    const CLASS: &'static str;
+    /// Keys the class writes that carry no architecture (versions, provenance, training-only
+    /// settings); they are accepted and ignored.
+    const METADATA_KEYS: &'static [&'static str];
+    /// The keys that matched no field.
+    fn other_keys(&self) -> &BTreeMap<String, Value>;
+}
+
+/// Parses `text` as `T`, naming `source_name` in every error.
+pub(crate) fn parse_config<T: ConfigJson>(text: &str, source_name: &str) -> Result<T> {
+    let raw: T = serde_json::from_str(text).map_err(|e| DiffusionError::ConfigSyntax {
+        source_name: source_name.to_string(),
+        class: T::CLASS,
+        message: e.to_string(),
+    })?;
+    let unknown: Vec<String> = raw
+        .other_keys()
+        .keys()
+        .filter(|key| !T::METADATA_KEYS.contains(&key.as_str()))
+        .cloned()
+        .collect();
+    if unknown.is_empty() {
+        Ok(raw)
+    } else {
+        Err(DiffusionError::UnknownConfigKeys {
+            source_name: source_name.to_string(),
+            class: T::CLASS,
+            keys: unknown,
+        })
+    }
+}
+
+/// Reads and parses the config file at `path`.
+pub(crate) fn read_config<T: ConfigJson>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|e| DiffusionError::io(path, e))?;
+    parse_config(&text, &path.display().to_string())
+}
+
+/// A value that diffusers accepts either once for the whole model or once per block.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrPerBlock<T> {
+    /// The same value for every block.
+    One(T),
+    /// One value per down block, in down-block order.
+    PerBlock(Vec<T>),
+}
+
+/// Turns raw values into typed ones, naming the file in every rejection.
+pub(crate) struct Validator<'a> {
+    source_name: &'a str,
+}
+
+impl<'a> Validator<'a> {
+    /// A validator whose errors name `source_name`.
+    pub(crate) fn new(source_name: &'a str) -> Self {
+        Self { source_name }
+    }
+
+    /// The error for `key` = `value`, which is not among `supported`.
+    pub(crate) fn unsupported(
+        &self,
+        key: &str,
+        value: &impl Serialize,
+        supported: impl Into<String>,
+    ) -> DiffusionError {
+        DiffusionError::UnsupportedConfig {
+            source_name: self.source_name.to_string(),
+            key: key.to_string(),
+            value: serde_json::to_string(value).unwrap_or_else(|_| "<unprintable>".to_string()),
+            supported: supported.into(),
+        }
+    }
+
+    /// Accepts `value` only when it equals `only`, the one value this implementation runs.
+    pub(crate) fn require_eq<T: PartialEq + Serialize>(
+        &self,
+        key: &str,
+        value: &T,
+        only: &T,
+    ) -> Result<()> {
+        if value == only {
+            Ok(())
+        } else {
+            let shown = serde_json::to_string(only).unwrap_or_default();
+            Err(self.unsupported(key, value, format!("only {shown}")))
+        }
+    }
+
+    /// Accepts `value` only when `ok` holds; `supported` describes the accepted values.
+    pub(crate) fn require(
+        &self,
+        ok: bool,
+        key: &str,
+        value: &impl Serialize,
+        supported: impl Into<String>,
+    ) -> Result<()> {
+        if ok {
+            Ok(())
+        } else {
+            Err(self.unsupported(key, value, supported))
+        }
+    }
+
+    /// A count that must be at least one.
+    pub(crate) fn positive(&self, key: &str, value: usize) -> Result<usize> {
+        self.require(value > 0, key, &value, "a positive integer")?;
+        Ok(value)
+    }
+
+    /// Expands a once-or-per-block value to exactly `blocks` values.
+    pub(crate) fn per_block<T: Clone + Serialize>(
+        &self,
+        key: &str,
+        value: &OneOrPerBlock<T>,
+        blocks: usize,
+    ) -> Result<Vec<T>> {
+        match value {
+            OneOrPerBlock::One(v) => Ok(vec![v.clone(); blocks]),
+            OneOrPerBlock::PerBlock(list) if list.len() == blocks => Ok(list.clone()),
+            OneOrPerBlock::PerBlock(_) => Err(self.unsupported(
+                key,
+                value,
+                format!("one value, or a list of {blocks} (one per down block)"),
+            )),
+        }
+    }
+
+    /// Checks that group normalisation with `groups` groups divides every channel count.
+    pub(crate) fn groups_divide(&self, key: &str, groups: usize, channels: &[usize]) -> Result<()> {
+        self.positive(key, groups)?;
+        match channels.iter().find(|&&c| c % groups != 0) {
+            None => Ok(()),
+            Some(c) => Err(self.unsupported(
+                key,
+                &groups,
+                format!("a group count that divides every block's channels ({c} is not divisible)"),
+            )),
+        }
+    }
+}
+
+/// A model's native sample size: one side for a square, or `[height, width]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SampleSize {
+    /// A square of this side.
+    Square(usize),
+    /// `[height, width]`.
+    HeightWidth([usize; 2]),
+}
+
+impl SampleSize {
+    /// `(height, width)`.
+    pub fn height_width(self) -> (usize, usize) {
+        match self {
+            Self::Square(side) => (side, side),
+            Self::HeightWidth([h, w]) => (h, w),
+        }
+    }
+}

@@ -1,0 +1,238 @@
+//! The one error type of the diffusion loaders: every variant says what was wrong and how to fix it.
+
+use std::path::PathBuf;
+
+use crate::diffusion::weights::Component;
+
+/// Everything that can go wrong while reading a Stable Diffusion folder, checkpoint, config,
+/// tokenizer or scheduler setting.
+#[derive(Debug, thiserror::Error)]
+pub enum DiffusionError {
+    /// A file or folder could not be read.
+    #[error("cannot read {path}: {source}; check that the path exists and is readable")]
+    Io {
+        /// The path that failed.
+        path: PathBuf,
+        /// The operating system's reason.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A config file is not the JSON its class writes (syntax error or a value of the wrong type).
+    #[error(
+        "{source_name} is not a valid {class} config: {message}; re-save it with \
+         `{class}.save_pretrained` or fix the value"
+    )]
+    ConfigSyntax {
+        /// The file (or a label for in-memory text) that was parsed.
+        source_name: String,
+        /// The diffusers/transformers class whose config it should be.
+        class: &'static str,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+
+    /// A config holds keys that the class never writes: the file belongs to another class or was
+    /// edited by hand.
+    #[error(
+        "{source_name}: unknown key(s) {keys:?} for a {class} config; these keys are not part of \
+         {class}, so the file is for another model or was edited: remove them or use the right config"
+    )]
+    UnknownConfigKeys {
+        /// The file (or label) that was parsed.
+        source_name: String,
+        /// The class the file was read as.
+        class: &'static str,
+        /// Every key that is not known, sorted.
+        keys: Vec<String>,
+    },
+
+    /// A config value is valid for diffusers/transformers but not supported by this implementation
+    /// (or not consistent with the rest of the config).
+    #[error("{source_name}: `{key}` = {value} is not supported; supported: {supported}")]
+    UnsupportedConfig {
+        /// The file (or label) that was parsed.
+        source_name: String,
+        /// The offending key.
+        key: String,
+        /// The value found, as JSON.
+        value: String,
+        /// What would be accepted instead.
+        supported: String,
+    },
+
+    /// The tokenizer files are missing or malformed.
+    #[error(
+        "tokenizer {path}: {message}; a Stable Diffusion 1.x tokenizer folder holds vocab.json and \
+         merges.txt of OpenAI's CLIP BPE (49,408 entries)"
+    )]
+    Tokenizer {
+        /// The tokenizer file or folder.
+        path: PathBuf,
+        /// What was wrong.
+        message: String,
+    },
+
+    /// A component's weight file is not where a diffusers folder keeps it.
+    #[error(
+        "no {component} weights in {dir}: expected {expected}; download the component's \
+         `.safetensors` file into that folder"
+    )]
+    MissingWeightFile {
+        /// The component whose weights are missing.
+        component: Component,
+        /// The folder searched.
+        dir: PathBuf,
+        /// The file names looked for.
+        expected: String,
+    },
+
+    /// Only a pickled PyTorch file exists; it is refused because unpickling runs arbitrary code.
+    #[error(
+        "{path} is a pickled PyTorch file, which is never loaded (unpickling can run arbitrary code); \
+         convert it once with Python: `python -c \"import torch, safetensors.torch as st; \
+         sd = torch.load('{path}', map_location='cpu', weights_only=True); \
+         sd = sd.get('state_dict', sd); \
+         st.save_file({{k: v.contiguous() for k, v in sd.items()}}, '{suggested}')\"`"
+    )]
+    PickledWeights {
+        /// The pickled file.
+        path: PathBuf,
+        /// Where the converted file would go.
+        suggested: PathBuf,
+    },
+
+    /// A `.safetensors` file could not be parsed.
+    #[error("{path} is not a valid safetensors file ({message}); download it again")]
+    CorruptWeights {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+
+    /// A tensor is stored in a dtype that is not a float.
+    #[error(
+        "{path}: tensor `{key}` has dtype {dtype}; only F32, F16 and BF16 weights are read; \
+         re-save the checkpoint with float weights"
+    )]
+    UnsupportedDtype {
+        /// The file.
+        path: PathBuf,
+        /// The tensor's key.
+        key: String,
+        /// The stored dtype.
+        dtype: String,
+    },
+
+    /// Two keys of one file map to the same weight name.
+    #[error(
+        "{path}: the {component} weight `{key}` appears twice (once under a prefix, once without); \
+         keep one of them"
+    )]
+    DuplicateWeight {
+        /// The file.
+        path: PathBuf,
+        /// The component.
+        component: Component,
+        /// The weight name after mapping.
+        key: String,
+    },
+
+    /// A checkpoint key has no place in the component the name map assigns it to.
+    #[error(
+        "{path}: {count} key(s) have no Stable Diffusion 1.x meaning (first ones: {keys:?}); \
+         this checkpoint is for another architecture (for example SD 2.x or SDXL) or was merged \
+         with extra modules"
+    )]
+    UnknownCheckpointKeys {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// How many keys are unknown.
+        count: usize,
+        /// The first unknown keys, sorted.
+        keys: Vec<String>,
+    },
+
+    /// The model asked for a weight that the checkpoint does not have.
+    #[error(
+        "the {component} weights ({path}) have no tensor `{key}`; the config does not match the \
+         checkpoint (check block_out_channels, layers_per_block and the block types)"
+    )]
+    MissingWeight {
+        /// The component.
+        component: Component,
+        /// The file the weights came from.
+        path: PathBuf,
+        /// The weight that was asked for.
+        key: String,
+    },
+
+    /// A weight exists but its shape is not what the config implies.
+    #[error(
+        "the {component} weight `{key}` ({path}) has shape {found:?} but the config needs \
+         {expected:?}; the config does not match the checkpoint"
+    )]
+    WeightShape {
+        /// The component.
+        component: Component,
+        /// The file the weights came from.
+        path: PathBuf,
+        /// The weight.
+        key: String,
+        /// The shape the model asked for.
+        expected: Vec<usize>,
+        /// The shape in the file.
+        found: Vec<usize>,
+    },
+
+    /// The model was built but the checkpoint holds weights it never used.
+    #[error(
+        "the {component} weights ({path}) hold {count} tensor(s) the model did not use (first ones: \
+         {keys:?}); the config describes a smaller model than the checkpoint"
+    )]
+    UnusedWeights {
+        /// The component.
+        component: Component,
+        /// The file the weights came from.
+        path: PathBuf,
+        /// How many keys were left over.
+        count: usize,
+        /// The first leftover keys, sorted.
+        keys: Vec<String>,
+    },
+
+    /// A scheduler setting cannot produce a valid schedule.
+    #[error("DDIM scheduler: {message}")]
+    Schedule {
+        /// What was wrong and the valid range.
+        message: String,
+    },
+
+    /// Slices handed to the reference DDIM step differ in length.
+    #[error(
+        "DDIM step: `{name}` has {found} values but the sample has {expected}; pass tensors of the \
+         same shape"
+    )]
+    StepLength {
+        /// The mismatched argument.
+        name: &'static str,
+        /// The sample's length.
+        expected: usize,
+        /// The argument's length.
+        found: usize,
+    },
+}
+
+/// Result with [`DiffusionError`].
+pub type Result<T, E = DiffusionError> = std::result::Result<T, E>;
+
+impl DiffusionError {
+    /// An [`DiffusionError::Io`] for `path`.
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,171 @@
+//! CLIP's byte-level BPE tokenizer as Stable Diffusion 1.x uses it (transformers `CLIPTokenizer`):
+//! NFC, whitespace runs to one space, lower case, CLIP's pre-tokeniser regex, bytes mapped to
+//! printable characters, BPE with `</w>` word ends; then BOS, at most 75 tokens, EOS, and EOS
+//! padding to 77.
+
+use std::path::{Path, PathBuf};
+
+use tokenizers::models::bpe::BPE;
+use tokenizers::normalizers::{Lowercase, Replace, Sequence as NormalizerSequence, NFC};
+use tokenizers::pre_tokenizers::byte_level::ByteLevel;
+use tokenizers::pre_tokenizers::sequence::Sequence as PreTokenizerSequence;
+use tokenizers::pre_tokenizers::split::{Split, SplitPattern};
+use tokenizers::{AddedToken, SplitDelimiterBehavior, Tokenizer};
+
+use crate::diffusion::error::{DiffusionError, Result};
+
+/// Tokens per prompt the text encoder reads, BOS and EOS included.
+pub const CONTEXT_LENGTH: usize = 77;
+/// The start-of-text token.
+pub const BOS_TOKEN: &str = "<|startoftext|>";
+/// The end-of-text token, also used for padding in SD 1.x.
+pub const EOS_TOKEN: &str = "<|endoftext|>";
+
+/// CLIP's pre-tokeniser: the special tokens, English contractions, letter runs, single digits, and
+/// runs of other non-space characters; everything between matches (whitespace) is dropped.
+const CLIP_PRE_TOKENIZER_PATTERN: &str =
+    r"<\|startoftext\|>|<\|endoftext\|>|'s|'t|'re|'ve|'m|'ll|'d|[\p{L}]+|[\p{N}]|[^\s\p{L}\p{N}]+";
+
+/// A prompt as the text encoder reads it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TokenizedPrompt {
+    /// BOS, the prompt's tokens, EOS, then EOS padding: always [`CONTEXT_LENGTH`] ids.
+    pub ids: Vec<u32>,
+    /// Set when the prompt did not fit and its tail was cut off.
+    pub truncation: Option<Truncation>,
+}
+
+/// A prompt that was longer than the context: its last tokens were dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Truncation {
+    /// The prompt's length in tokens, without BOS and EOS.
+    pub prompt_tokens: usize,
+    /// How many tokens from the end were dropped.
+    pub dropped_tokens: usize,
+}
+
+impl std::fmt::Display for Truncation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the prompt is {} tokens long but CLIP reads at most {}; its last {} tokens were dropped \
+             (shorten the prompt to keep them)",
+            self.prompt_tokens,
+            CONTEXT_LENGTH - 2,
+            self.dropped_tokens
+        )
+    }
+}
+
+/// CLIP's BPE tokenizer, built from a tokenizer folder's vocab.json and merges.txt.
+pub struct ClipTokenizer {
+    inner: Tokenizer,
+    bos_id: u32,
+    eos_id: u32,
+}
+
+impl ClipTokenizer {
+    /// Loads `dir/vocab.json` and `dir/merges.txt` (a diffusers folder's tokenizer/ subfolder).
+    pub fn from_dir(dir: &Path) -> Result<Self> {
+        Self::from_files(&dir.join("vocab.json"), &dir.join("merges.txt"))
+    }
+
+    /// Loads the vocabulary (token → id JSON) and the merge list (one "a b" pair per line, an
+    /// optional `#version` header first).
+    pub fn from_files(vocab: &Path, merges: &Path) -> Result<Self> {
+        for path in [vocab, merges] {
+            if !path.is_file() {
+                return Err(tokenizer_error(path, "the file does not exist"));
+            }
+        }
+        let (vocab_str, merges_str) = (utf8_path(vocab)?, utf8_path(merges)?);
+        let model = BPE::from_file(vocab_str, merges_str)
+            .end_of_word_suffix("</w>".into())
+            .unk_token(EOS_TOKEN.into())
+            .build()
+            .map_err(|e| tokenizer_error(vocab, &format!("cannot build the BPE model: {e}")))?;
+        let lookup = |token: &str| {
+            tokenizers::Model::token_to_id(&model, token).ok_or_else(|| {
+                tokenizer_error(vocab, &format!("the vocabulary has no `{token}` entry"))
+            })
+        };
+        let (bos_id, eos_id) = (lookup(BOS_TOKEN)?, lookup(EOS_TOKEN)?);
+
+        let mut inner = Tokenizer::new(model);
+        let whitespace = Replace::new(
+            tokenizers::normalizers::replace::ReplacePattern::Regex(r"\s+".into()),
+            " ",
+        )
+        .map_err(|e| tokenizer_error(vocab, &format!("whitespace pattern: {e}")))?;
+        inner.with_normalizer(Some(NormalizerSequence::new(vec![
+            NFC.into(),
+            whitespace.into(),
+            Lowercase.into(),
+        ])));
+        let split = Split::new(
+            SplitPattern::Regex(CLIP_PRE_TOKENIZER_PATTERN.into()),
+            SplitDelimiterBehavior::Removed,
+            true,
+        )
+        .map_err(|e| tokenizer_error(vocab, &format!("pre-tokeniser pattern: {e}")))?;
+        inner.with_pre_tokenizer(Some(PreTokenizerSequence::new(vec![
+            split.into(),
+            ByteLevel::new(false, false, false).into(),
+        ])));
+        inner.add_special_tokens(&[
+            AddedToken::from(BOS_TOKEN, true),
+            AddedToken::from(EOS_TOKEN, true),
+        ]);
+        Ok(Self {
+            inner,
+            bos_id,
+            eos_id,
+        })
+    }
+
+    /// The start-of-text id (49406 for CLIP's vocabulary).
+    pub fn bos_id(&self) -> u32 {
+        self.bos_id
+    }
+
+    /// The end-of-text and padding id (49407 for CLIP's vocabulary).
+    pub fn eos_id(&self) -> u32 {
+        self.eos_id
+    }
+
+    /// Tokenizes `prompt` to [`CONTEXT_LENGTH`] ids; a prompt over 75 tokens keeps its first 75 and
+    /// reports the rest in [`TokenizedPrompt::truncation`] (the library never prints).
+    pub fn encode(&self, prompt: &str) -> Result<TokenizedPrompt> {
+        let encoding = self
+            .inner
+            .encode(prompt, false)
+            .map_err(|e| DiffusionError::Tokenizer {
+                path: PathBuf::from("<prompt>"),
+                message: format!("cannot tokenize {prompt:?}: {e}"),
+            })?;
+        let tokens = encoding.get_ids();
+        let room = CONTEXT_LENGTH - 2;
+        let kept = tokens.len().min(room);
+        let mut ids = Vec::with_capacity(CONTEXT_LENGTH);
+        ids.push(self.bos_id);
+        ids.extend_from_slice(&tokens[..kept]);
+        ids.resize(CONTEXT_LENGTH, self.eos_id);
+        let truncation = (tokens.len() > room).then(|| Truncation {
+            prompt_tokens: tokens.len(),
+            dropped_tokens: tokens.len() - room,
+        });
+        Ok(TokenizedPrompt { ids, truncation })
+    }
+}
+
+fn utf8_path(path: &Path) -> Result<&str> {
+    path.to_str()
+        .ok_or_else(|| tokenizer_error(path, "the path is not valid UTF-8; move the folder"))
+}
+
+fn tokenizer_error(path: &Path, message: &str) -> DiffusionError {
+    DiffusionError::Tokenizer {
+        path: path.to_path_buf(),
+        message: message.to_string(),
+    }
+}

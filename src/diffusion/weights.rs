@@ -1,0 +1,235 @@
+//! Stable Diffusion 1.x weights into CPU-side stores, one per component, keyed by diffusers'
+//! parameter names: from a diffusers folder as downloaded (one `.safetensors` per component) or
+//! from an original CompVis single-file checkpoint through a name map. Pickled `.bin`/`.ckpt`
+//! files are refused; every tensor becomes float32.
+
+mod compvis;
+mod safetensors_file;
+mod store;
+
+use std::path::{Path, PathBuf};
+
+pub use store::{HostTensor, WeightScope, WeightStore};
+
+use crate::diffusion::config::{UNetConfig, VaeConfig};
+use crate::diffusion::error::{DiffusionError, Result};
+use compvis::CheckpointLayout;
+use safetensors_file::{read_routed, Route, Routed};
+
+/// The text encoder's position-id buffer (an `arange`, stored by older transformers): not a weight.
+const POSITION_IDS: &str = "embeddings.position_ids";
+
+/// A model with its own weights in a Stable Diffusion pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Component {
+    /// The denoising `UNet2DConditionModel` (folder unet/).
+    Unet,
+    /// The `AutoencoderKL` (folder vae/).
+    Vae,
+    /// The `CLIPTextModel` (folder text_encoder/).
+    TextEncoder,
+}
+
+impl Component {
+    /// Every component, in loading order.
+    pub const ALL: [Component; 3] = [Component::Unet, Component::Vae, Component::TextEncoder];
+
+    /// The component's subfolder in a diffusers folder.
+    pub fn dir_name(self) -> &'static str {
+        match self {
+            Self::Unet => "unet",
+            Self::Vae => "vae",
+            Self::TextEncoder => "text_encoder",
+        }
+    }
+
+    /// The weight file's name without extension, as diffusers/transformers save it.
+    fn file_stem(self) -> &'static str {
+        match self {
+            Self::Unet | Self::Vae => "diffusion_pytorch_model",
+            Self::TextEncoder => "model",
+        }
+    }
+}
+
+impl std::fmt::Display for Component {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Unet => "U-Net",
+            Self::Vae => "VAE",
+            Self::TextEncoder => "text encoder",
+        })
+    }
+}
+
+/// The weights of the three models of a pipeline.
+#[derive(Debug, Clone)]
+pub struct StableDiffusionWeights {
+    /// U-Net weights, e.g. `down_blocks.0.resnets.0.conv1.weight`.
+    pub unet: WeightStore,
+    /// VAE weights, e.g. `encoder.mid_block.attentions.0.to_q.weight`.
+    pub vae: WeightStore,
+    /// Text-encoder weights without the `text_model.` prefix, e.g. `encoder.layers.0.mlp.fc1.weight`.
+    pub text_encoder: WeightStore,
+}
+
+impl StableDiffusionWeights {
+    /// Reads unet/, vae/ and text_encoder/ of a diffusers folder.
+    pub fn from_dir(dir: &Path) -> Result<Self> {
+        Ok(Self {
+            unet: load_component(dir, Component::Unet)?,
+            vae: load_component(dir, Component::Vae)?,
+            text_encoder: load_component(dir, Component::TextEncoder)?,
+        })
+    }
+
+    /// Reads an original CompVis single-file `.safetensors` checkpoint (model.diffusion_model.*,
+    /// first_stage_model.*, cond_stage_model.transformer.*), renaming every key to diffusers'
+    /// names; the configs give the layer numbering (use the `sd_v1_5()` presets for the published
+    /// checkpoints). Keys with no SD 1.x meaning are an error listing them.
+    pub fn from_single_file(path: &Path, unet: &UNetConfig, vae: &VaeConfig) -> Result<Self> {
+        if is_pickle(path) {
+            return Err(DiffusionError::PickledWeights {
+                path: path.to_path_buf(),
+                suggested: path.with_extension("safetensors"),
+            });
+        }
+        if !path.is_file() {
+            return Err(DiffusionError::io(
+                path,
+                std::io::Error::from(std::io::ErrorKind::NotFound),
+            ));
+        }
+        let layout = CheckpointLayout {
+            unet_layers_per_block: unet.layers_per_block,
+            vae_levels: vae.block_out_channels.len(),
+        };
+        let Routed { kept, unknown } =
+            read_routed(path, |key, shape| compvis::route(key, shape, layout))?;
+        if !unknown.is_empty() {
+            return Err(DiffusionError::UnknownCheckpointKeys {
+                path: path.to_path_buf(),
+                count: unknown.len(),
+                keys: unknown.into_iter().take(10).collect(),
+            });
+        }
+        let mut weights = Self {
+            unet: WeightStore::new(Component::Unet, path),
+            vae: WeightStore::new(Component::Vae, path),
+            text_encoder: WeightStore::new(Component::TextEncoder, path),
+        };
+        for ((component, name), tensor) in kept {
+            weights.store_mut(component).insert(name, tensor)?;
+        }
+        for component in Component::ALL {
+            if weights.store_mut(component).is_empty() {
+                return Err(DiffusionError::MissingWeightFile {
+                    component,
+                    dir: path.to_path_buf(),
+                    expected: "keys under model.diffusion_model., first_stage_model. and \
+                               cond_stage_model.transformer. (an SD 1.x single-file checkpoint)"
+                        .into(),
+                });
+            }
+        }
+        Ok(weights)
+    }
+
+    fn store_mut(&mut self, component: Component) -> &mut WeightStore {
+        match component {
+            Component::Unet => &mut self.unet,
+            Component::Vae => &mut self.vae,
+            Component::TextEncoder => &mut self.text_encoder,
+        }
+    }
+}
+
+/// Reads one component of the diffusers folder `dir` (e.g. `dir/unet/diffusion_pytorch_model.safetensors`).
+/// Text-encoder keys lose their `text_model.` prefix where they have one; VAE attention keys
+/// saved by diffusers before 0.14 (`query`, `key`, `value`, `proj_attn`) get today's names.
+pub fn load_component(dir: &Path, component: Component) -> Result<WeightStore> {
+    let path = weight_file(&dir.join(component.dir_name()), component)?;
+    let routed = read_routed(&path, |key, shape| {
+        let name = match component {
+            Component::TextEncoder => {
+                let name = key.strip_prefix("text_model.").unwrap_or(key);
+                if name == POSITION_IDS {
+                    return Route::Skip;
+                }
+                name.to_string()
+            }
+            Component::Vae => modern_vae_attention_name(key),
+            Component::Unet => key.to_string(),
+        };
+        Route::Keep {
+            to: name,
+            shape: shape.to_vec(),
+        }
+    })?;
+    let mut store = WeightStore::new(component, &path);
+    for (name, tensor) in routed.kept {
+        store.insert(name, tensor)?;
+    }
+    Ok(store)
+}
+
+/// Finds a component's `.safetensors` file (full precision first, then the fp16 variant);
+/// a folder holding only pickled weights is refused with the conversion command.
+pub fn weight_file(component_dir: &Path, component: Component) -> Result<PathBuf> {
+    let stem = component.file_stem();
+    let candidates = [
+        format!("{stem}.safetensors"),
+        format!("{stem}.fp16.safetensors"),
+    ];
+    if let Some(found) = candidates
+        .iter()
+        .map(|name| component_dir.join(name))
+        .find(|p| p.is_file())
+    {
+        return Ok(found);
+    }
+    let pickled = [format!("{stem}.bin"), format!("{stem}.fp16.bin")];
+    if let Some(path) = pickled
+        .iter()
+        .map(|name| component_dir.join(name))
+        .find(|p| p.is_file())
+    {
+        debug_assert!(is_pickle(&path));
+        return Err(DiffusionError::PickledWeights {
+            path,
+            suggested: component_dir.join(&candidates[0]),
+        });
+    }
+    Err(DiffusionError::MissingWeightFile {
+        component,
+        dir: component_dir.to_path_buf(),
+        expected: candidates.join(" or "),
+    })
+}
+
+/// Whether `path` names a pickled PyTorch file, which is never unpickled.
+fn is_pickle(path: &Path) -> bool {
+    matches!(
+        path.extension().and_then(|e| e.to_str()),
+        Some("bin" | "ckpt" | "pt" | "pth")
+    )
+}
+
+/// diffusers < 0.14 saved the VAE's mid-block attention as `query`/`key`/`value`/`proj_attn`;
+/// today's names are `to_q`/`to_k`/`to_v`/`to_out.0` (the tensors are the same).
+fn modern_vae_attention_name(key: &str) -> String {
+    const RENAMES: [(&str, &str); 4] = [
+        (".query.", ".to_q."),
+        (".key.", ".to_k."),
+        (".value.", ".to_v."),
+        (".proj_attn.", ".to_out.0."),
+    ];
+    if key.contains(".mid_block.attentions.") {
+        for (old, new) in RENAMES {
+            if key.contains(old) {
+                return key.replacen(old, new, 1);
+            }
+        }
+    }
+    key.to_string()
+}

@@ -1,0 +1,172 @@
+//! The CPU-side weight store of one component: checkpoint name → float32 tensor, handed out once
+//! each with a shape check, so that whatever the model never asked for can be reported.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::Component;
+use crate::diffusion::error::{DiffusionError, Result};
+
+/// How many leftover keys an error lists by name.
+const LISTED_KEYS: usize = 10;
+
+/// A float32 tensor in host memory, row-major, in PyTorch's layout (weights `[out, in, …]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostTensor {
+    /// Dimensions, outermost first.
+    pub shape: Vec<usize>,
+    /// `shape.iter().product()` values.
+    pub data: Vec<f32>,
+}
+
+/// The weights of one component, keyed by diffusers' parameter names
+/// (e.g. `down_blocks.0.resnets.0.conv1.weight`).
+#[derive(Debug, Clone)]
+pub struct WeightStore {
+    component: Component,
+    source: PathBuf,
+    tensors: BTreeMap<String, HostTensor>,
+}
+
+impl WeightStore {
+    /// An empty store for `component`, whose weights come from `source` (named in errors).
+    pub fn new(component: Component, source: impl Into<PathBuf>) -> Self {
+        Self {
+            component,
+            source: source.into(),
+            tensors: BTreeMap::new(),
+        }
+    }
+
+    /// Adds a tensor; a key already present is an error.
+    pub fn insert(&mut self, key: impl Into<String>, tensor: HostTensor) -> Result<()> {
+        let key = key.into();
+        if self.tensors.contains_key(&key) {
+            return Err(DiffusionError::DuplicateWeight {
+                path: self.source.clone(),
+                component: self.component,
+                key,
+            });
+        }
+        self.tensors.insert(key, tensor);
+        Ok(())
+    }
+
+    /// The component these weights belong to.
+    pub fn component(&self) -> Component {
+        self.component
+    }
+
+    /// The file the weights were read from.
+    pub fn source(&self) -> &Path {
+        &self.source
+    }
+
+    /// How many tensors have not been taken yet.
+    pub fn len(&self) -> usize {
+        self.tensors.len()
+    }
+
+    /// Whether every tensor has been taken.
+    pub fn is_empty(&self) -> bool {
+        self.tensors.is_empty()
+    }
+
+    /// Whether `key` is still in the store.
+    pub fn contains(&self, key: &str) -> bool {
+        self.tensors.contains_key(key)
+    }
+
+    /// The shape of `key`, if it is still in the store.
+    pub fn shape(&self, key: &str) -> Option<&[usize]> {
+        self.tensors.get(key).map(|t| t.shape.as_slice())
+    }
+
+    /// The keys not taken yet, sorted.
+    pub fn keys(&self) -> impl Iterator<Item = &str> {
+        self.tensors.keys().map(String::as_str)
+    }
+
+    /// Removes and returns `key`, checking that its shape is `shape`; a missing key or another
+    /// shape is an error naming the key (and both shapes).
+    pub fn take(&mut self, key: &str, shape: &[usize]) -> Result<HostTensor> {
+        let found = match self.tensors.get(key) {
+            None => {
+                return Err(DiffusionError::MissingWeight {
+                    component: self.component,
+                    path: self.source.clone(),
+                    key: key.to_string(),
+                })
+            }
+            Some(tensor) => &tensor.shape,
+        };
+        if found != shape {
+            return Err(DiffusionError::WeightShape {
+                component: self.component,
+                path: self.source.clone(),
+                key: key.to_string(),
+                expected: shape.to_vec(),
+                found: found.clone(),
+            });
+        }
+        Ok(self.tensors.remove(key).expect("present: looked up above"))
+    }
+
+    /// A view whose keys are relative to `prefix` (e.g. `"down_blocks.0"`), for building one part.
+    pub fn scope(&mut self, prefix: &str) -> WeightScope<'_> {
+        WeightScope {
+            store: self,
+            prefix: prefix.to_string(),
+        }
+    }
+
+    /// Ends loading: an error listing the tensors the model never took, if any.
+    pub fn finish(self) -> Result<()> {
+        if self.tensors.is_empty() {
+            return Ok(());
+        }
+        Err(DiffusionError::UnusedWeights {
+            component: self.component,
+            path: self.source,
+            count: self.tensors.len(),
+            keys: self.tensors.into_keys().take(LISTED_KEYS).collect(),
+        })
+    }
+}
+
+/// A [`WeightStore`] seen from inside one part: keys are joined to the scope's prefix with a dot.
+pub struct WeightScope<'a> {
+    store: &'a mut WeightStore,
+    prefix: String,
+}
+
+impl WeightScope<'_> {
+    /// The full key of `name` in this scope.
+    pub fn key(&self, name: &str) -> String {
+        if self.prefix.is_empty() {
+            name.to_string()
+        } else {
+            format!("{}.{name}", self.prefix)
+        }
+    }
+
+    /// [`WeightStore::take`] of `prefix.name`.
+    pub fn take(&mut self, name: &str, shape: &[usize]) -> Result<HostTensor> {
+        let key = self.key(name);
+        self.store.take(&key, shape)
+    }
+
+    /// Whether `prefix.name` is still in the store (for optional weights such as a conv_shortcut).
+    pub fn contains(&self, name: &str) -> bool {
+        self.store.contains(&self.key(name))
+    }
+
+    /// A narrower scope, `prefix.name`.
+    pub fn scope(&mut self, name: &str) -> WeightScope<'_> {
+        let prefix = self.key(name);
+        WeightScope {
+            store: self.store,
+            prefix,
+        }
+    }
+}

@@ -1,0 +1,102 @@
+//! CLIP tokenizer: ids identical to transformers' CLIPTokenizer for every fixture prompt, and the
+//! truncation report for prompts over 75 tokens.
+
+use std::path::{Path, PathBuf};
+
+use lfvoid::diffusion::tokenizer::{ClipTokenizer, Truncation, CONTEXT_LENGTH};
+use lfvoid::diffusion::DiffusionError;
+
+fn fixture_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tokenizer")
+}
+
+fn tokenizer() -> ClipTokenizer {
+    ClipTokenizer::from_dir(&fixture_dir()).expect("fixture tokenizer loads")
+}
+
+#[derive(serde::Deserialize)]
+struct Case {
+    prompt: String,
+    ids: Vec<u32>,
+}
+
+#[test]
+fn ids_match_transformers_for_every_fixture_prompt() {
+    let text = std::fs::read_to_string(fixture_dir().join("prompts.json")).unwrap();
+    let cases: Vec<Case> = serde_json::from_str(&text).unwrap();
+    assert!(
+        cases.len() >= 100,
+        "the fixture holds {} prompts",
+        cases.len()
+    );
+    let tokenizer = tokenizer();
+    let mismatches: Vec<String> = cases
+        .iter()
+        .filter_map(|case| {
+            let ours = tokenizer.encode(&case.prompt).unwrap().ids;
+            (ours != case.ids).then(|| {
+                format!(
+                    "{:?}\n  ours   {:?}\n  theirs {:?}",
+                    case.prompt, ours, case.ids
+                )
+            })
+        })
+        .collect();
+    assert!(
+        mismatches.is_empty(),
+        "{} of {} prompts differ:\n{}",
+        mismatches.len(),
+        cases.len(),
+        mismatches.join("\n")
+    );
+}
+
+#[test]
+fn special_ids_are_clips() {
+    let tokenizer = tokenizer();
+    assert_eq!((tokenizer.bos_id(), tokenizer.eos_id()), (49406, 49407));
+    let empty = tokenizer.encode("").unwrap();
+    assert_eq!(empty.ids.len(), CONTEXT_LENGTH);
+    assert_eq!(empty.ids[0], 49406);
+    assert!(
+        empty.ids[1..].iter().all(|&id| id == 49407),
+        "padding is EOS"
+    );
+    assert_eq!(empty.truncation, None);
+}
+
+/// "a" is one token, so n repetitions are n content tokens; 75 fit between BOS and EOS.
+#[test]
+fn truncation_reports_the_dropped_tokens() {
+    let tokenizer = tokenizer();
+    let repeat = |n: usize| vec!["a"; n].join(" ");
+    assert_eq!(tokenizer.encode(&repeat(75)).unwrap().truncation, None);
+    assert_eq!(
+        tokenizer.encode(&repeat(76)).unwrap().truncation,
+        Some(Truncation {
+            prompt_tokens: 76,
+            dropped_tokens: 1
+        })
+    );
+    let long = tokenizer.encode(&repeat(80)).unwrap();
+    let report = long.truncation.expect("80 tokens do not fit");
+    assert_eq!(report.dropped_tokens, 5);
+    assert!(
+        report.to_string().contains("last 5 tokens were dropped"),
+        "{report}"
+    );
+    assert_eq!(long.ids.len(), CONTEXT_LENGTH);
+    assert_eq!(long.ids[76], 49407, "EOS closes a truncated prompt");
+}
+
+#[test]
+fn missing_files_are_a_tokenizer_error() {
+    let dir = tempfile::tempdir().unwrap();
+    match ClipTokenizer::from_dir(dir.path()) {
+        Err(DiffusionError::Tokenizer { path, message }) => {
+            assert!(path.ends_with("vocab.json"), "{path:?}");
+            assert!(message.contains("does not exist"), "{message}");
+        }
+        other => panic!("expected a tokenizer error, got {:?}", other.err()),
+    }
+}
