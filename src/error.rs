@@ -83,6 +83,26 @@ pub enum Error {
         /// The adapter's limit.
         limit: u64,
     },
+
+    /// A layer asked for a parameter the source does not have.
+    #[error("no weight named `{name}` ({hint}); check that the config matches the checkpoint")]
+    MissingWeight {
+        /// The full key.
+        name: String,
+        /// Keys that are present and look alike.
+        hint: String,
+    },
+
+    /// A stored parameter has a different shape than the layer expects.
+    #[error("weight `{name}` has shape {found} but the model expects {expected}; check the config against the checkpoint")]
+    WeightShape {
+        /// The full key.
+        name: String,
+        /// The shape the layer needs.
+        expected: Shape,
+        /// The shape stored.
+        found: Shape,
+    },
 }
 
 /// Result with lfvoid's [`Error`].

@@ -6,8 +6,10 @@
 //! implementations of every kernel, the ground truth the kernels are tested against).
 
 pub mod diagnostics;
+pub mod diffusion;
 pub mod error;
 pub mod gpu;
+pub mod nn;
 pub mod ops;
 pub mod reference;
 pub mod tensor;

@@ -1,0 +1,147 @@
+//! The layers models are built from, each a struct with `load` (parameters by checkpoint key)
+//! and `forward`; names and weight layouts follow PyTorch's modules of the same name.
+
+use super::weights::Weights;
+use crate::ops::conv::{conv2d, Conv2dOptions, Epilogue};
+use crate::ops::index::embedding;
+use crate::ops::matmul::linear;
+use crate::ops::norm::{group_norm, layer_norm, Affine};
+use crate::ops::Activation;
+use crate::{Result, Tensor};
+
+/// torch.nn.Linear: y = x W^T + b, W stored [out, in].
+#[derive(Debug, Clone)]
+pub struct Linear {
+    /// [out_features, in_features].
+    pub weight: Tensor,
+    /// [out_features], if the layer has one.
+    pub bias: Option<Tensor>,
+}
+
+impl Linear {
+    /// Reads `weight` (and `bias` when `with_bias`).
+    pub fn load(w: &mut Weights<'_>, in_features: usize, out_features: usize, with_bias: bool) -> Result<Self> {
+        let weight = w.get("weight", &[out_features, in_features])?;
+        let bias = if with_bias { Some(w.get("bias", &[out_features])?) } else { None };
+        Ok(Self { weight, bias })
+    }
+
+    /// x [..., in] -> [..., out].
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward_with(x, Activation::Identity)
+    }
+
+    /// The layer followed by `activation`, fused into one kernel.
+    pub fn forward_with(&self, x: &Tensor, activation: Activation) -> Result<Tensor> {
+        linear(x, &self.weight, self.bias.as_ref(), activation)
+    }
+}
+
+/// torch.nn.Conv2d on NCHW tensors, weight [out, in / groups, kh, kw].
+#[derive(Debug, Clone)]
+pub struct Conv2d {
+    /// [out_channels, in_channels / groups, kh, kw].
+    pub weight: Tensor,
+    /// [out_channels], if the layer has one.
+    pub bias: Option<Tensor>,
+    /// Stride, padding, dilation, groups.
+    pub options: Conv2dOptions,
+}
+
+/// Channels and kernel of a [`Conv2d`].
+#[derive(Debug, Clone, Copy)]
+pub struct Conv2dShape {
+    /// Input channels.
+    pub in_channels: usize,
+    /// Output channels.
+    pub out_channels: usize,
+    /// (height, width) of the kernel.
+    pub kernel: (usize, usize),
+}
+
+impl Conv2d {
+    /// Reads `weight` and `bias` (when `with_bias`).
+    pub fn load(w: &mut Weights<'_>, shape: Conv2dShape, options: Conv2dOptions, with_bias: bool) -> Result<Self> {
+        let groups = options.groups.max(1);
+        let weight = w.get("weight", &[shape.out_channels, shape.in_channels / groups, shape.kernel.0, shape.kernel.1])?;
+        let bias = if with_bias { Some(w.get("bias", &[shape.out_channels])?) } else { None };
+        Ok(Self { weight, bias, options })
+    }
+
+    /// x [N, in, H, W] -> [N, out, Ho, Wo].
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        self.forward_with(x, Activation::Identity)
+    }
+
+    /// The convolution followed by `activation`, fused into one kernel.
+    pub fn forward_with(&self, x: &Tensor, activation: Activation) -> Result<Tensor> {
+        conv2d(x, &self.weight, &self.options, &Epilogue { bias: self.bias.as_ref(), activation })
+    }
+}
+
+/// torch.nn.GroupNorm with affine parameters.
+#[derive(Debug, Clone)]
+pub struct GroupNorm {
+    /// Number of channel groups.
+    pub groups: usize,
+    /// Added to the variance.
+    pub eps: f32,
+    /// [channels] scale.
+    pub weight: Tensor,
+    /// [channels] shift.
+    pub bias: Tensor,
+}
+
+impl GroupNorm {
+    /// Reads `weight` and `bias`.
+    pub fn load(w: &mut Weights<'_>, groups: usize, channels: usize, eps: f32) -> Result<Self> {
+        Ok(Self { groups, eps, weight: w.get("weight", &[channels])?, bias: w.get("bias", &[channels])? })
+    }
+
+    /// Normalises x [N, C, ...].
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        group_norm(x, self.groups, self.eps, Some(Affine { weight: &self.weight, bias: &self.bias }))
+    }
+}
+
+/// torch.nn.LayerNorm over the last axis, with affine parameters.
+#[derive(Debug, Clone)]
+pub struct LayerNorm {
+    /// Added to the variance.
+    pub eps: f32,
+    /// [width] scale.
+    pub weight: Tensor,
+    /// [width] shift.
+    pub bias: Tensor,
+}
+
+impl LayerNorm {
+    /// Reads `weight` and `bias`.
+    pub fn load(w: &mut Weights<'_>, width: usize, eps: f32) -> Result<Self> {
+        Ok(Self { eps, weight: w.get("weight", &[width])?, bias: w.get("bias", &[width])? })
+    }
+
+    /// Normalises the last axis.
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        layer_norm(x, self.eps, Some(Affine { weight: &self.weight, bias: &self.bias }))
+    }
+}
+
+/// torch.nn.Embedding: a [count, width] table looked up by u32 ids.
+#[derive(Debug, Clone)]
+pub struct Embedding {
+    /// [count, width].
+    pub weight: Tensor,
+}
+
+impl Embedding {
+    /// Reads `weight`.
+    pub fn load(w: &mut Weights<'_>, count: usize, width: usize) -> Result<Self> {
+        Ok(Self { weight: w.get("weight", &[count, width])? })
+    }
+
+    /// ids (u32, any shape) -> ids' shape + [width].
+    pub fn forward(&self, ids: &Tensor) -> Result<Tensor> {
+        embedding(&self.weight, ids)
+    }
+}
