@@ -35,8 +35,8 @@ pub enum DiffusionError {
     /// A config holds keys that the class never writes: the file belongs to another class or was
     /// edited by hand.
     #[error(
-        "{source_name}: unknown key(s) {keys:?} for a {class} config; these keys are not part of \
-         {class}, so the file is for another model or was edited: remove them or use the right config"
+        "{source_name}: unknown key(s) {keys:?}: {class} never writes them, so the file is for \
+         another model or was edited; remove them or use the component's own config"
     )]
     UnknownConfigKeys {
         /// The file (or label) that was parsed.

@@ -7,6 +7,7 @@ mod compvis;
 mod safetensors_file;
 mod store;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 pub use store::{HostTensor, WeightScope, WeightStore};
@@ -171,6 +172,25 @@ pub fn load_component(dir: &Path, component: Component) -> Result<WeightStore> {
         store.insert(name, tensor)?;
     }
     Ok(store)
+}
+
+/// Reads the float tensors of a `.safetensors` file whose names pass `keep` (e.g. a latents
+/// file, or reference outputs), as float32 by name.
+pub fn read_float_tensors(
+    path: &Path,
+    keep: impl Fn(&str) -> bool,
+) -> Result<BTreeMap<String, HostTensor>> {
+    let routed = read_routed(path, |key, shape| {
+        if keep(key) {
+            Route::Keep {
+                to: key.to_string(),
+                shape: shape.to_vec(),
+            }
+        } else {
+            Route::Skip
+        }
+    })?;
+    Ok(routed.kept.into_iter().collect())
 }
 
 /// Finds a component's `.safetensors` file (full precision first, then the fp16 variant);

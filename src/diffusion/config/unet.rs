@@ -436,7 +436,7 @@ impl UNet2DConditionModelJson {
             mid_block_scale_factor: self.mid_block_scale_factor as f32,
             upcast_attention: self.upcast_attention,
         };
-        check_heads_divide_channels(&v, &config)?;
+        check_heads_divide_channels(&v, &config, &self.attention_head_dim)?;
         Ok(config)
     }
 
@@ -536,7 +536,11 @@ impl UNet2DConditionModelJson {
 }
 
 /// Every attention layer splits its block's channels evenly over its heads.
-fn check_heads_divide_channels(v: &Validator, config: &UNetConfig) -> Result<()> {
+fn check_heads_divide_channels(
+    v: &Validator,
+    config: &UNetConfig,
+    raw: &OneOrPerBlock<usize>,
+) -> Result<()> {
     let channels = &config.block_out_channels;
     let last = channels.len() - 1;
     let mut sites: Vec<(usize, usize)> = Vec::new();
@@ -555,7 +559,7 @@ fn check_heads_divide_channels(v: &Validator, config: &UNetConfig) -> Result<()>
         v.require(
             heads > 0 && width % heads == 0,
             "attention_head_dim",
-            &config.attention_heads,
+            raw,
             format!("head counts that divide their block's channels ({heads} heads for {width} channels)"),
         )?;
     }
