@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Stable Diffusion 1.x on the CPU side: configs, tokenizer, weight loading and the DDIM
 //! scheduler's arithmetic, everything the GPU model code is built from.
 

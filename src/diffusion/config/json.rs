@@ -18,12 +18,30 @@ pub(crate) trait ConfigJson: DeserializeOwned {
     /// Keys the class writes that carry no architecture (versions, provenance, training-only
     /// settings); they are accepted and ignored.
     const METADATA_KEYS: &'static [&'static str];
+    /// The typed config that validation produces.
+    type Validated;
     /// The keys that matched no field.
     fn other_keys(&self) -> &BTreeMap<String, Value>;
+    /// Checks every value against what the model code runs; errors name `source_name`.
+    fn validate(&self, source_name: &str) -> Result<Self::Validated>;
+}
+
+/// Reads, parses and validates the config file at `path` as `T`.
+pub(crate) fn validated_from_file<T: ConfigJson>(path: &Path) -> Result<T::Validated> {
+    let text = std::fs::read_to_string(path).map_err(|e| DiffusionError::io(path, e))?;
+    validated_from_json::<T>(&text, &path.display().to_string())
+}
+
+/// Parses and validates config text as `T`; `source_name` names it in errors.
+pub(crate) fn validated_from_json<T: ConfigJson>(
+    text: &str,
+    source_name: &str,
+) -> Result<T::Validated> {
+    parse_config::<T>(text, source_name)?.validate(source_name)
 }
 
 /// Parses `text` as `T`, naming `source_name` in every error.
-pub(crate) fn parse_config<T: ConfigJson>(text: &str, source_name: &str) -> Result<T> {
+fn parse_config<T: ConfigJson>(text: &str, source_name: &str) -> Result<T> {
     let raw: T = serde_json::from_str(text).map_err(|e| DiffusionError::ConfigSyntax {
         source_name: source_name.to_string(),
         class: T::CLASS,
@@ -44,12 +62,6 @@ pub(crate) fn parse_config<T: ConfigJson>(text: &str, source_name: &str) -> Resu
             keys: unknown,
         })
     }
-}
-
-/// Reads and parses the config file at `path`.
-pub(crate) fn read_config<T: ConfigJson>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path).map_err(|e| DiffusionError::io(path, e))?;
-    parse_config(&text, &path.display().to_string())
 }
 
 /// A value that diffusers accepts either once for the whole model or once per block.

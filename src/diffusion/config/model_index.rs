@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Deserialize;
 use serde_json::Value;
 
-use super::json::{parse_config, read_config, ConfigJson, Validator};
+use super::json::{validated_from_file, validated_from_json, ConfigJson, Validator};
 use crate::diffusion::error::Result;
 
 /// A component entry: `[library, class]`, or `[null, null]` for an absent optional component.
@@ -52,37 +52,11 @@ pub struct ModelIndexJson {
 impl ConfigJson for ModelIndexJson {
     const CLASS: &'static str = "StableDiffusionPipeline";
     const METADATA_KEYS: &'static [&'static str] = &["_name_or_path"];
+    type Validated = ModelIndex;
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
-}
-
-/// A validated model_index.json: the folder is an SD 1.x text-to-image pipeline.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ModelIndex {
-    /// The diffusers release that wrote the folder, if recorded.
-    pub diffusers_version: Option<String>,
-    /// Whether the folder ships a safety checker (which is never run).
-    pub has_safety_checker: bool,
-}
-
-impl ModelIndex {
-    /// Reads and validates a model_index.json file.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        let raw: ModelIndexJson = read_config(path)?;
-        raw.validate(&path.display().to_string())
-    }
-
-    /// Parses and validates model_index.json text; `source_name` names it in errors.
-    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
-        let raw: ModelIndexJson = parse_config(text, source_name)?;
-        raw.validate(source_name)
-    }
-}
-
-impl ModelIndexJson {
-    /// Checks that every component is one this crate runs.
-    pub fn validate(&self, source_name: &str) -> Result<ModelIndex> {
+    fn validate(&self, source_name: &str) -> Result<ModelIndex> {
         let v = Validator::new(source_name);
         v.require_eq(
             "_class_name",
@@ -130,5 +104,26 @@ impl ModelIndexJson {
             diffusers_version: self.diffusers_version.clone(),
             has_safety_checker: !absent(&self.safety_checker),
         })
+    }
+}
+
+/// A validated model_index.json: the folder is an SD 1.x text-to-image pipeline.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelIndex {
+    /// The diffusers release that wrote the folder, if recorded.
+    pub diffusers_version: Option<String>,
+    /// Whether the folder ships a safety checker (which is never run).
+    pub has_safety_checker: bool,
+}
+
+impl ModelIndex {
+    /// Reads and validates a model_index.json file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        validated_from_file::<ModelIndexJson>(path)
+    }
+
+    /// Parses and validates model_index.json text; `source_name` names it in errors.
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
+        validated_from_json::<ModelIndexJson>(text, source_name)
     }
 }

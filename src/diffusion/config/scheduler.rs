@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Deserialize;
 use serde_json::Value;
 
-use super::json::{parse_config, read_config, ConfigJson, Validator};
+use super::json::{validated_from_file, validated_from_json, ConfigJson, Validator};
 use crate::diffusion::error::Result;
 
 /// Every key `DDIMScheduler.save_pretrained` writes, as written (the diffusers default in brackets
@@ -83,107 +83,11 @@ impl ConfigJson for DdimSchedulerJson {
     /// keeps that key when such a config is turned into a DDIM one; DDIM has no use for it.
     const METADATA_KEYS: &'static [&'static str] =
         &["_diffusers_version", "_name_or_path", "skip_prk_steps"];
+    type Validated = DdimConfig;
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
-}
-
-/// How the training betas are laid out over the training steps.
-#[derive(Debug, Clone, PartialEq)]
-pub enum BetaSchedule {
-    /// β_t evenly spaced from `start` to `end`.
-    Linear {
-        /// β of the first training step.
-        start: f64,
-        /// β of the last training step.
-        end: f64,
-    },
-    /// √β_t evenly spaced from √start to √end (latent diffusion's schedule).
-    ScaledLinear {
-        /// β of the first training step.
-        start: f64,
-        /// β of the last training step.
-        end: f64,
-    },
-    /// One β per training step, as given.
-    Trained(Vec<f64>),
-}
-
-/// What the model predicts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PredictionType {
-    /// The added noise ε (SD 1.x).
-    Epsilon,
-    /// v = √ᾱ·ε − √(1−ᾱ)·x0 (SD 2.x 768 px).
-    VPrediction,
-    /// x0 itself.
-    Sample,
-}
-
-/// How inference timesteps are picked from the training steps (Table 2 of "Common Diffusion Noise
-/// Schedules and Sample Steps are Flawed").
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TimestepSpacing {
-    /// k · (T div n) + steps_offset for k = n−1 … 0 (SD 1.x: 901, 801, … 1 for 10 steps).
-    Leading,
-    /// round(T − k · T/n) − 1 for k = 0 … n−1.
-    Trailing,
-    /// round(linspace(0, T−1, n)) in reverse.
-    Linspace,
-}
-
-/// The DDIM scheduler's settings, validated.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DdimConfig {
-    /// Training diffusion steps T (default 1000).
-    pub num_train_timesteps: usize,
-    /// Training betas (SD 1.x: scaled_linear from 0.00085 to 0.012).
-    pub betas: BetaSchedule,
-    /// Clamp range for the predicted x0: Some(r) clamps to [−r, r], None leaves it (SD 1.x: None).
-    pub clip_sample: Option<f32>,
-    /// ᾱ past the last step is 1 when true, ᾱ₀ when false (SD 1.x: false).
-    pub set_alpha_to_one: bool,
-    /// Added to every leading-spaced timestep (SD 1.x: 1).
-    pub steps_offset: usize,
-    /// What the model predicts (default epsilon).
-    pub prediction_type: PredictionType,
-    /// How inference timesteps are spaced (default leading).
-    pub timestep_spacing: TimestepSpacing,
-}
-
-impl DdimConfig {
-    /// Reads and validates a scheduler/scheduler_config.json file.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        let raw: DdimSchedulerJson = read_config(path)?;
-        raw.validate(&path.display().to_string())
-    }
-
-    /// Parses and validates config text; `source_name` names it in errors.
-    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
-        let raw: DdimSchedulerJson = parse_config(text, source_name)?;
-        raw.validate(source_name)
-    }
-
-    /// DDIM with Stable Diffusion v1.x's training schedule, as diffusers' pipelines run it.
-    pub fn sd_v1_5() -> Self {
-        Self {
-            num_train_timesteps: 1000,
-            betas: BetaSchedule::ScaledLinear {
-                start: 0.00085,
-                end: 0.012,
-            },
-            clip_sample: None,
-            set_alpha_to_one: false,
-            steps_offset: 1,
-            prediction_type: PredictionType::Epsilon,
-            timestep_spacing: TimestepSpacing::Leading,
-        }
-    }
-}
-
-impl DdimSchedulerJson {
-    /// Checks every value against what the DDIM scheduler runs.
-    pub fn validate(&self, source_name: &str) -> Result<DdimConfig> {
+    fn validate(&self, source_name: &str) -> Result<DdimConfig> {
         let v = Validator::new(source_name);
         v.require(
             self.class_name == "DDIMScheduler",
@@ -285,5 +189,96 @@ impl DdimSchedulerJson {
             prediction_type,
             timestep_spacing,
         })
+    }
+}
+
+/// How the training betas are laid out over the training steps.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BetaSchedule {
+    /// β_t evenly spaced from `start` to `end`.
+    Linear {
+        /// β of the first training step.
+        start: f64,
+        /// β of the last training step.
+        end: f64,
+    },
+    /// √β_t evenly spaced from √start to √end (latent diffusion's schedule).
+    ScaledLinear {
+        /// β of the first training step.
+        start: f64,
+        /// β of the last training step.
+        end: f64,
+    },
+    /// One β per training step, as given.
+    Trained(Vec<f64>),
+}
+
+/// What the model predicts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PredictionType {
+    /// The added noise ε (SD 1.x).
+    Epsilon,
+    /// v = √ᾱ·ε − √(1−ᾱ)·x0 (SD 2.x 768 px).
+    VPrediction,
+    /// x0 itself.
+    Sample,
+}
+
+/// How inference timesteps are picked from the training steps (Table 2 of "Common Diffusion Noise
+/// Schedules and Sample Steps are Flawed").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimestepSpacing {
+    /// k · (T div n) + steps_offset for k = n−1 … 0 (SD 1.x: 901, 801, … 1 for 10 steps).
+    Leading,
+    /// round(T − k · T/n) − 1 for k = 0 … n−1.
+    Trailing,
+    /// round(linspace(0, T−1, n)) in reverse.
+    Linspace,
+}
+
+/// The DDIM scheduler's settings, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DdimConfig {
+    /// Training diffusion steps T (default 1000).
+    pub num_train_timesteps: usize,
+    /// Training betas (SD 1.x: scaled_linear from 0.00085 to 0.012).
+    pub betas: BetaSchedule,
+    /// Clamp range for the predicted x0: Some(r) clamps to [−r, r], None leaves it (SD 1.x: None).
+    pub clip_sample: Option<f32>,
+    /// ᾱ past the last step is 1 when true, ᾱ₀ when false (SD 1.x: false).
+    pub set_alpha_to_one: bool,
+    /// Added to every leading-spaced timestep (SD 1.x: 1).
+    pub steps_offset: usize,
+    /// What the model predicts (default epsilon).
+    pub prediction_type: PredictionType,
+    /// How inference timesteps are spaced (default leading).
+    pub timestep_spacing: TimestepSpacing,
+}
+
+impl DdimConfig {
+    /// Reads and validates a scheduler/scheduler_config.json file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        validated_from_file::<DdimSchedulerJson>(path)
+    }
+
+    /// Parses and validates config text; `source_name` names it in errors.
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
+        validated_from_json::<DdimSchedulerJson>(text, source_name)
+    }
+
+    /// DDIM with Stable Diffusion v1.x's training schedule, as diffusers' pipelines run it.
+    pub fn sd_v1_5() -> Self {
+        Self {
+            num_train_timesteps: 1000,
+            betas: BetaSchedule::ScaledLinear {
+                start: 0.00085,
+                end: 0.012,
+            },
+            clip_sample: None,
+            set_alpha_to_one: false,
+            steps_offset: 1,
+            prediction_type: PredictionType::Epsilon,
+            timestep_spacing: TimestepSpacing::Leading,
+        }
     }
 }

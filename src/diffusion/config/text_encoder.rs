@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Deserialize;
 use serde_json::Value;
 
-use super::json::{parse_config, read_config, ConfigJson, Validator};
+use super::json::{validated_from_file, validated_from_json, ConfigJson, Validator};
 use crate::diffusion::error::Result;
 
 /// Every key of `CLIPTextConfig` (the transformers default in brackets applies when a key is
@@ -143,61 +143,11 @@ impl ConfigJson for ClipTextConfigJson {
         "suppress_tokens",
         "begin_suppress_tokens",
     ];
+    type Validated = TextEncoderConfig;
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
-}
-
-/// The CLIP text transformer of SD 1.x (transformers `CLIPTextModel`), validated: pre-LayerNorm
-/// layers with causal self-attention and a quick_gelu MLP, then a final LayerNorm.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TextEncoderConfig {
-    /// Token embedding rows (default 49408).
-    pub vocab_size: usize,
-    /// Transformer width, also the width of the text embeddings the U-Net reads (SD 1.x: 768).
-    pub hidden_size: usize,
-    /// MLP width (SD 1.x: 3072).
-    pub intermediate_size: usize,
-    /// Transformer layers (default 12).
-    pub num_hidden_layers: usize,
-    /// Attention heads; each has hidden_size / heads channels (SD 1.x: 12).
-    pub num_attention_heads: usize,
-    /// Position embedding rows, at least 77 (default 77).
-    pub max_position_embeddings: usize,
-    /// LayerNorm epsilon (default 1e-5).
-    pub layer_norm_eps: f32,
-}
-
-impl TextEncoderConfig {
-    /// Reads and validates a text_encoder/config.json file.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        let raw: ClipTextConfigJson = read_config(path)?;
-        raw.validate(&path.display().to_string())
-    }
-
-    /// Parses and validates config text; `source_name` names it in errors.
-    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
-        let raw: ClipTextConfigJson = parse_config(text, source_name)?;
-        raw.validate(source_name)
-    }
-
-    /// The text encoder of Stable Diffusion v1.4 and v1.5 (OpenAI CLIP ViT-L/14's text tower).
-    pub fn sd_v1_5() -> Self {
-        Self {
-            vocab_size: 49408,
-            hidden_size: 768,
-            intermediate_size: 3072,
-            num_hidden_layers: 12,
-            num_attention_heads: 12,
-            max_position_embeddings: 77,
-            layer_norm_eps: 1e-5,
-        }
-    }
-}
-
-impl ClipTextConfigJson {
-    /// Checks every value against what the text model code runs.
-    pub fn validate(&self, source_name: &str) -> Result<TextEncoderConfig> {
+    fn validate(&self, source_name: &str) -> Result<TextEncoderConfig> {
         let v = Validator::new(source_name);
         v.require_eq(
             "model_type",
@@ -242,5 +192,50 @@ impl ClipTextConfigJson {
             max_position_embeddings: self.max_position_embeddings,
             layer_norm_eps: self.layer_norm_eps as f32,
         })
+    }
+}
+
+/// The CLIP text transformer of SD 1.x (transformers `CLIPTextModel`), validated: pre-LayerNorm
+/// layers with causal self-attention and a quick_gelu MLP, then a final LayerNorm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TextEncoderConfig {
+    /// Token embedding rows (default 49408).
+    pub vocab_size: usize,
+    /// Transformer width, also the width of the text embeddings the U-Net reads (SD 1.x: 768).
+    pub hidden_size: usize,
+    /// MLP width (SD 1.x: 3072).
+    pub intermediate_size: usize,
+    /// Transformer layers (default 12).
+    pub num_hidden_layers: usize,
+    /// Attention heads; each has hidden_size / heads channels (SD 1.x: 12).
+    pub num_attention_heads: usize,
+    /// Position embedding rows, at least 77 (default 77).
+    pub max_position_embeddings: usize,
+    /// LayerNorm epsilon (default 1e-5).
+    pub layer_norm_eps: f32,
+}
+
+impl TextEncoderConfig {
+    /// Reads and validates a text_encoder/config.json file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        validated_from_file::<ClipTextConfigJson>(path)
+    }
+
+    /// Parses and validates config text; `source_name` names it in errors.
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
+        validated_from_json::<ClipTextConfigJson>(text, source_name)
+    }
+
+    /// The text encoder of Stable Diffusion v1.4 and v1.5 (OpenAI CLIP ViT-L/14's text tower).
+    pub fn sd_v1_5() -> Self {
+        Self {
+            vocab_size: 49408,
+            hidden_size: 768,
+            intermediate_size: 3072,
+            num_hidden_layers: 12,
+            num_attention_heads: 12,
+            max_position_embeddings: 77,
+            layer_norm_eps: 1e-5,
+        }
     }
 }

@@ -7,7 +7,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use super::json::{parse_config, read_config, ConfigJson, OneOrPerBlock, SampleSize, Validator};
+use super::json::{
+    validated_from_file, validated_from_json, ConfigJson, OneOrPerBlock, SampleSize, Validator,
+};
 use crate::diffusion::error::Result;
 
 /// Every key `UNet2DConditionModel.save_pretrained` writes, as written (the diffusers default in
@@ -90,7 +92,7 @@ pub struct UNet2DConditionModelJson {
     pub resnet_out_scale_factor: f64,
     /// Timestep embedding kind (positional; only positional is run).
     pub time_embedding_type: String,
-    /// Time embedding width (None = 4 × block_out_channels[0]; only None is run).
+    /// Time embedding width (None = 4 × `block_out_channels[0]`; only None is run).
     pub time_embedding_dim: Option<usize>,
     /// Activation after the time embedding (None; only None is run).
     pub time_embedding_act_fn: Option<String>,
@@ -190,153 +192,11 @@ impl Default for UNet2DConditionModelJson {
 impl ConfigJson for UNet2DConditionModelJson {
     const CLASS: &'static str = "UNet2DConditionModel";
     const METADATA_KEYS: &'static [&'static str] = &["_diffusers_version", "_name_or_path"];
+    type Validated = UNetConfig;
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
-}
-
-/// A down block (diffusers `CrossAttnDownBlock2D` / `DownBlock2D`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum DownBlockType {
-    /// ResNets each followed by a transformer (self- and cross-attention).
-    CrossAttnDownBlock2D,
-    /// ResNets only.
-    DownBlock2D,
-}
-
-/// An up block (diffusers `CrossAttnUpBlock2D` / `UpBlock2D`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum UpBlockType {
-    /// ResNets each followed by a transformer (self- and cross-attention).
-    CrossAttnUpBlock2D,
-    /// ResNets only.
-    UpBlock2D,
-}
-
-impl DownBlockType {
-    /// Whether the block holds attention layers.
-    pub fn has_attention(self) -> bool {
-        self == Self::CrossAttnDownBlock2D
-    }
-}
-
-impl UpBlockType {
-    /// Whether the block holds attention layers.
-    pub fn has_attention(self) -> bool {
-        self == Self::CrossAttnUpBlock2D
-    }
-}
-
-/// The SD 1.x U-Net architecture, validated: only what the model code needs, every value supported.
-#[derive(Debug, Clone, PartialEq)]
-pub struct UNetConfig {
-    /// Latent sample size the model was trained at, (height, width) in latent pixels; informational
-    /// (default None; SD 1.x: 64×64, i.e. 512×512 images).
-    pub sample_size: Option<(usize, usize)>,
-    /// Latent channels in (default 4).
-    pub in_channels: usize,
-    /// Prediction channels out (default 4).
-    pub out_channels: usize,
-    /// Timestep embedding order [cos, sin] when true, [sin, cos] when false (default true).
-    pub flip_sin_to_cos: bool,
-    /// Frequency shift of the timestep embedding: frequencies are
-    /// exp(−ln(10000)·i / (half − freq_shift)) (default 0).
-    pub freq_shift: f32,
-    /// Down block kinds, highest resolution first (SD 1.x: three cross-attention blocks, then one plain).
-    pub down_block_types: Vec<DownBlockType>,
-    /// Up block kinds, lowest resolution first (SD 1.x: one plain block, then three cross-attention).
-    pub up_block_types: Vec<UpBlockType>,
-    /// Output channels of each down block; up block i uses the reversed list (default [320, 640, 1280, 1280]).
-    pub block_out_channels: Vec<usize>,
-    /// ResNets per down block; every up block has one more (default 2).
-    pub layers_per_block: usize,
-    /// Attention heads per down block (diffusers' `attention_head_dim`, which in SD 1.x is the number
-    /// of heads); the mid block uses the last entry and up block i entry `len − 1 − i` (default 8).
-    pub attention_heads: Vec<usize>,
-    /// Width of the text embeddings that cross-attention reads (default 1280; SD 1.x: 768).
-    pub cross_attention_dim: usize,
-    /// Linear proj_in/proj_out on [B, h·w, C] when true, 1×1 convolutions on [B, C, h, w] when false
-    /// (default false; SD 1.x: false).
-    pub use_linear_projection: bool,
-    /// GroupNorm groups in every ResNet, transformer input norm and the output norm (default 32).
-    pub norm_num_groups: usize,
-    /// GroupNorm epsilon (default 1e-5).
-    pub norm_eps: f32,
-    /// Output scale of the mid block's ResNets: out = (skip + h) / factor (default 1.0).
-    pub mid_block_scale_factor: f32,
-    /// The checkpoint asks for f32 attention scores under half precision (default false); the f32
-    /// path computes scores in f32 either way.
-    pub upcast_attention: bool,
-}
-
-impl UNetConfig {
-    /// Reads and validates a unet/config.json file.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        let raw: UNet2DConditionModelJson = read_config(path)?;
-        raw.validate(&path.display().to_string())
-    }
-
-    /// Parses and validates config text; `source_name` names it in errors.
-    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
-        let raw: UNet2DConditionModelJson = parse_config(text, source_name)?;
-        raw.validate(source_name)
-    }
-
-    /// The U-Net of Stable Diffusion v1.4 and v1.5 (runwayml / CompVis unet/config.json).
-    pub fn sd_v1_5() -> Self {
-        Self {
-            sample_size: Some((64, 64)),
-            in_channels: 4,
-            out_channels: 4,
-            flip_sin_to_cos: true,
-            freq_shift: 0.0,
-            down_block_types: vec![
-                DownBlockType::CrossAttnDownBlock2D,
-                DownBlockType::CrossAttnDownBlock2D,
-                DownBlockType::CrossAttnDownBlock2D,
-                DownBlockType::DownBlock2D,
-            ],
-            up_block_types: vec![
-                UpBlockType::UpBlock2D,
-                UpBlockType::CrossAttnUpBlock2D,
-                UpBlockType::CrossAttnUpBlock2D,
-                UpBlockType::CrossAttnUpBlock2D,
-            ],
-            block_out_channels: vec![320, 640, 1280, 1280],
-            layers_per_block: 2,
-            attention_heads: vec![8; 4],
-            cross_attention_dim: 768,
-            use_linear_projection: false,
-            norm_num_groups: 32,
-            norm_eps: 1e-5,
-            mid_block_scale_factor: 1.0,
-            upcast_attention: false,
-        }
-    }
-
-    /// Width of the timestep embedding: 4 × block_out_channels[0] (1280 in SD 1.x).
-    pub fn time_embed_dim(&self) -> usize {
-        4 * self.block_out_channels[0]
-    }
-
-    /// Attention heads of the mid block. Panics if `attention_heads` is empty, which validation
-    /// never returns.
-    pub fn mid_block_heads(&self) -> usize {
-        *self
-            .attention_heads
-            .last()
-            .expect("validated: at least one block")
-    }
-
-    /// Attention heads of up block `index` (0 = lowest resolution).
-    pub fn up_block_heads(&self, index: usize) -> usize {
-        self.attention_heads[self.attention_heads.len() - 1 - index]
-    }
-}
-
-impl UNet2DConditionModelJson {
-    /// Checks every value against what the SD 1.x model code runs.
-    pub fn validate(&self, source_name: &str) -> Result<UNetConfig> {
+    fn validate(&self, source_name: &str) -> Result<UNetConfig> {
         let v = Validator::new(source_name);
         v.require_eq(
             "_class_name",
@@ -439,7 +299,146 @@ impl UNet2DConditionModelJson {
         check_heads_divide_channels(&v, &config, &self.attention_head_dim)?;
         Ok(config)
     }
+}
 
+/// A down block (diffusers `CrossAttnDownBlock2D` / `DownBlock2D`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum DownBlockType {
+    /// ResNets each followed by a transformer (self- and cross-attention).
+    CrossAttnDownBlock2D,
+    /// ResNets only.
+    DownBlock2D,
+}
+
+/// An up block (diffusers `CrossAttnUpBlock2D` / `UpBlock2D`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum UpBlockType {
+    /// ResNets each followed by a transformer (self- and cross-attention).
+    CrossAttnUpBlock2D,
+    /// ResNets only.
+    UpBlock2D,
+}
+
+impl DownBlockType {
+    /// Whether the block holds attention layers.
+    pub fn has_attention(self) -> bool {
+        self == Self::CrossAttnDownBlock2D
+    }
+}
+
+impl UpBlockType {
+    /// Whether the block holds attention layers.
+    pub fn has_attention(self) -> bool {
+        self == Self::CrossAttnUpBlock2D
+    }
+}
+
+/// The SD 1.x U-Net architecture, validated: only what the model code needs, every value supported.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UNetConfig {
+    /// Latent sample size the model was trained at, (height, width) in latent pixels; informational
+    /// (default None; SD 1.x: 64×64, i.e. 512×512 images).
+    pub sample_size: Option<(usize, usize)>,
+    /// Latent channels in (default 4).
+    pub in_channels: usize,
+    /// Prediction channels out (default 4).
+    pub out_channels: usize,
+    /// Timestep embedding order [cos, sin] when true, [sin, cos] when false (default true).
+    pub flip_sin_to_cos: bool,
+    /// Frequency shift of the timestep embedding: frequencies are
+    /// exp(−ln(10000)·i / (half − freq_shift)) (default 0).
+    pub freq_shift: f32,
+    /// Down block kinds, highest resolution first (SD 1.x: three cross-attention blocks, then one plain).
+    pub down_block_types: Vec<DownBlockType>,
+    /// Up block kinds, lowest resolution first (SD 1.x: one plain block, then three cross-attention).
+    pub up_block_types: Vec<UpBlockType>,
+    /// Output channels of each down block; up block i uses the reversed list (default [320, 640, 1280, 1280]).
+    pub block_out_channels: Vec<usize>,
+    /// ResNets per down block; every up block has one more (default 2).
+    pub layers_per_block: usize,
+    /// Attention heads per down block (diffusers' `attention_head_dim`, which in SD 1.x is the number
+    /// of heads); the mid block uses the last entry and up block i entry `len − 1 − i` (default 8).
+    pub attention_heads: Vec<usize>,
+    /// Width of the text embeddings that cross-attention reads (default 1280; SD 1.x: 768).
+    pub cross_attention_dim: usize,
+    /// Linear proj_in/proj_out on [B, h·w, C] when true, 1×1 convolutions on [B, C, h, w] when false
+    /// (default false; SD 1.x: false).
+    pub use_linear_projection: bool,
+    /// GroupNorm groups in every ResNet, transformer input norm and the output norm (default 32).
+    pub norm_num_groups: usize,
+    /// GroupNorm epsilon (default 1e-5).
+    pub norm_eps: f32,
+    /// Output scale of the mid block's ResNets: out = (skip + h) / factor (default 1.0).
+    pub mid_block_scale_factor: f32,
+    /// The checkpoint asks for f32 attention scores under half precision (default false); the f32
+    /// path computes scores in f32 either way.
+    pub upcast_attention: bool,
+}
+
+impl UNetConfig {
+    /// Reads and validates a unet/config.json file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        validated_from_file::<UNet2DConditionModelJson>(path)
+    }
+
+    /// Parses and validates config text; `source_name` names it in errors.
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
+        validated_from_json::<UNet2DConditionModelJson>(text, source_name)
+    }
+
+    /// The U-Net of Stable Diffusion v1.4 and v1.5 (runwayml / CompVis unet/config.json).
+    pub fn sd_v1_5() -> Self {
+        Self {
+            sample_size: Some((64, 64)),
+            in_channels: 4,
+            out_channels: 4,
+            flip_sin_to_cos: true,
+            freq_shift: 0.0,
+            down_block_types: vec![
+                DownBlockType::CrossAttnDownBlock2D,
+                DownBlockType::CrossAttnDownBlock2D,
+                DownBlockType::CrossAttnDownBlock2D,
+                DownBlockType::DownBlock2D,
+            ],
+            up_block_types: vec![
+                UpBlockType::UpBlock2D,
+                UpBlockType::CrossAttnUpBlock2D,
+                UpBlockType::CrossAttnUpBlock2D,
+                UpBlockType::CrossAttnUpBlock2D,
+            ],
+            block_out_channels: vec![320, 640, 1280, 1280],
+            layers_per_block: 2,
+            attention_heads: vec![8; 4],
+            cross_attention_dim: 768,
+            use_linear_projection: false,
+            norm_num_groups: 32,
+            norm_eps: 1e-5,
+            mid_block_scale_factor: 1.0,
+            upcast_attention: false,
+        }
+    }
+
+    /// Width of the timestep embedding: 4 × `block_out_channels[0]` (1280 in SD 1.x).
+    pub fn time_embed_dim(&self) -> usize {
+        4 * self.block_out_channels[0]
+    }
+
+    /// Attention heads of the mid block. Panics if `attention_heads` is empty, which validation
+    /// never returns.
+    pub fn mid_block_heads(&self) -> usize {
+        *self
+            .attention_heads
+            .last()
+            .expect("validated: at least one block")
+    }
+
+    /// Attention heads of up block `index` (0 = lowest resolution).
+    pub fn up_block_heads(&self, index: usize) -> usize {
+        self.attention_heads[self.attention_heads.len() - 1 - index]
+    }
+}
+
+impl UNet2DConditionModelJson {
     /// Rejects every diffusers option that changes the network away from SD 1.x.
     fn reject_unsupported_features(&self, v: &Validator) -> Result<()> {
         v.require_eq(

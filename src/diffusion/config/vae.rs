@@ -7,7 +7,7 @@ use std::path::Path;
 use serde::Deserialize;
 use serde_json::Value;
 
-use super::json::{parse_config, read_config, ConfigJson, SampleSize, Validator};
+use super::json::{validated_from_file, validated_from_json, ConfigJson, SampleSize, Validator};
 use crate::diffusion::error::Result;
 
 /// Every key `AutoencoderKL.save_pretrained` writes, as written (the diffusers default in brackets
@@ -22,11 +22,11 @@ pub struct AutoencoderKLJson {
     pub in_channels: usize,
     /// Image channels out (3).
     pub out_channels: usize,
-    /// One type per level ([DownEncoderBlock2D]; only DownEncoderBlock2D is run).
+    /// One type per level (`["DownEncoderBlock2D"]`; only DownEncoderBlock2D is run).
     pub down_block_types: Vec<String>,
-    /// One type per level ([UpDecoderBlock2D]; only UpDecoderBlock2D is run).
+    /// One type per level (`["UpDecoderBlock2D"]`; only UpDecoderBlock2D is run).
     pub up_block_types: Vec<String>,
-    /// Channels per level ([64]; SD 1.x: [128, 256, 512, 512]).
+    /// Channels per level (`[64]`; SD 1.x: `[128, 256, 512, 512]`).
     pub block_out_channels: Vec<usize>,
     /// ResNets per encoder level; decoder levels have one more (1; SD 1.x: 2).
     pub layers_per_block: usize,
@@ -89,67 +89,11 @@ impl Default for AutoencoderKLJson {
 impl ConfigJson for AutoencoderKLJson {
     const CLASS: &'static str = "AutoencoderKL";
     const METADATA_KEYS: &'static [&'static str] = &["_diffusers_version", "_name_or_path"];
+    type Validated = VaeConfig;
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
-}
-
-/// The SD 1.x VAE (diffusers `AutoencoderKL`), validated. Encoder level i has `layers_per_block`
-/// ResNets and, except the last, a stride-2 downsampler; decoder level i (lowest resolution first)
-/// uses the reversed channels, `layers_per_block + 1` ResNets and, except the last, a 2× upsampler;
-/// both mid blocks are ResNet, single-head self-attention, ResNet.
-#[derive(Debug, Clone, PartialEq)]
-pub struct VaeConfig {
-    /// Image channels in (default 3).
-    pub in_channels: usize,
-    /// Image channels out (default 3).
-    pub out_channels: usize,
-    /// Latent channels (default 4).
-    pub latent_channels: usize,
-    /// Channels per encoder level, highest resolution first (SD 1.x: [128, 256, 512, 512]).
-    pub block_out_channels: Vec<usize>,
-    /// ResNets per encoder level; decoder levels have one more (SD 1.x: 2).
-    pub layers_per_block: usize,
-    /// GroupNorm groups everywhere, epsilon 1e-6 as in diffusers (default 32).
-    pub norm_num_groups: usize,
-    /// Image size the model was trained at, (height, width) in pixels; informational (SD 1.x: 512).
-    pub sample_size: (usize, usize),
-    /// Latent scale: U-Net latents = `scaling_factor × z`, decoder input = latents / scaling_factor
-    /// (default 0.18215).
-    pub scaling_factor: f32,
-}
-
-impl VaeConfig {
-    /// Reads and validates a vae/config.json file.
-    pub fn from_file(path: &Path) -> Result<Self> {
-        let raw: AutoencoderKLJson = read_config(path)?;
-        raw.validate(&path.display().to_string())
-    }
-
-    /// Parses and validates config text; `source_name` names it in errors.
-    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
-        let raw: AutoencoderKLJson = parse_config(text, source_name)?;
-        raw.validate(source_name)
-    }
-
-    /// The VAE of Stable Diffusion v1.4 and v1.5 (vae/config.json).
-    pub fn sd_v1_5() -> Self {
-        Self {
-            in_channels: 3,
-            out_channels: 3,
-            latent_channels: 4,
-            block_out_channels: vec![128, 256, 512, 512],
-            layers_per_block: 2,
-            norm_num_groups: 32,
-            sample_size: (512, 512),
-            scaling_factor: 0.18215,
-        }
-    }
-}
-
-impl AutoencoderKLJson {
-    /// Checks every value against what the SD 1.x model code runs.
-    pub fn validate(&self, source_name: &str) -> Result<VaeConfig> {
+    fn validate(&self, source_name: &str) -> Result<VaeConfig> {
         let v = Validator::new(source_name);
         v.require_eq(
             "_class_name",
@@ -217,5 +161,56 @@ impl AutoencoderKLJson {
             sample_size: self.sample_size.height_width(),
             scaling_factor: self.scaling_factor as f32,
         })
+    }
+}
+
+/// The SD 1.x VAE (diffusers `AutoencoderKL`), validated. Encoder level i has `layers_per_block`
+/// ResNets and, except the last, a stride-2 downsampler; decoder level i (lowest resolution first)
+/// uses the reversed channels, `layers_per_block + 1` ResNets and, except the last, a 2× upsampler;
+/// both mid blocks are ResNet, single-head self-attention, ResNet.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VaeConfig {
+    /// Image channels in (default 3).
+    pub in_channels: usize,
+    /// Image channels out (default 3).
+    pub out_channels: usize,
+    /// Latent channels (default 4).
+    pub latent_channels: usize,
+    /// Channels per encoder level, highest resolution first (SD 1.x: [128, 256, 512, 512]).
+    pub block_out_channels: Vec<usize>,
+    /// ResNets per encoder level; decoder levels have one more (SD 1.x: 2).
+    pub layers_per_block: usize,
+    /// GroupNorm groups everywhere, epsilon 1e-6 as in diffusers (default 32).
+    pub norm_num_groups: usize,
+    /// Image size the model was trained at, (height, width) in pixels; informational (SD 1.x: 512).
+    pub sample_size: (usize, usize),
+    /// Latent scale: U-Net latents = `scaling_factor × z`, decoder input = latents / scaling_factor
+    /// (default 0.18215).
+    pub scaling_factor: f32,
+}
+
+impl VaeConfig {
+    /// Reads and validates a vae/config.json file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        validated_from_file::<AutoencoderKLJson>(path)
+    }
+
+    /// Parses and validates config text; `source_name` names it in errors.
+    pub fn from_json(text: &str, source_name: &str) -> Result<Self> {
+        validated_from_json::<AutoencoderKLJson>(text, source_name)
+    }
+
+    /// The VAE of Stable Diffusion v1.4 and v1.5 (vae/config.json).
+    pub fn sd_v1_5() -> Self {
+        Self {
+            in_channels: 3,
+            out_channels: 3,
+            latent_channels: 4,
+            block_out_channels: vec![128, 256, 512, 512],
+            layers_per_block: 2,
+            norm_num_groups: 32,
+            sample_size: (512, 512),
+            scaling_factor: 0.18215,
+        }
     }
 }
