@@ -597,3 +597,36 @@ fn the_store_checks_shapes_and_reports_leftovers() {
         other => panic!("expected leftovers, got {other:?}"),
     }
 }
+
+#[test]
+fn a_checkpoint_without_a_component_is_incomplete() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("unet-only.safetensors");
+    write_safetensors(
+        &path,
+        &[Entry(
+            "model.diffusion_model.time_embed.0.weight",
+            Dtype::F32,
+            vec![1],
+            vec![1.0],
+        )],
+    );
+    let error = StableDiffusionWeights::from_single_file(
+        &path,
+        &UNetConfig::sd_v1_5(),
+        &VaeConfig::sd_v1_5(),
+    )
+    .map(|_| ())
+    .unwrap_err();
+    assert!(
+        matches!(
+            error,
+            DiffusionError::IncompleteCheckpoint {
+                component: Component::Vae,
+                prefix: "first_stage_model.",
+                ..
+            }
+        ),
+        "{error}"
+    );
+}

@@ -73,6 +73,29 @@ pub enum DiffusionError {
         message: String,
     },
 
+    /// A prompt could not be tokenized.
+    #[error("cannot tokenize the prompt {prompt:?}: {message}; remove unusual characters from it")]
+    Encode {
+        /// The prompt.
+        prompt: String,
+        /// The tokenizer's message.
+        message: String,
+    },
+
+    /// A single-file checkpoint lacks one of the three models.
+    #[error(
+        "{path} holds no {component} weights (no key starts with `{prefix}`); use a complete SD 1.x \
+         checkpoint, such as v1-5-pruned-emaonly.safetensors"
+    )]
+    IncompleteCheckpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// The component without weights.
+        component: Component,
+        /// The key prefix CompVis uses for it.
+        prefix: &'static str,
+    },
+
     /// A component's weight file is not where a diffusers folder keeps it.
     #[error(
         "no {component} weights in {dir}: expected {expected}; download the component's \

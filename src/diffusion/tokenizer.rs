@@ -3,7 +3,7 @@
 //! printable characters, BPE with `</w>` word ends; then BOS, at most 75 tokens, EOS, and EOS
 //! padding to 77.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use tokenizers::models::bpe::BPE;
 use tokenizers::normalizers::{Lowercase, Replace, Sequence as NormalizerSequence, NFC};
@@ -58,6 +58,7 @@ impl std::fmt::Display for Truncation {
 }
 
 /// CLIP's BPE tokenizer, built from a tokenizer folder's vocab.json and merges.txt.
+#[derive(Debug, Clone)]
 pub struct ClipTokenizer {
     inner: Tokenizer,
     bos_id: u32,
@@ -139,9 +140,9 @@ impl ClipTokenizer {
         let encoding = self
             .inner
             .encode(prompt, false)
-            .map_err(|e| DiffusionError::Tokenizer {
-                path: PathBuf::from("<prompt>"),
-                message: format!("cannot tokenize {prompt:?}: {e}"),
+            .map_err(|e| DiffusionError::Encode {
+                prompt: prompt.to_string(),
+                message: e.to_string(),
             })?;
         let tokens = encoding.get_ids();
         let room = CONTEXT_LENGTH - 2;

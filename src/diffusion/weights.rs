@@ -122,14 +122,12 @@ impl StableDiffusionWeights {
         for ((component, name), tensor) in kept {
             weights.store_mut(component).insert(name, tensor)?;
         }
-        for component in Component::ALL {
+        for (component, prefix) in compvis::COMPONENT_PREFIXES {
             if weights.store_mut(component).is_empty() {
-                return Err(DiffusionError::MissingWeightFile {
+                return Err(DiffusionError::IncompleteCheckpoint {
+                    path: path.to_path_buf(),
                     component,
-                    dir: path.to_path_buf(),
-                    expected: "keys under model.diffusion_model., first_stage_model. and \
-                               cond_stage_model.transformer. (an SD 1.x single-file checkpoint)"
-                        .into(),
+                    prefix,
                 });
             }
         }

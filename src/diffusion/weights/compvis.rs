@@ -29,6 +29,16 @@ const SCHEDULE_BUFFERS: &[&str] = &[
     "sqrt_recipm1_alphas_cumprod",
 ];
 
+/// The key prefix of each component in a CompVis checkpoint.
+pub(crate) const COMPONENT_PREFIXES: [(Component, &str); 3] = [
+    (Component::Unet, UNET_PREFIX),
+    (Component::Vae, VAE_PREFIX),
+    (Component::TextEncoder, TEXT_ENCODER_PREFIX),
+];
+const UNET_PREFIX: &str = "model.diffusion_model.";
+const VAE_PREFIX: &str = "first_stage_model.";
+const TEXT_ENCODER_PREFIX: &str = "cond_stage_model.transformer.";
+
 /// What the map needs from the configs: the flat U-Net numbering repeats every
 /// `layers_per_block + 1` entries, and the decoder's level order is reversed over `vae_levels`.
 #[derive(Debug, Clone, Copy)]
@@ -53,20 +63,20 @@ pub(crate) fn route(
         to: (component, name),
         shape,
     };
-    if let Some(rest) = key.strip_prefix("model.diffusion_model.") {
+    if let Some(rest) = key.strip_prefix(UNET_PREFIX) {
         return match unet_name(rest, layout.unet_layers_per_block) {
             Some(name) => keep(Component::Unet, name, shape.to_vec()),
             None => Route::Unknown,
         };
     }
-    if let Some(rest) = key.strip_prefix("first_stage_model.") {
+    if let Some(rest) = key.strip_prefix(VAE_PREFIX) {
         return match vae_name(rest, layout.vae_levels) {
             Some((name, true)) => keep(Component::Vae, name, conv1x1_as_linear(shape)),
             Some((name, false)) => keep(Component::Vae, name, shape.to_vec()),
             None => Route::Unknown,
         };
     }
-    if let Some(rest) = key.strip_prefix("cond_stage_model.transformer.") {
+    if let Some(rest) = key.strip_prefix(TEXT_ENCODER_PREFIX) {
         let name = rest.strip_prefix("text_model.").unwrap_or(rest);
         return if name == super::POSITION_IDS {
             Route::Skip
