@@ -349,3 +349,19 @@ fn wrong_types_and_missing_files_are_errors() {
     let error = UNetConfig::from_file(Path::new("/nonexistent/unet/config.json")).unwrap_err();
     assert!(matches!(error, DiffusionError::Io { .. }), "{error}");
 }
+
+#[test]
+fn components_must_fit_each_other() {
+    let mut config = StableDiffusionConfig::sd_v1_5();
+    config.check_components_fit("unet").unwrap();
+    config.text_encoder.hidden_size = 1024;
+    let error = config.check_components_fit("unet/config.json").unwrap_err();
+    assert_unsupported(&error, "unet/config.json", "cross_attention_dim");
+    let mut config = StableDiffusionConfig::sd_v1_5();
+    config.vae.latent_channels = 16;
+    assert_unsupported(
+        &config.check_components_fit("unet").unwrap_err(),
+        "unet",
+        "in_channels",
+    );
+}

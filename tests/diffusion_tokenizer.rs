@@ -100,3 +100,26 @@ fn missing_files_are_a_tokenizer_error() {
         other => panic!("expected a tokenizer error, got {:?}", other.err()),
     }
 }
+
+/// SD 2.x tokenizers pad with "!" (id 0); their folders are refused rather than padded wrongly.
+#[test]
+fn a_tokenizer_that_pads_otherwise_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for file in ["vocab.json", "merges.txt"] {
+        std::fs::copy(fixture_dir().join(file), dir.path().join(file)).unwrap();
+    }
+    std::fs::write(
+        dir.path().join("tokenizer_config.json"),
+        r#"{"pad_token": "!"}"#,
+    )
+    .unwrap();
+    match ClipTokenizer::from_dir(dir.path()) {
+        Err(DiffusionError::Tokenizer { message, .. }) => {
+            assert!(message.contains("pad_token"), "{message}")
+        }
+        other => panic!("expected a tokenizer error, got {:?}", other.err()),
+    }
+    let eos = r#"{"pad_token": {"content": "<|endoftext|>", "normalized": true}}"#;
+    std::fs::write(dir.path().join("tokenizer_config.json"), eos).unwrap();
+    ClipTokenizer::from_dir(dir.path()).unwrap();
+}

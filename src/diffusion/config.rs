@@ -41,14 +41,43 @@ impl StableDiffusionConfig {
     /// scheduler/scheduler_config.json).
     pub fn from_dir(dir: &Path) -> Result<Self> {
         ModelIndex::from_file(&dir.join("model_index.json"))?;
-        Ok(Self {
-            unet: UNetConfig::from_file(&dir.join("unet").join("config.json"))?,
+        let unet_file = dir.join("unet").join("config.json");
+        let config = Self {
+            unet: UNetConfig::from_file(&unet_file)?,
             vae: VaeConfig::from_file(&dir.join("vae").join("config.json"))?,
             text_encoder: TextEncoderConfig::from_file(
                 &dir.join("text_encoder").join("config.json"),
             )?,
             scheduler: DdimConfig::from_file(&dir.join("scheduler").join("scheduler_config.json"))?,
-        })
+        };
+        config.check_components_fit(&unet_file.display().to_string())?;
+        Ok(config)
+    }
+
+    /// The U-Net reads the text encoder's embeddings and denoises the VAE's latents; errors name
+    /// the U-Net's config (`unet_source`), the side that has to match.
+    pub fn check_components_fit(&self, unet_source: &str) -> Result<()> {
+        let v = json::Validator::new(unet_source);
+        let width = self.text_encoder.hidden_size;
+        v.require(
+            self.unet.cross_attention_dim == width,
+            "cross_attention_dim",
+            &self.unet.cross_attention_dim,
+            format!("the text encoder's hidden_size ({width})"),
+        )?;
+        let latents = self.vae.latent_channels;
+        for (key, channels) in [
+            ("in_channels", self.unet.in_channels),
+            ("out_channels", self.unet.out_channels),
+        ] {
+            v.require(
+                channels == latents,
+                key,
+                &channels,
+                format!("the VAE's latent_channels ({latents})"),
+            )?;
+        }
+        Ok(())
     }
 
     /// Stable Diffusion v1.4/v1.5 with the DDIM sampler; the configs for a single-file checkpoint.

@@ -67,7 +67,10 @@ pub struct ClipTokenizer {
 
 impl ClipTokenizer {
     /// Loads `dir/vocab.json` and `dir/merges.txt` (a diffusers folder's tokenizer/ subfolder).
+    /// A tokenizer_config.json there, if any, must pad with EOS as SD 1.x does (SD 2.x pads with
+    /// `!`, which this tokenizer does not do).
     pub fn from_dir(dir: &Path) -> Result<Self> {
+        check_pad_token(&dir.join("tokenizer_config.json"))?;
         Self::from_files(&dir.join("vocab.json"), &dir.join("merges.txt"))
     }
 
@@ -156,6 +159,30 @@ impl ClipTokenizer {
             dropped_tokens: tokens.len() - room,
         });
         Ok(TokenizedPrompt { ids, truncation })
+    }
+}
+
+/// Accepts a missing file (CLIPTokenizer's default pad token is EOS) or one whose `pad_token`
+/// (a string or an added-token object) is EOS.
+fn check_pad_token(config: &Path) -> Result<()> {
+    let text = match std::fs::read_to_string(config) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(DiffusionError::io(config, e)),
+    };
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| tokenizer_error(config, &format!("not valid JSON: {e}")))?;
+    let pad = match json.get("pad_token") {
+        None | Some(serde_json::Value::Null) => return Ok(()),
+        Some(token) => token.get("content").unwrap_or(token),
+    };
+    if pad.as_str() == Some(EOS_TOKEN) {
+        Ok(())
+    } else {
+        Err(tokenizer_error(
+            config,
+            &format!("pad_token is {pad}, but SD 1.x pads with {EOS_TOKEN:?}; this tokenizer is for another model"),
+        ))
     }
 }
 
