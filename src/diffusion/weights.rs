@@ -17,6 +17,9 @@ use crate::diffusion::error::{DiffusionError, Result};
 use compvis::CheckpointLayout;
 use safetensors_file::{read_routed, Route, Routed};
 
+/// How many keys an error lists by name (the count is always given).
+const LISTED_KEYS: usize = 10;
+
 /// The text encoder's position-id buffer (an `arange`, stored by older transformers): not a weight.
 const POSITION_IDS: &str = "embeddings.position_ids";
 
@@ -95,12 +98,6 @@ impl StableDiffusionWeights {
                 suggested: path.with_extension("safetensors"),
             });
         }
-        if !path.is_file() {
-            return Err(DiffusionError::io(
-                path,
-                std::io::Error::from(std::io::ErrorKind::NotFound),
-            ));
-        }
         let layout = CheckpointLayout {
             unet_layers_per_block: unet.layers_per_block,
             vae_levels: vae.block_out_channels.len(),
@@ -111,7 +108,7 @@ impl StableDiffusionWeights {
             return Err(DiffusionError::UnknownCheckpointKeys {
                 path: path.to_path_buf(),
                 count: unknown.len(),
-                keys: unknown.into_iter().take(10).collect(),
+                keys: unknown.into_iter().take(LISTED_KEYS).collect(),
             });
         }
         let mut weights = Self {
@@ -212,7 +209,6 @@ pub fn weight_file(component_dir: &Path, component: Component) -> Result<PathBuf
         .map(|name| component_dir.join(name))
         .find(|p| p.is_file())
     {
-        debug_assert!(is_pickle(&path));
         return Err(DiffusionError::PickledWeights {
             path,
             suggested: component_dir.join(&candidates[0]),

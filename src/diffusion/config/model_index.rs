@@ -53,9 +53,11 @@ impl ConfigJson for ModelIndexJson {
     const CLASS: &'static str = "StableDiffusionPipeline";
     const METADATA_KEYS: &'static [&'static str] = &["_name_or_path"];
     type Validated = ModelIndex;
+
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
+
     fn validate(&self, source_name: &str) -> Result<ModelIndex> {
         let v = Validator::new(source_name);
         v.require_eq(

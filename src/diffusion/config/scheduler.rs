@@ -84,9 +84,11 @@ impl ConfigJson for DdimSchedulerJson {
     const METADATA_KEYS: &'static [&'static str] =
         &["_diffusers_version", "_name_or_path", "skip_prk_steps"];
     type Validated = DdimConfig;
+
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
+
     fn validate(&self, source_name: &str) -> Result<DdimConfig> {
         let v = Validator::new(source_name);
         v.require(

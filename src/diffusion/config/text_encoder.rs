@@ -144,9 +144,11 @@ impl ConfigJson for ClipTextConfigJson {
         "begin_suppress_tokens",
     ];
     type Validated = TextEncoderConfig;
+
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
+
     fn validate(&self, source_name: &str) -> Result<TextEncoderConfig> {
         let v = Validator::new(source_name);
         v.require_eq(

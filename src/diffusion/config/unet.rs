@@ -193,9 +193,11 @@ impl ConfigJson for UNet2DConditionModelJson {
     const CLASS: &'static str = "UNet2DConditionModel";
     const METADATA_KEYS: &'static [&'static str] = &["_diffusers_version", "_name_or_path"];
     type Validated = UNetConfig;
+
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
+
     fn validate(&self, source_name: &str) -> Result<UNetConfig> {
         let v = Validator::new(source_name);
         v.require_eq(

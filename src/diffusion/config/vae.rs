@@ -90,9 +90,11 @@ impl ConfigJson for AutoencoderKLJson {
     const CLASS: &'static str = "AutoencoderKL";
     const METADATA_KEYS: &'static [&'static str] = &["_diffusers_version", "_name_or_path"];
     type Validated = VaeConfig;
+
     fn other_keys(&self) -> &BTreeMap<String, Value> {
         &self.other
     }
+
     fn validate(&self, source_name: &str) -> Result<VaeConfig> {
         let v = Validator::new(source_name);
         v.require_eq(

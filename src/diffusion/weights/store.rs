@@ -4,11 +4,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::Component;
+use super::{Component, LISTED_KEYS};
 use crate::diffusion::error::{DiffusionError, Result};
-
-/// How many leftover keys an error lists by name.
-const LISTED_KEYS: usize = 10;
 
 /// A float32 tensor in host memory, row-major, in PyTorch's layout (weights `[out, in, …]`).
 #[derive(Debug, Clone, PartialEq)]
