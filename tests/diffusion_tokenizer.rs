@@ -123,3 +123,32 @@ fn a_tokenizer_that_pads_otherwise_is_refused() {
     std::fs::write(dir.path().join("tokenizer_config.json"), eos).unwrap();
     ClipTokenizer::from_dir(dir.path()).unwrap();
 }
+
+/// Each tiny folder's own tokenizer/ gives the ids its golden text outputs were computed from.
+#[test]
+fn tiny_folder_tokenizers_give_the_golden_input_ids() {
+    for name in ["tiny-a", "tiny-b"] {
+        let folder = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/sd")
+            .join(name);
+        let tokenizer = ClipTokenizer::from_dir(&folder.join("tokenizer")).unwrap();
+        let golden: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(folder.join("golden.json")).unwrap())
+                .unwrap();
+        let bytes = std::fs::read(folder.join("golden.safetensors")).unwrap();
+        let tensors = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+        let ids = tensors.tensor("text.input_ids").unwrap();
+        assert_eq!(ids.dtype(), safetensors::Dtype::I32);
+        let expected: Vec<u32> = ids
+            .data()
+            .chunks_exact(4)
+            .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u32)
+            .collect();
+        let prompts = golden["text"]["prompts"].as_array().unwrap();
+        assert_eq!(expected.len(), prompts.len() * CONTEXT_LENGTH);
+        for (prompt, expected) in prompts.iter().zip(expected.chunks(CONTEXT_LENGTH)) {
+            let ours = tokenizer.encode(prompt.as_str().unwrap()).unwrap();
+            assert_eq!(ours.ids, expected, "{name}: {prompt}");
+        }
+    }
+}
