@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use half::{bf16, f16};
+use indicatif::ProgressBar;
 use lfvoid::diffusion::config::{StableDiffusionConfig, UNetConfig, VaeConfig};
 use lfvoid::diffusion::weights::{
     load_component, weight_file, Component, HostTensor, StableDiffusionWeights, WeightStore,
@@ -11,6 +12,11 @@ use lfvoid::diffusion::weights::{
 use lfvoid::diffusion::DiffusionError;
 use safetensors::tensor::TensorView;
 use safetensors::Dtype;
+
+/// Progress that is counted but never drawn.
+fn quiet() -> ProgressBar {
+    ProgressBar::hidden()
+}
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -88,7 +94,14 @@ fn assert_same_tensors(a: &WeightStore, b: &WeightStore) {
 fn tiny_folders_load_every_component() {
     for name in ["tiny-a", "tiny-b"] {
         let config = StableDiffusionConfig::from_dir(&fixture(name)).unwrap();
-        let mut weights = StableDiffusionWeights::from_dir(&fixture(name)).unwrap();
+        let progress = quiet();
+        let mut weights = StableDiffusionWeights::from_dir(&fixture(name), &progress).unwrap();
+        assert!(progress.position() > 0);
+        assert_eq!(
+            progress.position(),
+            progress.length().unwrap(),
+            "{name}: every byte counted"
+        );
         let c0 = config.unet.block_out_channels[0];
         let conv1 = weights
             .unet
@@ -124,9 +137,10 @@ fn compvis_single_file_maps_to_the_folder_weights() {
         &fixture("tiny-a-single.safetensors"),
         &config.unet,
         &config.vae,
+        &quiet(),
     )
     .unwrap();
-    let folder = StableDiffusionWeights::from_dir(&fixture("tiny-a")).unwrap();
+    let folder = StableDiffusionWeights::from_dir(&fixture("tiny-a"), &quiet()).unwrap();
     assert_same_tensors(&single.unet, &folder.unet);
     assert_same_tensors(&single.vae, &folder.vae);
     assert_same_tensors(&single.text_encoder, &folder.text_encoder);
@@ -234,6 +248,7 @@ fn compvis_map_skips_buffers_and_reshapes_vae_attention() {
         &path,
         &UNetConfig::sd_v1_5(),
         &VaeConfig::sd_v1_5(),
+        &quiet(),
     )
     .unwrap();
     let expect = |store: &mut WeightStore, key: &str, shape: &[usize], data: &[f32]| {
@@ -359,6 +374,7 @@ fn compvis_keys_without_meaning_are_listed() {
         &path,
         &UNetConfig::sd_v1_5(),
         &VaeConfig::sd_v1_5(),
+        &quiet(),
     ) {
         Err(DiffusionError::UnknownCheckpointKeys { count, keys, .. }) => {
             assert_eq!(count, 2);
@@ -398,7 +414,7 @@ fn half_precision_is_widened_and_text_model_prefix_is_optional() {
             ),
         ],
     );
-    let mut store = load_component(dir.path(), Component::TextEncoder).unwrap();
+    let mut store = load_component(dir.path(), Component::TextEncoder, &quiet()).unwrap();
     assert_eq!(
         store.keys().collect::<Vec<_>>(),
         ["a.weight", "b.weight", "c.weight"]
@@ -419,7 +435,7 @@ fn prefixed_and_plain_copies_of_one_key_are_an_error() {
             Entry("a.weight", Dtype::F32, vec![1], vec![2.0]),
         ],
     );
-    let error = load_component(dir.path(), Component::TextEncoder).unwrap_err();
+    let error = load_component(dir.path(), Component::TextEncoder, &quiet()).unwrap_err();
     assert!(
         matches!(&error, DiffusionError::DuplicateWeight { key, .. } if key == "a.weight"),
         "{error}"
@@ -453,7 +469,7 @@ fn legacy_vae_attention_names_are_modernised() {
             ),
         ],
     );
-    let store = load_component(dir.path(), Component::Vae).unwrap();
+    let store = load_component(dir.path(), Component::Vae, &quiet()).unwrap();
     assert_eq!(
         store.keys().collect::<Vec<_>>(),
         [
@@ -490,6 +506,7 @@ fn pickled_weights_are_refused_with_the_conversion() {
         &ckpt,
         &UNetConfig::sd_v1_5(),
         &VaeConfig::sd_v1_5(),
+        &quiet(),
     );
     assert!(matches!(error, Err(DiffusionError::PickledWeights { .. })));
 }
@@ -497,7 +514,7 @@ fn pickled_weights_are_refused_with_the_conversion() {
 #[test]
 fn missing_and_corrupt_files_are_typed_errors() {
     let dir = tempfile::tempdir().unwrap();
-    let error = load_component(dir.path(), Component::Unet).unwrap_err();
+    let error = load_component(dir.path(), Component::Unet, &quiet()).unwrap_err();
     match &error {
         DiffusionError::MissingWeightFile {
             component: Component::Unet,
@@ -516,13 +533,13 @@ fn missing_and_corrupt_files_are_typed_errors() {
     write_safetensors(&file, &[Entry("w", Dtype::F32, vec![64], vec![0.5; 64])]);
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() - 10]).unwrap();
-    let error = load_component(dir.path(), Component::Vae).unwrap_err();
+    let error = load_component(dir.path(), Component::Vae, &quiet()).unwrap_err();
     assert!(
         matches!(error, DiffusionError::CorruptWeights { .. }),
         "truncated: {error}"
     );
     std::fs::write(&file, b"not a safetensors file").unwrap();
-    let error = load_component(dir.path(), Component::Vae).unwrap_err();
+    let error = load_component(dir.path(), Component::Vae, &quiet()).unwrap_err();
     assert!(
         matches!(error, DiffusionError::CorruptWeights { .. }),
         "garbage: {error}"
@@ -532,7 +549,7 @@ fn missing_and_corrupt_files_are_typed_errors() {
         &component_file(dir.path(), Component::Unet),
         &[Entry("steps", Dtype::I32, vec![1], vec![3.0])],
     );
-    let error = load_component(dir.path(), Component::Unet).unwrap_err();
+    let error = load_component(dir.path(), Component::Unet, &quiet()).unwrap_err();
     assert!(
         matches!(&error, DiffusionError::UnsupportedDtype { key, .. } if key == "steps"),
         "{error}"
@@ -615,6 +632,7 @@ fn a_checkpoint_without_a_component_is_incomplete() {
         &path,
         &UNetConfig::sd_v1_5(),
         &VaeConfig::sd_v1_5(),
+        &quiet(),
     )
     .map(|_| ())
     .unwrap_err();

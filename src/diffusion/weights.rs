@@ -10,6 +10,8 @@ mod store;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use indicatif::ProgressBar;
+
 pub use store::{HostTensor, WeightScope, WeightStore};
 
 use crate::diffusion::config::{UNetConfig, VaeConfig};
@@ -78,20 +80,27 @@ pub struct StableDiffusionWeights {
 }
 
 impl StableDiffusionWeights {
-    /// Reads unet/, vae/ and text_encoder/ of a diffusers folder.
-    pub fn from_dir(dir: &Path) -> Result<Self> {
+    /// Reads unet/, vae/ and text_encoder/ of a diffusers folder; `progress` counts bytes read
+    /// (pass `ProgressBar::hidden()` for none: the library never draws one itself).
+    pub fn from_dir(dir: &Path, progress: &ProgressBar) -> Result<Self> {
         Ok(Self {
-            unet: load_component(dir, Component::Unet)?,
-            vae: load_component(dir, Component::Vae)?,
-            text_encoder: load_component(dir, Component::TextEncoder)?,
+            unet: load_component(dir, Component::Unet, progress)?,
+            vae: load_component(dir, Component::Vae, progress)?,
+            text_encoder: load_component(dir, Component::TextEncoder, progress)?,
         })
     }
 
     /// Reads an original CompVis single-file `.safetensors` checkpoint (model.diffusion_model.*,
     /// first_stage_model.*, cond_stage_model.transformer.*), renaming every key to diffusers'
     /// names; the configs give the layer numbering (use the `sd_v1_5()` presets for the published
-    /// checkpoints). Keys with no SD 1.x meaning are an error listing them.
-    pub fn from_single_file(path: &Path, unet: &UNetConfig, vae: &VaeConfig) -> Result<Self> {
+    /// checkpoints). Keys with no SD 1.x meaning are an error listing them. `progress` counts
+    /// bytes read.
+    pub fn from_single_file(
+        path: &Path,
+        unet: &UNetConfig,
+        vae: &VaeConfig,
+        progress: &ProgressBar,
+    ) -> Result<Self> {
         if is_pickle(path) {
             return Err(DiffusionError::PickledWeights {
                 path: path.to_path_buf(),
@@ -102,8 +111,9 @@ impl StableDiffusionWeights {
             unet_layers_per_block: unet.layers_per_block,
             vae_levels: vae.block_out_channels.len(),
         };
-        let Routed { kept, unknown } =
-            read_routed(path, |key, shape| compvis::route(key, shape, layout))?;
+        let Routed { kept, unknown } = read_routed(path, progress, |key, shape| {
+            compvis::route(key, shape, layout)
+        })?;
         if !unknown.is_empty() {
             return Err(DiffusionError::UnknownCheckpointKeys {
                 path: path.to_path_buf(),
@@ -143,9 +153,14 @@ impl StableDiffusionWeights {
 /// Reads one component of the diffusers folder `dir` (e.g. `dir/unet/diffusion_pytorch_model.safetensors`).
 /// Text-encoder keys lose their `text_model.` prefix where they have one; VAE attention keys
 /// saved by diffusers before 0.14 (`query`, `key`, `value`, `proj_attn`) get today's names.
-pub fn load_component(dir: &Path, component: Component) -> Result<WeightStore> {
+/// `progress` counts bytes read.
+pub fn load_component(
+    dir: &Path,
+    component: Component,
+    progress: &ProgressBar,
+) -> Result<WeightStore> {
     let path = weight_file(&dir.join(component.dir_name()), component)?;
-    let routed = read_routed(&path, |key, shape| {
+    let routed = read_routed(&path, progress, |key, shape| {
         let name = match component {
             Component::TextEncoder => {
                 let name = key.strip_prefix("text_model.").unwrap_or(key);
@@ -175,7 +190,7 @@ pub fn read_float_tensors(
     path: &Path,
     keep: impl Fn(&str) -> bool,
 ) -> Result<BTreeMap<String, HostTensor>> {
-    let routed = read_routed(path, |key, shape| {
+    let routed = read_routed(path, &ProgressBar::hidden(), |key, shape| {
         if keep(key) {
             Route::Keep {
                 to: key.to_string(),

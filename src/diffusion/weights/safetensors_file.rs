@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use half::{bf16, f16};
+use indicatif::ProgressBar;
 use safetensors::{Dtype, SafeTensors};
 
 use super::store::HostTensor;
@@ -32,17 +33,24 @@ pub(crate) struct Routed<T> {
     pub unknown: Vec<String>,
 }
 
-/// Reads `path` and asks `route` about every key (with its stored shape) before converting it.
+/// Reads `path` and asks `route` about every key (with its stored shape) before converting it;
+/// `progress` grows by the file's size and advances by each tensor's bytes.
 pub(crate) fn read_routed<T>(
     path: &Path,
+    progress: &ProgressBar,
     mut route: impl FnMut(&str, &[usize]) -> Route<T>,
 ) -> Result<Routed<T>> {
     let bytes = std::fs::read(path).map_err(|e| DiffusionError::io(path, e))?;
+    match progress.length() {
+        Some(_) => progress.inc_length(bytes.len() as u64),
+        None => progress.set_length(bytes.len() as u64),
+    }
     let file = SafeTensors::deserialize(&bytes).map_err(|e| DiffusionError::CorruptWeights {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
     let mut names = file.names();
+    let data_bytes: u64 = file.iter().map(|(_, view)| view.data().len() as u64).sum();
     names.sort();
     let mut kept = Vec::new();
     let mut unknown = Vec::new();
@@ -53,6 +61,7 @@ pub(crate) fn read_routed<T>(
                 path: path.to_path_buf(),
                 message: format!("tensor `{name}`: {e}"),
             })?;
+        progress.inc(view.data().len() as u64);
         match route(name, view.shape()) {
             Route::Skip => {}
             Route::Unknown => unknown.push(name.to_string()),
@@ -69,6 +78,8 @@ pub(crate) fn read_routed<T>(
             }
         }
     }
+    // The header and alignment padding count as read too.
+    progress.inc(bytes.len() as u64 - data_bytes);
     Ok(Routed { kept, unknown })
 }
 
