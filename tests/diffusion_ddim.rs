@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use lfvoid::diffusion::config::{
-    DdimConfig, PredictionType, StableDiffusionConfig, TimestepSpacing,
+    BetaSchedule, DdimConfig, PredictionType, StableDiffusionConfig, TimestepSpacing,
 };
 use lfvoid::diffusion::ddim::DdimScheduler;
 use lfvoid::diffusion::weights::{read_float_tensors, HostTensor};
@@ -43,6 +43,7 @@ fn scheduler_of(name: &str) -> DdimScheduler {
             .unwrap()
             .scheduler,
     )
+    .unwrap()
 }
 
 /// Both folders: ᾱ, the 10 timesteps and one step at eta 0 and 0.5 as diffusers computes them.
@@ -101,6 +102,7 @@ fn config_with(spacing: TimestepSpacing, steps_offset: usize) -> DdimConfig {
 fn timestep_spacings_follow_diffusers() {
     let timesteps = |spacing, offset, n| {
         DdimScheduler::new(&config_with(spacing, offset))
+            .unwrap()
             .timesteps(n)
             .unwrap()
     };
@@ -130,7 +132,7 @@ fn timestep_spacings_follow_diffusers() {
 fn prediction_types_agree_on_the_same_signal() {
     let x0: Vec<f32> = (0..64).map(|i| ((i as f32) * 0.37).sin()).collect();
     let eps: Vec<f32> = (0..64).map(|i| ((i as f32) * 0.91).cos()).collect();
-    let base = DdimScheduler::new(&DdimConfig::sd_v1_5());
+    let base = DdimScheduler::new(&DdimConfig::sd_v1_5()).unwrap();
     let (t, prev_t) = (501usize, 401usize);
     let (a, a_prev) = (base.alphas_cumprod()[t], base.alphas_cumprod()[prev_t]);
     let x_t: Vec<f32> = x0
@@ -158,7 +160,8 @@ fn prediction_types_agree_on_the_same_signal() {
         let scheduler = DdimScheduler::new(&DdimConfig {
             prediction_type,
             ..DdimConfig::sd_v1_5()
-        });
+        })
+        .unwrap();
         let c = scheduler.coefficients(t, 10, 0.0).unwrap();
         assert_eq!(c.prev_timestep, prev_t as i64);
         let prev = DdimScheduler::step(&c, &output, &x_t, None).unwrap();
@@ -175,12 +178,13 @@ fn last_step_uses_the_final_alpha() {
     let to_one = DdimScheduler::new(&DdimConfig {
         set_alpha_to_one: true,
         ..DdimConfig::sd_v1_5()
-    });
+    })
+    .unwrap();
     let c = to_one.coefficients(1, 10, 0.0).unwrap();
     assert_eq!(c.prev_timestep, -99);
     assert_eq!((c.sqrt_alpha_prev, c.direction), (1.0, 0.0));
     // SD 1.x: ᾱ_prev = ᾱ₀ instead.
-    let sd = DdimScheduler::new(&DdimConfig::sd_v1_5());
+    let sd = DdimScheduler::new(&DdimConfig::sd_v1_5()).unwrap();
     let c = sd.coefficients(1, 10, 0.0).unwrap();
     assert_eq!(c.sqrt_alpha_prev, sd.alphas_cumprod()[0].sqrt());
     let prev = DdimScheduler::step(&c, &eps, &sample, None).unwrap();
@@ -197,6 +201,7 @@ fn clip_sample_clamps_the_predicted_x0() {
         ..DdimConfig::sd_v1_5()
     };
     let c = DdimScheduler::new(&config)
+        .unwrap()
         .coefficients(1, 10, 0.0)
         .unwrap();
     // eps = 0: x0 = x / √ᾱ ≈ 10 → clamped to 1, so x_prev = √ᾱ_prev · 1.
@@ -206,7 +211,15 @@ fn clip_sample_clamps_the_predicted_x0() {
 
 #[test]
 fn bad_step_arguments_are_errors() {
-    let scheduler = DdimScheduler::new(&DdimConfig::sd_v1_5());
+    let too_short = DdimConfig {
+        betas: BetaSchedule::Trained(vec![0.01; 10]),
+        ..DdimConfig::sd_v1_5()
+    };
+    assert!(matches!(
+        DdimScheduler::new(&too_short),
+        Err(DiffusionError::Schedule { .. })
+    ));
+    let scheduler = DdimScheduler::new(&DdimConfig::sd_v1_5()).unwrap();
     assert!(matches!(
         scheduler.timesteps(0),
         Err(DiffusionError::Schedule { .. })

@@ -47,9 +47,22 @@ pub struct StepCoefficients {
 }
 
 impl DdimScheduler {
-    /// Builds the training schedule of `config`.
-    pub fn new(config: &DdimConfig) -> Self {
+    /// Builds the training schedule of `config`; a config with fewer than two training steps or
+    /// trained betas of another length is an error.
+    pub fn new(config: &DdimConfig) -> Result<Self> {
         let steps = config.num_train_timesteps;
+        let betas_given = match &config.betas {
+            BetaSchedule::Trained(betas) => betas.len(),
+            _ => steps,
+        };
+        if steps < 2 || betas_given != steps {
+            return Err(DiffusionError::Schedule {
+                message: format!(
+                    "{steps} training steps with {betas_given} betas; use at least 2 steps and one \
+                     beta per step"
+                ),
+            });
+        }
         let betas: Vec<f32> = match &config.betas {
             BetaSchedule::Linear { start, end } => linspace_f32(*start as f32, *end as f32, steps),
             BetaSchedule::ScaledLinear { start, end } => {
@@ -73,12 +86,12 @@ impl DdimScheduler {
         } else {
             alphas_cumprod[0]
         };
-        Self {
+        Ok(Self {
             config: config.clone(),
             betas,
             alphas_cumprod,
             final_alpha_cumprod,
-        }
+        })
     }
 
     /// The config this schedule was built from.
