@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use tokenizers::models::bpe::BPE;
+use tokenizers::normalizers::replace::ReplacePattern;
 use tokenizers::normalizers::{Lowercase, Replace, Sequence as NormalizerSequence, NFC};
 use tokenizers::pre_tokenizers::byte_level::ByteLevel;
 use tokenizers::pre_tokenizers::sequence::Sequence as PreTokenizerSequence;
@@ -96,26 +97,8 @@ impl ClipTokenizer {
         let (bos_id, eos_id) = (lookup(BOS_TOKEN)?, lookup(EOS_TOKEN)?);
 
         let mut inner = Tokenizer::new(model);
-        let whitespace = Replace::new(
-            tokenizers::normalizers::replace::ReplacePattern::Regex(r"\s+".into()),
-            " ",
-        )
-        .map_err(|e| tokenizer_error(vocab, &format!("whitespace pattern: {e}")))?;
-        inner.with_normalizer(Some(NormalizerSequence::new(vec![
-            NFC.into(),
-            whitespace.into(),
-            Lowercase.into(),
-        ])));
-        let split = Split::new(
-            SplitPattern::Regex(CLIP_PRE_TOKENIZER_PATTERN.into()),
-            SplitDelimiterBehavior::Removed,
-            true,
-        )
-        .map_err(|e| tokenizer_error(vocab, &format!("pre-tokeniser pattern: {e}")))?;
-        inner.with_pre_tokenizer(Some(PreTokenizerSequence::new(vec![
-            split.into(),
-            ByteLevel::new(false, false, false).into(),
-        ])));
+        inner.with_normalizer(Some(clip_normalizer(vocab)?));
+        inner.with_pre_tokenizer(Some(clip_pre_tokenizer(vocab)?));
         inner.add_special_tokens(&[
             AddedToken::from(BOS_TOKEN, true),
             AddedToken::from(EOS_TOKEN, true),
@@ -160,6 +143,31 @@ impl ClipTokenizer {
         });
         Ok(TokenizedPrompt { ids, truncation })
     }
+}
+
+/// NFC, whitespace runs to one space, lower case.
+fn clip_normalizer(vocab: &Path) -> Result<NormalizerSequence> {
+    let whitespace = Replace::new(ReplacePattern::Regex(r"\s+".into()), " ")
+        .map_err(|e| tokenizer_error(vocab, &format!("whitespace pattern: {e}")))?;
+    Ok(NormalizerSequence::new(vec![
+        NFC.into(),
+        whitespace.into(),
+        Lowercase.into(),
+    ]))
+}
+
+/// CLIP's split (matches kept), then bytes to printable characters without a prefix space.
+fn clip_pre_tokenizer(vocab: &Path) -> Result<PreTokenizerSequence> {
+    let split = Split::new(
+        SplitPattern::Regex(CLIP_PRE_TOKENIZER_PATTERN.into()),
+        SplitDelimiterBehavior::Removed,
+        true,
+    )
+    .map_err(|e| tokenizer_error(vocab, &format!("pre-tokeniser pattern: {e}")))?;
+    Ok(PreTokenizerSequence::new(vec![
+        split.into(),
+        ByteLevel::new(false, false, false).into(),
+    ]))
 }
 
 /// Accepts a missing file (CLIPTokenizer's default pad token is EOS) or one whose `pad_token`

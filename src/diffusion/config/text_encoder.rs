@@ -90,7 +90,10 @@ impl ConfigJson for ClipTextConfigJson {
     const METADATA_KEYS: &'static [&'static str] = &[
         "_name_or_path",
         "_commit_hash",
+        "_attn_implementation",
         "_attn_implementation_autoset",
+        "gradient_checkpointing",
+        "use_cache",
         "transformers_version",
         "torch_dtype",
         "dtype",
