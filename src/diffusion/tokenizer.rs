@@ -3,9 +3,10 @@
 //! printable characters, BPE with `</w>` word ends; then BOS, at most 75 tokens, EOS, and EOS
 //! padding to 77.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use tokenizers::models::bpe::BPE;
+use tokenizers::normalizers::replace::ReplacePattern;
 use tokenizers::normalizers::{Lowercase, Replace, Sequence as NormalizerSequence, NFC};
 use tokenizers::pre_tokenizers::byte_level::ByteLevel;
 use tokenizers::pre_tokenizers::sequence::Sequence as PreTokenizerSequence;
@@ -58,6 +59,7 @@ impl std::fmt::Display for Truncation {
 }
 
 /// CLIP's BPE tokenizer, built from a tokenizer folder's vocab.json and merges.txt.
+#[derive(Debug, Clone)]
 pub struct ClipTokenizer {
     inner: Tokenizer,
     bos_id: u32,
@@ -66,7 +68,10 @@ pub struct ClipTokenizer {
 
 impl ClipTokenizer {
     /// Loads `dir/vocab.json` and `dir/merges.txt` (a diffusers folder's tokenizer/ subfolder).
+    /// A tokenizer_config.json there, if any, must pad with EOS as SD 1.x does (SD 2.x pads with
+    /// `!`, which this tokenizer does not do).
     pub fn from_dir(dir: &Path) -> Result<Self> {
+        check_pad_token(&dir.join("tokenizer_config.json"))?;
         Self::from_files(&dir.join("vocab.json"), &dir.join("merges.txt"))
     }
 
@@ -92,26 +97,8 @@ impl ClipTokenizer {
         let (bos_id, eos_id) = (lookup(BOS_TOKEN)?, lookup(EOS_TOKEN)?);
 
         let mut inner = Tokenizer::new(model);
-        let whitespace = Replace::new(
-            tokenizers::normalizers::replace::ReplacePattern::Regex(r"\s+".into()),
-            " ",
-        )
-        .map_err(|e| tokenizer_error(vocab, &format!("whitespace pattern: {e}")))?;
-        inner.with_normalizer(Some(NormalizerSequence::new(vec![
-            NFC.into(),
-            whitespace.into(),
-            Lowercase.into(),
-        ])));
-        let split = Split::new(
-            SplitPattern::Regex(CLIP_PRE_TOKENIZER_PATTERN.into()),
-            SplitDelimiterBehavior::Removed,
-            true,
-        )
-        .map_err(|e| tokenizer_error(vocab, &format!("pre-tokeniser pattern: {e}")))?;
-        inner.with_pre_tokenizer(Some(PreTokenizerSequence::new(vec![
-            split.into(),
-            ByteLevel::new(false, false, false).into(),
-        ])));
+        inner.with_normalizer(Some(clip_normalizer(vocab)?));
+        inner.with_pre_tokenizer(Some(clip_pre_tokenizer(vocab)?));
         inner.add_special_tokens(&[
             AddedToken::from(BOS_TOKEN, true),
             AddedToken::from(EOS_TOKEN, true),
@@ -139,9 +126,9 @@ impl ClipTokenizer {
         let encoding = self
             .inner
             .encode(prompt, false)
-            .map_err(|e| DiffusionError::Tokenizer {
-                path: PathBuf::from("<prompt>"),
-                message: format!("cannot tokenize {prompt:?}: {e}"),
+            .map_err(|e| DiffusionError::Encode {
+                prompt: prompt.to_string(),
+                message: e.to_string(),
             })?;
         let tokens = encoding.get_ids();
         let room = CONTEXT_LENGTH - 2;
@@ -155,6 +142,55 @@ impl ClipTokenizer {
             dropped_tokens: tokens.len() - room,
         });
         Ok(TokenizedPrompt { ids, truncation })
+    }
+}
+
+/// NFC, whitespace runs to one space, lower case.
+fn clip_normalizer(vocab: &Path) -> Result<NormalizerSequence> {
+    let whitespace = Replace::new(ReplacePattern::Regex(r"\s+".into()), " ")
+        .map_err(|e| tokenizer_error(vocab, &format!("whitespace pattern: {e}")))?;
+    Ok(NormalizerSequence::new(vec![
+        NFC.into(),
+        whitespace.into(),
+        Lowercase.into(),
+    ]))
+}
+
+/// CLIP's split (matches kept), then bytes to printable characters without a prefix space.
+fn clip_pre_tokenizer(vocab: &Path) -> Result<PreTokenizerSequence> {
+    let split = Split::new(
+        SplitPattern::Regex(CLIP_PRE_TOKENIZER_PATTERN.into()),
+        SplitDelimiterBehavior::Removed,
+        true,
+    )
+    .map_err(|e| tokenizer_error(vocab, &format!("pre-tokeniser pattern: {e}")))?;
+    Ok(PreTokenizerSequence::new(vec![
+        split.into(),
+        ByteLevel::new(false, false, false).into(),
+    ]))
+}
+
+/// Accepts a missing file (CLIPTokenizer's default pad token is EOS) or one whose `pad_token`
+/// (a string or an added-token object) is EOS.
+fn check_pad_token(config: &Path) -> Result<()> {
+    let text = match std::fs::read_to_string(config) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(DiffusionError::io(config, e)),
+    };
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| tokenizer_error(config, &format!("not valid JSON: {e}")))?;
+    let pad = match json.get("pad_token") {
+        None | Some(serde_json::Value::Null) => return Ok(()),
+        Some(token) => token.get("content").unwrap_or(token),
+    };
+    if pad.as_str() == Some(EOS_TOKEN) {
+        Ok(())
+    } else {
+        Err(tokenizer_error(
+            config,
+            &format!("pad_token is {pad}, but SD 1.x pads with {EOS_TOKEN:?}; this tokenizer is for another model"),
+        ))
     }
 }
 
