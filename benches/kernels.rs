@@ -1,0 +1,238 @@
+//! Kernel throughput in GFLOP/s at Stable Diffusion and DrQ-v2 shapes, each next to a CPU
+//! baseline of the same op measured in the same run (the `gemm` crate: matmul directly, conv as
+//! im2col + gemm, attention as gemm + softmax + gemm). Criterion reports elements/s with one
+//! element per FLOP; a summary table with the ratios is printed at the end.
+//!
+//! `cargo bench --bench kernels` (add `-- matmul` etc. to filter). On the software adapter each
+//! large case takes seconds per iteration, so samples are few.
+
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use lfvoid::ops::attention::{attention_fused, AttentionInput, HeadLayout, Heads};
+use lfvoid::ops::conv::{conv2d, Conv2dOptions, Epilogue};
+use lfvoid::ops::matmul::matmul;
+use lfvoid::{Gpu, Tensor};
+
+fn values(n: usize) -> Vec<f32> {
+    (0..n).map(|i| ((i * 7919 % 1000) as f32 / 500.0) - 1.0).collect()
+}
+
+/// C[m, n] = A[m, k] @ B[k, n] on all cores, row-major.
+fn cpu_matmul(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize, k: usize) {
+    // SAFETY: the slices hold m*k, k*n and m*n elements laid out row-major as the strides say.
+    unsafe {
+        gemm::gemm(m, n, k, c.as_mut_ptr(), 1, n as isize, false, a.as_ptr(), 1, k as isize, b.as_ptr(), 1, n as isize,
+            0.0, 1.0, false, false, false, gemm::Parallelism::Rayon(0));
+    }
+}
+
+struct ConvCase {
+    name: &'static str,
+    batch: usize,
+    cin: usize,
+    cout: usize,
+    size: usize,
+    stride: usize,
+    padding: usize,
+}
+
+impl ConvCase {
+    fn out_size(&self) -> usize {
+        (self.size + 2 * self.padding - 3) / self.stride + 1
+    }
+
+    fn flops(&self) -> u64 {
+        (2 * self.batch * self.cout * self.cin * 9 * self.out_size() * self.out_size()) as u64
+    }
+
+    /// im2col of one sample into [cin*9, out*out].
+    fn im2col(&self, x: &[f32], columns: &mut [f32]) {
+        let (s, o) = (self.size, self.out_size());
+        for c in 0..self.cin {
+            for ky in 0..3 {
+                for kx in 0..3 {
+                    let row = (c * 9 + ky * 3 + kx) * o * o;
+                    for oy in 0..o {
+                        for ox in 0..o {
+                            let iy = (oy * self.stride + ky) as isize - self.padding as isize;
+                            let ix = (ox * self.stride + kx) as isize - self.padding as isize;
+                            let inside = iy >= 0 && ix >= 0 && (iy as usize) < s && (ix as usize) < s;
+                            columns[row + oy * o + ox] = if inside { x[(c * s + iy as usize) * s + ix as usize] } else { 0.0 };
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+const CONV_CASES: [ConvCase; 5] = [
+    ConvCase { name: "sd 320ch 64x64", batch: 1, cin: 320, cout: 320, size: 64, stride: 1, padding: 1 },
+    ConvCase { name: "sd 640ch 32x32", batch: 1, cin: 640, cout: 640, size: 32, stride: 1, padding: 1 },
+    ConvCase { name: "sd 1280ch 16x16", batch: 1, cin: 1280, cout: 1280, size: 16, stride: 1, padding: 1 },
+    ConvCase { name: "drq 9->32 s2 84x84 b256", batch: 256, cin: 9, cout: 32, size: 84, stride: 2, padding: 0 },
+    ConvCase { name: "drq 32->32 41x41 b256", batch: 256, cin: 32, cout: 32, size: 41, stride: 1, padding: 0 },
+];
+
+const MATMUL_CASES: [(&str, usize, usize, usize); 4] = [
+    ("1024^3", 1024, 1024, 1024),
+    ("4096x320x320", 4096, 320, 320),
+    ("4096x320x1280", 4096, 1280, 320),
+    ("1024x640x640", 1024, 640, 640),
+];
+
+fn bench_matmul(c: &mut Criterion, gpu: &Gpu) {
+    let mut group = c.benchmark_group("matmul");
+    group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));
+    for (name, m, n, k) in MATMUL_CASES {
+        group.throughput(Throughput::Elements((2 * m * n * k) as u64));
+        let (a, b) = (values(m * k), values(k * n));
+        let (ta, tb) = (Tensor::from_f32(gpu, &a, [m, k]).unwrap(), Tensor::from_f32(gpu, &b, [k, n]).unwrap());
+        group.bench_function(BenchmarkId::new("lfvoid", name), |bench| {
+            bench.iter(|| {
+                let out = matmul(&ta, &tb).unwrap();
+                gpu.synchronize().unwrap();
+                out
+            })
+        });
+        let mut out = vec![0.0; m * n];
+        group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| bench.iter(|| cpu_matmul(&a, &b, &mut out, m, n, k)));
+    }
+    group.finish();
+}
+
+fn bench_conv(c: &mut Criterion, gpu: &Gpu) {
+    let mut group = c.benchmark_group("conv3x3");
+    group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));
+    for case in &CONV_CASES {
+        group.throughput(Throughput::Elements(case.flops()));
+        let x = values(case.batch * case.cin * case.size * case.size);
+        let w = values(case.cout * case.cin * 9);
+        let xt = Tensor::from_f32(gpu, &x, [case.batch, case.cin, case.size, case.size]).unwrap();
+        let wt = Tensor::from_f32(gpu, &w, [case.cout, case.cin, 3, 3]).unwrap();
+        let options = Conv2dOptions { stride: (case.stride, case.stride), padding: (case.padding, case.padding), ..Default::default() };
+        group.bench_function(BenchmarkId::new("lfvoid", case.name), |bench| {
+            bench.iter(|| {
+                let out = conv2d(&xt, &wt, &options, &Epilogue::default()).unwrap();
+                gpu.synchronize().unwrap();
+                out
+            })
+        });
+        let o = case.out_size();
+        let mut columns = vec![0.0; case.cin * 9 * o * o];
+        let mut out = vec![0.0; case.cout * o * o];
+        let sample = case.cin * case.size * case.size;
+        group.bench_function(BenchmarkId::new("cpu-im2col-gemm", case.name), |bench| {
+            bench.iter(|| {
+                for b in 0..case.batch {
+                    case.im2col(&x[b * sample..(b + 1) * sample], &mut columns);
+                    cpu_matmul(&w, &columns, &mut out, case.cout, o * o, case.cin * 9);
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
+fn cpu_attention(q: &[f32], k: &[f32], v: &[f32], out: &mut [f32], scores: &mut [f32], heads: usize, lq: usize, lk: usize, d: usize) {
+    let scale = 1.0 / (d as f32).sqrt();
+    for h in 0..heads {
+        let (qh, kh, vh) = (&q[h * lq * d..(h + 1) * lq * d], &k[h * lk * d..(h + 1) * lk * d], &v[h * lk * d..(h + 1) * lk * d]);
+        // SAFETY: q is [lq, d], k is [lk, d] read transposed as [d, lk], scores is [lq, lk].
+        unsafe {
+            gemm::gemm(lq, lk, d, scores.as_mut_ptr(), 1, lk as isize, false, qh.as_ptr(), 1, d as isize, kh.as_ptr(), d as isize, 1,
+                0.0, scale, false, false, false, gemm::Parallelism::Rayon(0));
+        }
+        for row in scores.chunks_mut(lk) {
+            let max = row.iter().cloned().fold(f32::MIN, f32::max);
+            let mut sum = 0.0;
+            for s in row.iter_mut() {
+                *s = (*s - max).exp();
+                sum += *s;
+            }
+            row.iter_mut().for_each(|s| *s /= sum);
+        }
+        cpu_matmul(scores, vh, &mut out[h * lq * d..(h + 1) * lq * d], lq, d, lk);
+    }
+}
+
+fn bench_attention(c: &mut Criterion, gpu: &Gpu) {
+    let mut group = c.benchmark_group("attention");
+    group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));
+    for (name, heads, lq, lk, d) in [("self 8h 4096 d40", 8, 4096, 4096, 40), ("cross 8h 4096x77 d40", 8, 4096, 77, 40)] {
+        group.throughput(Throughput::Elements((4 * heads * lq * lk * d) as u64));
+        let (q, k, v) = (values(heads * lq * d), values(heads * lk * d), values(heads * lk * d));
+        let (qt, kt, vt) = (
+            Tensor::from_f32(gpu, &q, [1, heads, lq, d]).unwrap(),
+            Tensor::from_f32(gpu, &k, [1, heads, lk, d]).unwrap(),
+            Tensor::from_f32(gpu, &v, [1, heads, lk, d]).unwrap(),
+        );
+        let input = AttentionInput {
+            batch: 1,
+            heads,
+            head_dim: d,
+            query: Heads { tensor: &qt, layout: HeadLayout::bhld(heads, lq, d), len: lq },
+            key: Heads { tensor: &kt, layout: HeadLayout::bhld(heads, lk, d), len: lk },
+            value: Heads { tensor: &vt, layout: HeadLayout::bhld(heads, lk, d), len: lk },
+            scale: 1.0 / (d as f32).sqrt(),
+            mask: None,
+            causal: false,
+        };
+        group.bench_function(BenchmarkId::new("lfvoid", name), |bench| {
+            bench.iter(|| {
+                let out = attention_fused(&input).unwrap();
+                gpu.synchronize().unwrap();
+                out
+            })
+        });
+        let mut out = vec![0.0; heads * lq * d];
+        let mut scores = vec![0.0; lq * lk];
+        group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| {
+            bench.iter(|| cpu_attention(&q, &k, &v, &mut out, &mut scores, heads, lq, lk, d))
+        });
+    }
+    group.finish();
+}
+
+/// Mean time per iteration criterion recorded for `group/function/case`, in seconds.
+fn recorded_seconds(group: &str, function: &str, case: &str) -> Option<f64> {
+    let dir = std::env::var("CARGO_TARGET_DIR").unwrap_or_else(|_| "target".into());
+    let case = case.replace(['^', '/', '>', ' '], "_");
+    let path = format!("{dir}/criterion/{group}/{function}/{case}/new/estimates.json");
+    let text = std::fs::read_to_string(path).ok()?;
+    let json: serde_json::Value = serde_json::from_str(&text).ok()?;
+    Some(json["mean"]["point_estimate"].as_f64()? * 1e-9)
+}
+
+fn summary(_: &mut Criterion) {
+    let mut rows: Vec<(String, String, String, u64)> = Vec::new();
+    for (name, m, n, k) in MATMUL_CASES {
+        rows.push(("matmul".into(), "cpu-gemm".into(), name.into(), (2 * m * n * k) as u64));
+    }
+    for case in &CONV_CASES {
+        rows.push(("conv3x3".into(), "cpu-im2col-gemm".into(), case.name.into(), case.flops()));
+    }
+    for (name, heads, lq, lk, d) in [("self 8h 4096 d40", 8usize, 4096usize, 4096usize, 40usize), ("cross 8h 4096x77 d40", 8, 4096, 77, 40)] {
+        rows.push(("attention".into(), "cpu-gemm".into(), name.into(), (4 * heads * lq * lk * d) as u64));
+    }
+    println!("\n{:<10} {:<26} {:>14} {:>14} {:>8}", "op", "case", "lfvoid GFLOP/s", "CPU GFLOP/s", "ratio");
+    for (group, baseline, case, flops) in rows {
+        let (Some(ours), Some(theirs)) = (recorded_seconds(&group, "lfvoid", &case), recorded_seconds(&group, &baseline, &case)) else {
+            continue;
+        };
+        let (g_ours, g_theirs) = (flops as f64 / ours * 1e-9, flops as f64 / theirs * 1e-9);
+        println!("{group:<10} {case:<26} {g_ours:>14.2} {g_theirs:>14.2} {:>8.3}", g_ours / g_theirs);
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    let gpu = Gpu::from_env().expect("a GPU or the software adapter");
+    println!("adapter: {} ({:?})", gpu.adapter_info().name, gpu.adapter_info().device_type);
+    bench_matmul(c, &gpu);
+    bench_conv(c, &gpu);
+    bench_attention(c, &gpu);
+}
+
+criterion_group!(kernels, benches, summary);
+criterion_main!(kernels);
