@@ -44,6 +44,16 @@ fn tile_of(wid: vec3<u32>, lid: vec3<u32>) -> Tile {
     return t;
 }
 
+// Indices in a vec4 view of rows first..first+3 (clamped to `count`) of an operand whose rows
+// are `stride` apart from `base`.
+fn vec4_rows(first: u32, count: u32, base: u32, stride: u32) -> vec4<u32> {
+    var rows: vec4<u32>;
+    for (var i = 0u; i < 4u; i++) {
+        rows[i] = (base + min(first + i, count - 1u) * stride) / 4u;
+    }
+    return rows;
+}
+
 fn store_block(t: Tile, acc: array<vec4<f32>, 4>) {
     let m = params[0];
     let n = params[1];
@@ -98,12 +108,8 @@ fn matmul_nt_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     let n = params[1];
     let k4 = params[2] / 4u;
     if (t.m0 >= m || t.n0 >= n) { return; }
-    var a_rows: vec4<u32>;
-    var b_rows: vec4<u32>;
-    for (var i = 0u; i < 4u; i++) {
-        a_rows[i] = (t.a_base + min(t.m0 + i, m - 1u) * params[4]) / 4u;
-        b_rows[i] = (t.b_base + min(t.n0 + i, n - 1u) * params[9]) / 4u;
-    }
+    let a_rows = vec4_rows(t.m0, m, t.a_base, params[4]);
+    let b_rows = vec4_rows(t.n0, n, t.b_base, params[9]);
     var acc: array<vec4<f32>, 4>;
     for (var kk = 0u; kk < k4; kk++) {
         let b0 = rhs4[b_rows.x + kk];
@@ -127,10 +133,7 @@ fn matmul_nn_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     let n = params[1];
     let k4 = params[2] / 4u;
     if (t.m0 >= m || t.n0 >= n) { return; }
-    var a_rows: vec4<u32>;
-    for (var i = 0u; i < 4u; i++) {
-        a_rows[i] = (t.a_base + min(t.m0 + i, m - 1u) * params[4]) / 4u;
-    }
+    let a_rows = vec4_rows(t.m0, m, t.a_base, params[4]);
     let b_sk4 = params[8] / 4u;
     let b_col4 = (t.b_base + t.n0) / 4u;
     var acc: array<vec4<f32>, 4>;

@@ -1,9 +1,7 @@
-// Normalisation over contiguous groups of a tensor: group norm (a group = channels_per_group
+// Normalisation over contiguous groups of a tensor (after workgroup.wgsl): group norm (a group = channels_per_group
 // channels x spatial positions of one sample) and layer norm (a group = one row, channels = row
 // length, spatial = 1). One workgroup per group; two-pass mean and variance (population variance,
 // as PyTorch's group_norm and layer_norm use). The affine scale and shift apply per channel.
-
-const WG: u32 = 256u;
 
 // Whether gamma (binding 3) and beta (binding 4) are applied.
 override AFFINE: bool = true;
@@ -13,20 +11,6 @@ override AFFINE: bool = true;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
 @group(0) @binding(3) var<storage, read> gamma: array<f32>;
 @group(0) @binding(4) var<storage, read> beta: array<f32>;
-
-var<workgroup> partial: array<f32, WG>;
-
-fn workgroup_sum(lid: u32, value: f32) -> f32 {
-    partial[lid] = value;
-    workgroupBarrier();
-    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
-        if (lid < stride) { partial[lid] = partial[lid] + partial[lid + stride]; }
-        workgroupBarrier();
-    }
-    let result = partial[0];
-    workgroupBarrier();
-    return result;
-}
 
 // params: [groups, channels_per_group, spatial, groups_per_sample, eps bits]
 @compute @workgroup_size(256)

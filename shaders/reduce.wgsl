@@ -1,9 +1,7 @@
-// Reductions along one axis of a tensor viewed as [outer, len, inner].
+// Reductions along one axis of a tensor viewed as [outer, len, inner] (after workgroup.wgsl).
 // `reduce_rows` (inner = 1): one workgroup per row, a tree reduction in workgroup memory.
 // `reduce_strided` (inner > 1): one thread per output, walking the axis.
 // Variance is two-pass (mean first, then squared deviations) for accuracy.
-
-const WG: u32 = 256u;
 
 // 0 sum, 1 mean, 2 max, 3 min, 4 variance, 5 argmax (see `ReduceOp` in src/ops/reduce.rs).
 override OP: u32 = 0u;
@@ -13,7 +11,6 @@ override OP: u32 = 0u;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
 @group(0) @binding(3) var<storage, read_write> indices: array<u32>;
 
-var<workgroup> partial: array<f32, WG>;
 var<workgroup> partial_index: array<u32, WG>;
 
 fn identity() -> f32 {
@@ -24,27 +21,21 @@ fn identity() -> f32 {
     }
 }
 
+// Workgroup-wide sum, max or min of each thread's `value`, by OP.
+fn workgroup_combine(lid: u32, value: f32) -> f32 {
+    switch OP {
+        case 2u: { return workgroup_max(lid, value); }
+        case 3u: { return workgroup_min(lid, value); }
+        default: { return workgroup_sum(lid, value); }
+    }
+}
+
 fn combine(a: f32, b: f32) -> f32 {
     switch OP {
         case 2u: { return max(a, b); }
         case 3u: { return min(a, b); }
         default: { return a + b; }
     }
-}
-
-// Workgroup-wide sum/max/min of each thread's `value`; every thread gets the result.
-fn workgroup_combine(lid: u32, value: f32) -> f32 {
-    partial[lid] = value;
-    workgroupBarrier();
-    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
-        if (lid < stride) {
-            partial[lid] = combine(partial[lid], partial[lid + stride]);
-        }
-        workgroupBarrier();
-    }
-    let result = partial[0];
-    workgroupBarrier();
-    return result;
 }
 
 fn row_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
@@ -125,6 +116,12 @@ fn thread_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
 }
 
+// Offset of the first element reduced into output `i` of [outer, len, inner] (params[1..3]).
+fn strided_base(i: u32) -> u32 {
+    let inner = params[2];
+    return (i / inner) * params[1] * inner + i % inner;
+}
+
 // params: [outer * inner, len, inner, correction bits] ; sum/mean/max/min/variance
 @compute @workgroup_size(256)
 fn reduce_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -133,7 +130,7 @@ fn reduce_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     if (i >= params[0]) { return; }
     let len = params[1];
     let inner = params[2];
-    let base = (i / inner) * len * inner + i % inner;
+    let base = strided_base(i);
     var acc = identity();
     for (var j = 0u; j < len; j++) {
         acc = combine(acc, src[base + j * inner]);
@@ -159,7 +156,7 @@ fn argmax_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     if (i >= params[0]) { return; }
     let len = params[1];
     let inner = params[2];
-    let base = (i / inner) * len * inner + i % inner;
+    let base = strided_base(i);
     var best = src[base];
     var best_index = 0u;
     for (var j = 1u; j < len; j++) {

@@ -1,7 +1,5 @@
-// Softmax and log-softmax along the last axis: one workgroup per row, max-subtracted so that
+// Softmax and log-softmax along the last axis (after workgroup.wgsl): one workgroup per row, max-subtracted so that
 // large logits never overflow.
-
-const WG: u32 = 256u;
 
 // true: log-softmax; false: softmax.
 override LOG: bool = false;
@@ -9,32 +7,6 @@ override LOG: bool = false;
 @group(0) @binding(0) var<storage, read> params: array<u32>;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
-
-var<workgroup> partial: array<f32, WG>;
-
-fn workgroup_max(lid: u32, value: f32) -> f32 {
-    partial[lid] = value;
-    workgroupBarrier();
-    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
-        if (lid < stride) { partial[lid] = max(partial[lid], partial[lid + stride]); }
-        workgroupBarrier();
-    }
-    let result = partial[0];
-    workgroupBarrier();
-    return result;
-}
-
-fn workgroup_sum(lid: u32, value: f32) -> f32 {
-    partial[lid] = value;
-    workgroupBarrier();
-    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
-        if (lid < stride) { partial[lid] = partial[lid] + partial[lid + stride]; }
-        workgroupBarrier();
-    }
-    let result = partial[0];
-    workgroupBarrier();
-    return result;
-}
 
 // params: [rows, len]
 @compute @workgroup_size(256)

@@ -3,6 +3,7 @@
 use std::borrow::Cow;
 
 const ACTIVATIONS: &str = include_str!("../../shaders/activation.wgsl");
+const WORKGROUP_REDUCTIONS: &str = include_str!("../../shaders/workgroup.wgsl");
 
 /// One WGSL source file in `shaders/`, one op family each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -48,13 +49,15 @@ impl Shader {
     ];
 
     /// The WGSL text, compiled into the binary; kernels with fused activations get
-    /// `activation.wgsl` in front (WGSL has no includes).
+    /// `activation.wgsl` in front, kernels with workgroup reductions `workgroup.wgsl` (WGSL has
+    /// no includes).
     pub fn source(self) -> Cow<'static, str> {
         let own = self.own_source();
         match self {
             Shader::Elementwise | Shader::Matmul | Shader::Conv => {
                 Cow::Owned(format!("{ACTIVATIONS}\n{own}"))
             }
+            Shader::Reduce | Shader::Softmax | Shader::Norm => Cow::Owned(format!("{WORKGROUP_REDUCTIONS}\n{own}")),
             _ => Cow::Borrowed(own),
         }
     }

@@ -17,8 +17,8 @@ pub fn conv2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDims, o: &Co
     let [cout, cin_g, kh, kw] = dims.weight;
     let g = o.groups;
     let cout_g = cout / g;
-    let ho = (h + 2 * o.padding.0 - o.dilation.0 * (kh - 1) - 1) / o.stride.0 + 1;
-    let wo = (wd + 2 * o.padding.1 - o.dilation.1 * (kw - 1) - 1) / o.stride.1 + 1;
+    let size = |input: usize, k: usize, s: usize, p: usize, d: usize| (input + 2 * p - d * (k - 1) - 1) / s + 1;
+    let (ho, wo) = (size(h, kh, o.stride.0, o.padding.0, o.dilation.0), size(wd, kw, o.stride.1, o.padding.1, o.dilation.1));
     let mut out = vec![0.0; n * cout * ho * wo];
     for b in 0..n {
         for co in 0..cout {
@@ -55,8 +55,9 @@ pub fn conv_transpose2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDi
     let g = o.groups;
     let cin_g = cin / g;
     let cout = cout_g * g;
-    let ho = (h - 1) * o.stride.0 + o.dilation.0 * (kh - 1) + o.output_padding.0 + 1 - 2 * o.padding.0;
-    let wo = (wd - 1) * o.stride.1 + o.dilation.1 * (kw - 1) + o.output_padding.1 + 1 - 2 * o.padding.1;
+    let size = |input: usize, k: usize, s: usize, p: usize, d: usize, extra: usize| (input - 1) * s + d * (k - 1) + extra + 1 - 2 * p;
+    let ho = size(h, kh, o.stride.0, o.padding.0, o.dilation.0, o.output_padding.0);
+    let wo = size(wd, kw, o.stride.1, o.padding.1, o.dilation.1, o.output_padding.1);
     let mut acc = vec![0.0f64; n * cout * ho * wo];
     for b in 0..n {
         for c in 0..cin {

@@ -17,3 +17,8 @@ pub mod resample;
 pub fn strides(dims: &[usize]) -> Vec<usize> {
     crate::Shape::new(dims).strides()
 }
+
+/// `dims` seen as [outer, dims[axis], inner] around `axis`.
+pub fn split_at_axis(dims: &[usize], axis: usize) -> (usize, usize, usize) {
+    (dims[..axis].iter().product(), dims[axis], dims[axis + 1..].iter().product())
+}

@@ -1,12 +1,11 @@
 //! Reference reductions along one axis, accumulated in f64.
 
+use super::split_at_axis;
 use crate::ops::reduce::ReduceOp;
 
 /// `x` viewed as [outer, len, inner] reduced over the middle axis.
 pub fn reduce(x: &[f32], dims: &[usize], axis: usize, op: ReduceOp) -> Vec<f32> {
-    let outer: usize = dims[..axis].iter().product();
-    let len = dims[axis];
-    let inner: usize = dims[axis + 1..].iter().product();
+    let (outer, len, inner) = split_at_axis(dims, axis);
     let mut out = Vec::with_capacity(outer * inner);
     for o in 0..outer {
         for i in 0..inner {
@@ -28,9 +27,7 @@ pub fn reduce(x: &[f32], dims: &[usize], axis: usize, op: ReduceOp) -> Vec<f32> 
 
 /// First index of the maximum along the middle axis of [outer, len, inner].
 pub fn argmax(x: &[f32], dims: &[usize], axis: usize) -> Vec<u32> {
-    let outer: usize = dims[..axis].iter().product();
-    let len = dims[axis];
-    let inner: usize = dims[axis + 1..].iter().product();
+    let (outer, len, inner) = split_at_axis(dims, axis);
     let mut out = Vec::with_capacity(outer * inner);
     for o in 0..outer {
         for i in 0..inner {

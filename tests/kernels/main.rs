@@ -16,4 +16,5 @@ mod norm;
 mod random;
 mod reduce;
 mod resample;
+mod runtime;
 mod softmax;
