@@ -10,6 +10,7 @@ use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
 const ATTENTION_FUSED: Kernel = Kernel::new(Shader::Attention, "attention_fused");
+const ATTENTION_FUSED_VEC4: Kernel = Kernel::new(Shader::Attention, "attention_fused_vec4");
 /// The largest head width the fused kernel keeps in registers.
 pub const MAX_HEAD_DIM: usize = 256;
 
@@ -133,18 +134,21 @@ pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
         .counts(&m)?;
     // Without HAS_MASK the kernel never reads binding 5, but its layout still has the slot.
     let mask = input.mask.unwrap_or(input.query.tensor);
+    let aligned = |layout: &HeadLayout| layout.strides.iter().all(|s| s % 4 == 0);
+    let vec4 = d % 4 == 0 && aligned(&input.key.layout) && aligned(&input.value.layout);
+    let (kernel, key_slot, value_slot) = if vec4 { (ATTENTION_FUSED_VEC4, 6, 7) } else { (ATTENTION_FUSED, 3, 4) };
     let bindings = [
         (1, out.buffer()),
         (2, input.query.tensor.buffer()),
-        (3, input.key.tensor.buffer()),
-        (4, input.value.tensor.buffer()),
+        (key_slot, input.key.tensor.buffer()),
+        (value_slot, input.value.tensor.buffer()),
         (5, mask.buffer()),
     ];
     let constants = [
         ("HAS_MASK", if input.mask.is_some() { 1.0 } else { 0.0 }),
         ("CAUSAL", if input.causal { 1.0 } else { 0.0 }),
     ];
-    out.gpu().dispatch(ATTENTION_FUSED, &constants, params.words(), &bindings, Grid::covering((b * h * lq) as u64, 64))?;
+    out.gpu().dispatch(kernel, &constants, params.words(), &bindings, Grid::covering((b * h * lq) as u64, 64))?;
     Ok(out)
 }
 
