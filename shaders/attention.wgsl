@@ -13,6 +13,9 @@ const WG: u32 = 64u;
 override HAS_MASK: bool = false;
 // Keys after the query's position are masked (causal language models).
 override CAUSAL: bool = false;
+// The head width, for the vec4 kernel: a constant loop bound lets the compiler keep the running
+// state in registers.
+override HEAD_DIM: u32 = 64u;
 
 @group(0) @binding(0) var<storage, read> params: array<u32>;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
@@ -77,7 +80,7 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
     let heads = params[1];
     let lq = params[2];
     let lk = params[3];
-    let d4 = params[4] / 4u;
+    let d4 = HEAD_DIM / 4u;
     let scale = bitcast<f32>(params[5]);
     let row = (wid.x + wid.y * nwg.x) * WG + lid;
     if (row >= params[0] * heads * lq) { return; }

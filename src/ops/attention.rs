@@ -147,6 +147,7 @@ pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
     let constants = [
         ("HAS_MASK", if input.mask.is_some() { 1.0 } else { 0.0 }),
         ("CAUSAL", if input.causal { 1.0 } else { 0.0 }),
+        ("HEAD_DIM", d as f64),
     ];
     out.gpu().dispatch(kernel, &constants, params.words(), &bindings, Grid::covering((b * h * lq) as u64, 64))?;
     Ok(out)
