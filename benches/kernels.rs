@@ -198,7 +198,7 @@ fn bench_attention(c: &mut Criterion, gpu: &Gpu) {
 /// Mean time per iteration criterion recorded for `group/function/case`, in seconds.
 fn recorded_seconds(group: &str, function: &str, case: &str) -> Option<f64> {
     let dir = std::env::var("CARGO_TARGET_DIR").unwrap_or_else(|_| "target".into());
-    let case = case.replace(['^', '/', '>', ' '], "_");
+    let case = case.replace(['^', '/', '>'], "_");
     let path = format!("{dir}/criterion/{group}/{function}/{case}/new/estimates.json");
     let text = std::fs::read_to_string(path).ok()?;
     let json: serde_json::Value = serde_json::from_str(&text).ok()?;
