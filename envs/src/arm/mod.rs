@@ -1,0 +1,210 @@
+//! The robot arm: a Panda-like 7-DOF chain mounted behind the table, steered by IK towards an
+//! end-effector target, with its links as kinematic rapier bodies so objects react to them.
+
+mod ik;
+mod linalg;
+pub mod panda;
+pub mod tool;
+
+pub use tool::ToolKind;
+
+use rapier3d::glamx::{DMat3, DMat4, DVec3, Quat, Vec3};
+use rapier3d::prelude::*;
+
+use crate::layout;
+use crate::scene::{Part, Scene, Shape};
+use ik::ToolTarget;
+use panda::JOINTS;
+
+/// IK iterations per physics sub-step while tracking a moving target.
+const TRACK_ITERATIONS: usize = 2;
+/// IK iterations used once to settle the arm on its start pose.
+const SETTLE_ITERATIONS: usize = 300;
+/// Radius of the white link capsules, metres.
+const LINK_RADIUS: f32 = 0.045;
+/// Radius and length of the grey joint housings, metres.
+const HOUSING_RADIUS: f32 = 0.05;
+const HOUSING_LENGTH: f32 = 0.1;
+
+/// Franka's white (links) and grey (joints, hand).
+pub const WHITE: [f32; 3] = [0.93, 0.93, 0.93];
+/// Franka's grey.
+pub const GREY: [f32; 3] = [0.38, 0.38, 0.42];
+
+/// The arm's state: joint angles, the end-effector target and its bodies in the env's world.
+#[derive(Clone, Debug)]
+pub struct Arm {
+    /// Joint angles, radians.
+    pub q: [f64; JOINTS],
+    /// Where the tool-centre point is being driven to (always inside the workspace).
+    pub target: DVec3,
+    tool: ToolKind,
+    base: DMat4,
+    frames: [DMat4; JOINTS + 1],
+    /// One kinematic body per chain frame that carries geometry, with that frame's index.
+    bodies: Vec<(usize, RigidBodyHandle)>,
+    /// The tool's colliders (fingers or pad), the ones whose contacts the tasks read.
+    pub tool_colliders: Vec<ColliderHandle>,
+}
+
+impl Arm {
+    /// Builds the arm in `world` with its tool-centre point settled at `start` (clamped into the
+    /// workspace).
+    pub fn spawn(world: &mut PhysicsWorld, tool: ToolKind, start: DVec3) -> Self {
+        let base = DMat4::from_translation(layout::ROBOT_BASE);
+        let target = layout::clamp_to_workspace(start, tool);
+        let mut q = panda::HOME;
+        let frames = ik::solve(
+            &mut q,
+            base,
+            tool.flange_to_tcp(),
+            &tool_target(target),
+            SETTLE_ITERATIONS,
+        );
+        let mut bodies = Vec::new();
+        let mut tool_colliders = Vec::new();
+        for (frame, capsules) in link_capsules().into_iter().enumerate() {
+            let is_flange = frame == JOINTS;
+            if capsules.is_empty() && !is_flange {
+                continue;
+            }
+            let body = world
+                .bodies
+                .insert(RigidBodyBuilder::kinematic_position_based().pose(to_pose(frames[frame])));
+            for (a, b) in capsules {
+                let collider = ColliderBuilder::capsule_from_endpoints(a, b, LINK_RADIUS).build();
+                world
+                    .colliders
+                    .insert_with_parent(collider, body, &mut world.bodies);
+            }
+            if is_flange {
+                for collider in tool.colliders() {
+                    tool_colliders.push(world.colliders.insert_with_parent(
+                        collider,
+                        body,
+                        &mut world.bodies,
+                    ));
+                }
+            }
+            bodies.push((frame, body));
+        }
+        Self {
+            q,
+            target,
+            tool,
+            base,
+            frames,
+            bodies,
+            tool_colliders,
+        }
+    }
+
+    /// Moves the joints one IK step towards tool-centre point `goal` and poses the link bodies
+    /// for the coming physics step.
+    pub fn track(&mut self, goal: DVec3, world: &mut PhysicsWorld) {
+        self.frames = ik::solve(
+            &mut self.q,
+            self.base,
+            self.tool.flange_to_tcp(),
+            &tool_target(goal),
+            TRACK_ITERATIONS,
+        );
+        for &(frame, body) in &self.bodies {
+            world.bodies[body].set_next_kinematic_position(to_pose(self.frames[frame]));
+        }
+    }
+
+    /// Where the tool-centre point is now (fingertips for the gripper, pad face for the pad).
+    pub fn tcp(&self) -> DVec3 {
+        (self.frames[JOINTS] * self.tool.flange_to_tcp())
+            .w_axis
+            .truncate()
+    }
+
+    /// The tool this arm carries.
+    pub fn tool(&self) -> ToolKind {
+        self.tool
+    }
+
+    /// The pose of the tool frame (z pointing into the table).
+    pub fn tool_pose(&self) -> DMat4 {
+        self.frames[JOINTS] * self.tool.flange_to_hand()
+    }
+
+    /// Adds the arm's links, joint housings and tool to `scene`.
+    pub fn draw(&self, scene: &mut Scene) {
+        let base = self.base.as_mat4();
+        scene.push(Part::new(
+            Shape::Cylinder,
+            base * glam_translate(0.0, 0.0, 0.06),
+            Vec3::new(0.2, 0.2, 0.12),
+            GREY,
+        ));
+        scene.push(capsule_part(base, Vec3::ZERO, Vec3::new(0.0, 0.0, 0.333)));
+        for (frame, capsules) in link_capsules().into_iter().enumerate() {
+            let pose = self.frames[frame].as_mat4();
+            if frame < JOINTS {
+                let size = Vec3::new(2.0 * HOUSING_RADIUS, 2.0 * HOUSING_RADIUS, HOUSING_LENGTH);
+                scene.push(Part::new(Shape::Cylinder, pose, size, GREY));
+            }
+            for (a, b) in capsules {
+                scene.push(capsule_part(pose, a, b));
+            }
+        }
+        self.tool.draw(self.frames[JOINTS].as_mat4(), scene);
+    }
+}
+
+/// The tool target for a tool-centre point: the tool's z axis straight down, its x along world x.
+fn tool_target(position: DVec3) -> ToolTarget {
+    ToolTarget {
+        position,
+        rotation: DMat3::from_rotation_x(std::f64::consts::PI),
+    }
+}
+
+/// The capsule segments each chain frame carries, in that frame's coordinates: from its origin
+/// along the next link's `a` offset, then along its `d` offset.
+fn link_capsules() -> Vec<Vec<(Vec3, Vec3)>> {
+    (0..=JOINTS)
+        .map(|frame| {
+            let Some(next) = panda::CHAIN.get(frame + 1) else {
+                return Vec::new();
+            };
+            let elbow = Vec3::new(next.a as f32, 0.0, 0.0);
+            let end = elbow
+                + Vec3::new(
+                    0.0,
+                    -(next.alpha.sin() * next.d) as f32,
+                    (next.alpha.cos() * next.d) as f32,
+                );
+            [(Vec3::ZERO, elbow), (elbow, end)]
+                .into_iter()
+                .filter(|(a, b)| a.distance(*b) > 1e-6)
+                .collect()
+        })
+        .collect()
+}
+
+/// A white link segment drawn as a cylinder with rounded (sphere) ends.
+fn capsule_part(frame: rapier3d::glamx::Mat4, a: Vec3, b: Vec3) -> Part {
+    let length = a.distance(b);
+    let rotation = Quat::from_rotation_arc(Vec3::Z, (b - a) / length);
+    let pose = frame * rapier3d::glamx::Mat4::from_rotation_translation(rotation, (a + b) * 0.5);
+    Part::new(
+        Shape::Cylinder,
+        pose,
+        Vec3::new(2.0 * LINK_RADIUS, 2.0 * LINK_RADIUS, length),
+        WHITE,
+    )
+}
+
+fn glam_translate(x: f32, y: f32, z: f32) -> rapier3d::glamx::Mat4 {
+    rapier3d::glamx::Mat4::from_translation(Vec3::new(x, y, z))
+}
+
+/// A rigid f64 transform as rapier's f32 pose.
+fn to_pose(m: DMat4) -> Pose {
+    let (_, rotation, translation) = m.to_scale_rotation_translation();
+    Pose::from_parts(translation.as_vec3(), rotation.as_quat().normalize())
+}

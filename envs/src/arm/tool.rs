@@ -1,0 +1,117 @@
+//! The two end-effectors: a closed parallel gripper (Push, LED) and a flat wiping pad (Wipe).
+//! Geometry is given in the hand frame: the flange turned −45° about z, as on the Panda, z pointing
+//! away from the arm.
+
+use rapier3d::glamx::{DMat4, DVec3, Mat4, Vec3};
+use rapier3d::prelude::*;
+
+use super::GREY;
+use crate::scene::{Part, Scene, Shape};
+
+/// Dark grey of the fingers and the pad's face.
+const DARK: [f32; 3] = [0.2, 0.2, 0.22];
+
+/// Which end-effector the arm carries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ToolKind {
+    /// A parallel gripper with its fingers closed: a 4 × 2 cm pusher 5 cm long.
+    Gripper,
+    /// A square wiping pad, 8 × 8 cm, 2 cm thick.
+    Pad,
+}
+
+/// Half extents and centre (hand frame) of one tool box, metres.
+struct ToolBox {
+    half: Vec3,
+    centre: Vec3,
+    colour: [f32; 3],
+}
+
+/// The gripper's fingertips lie this far from the flange along the hand's z, metres (Panda: 0.1034).
+const GRIPPER_TCP: f64 = 0.1034;
+/// The pad's face lies this far from the flange, metres.
+const PAD_TCP: f64 = 0.06;
+/// Half the side of the square pad, metres.
+pub const PAD_HALF_SIDE: f32 = 0.04;
+
+impl ToolKind {
+    /// Flange frame to hand frame (a −45° turn about z, as Franka mounts its hand).
+    pub fn flange_to_hand(self) -> DMat4 {
+        DMat4::from_rotation_z(-std::f64::consts::FRAC_PI_4)
+    }
+
+    /// Flange frame to the tool frame at the tool-centre point.
+    pub fn flange_to_tcp(self) -> DMat4 {
+        let depth = match self {
+            ToolKind::Gripper => GRIPPER_TCP,
+            ToolKind::Pad => PAD_TCP,
+        };
+        self.flange_to_hand() * DMat4::from_translation(DVec3::new(0.0, 0.0, depth))
+    }
+
+    fn boxes(self) -> Vec<ToolBox> {
+        let tcp = match self {
+            ToolKind::Gripper => GRIPPER_TCP as f32,
+            ToolKind::Pad => PAD_TCP as f32,
+        };
+        match self {
+            ToolKind::Gripper => vec![
+                ToolBox {
+                    half: Vec3::new(0.025, 0.09, 0.028),
+                    centre: Vec3::new(0.0, 0.0, 0.028),
+                    colour: GREY,
+                },
+                ToolBox {
+                    half: Vec3::new(0.01, 0.01, 0.025),
+                    centre: Vec3::new(0.0, -0.01, tcp - 0.025),
+                    colour: DARK,
+                },
+                ToolBox {
+                    half: Vec3::new(0.01, 0.01, 0.025),
+                    centre: Vec3::new(0.0, 0.01, tcp - 0.025),
+                    colour: DARK,
+                },
+            ],
+            ToolKind::Pad => vec![
+                ToolBox {
+                    half: Vec3::new(0.02, 0.02, 0.02),
+                    centre: Vec3::new(0.0, 0.0, 0.02),
+                    colour: GREY,
+                },
+                ToolBox {
+                    half: Vec3::new(PAD_HALF_SIDE, PAD_HALF_SIDE, 0.01),
+                    centre: Vec3::new(0.0, 0.0, tcp - 0.01),
+                    colour: DARK,
+                },
+            ],
+        }
+    }
+
+    /// Colliders in the flange frame.
+    pub fn colliders(self) -> Vec<Collider> {
+        let hand = self.flange_to_hand().as_mat4();
+        self.boxes()
+            .into_iter()
+            .map(|b| {
+                let (_, rotation, translation) =
+                    (hand * Mat4::from_translation(b.centre)).to_scale_rotation_translation();
+                ColliderBuilder::cuboid(b.half.x, b.half.y, b.half.z)
+                    .position(Pose::from_parts(translation, rotation))
+                    .build()
+            })
+            .collect()
+    }
+
+    /// Adds the tool's boxes to `scene`, given the flange's world pose.
+    pub fn draw(self, flange: Mat4, scene: &mut Scene) {
+        let hand = flange * self.flange_to_hand().as_mat4();
+        for b in self.boxes() {
+            scene.push(Part::new(
+                Shape::Box,
+                hand * Mat4::from_translation(b.centre),
+                b.half * 2.0,
+                b.colour,
+            ));
+        }
+    }
+}

@@ -1,0 +1,77 @@
+//! The crate's error type: every variant says what was wrong and how to fix it.
+
+use std::path::PathBuf;
+
+/// Errors from building, stepping, rendering and writing environments.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// A task name that is not push, wipe or led.
+    #[error("unknown task `{0}`: use push, wipe or led")]
+    UnknownTask(String),
+    /// A policy name that is not scripted or random.
+    #[error("unknown policy `{0}`: use scripted or random")]
+    UnknownPolicy(String),
+    /// An action with a NaN or infinite component; nothing was stepped.
+    #[error("action for env {env} is {action:?}: every component must be a finite number (values outside [-1, 1] are clipped); no env was stepped")]
+    NonFiniteAction {
+        /// Index of the env in the batch.
+        env: usize,
+        /// The offending action.
+        action: [f32; 3],
+    },
+    /// A batch call with the wrong number of entries.
+    #[error("{what}: got {got} entries for {expected} envs; pass one per env")]
+    BatchSize {
+        /// Which argument.
+        what: &'static str,
+        /// Number of envs.
+        expected: usize,
+        /// Number given.
+        got: usize,
+    },
+    /// A vectorised env of zero envs.
+    #[error("a vectorised env needs at least one env; pass num_envs >= 1")]
+    NoEnvs,
+    /// `step` before `reset`.
+    #[error("step called before reset: call reset(seeds) first")]
+    NotReset,
+    /// An image size the renderer cannot produce.
+    #[error("image size {size} is not supported: use 1..={max} pixels")]
+    ImageSize {
+        /// The requested side, pixels.
+        size: u32,
+        /// Largest side this device renders.
+        max: u32,
+    },
+    /// No GPU adapter, not even a software one.
+    #[error("no wgpu adapter found, not even a software one: install Mesa's lavapipe (.ci/install-vulkan)")]
+    NoAdapter,
+    /// The adapter refused a device.
+    #[error("could not open a wgpu device: {0}")]
+    RequestDevice(String),
+    /// Reading a rendered frame back failed.
+    #[error("reading rendered frames back from the GPU failed: {0}")]
+    Readback(String),
+    /// A file or folder could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path involved.
+        path: PathBuf,
+        /// What went wrong.
+        source: std::io::Error,
+    },
+    /// Encoding an image failed.
+    #[error("encoding {path}: {message}")]
+    Encode {
+        /// The image being written.
+        path: PathBuf,
+        /// The encoder's message.
+        message: String,
+    },
+    /// A count of zero where at least one is needed.
+    #[error("{what} must be at least 1")]
+    ZeroCount {
+        /// Which count.
+        what: &'static str,
+    },
+}

@@ -1,0 +1,61 @@
+//! Writing files whole or not at all: into a temporary file in the same folder, then renamed.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::EnvError;
+
+fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> EnvError + '_ {
+    move |source| EnvError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// The temporary name `path` is written under before the rename.
+fn temporary(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    path.with_file_name(name)
+}
+
+/// Writes what `fill` produces to `path`, so that `path` either holds all of it or is untouched.
+pub fn write_atomically(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> Result<(), EnvError>,
+) -> Result<(), EnvError> {
+    let tmp = temporary(path);
+    let file = fs::File::create(&tmp).map_err(io_error(&tmp))?;
+    let mut writer = std::io::BufWriter::new(file);
+    let written = fill(&mut writer).and_then(|()| {
+        let file = writer.into_inner().map_err(|e| EnvError::Io {
+            path: tmp.clone(),
+            source: e.into_error(),
+        })?;
+        file.sync_all().map_err(io_error(&tmp))
+    });
+    match written {
+        Ok(()) => fs::rename(&tmp, path).map_err(io_error(path)),
+        Err(e) => {
+            let _ = fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+/// Creates `dir` and its parents if missing.
+pub fn create_dir(dir: &Path) -> Result<(), EnvError> {
+    fs::create_dir_all(dir).map_err(io_error(dir))
+}
+
+/// Writes `value` as pretty JSON to `path`, atomically.
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), EnvError> {
+    write_atomically(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, value).map_err(|e| EnvError::Encode {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        w.write_all(b"\n").map_err(io_error(path))
+    })
+}

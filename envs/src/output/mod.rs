@@ -1,0 +1,46 @@
+//! The file-writing jobs behind the `lfvoid env` commands: one rendered image, a resumable set of
+//! source images with their states, and policy rollouts as GIFs with metrics.
+
+mod atomic;
+mod collect;
+mod images;
+mod rollout;
+
+pub use atomic::{write_atomically, write_json};
+pub use collect::{collect, CollectRequest, CollectSummary};
+pub use images::{write_gif, write_png};
+pub use rollout::{rollout, RolloutRequest, RolloutSummary};
+
+use std::path::PathBuf;
+
+use crate::env::{Env, EnvConfig};
+use crate::error::EnvError;
+use crate::render::Renderer;
+use crate::task::TaskKind;
+
+/// One image of one task's initial state.
+#[derive(Clone, Debug)]
+pub struct RenderRequest {
+    /// The task.
+    pub task: TaskKind,
+    /// Episode seed.
+    pub seed: u64,
+    /// Image side, pixels.
+    pub size: u32,
+    /// Render the scene with the task solved (the "real goal") instead.
+    pub goal: bool,
+    /// PNG to write.
+    pub out: PathBuf,
+}
+
+/// Renders the state `request.seed` resets to and writes it as a PNG.
+pub fn render_image(
+    request: &RenderRequest,
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+) -> Result<(), EnvError> {
+    let env = Env::new(EnvConfig::new(request.task), request.seed);
+    let mut renderer = Renderer::new(device, queue, request.size)?;
+    let frames = renderer.render(&[env.scene(request.goal)])?;
+    write_png(&request.out, &frames, 0)
+}

@@ -1,0 +1,92 @@
+//! Scripted policies: each reads the task's privileged state and steers the end-effector target
+//! with a few geometric rules. Stateless, so any state can be handed to them.
+
+use rapier3d::glamx::{DVec2, DVec3};
+
+use crate::env::{Env, MAX_STEP_METRES};
+use crate::task::{Led, Push, Task, Wipe, CUBE_HALF};
+
+/// Push: distance behind the cube's centre at which the fingers line up, metres.
+const PUSH_STANDOFF: f64 = CUBE_HALF as f64 + 0.03;
+/// Push: fingertip heights while pushing and while travelling over the cube, metres.
+const PUSH_LOW: f64 = 0.012;
+const PUSH_HIGH: f64 = 0.085;
+/// Push: largest sideways offset from the cube–dot line at which pushing goes on, metres.
+const PUSH_LATERAL_TOLERANCE: f64 = 0.015;
+/// Push: advance per step while pushing, metres.
+const PUSH_ADVANCE: f64 = 0.012;
+/// Wipe: how far into the table the pad is pressed (4 mm reads as 40 N), metres.
+const WIPE_PRESS: f64 = -0.004;
+
+/// The scripted action for `env`'s current state.
+pub fn scripted_action(env: &Env) -> [f32; 3] {
+    let tcp = env.arm().tcp();
+    let (desired, speed) = match env.task() {
+        Task::Push(push) => push_target(push, env, tcp),
+        Task::Wipe(wipe) => (wipe_target(wipe, tcp), 0.6),
+        Task::Led(led) => (led_target(led, tcp), 0.8),
+    };
+    let command = (desired - env.arm().target) / MAX_STEP_METRES;
+    let command = command.clamp(DVec3::splat(-speed), DVec3::splat(speed));
+    [command.x as f32, command.y as f32, command.z as f32]
+}
+
+/// Line up behind the cube on the cube–dot line, lower, push along it; lift and go round when
+/// the cube drifts off the line.
+fn push_target(push: &Push, env: &Env, tcp: DVec3) -> (DVec3, f64) {
+    let cube = push.cube_position(env.world()).truncate();
+    let to_goal = push.goal - cube;
+    if to_goal.length() < 0.005 {
+        return (env.arm().target, 1.0);
+    }
+    let u = to_goal.normalize();
+    let side = u.perp();
+    let rel = tcp.truncate() - cube;
+    let along = rel.dot(u);
+    let lateral = rel.dot(side);
+    let behind = (-0.1..-0.03).contains(&along);
+    if behind && lateral.abs() < PUSH_LATERAL_TOLERANCE && tcp.z < 0.03 {
+        let advance = PUSH_ADVANCE.min(to_goal.length() + 0.005);
+        let xy = tcp.truncate() + u * advance - side * lateral;
+        return (xy.extend(PUSH_LOW), 0.5);
+    }
+    let line_up = cube - u * PUSH_STANDOFF;
+    let near_cube = rel.length() < 0.09;
+    if tcp.truncate().distance(line_up) > 0.01 {
+        if near_cube && tcp.z < PUSH_HIGH - 0.01 {
+            return (tcp.truncate().extend(PUSH_HIGH), 1.0);
+        }
+        return (line_up.extend(PUSH_HIGH), 1.0);
+    }
+    (line_up.extend(PUSH_LOW), 1.0)
+}
+
+/// Press the pad onto the table and sweep to the nearest remaining marker, over and over.
+fn wipe_target(wipe: &Wipe, tcp: DVec3) -> DVec3 {
+    let here = tcp.truncate();
+    let nearest = wipe
+        .markers
+        .iter()
+        .zip(&wipe.wiped)
+        .filter(|(_, w)| !**w)
+        .map(|(m, _)| *m)
+        .min_by(|a, b| a.distance(here).total_cmp(&b.distance(here)));
+    match nearest {
+        Some(m) => m.extend(if m.distance(here) < 0.15 {
+            WIPE_PRESS
+        } else {
+            0.03
+        }),
+        None => tcp,
+    }
+}
+
+/// Go above the button, then press down on it.
+fn led_target(led: &Led, tcp: DVec3) -> DVec3 {
+    let button: DVec2 = led.button.truncate();
+    if tcp.truncate().distance(button) > 0.015 {
+        button.extend(led.button.z + 0.03)
+    } else {
+        button.extend(led.button.z - 0.01)
+    }
+}

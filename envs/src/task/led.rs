@@ -1,0 +1,174 @@
+//! LED: a cylinder light at the table's front right (the image's bottom right) and a button at
+//! its front left. Touching either (a rapier contact with the gripper) turns the light from red to
+//! green and ends the episode. Reward: decrease of the gripper–button distance (metres per step),
+//! +10 on completion.
+
+use rand::Rng;
+use rapier3d::glamx::{DVec3, Mat4, Vec3};
+use rapier3d::prelude::*;
+use serde::Serialize;
+
+use crate::arm::Arm;
+use crate::scene::{Part, Scene, Shape};
+use crate::world::penetration;
+
+/// Radius and height of the button, metres.
+const BUTTON_RADIUS: f32 = 0.03;
+const BUTTON_HEIGHT: f32 = 0.02;
+/// Radius and height of the light, metres.
+const LIGHT_RADIUS: f32 = 0.03;
+const LIGHT_HEIGHT: f32 = 0.1;
+/// Nominal centres (table plane) of the button and the light; each episode moves them by up to
+/// ±`JITTER` along x and y.
+const BUTTON_XY: [f64; 2] = [0.15, -0.27];
+const LIGHT_XY: [f64; 2] = [0.15, 0.27];
+const JITTER: f64 = 0.02;
+/// Bonus on completion.
+const SUCCESS_BONUS: f32 = 10.0;
+/// Colours.
+pub const LIGHT_OFF: [f32; 3] = [0.85, 0.08, 0.08];
+/// The light's colour once on.
+pub const LIGHT_ON: [f32; 3] = [0.1, 0.8, 0.15];
+const BUTTON_COLOUR: [f32; 3] = [0.15, 0.3, 0.8];
+
+/// LED's per-episode state.
+#[derive(Clone, Debug)]
+pub struct Led {
+    /// Centre of the button's top face.
+    pub button: DVec3,
+    /// Centre of the light's base.
+    pub light: DVec3,
+    button_collider: ColliderHandle,
+    light_collider: ColliderHandle,
+    /// Whether the light has been switched on.
+    pub on: bool,
+    previous: Option<f64>,
+    rewarded: bool,
+}
+
+/// The reward terms of one LED step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct LedReward {
+    /// Decrease of the gripper–button distance this step, metres.
+    pub gripper_to_button: f32,
+    /// +10 on the step the light turns on.
+    pub success_bonus: f32,
+}
+
+/// LED's privileged state, as written next to collected images.
+#[derive(Clone, Debug, Serialize)]
+pub struct LedView {
+    /// Centre of the button's top face, metres.
+    pub button: [f64; 3],
+    /// Centre of the light's base, metres.
+    pub light: [f64; 3],
+    /// Whether the light is on.
+    pub on: bool,
+}
+
+/// A fixed upright cylinder standing on the table.
+fn fixed_cylinder(
+    world: &mut PhysicsWorld,
+    xy: [f64; 2],
+    radius: f32,
+    height: f32,
+) -> ColliderHandle {
+    let body = world.bodies.insert(
+        RigidBodyBuilder::fixed()
+            .translation(Vector::new(xy[0] as f32, xy[1] as f32, height / 2.0))
+            .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
+    );
+    let collider = ColliderBuilder::cylinder(height / 2.0, radius);
+    world
+        .colliders
+        .insert_with_parent(collider, body, &mut world.bodies)
+}
+
+impl Led {
+    /// Places the button and the light near their nominal spots.
+    pub fn spawn(world: &mut PhysicsWorld, rng: &mut impl Rng) -> Self {
+        let mut jitter = |xy: [f64; 2]| {
+            [
+                xy[0] + rng.random_range(-JITTER..JITTER),
+                xy[1] + rng.random_range(-JITTER..JITTER),
+            ]
+        };
+        let button_xy = jitter(BUTTON_XY);
+        let light_xy = jitter(LIGHT_XY);
+        let button_collider = fixed_cylinder(world, button_xy, BUTTON_RADIUS, BUTTON_HEIGHT);
+        let light_collider = fixed_cylinder(world, light_xy, LIGHT_RADIUS, LIGHT_HEIGHT);
+        Self {
+            button: DVec3::new(button_xy[0], button_xy[1], f64::from(BUTTON_HEIGHT)),
+            light: DVec3::new(light_xy[0], light_xy[1], 0.0),
+            button_collider,
+            light_collider,
+            on: false,
+            previous: None,
+            rewarded: false,
+        }
+    }
+
+    /// After a physics sub-step: switches the light on if the gripper touches the button or the light.
+    pub fn after_substep(&mut self, world: &PhysicsWorld, arm: &Arm) {
+        let touched = arm.tool_colliders.iter().any(|&tool| {
+            penetration(world, tool, self.button_collider).is_some()
+                || penetration(world, tool, self.light_collider).is_some()
+        });
+        self.on |= touched;
+    }
+
+    /// Starts the distance bookkeeping for a new episode.
+    pub fn begin(&mut self, tcp: DVec3) {
+        self.previous = Some(tcp.distance(self.button));
+    }
+
+    /// This step's reward terms and whether the light is on.
+    pub fn evaluate(&mut self, tcp: DVec3) -> (LedReward, bool) {
+        let now = tcp.distance(self.button);
+        let before = self.previous.unwrap_or(now);
+        self.previous = Some(now);
+        let bonus = if self.on && !self.rewarded {
+            SUCCESS_BONUS
+        } else {
+            0.0
+        };
+        self.rewarded |= self.on;
+        (
+            LedReward {
+                gripper_to_button: (before - now) as f32,
+                success_bonus: bonus,
+            },
+            self.on,
+        )
+    }
+
+    /// Privileged state.
+    pub fn view(&self) -> LedView {
+        LedView {
+            button: self.button.to_array(),
+            light: self.light.to_array(),
+            on: self.on,
+        }
+    }
+
+    /// Draws the button and the light; with `goal`, the light is on.
+    pub fn draw(&self, goal: bool, scene: &mut Scene) {
+        let at =
+            |p: DVec3, h: f32| Mat4::from_translation(Vec3::new(p.x as f32, p.y as f32, h / 2.0));
+        let button_size = Vec3::new(2.0 * BUTTON_RADIUS, 2.0 * BUTTON_RADIUS, BUTTON_HEIGHT);
+        scene.push(Part::new(
+            Shape::Cylinder,
+            at(self.button, BUTTON_HEIGHT),
+            button_size,
+            BUTTON_COLOUR,
+        ));
+        let colour = if self.on || goal { LIGHT_ON } else { LIGHT_OFF };
+        let light_size = Vec3::new(2.0 * LIGHT_RADIUS, 2.0 * LIGHT_RADIUS, LIGHT_HEIGHT);
+        scene.push(Part::new(
+            Shape::Cylinder,
+            at(self.light, LIGHT_HEIGHT),
+            light_size,
+            colour,
+        ));
+    }
+}

@@ -1,0 +1,209 @@
+//! The three tabletop tasks: what each spawns, how it scores a step and what it draws.
+
+mod led;
+mod markers;
+mod push;
+mod wipe;
+
+pub use led::{Led, LedReward, LedView, LIGHT_OFF, LIGHT_ON};
+pub use markers::{MARKER_COUNT, MARKER_RADIUS};
+pub use push::{Push, PushReward, PushView, CUBE_HALF, RED, SUCCESS_RADIUS};
+pub use wipe::{Wipe, WipeReward, WipeView, PAD_STIFFNESS};
+
+use std::fmt;
+use std::str::FromStr;
+
+use rand::Rng;
+use rapier3d::glamx::DVec3;
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::arm::{Arm, ToolKind};
+use crate::error::EnvError;
+use crate::scene::Scene;
+
+/// Which task an env runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TaskKind {
+    /// Push a red cube onto a green dot.
+    Push,
+    /// Wipe 100 markers off the table.
+    Wipe,
+    /// Touch the button (or the light) to turn the light green.
+    Led,
+}
+
+impl TaskKind {
+    /// All tasks.
+    pub const ALL: [TaskKind; 3] = [TaskKind::Push, TaskKind::Wipe, TaskKind::Led];
+
+    /// The lower-case name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Push => "push",
+            TaskKind::Wipe => "wipe",
+            TaskKind::Led => "led",
+        }
+    }
+
+    /// Default episode length in 20 Hz control steps: Push 200 (10 s), Wipe 500 (25 s), LED 100 (5 s).
+    pub fn default_horizon(self) -> u32 {
+        match self {
+            TaskKind::Push => 200,
+            TaskKind::Wipe => 500,
+            TaskKind::Led => 100,
+        }
+    }
+
+    /// The end-effector the task uses.
+    pub fn tool(self) -> ToolKind {
+        match self {
+            TaskKind::Wipe => ToolKind::Pad,
+            TaskKind::Push | TaskKind::Led => ToolKind::Gripper,
+        }
+    }
+}
+
+impl fmt::Display for TaskKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for TaskKind {
+    type Err = EnvError;
+
+    fn from_str(s: &str) -> Result<Self, EnvError> {
+        TaskKind::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| EnvError::UnknownTask(s.to_owned()))
+    }
+}
+
+/// The true reward of one step, term by term.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(tag = "task", rename_all = "lowercase")]
+pub enum RewardTerms {
+    /// Push's terms.
+    Push(PushReward),
+    /// Wipe's terms.
+    Wipe(WipeReward),
+    /// LED's terms.
+    Led(LedReward),
+}
+
+impl RewardTerms {
+    /// The step's reward: the sum of its terms.
+    pub fn total(&self) -> f32 {
+        match self {
+            RewardTerms::Push(r) => r.gripper_to_cube + r.cube_to_goal + r.success_bonus,
+            RewardTerms::Wipe(r) => {
+                r.wiped + r.reaching + r.contact + r.force_penalty + r.completion
+            }
+            RewardTerms::Led(r) => r.gripper_to_button + r.success_bonus,
+        }
+    }
+}
+
+/// A task's privileged state, for scripted policies' callers and the JSON next to images.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "task", rename_all = "lowercase")]
+pub enum TaskView {
+    /// Push's cube and dot.
+    Push(PushView),
+    /// Wipe's markers.
+    Wipe(WipeView),
+    /// LED's button and light.
+    Led(LedView),
+}
+
+/// A running task.
+#[derive(Clone, Debug)]
+pub enum Task {
+    /// Push.
+    Push(Push),
+    /// Wipe.
+    Wipe(Wipe),
+    /// LED.
+    Led(Led),
+}
+
+impl Task {
+    /// Spawns the task's objects into `world`, whose table top is `table`.
+    pub fn spawn(
+        kind: TaskKind,
+        world: &mut PhysicsWorld,
+        table: ColliderHandle,
+        rng: &mut impl Rng,
+    ) -> Self {
+        match kind {
+            TaskKind::Push => Task::Push(Push::spawn(world, rng)),
+            TaskKind::Wipe => Task::Wipe(Wipe::spawn(table, rng)),
+            TaskKind::Led => Task::Led(Led::spawn(world, rng)),
+        }
+    }
+
+    /// Starts the per-episode bookkeeping once the arm is in place.
+    pub fn begin(&mut self, world: &PhysicsWorld, tcp: DVec3) {
+        match self {
+            Task::Push(t) => t.begin(world, tcp),
+            Task::Wipe(_) => {}
+            Task::Led(t) => t.begin(tcp),
+        }
+    }
+
+    /// Reacts to the contacts of the last physics sub-step.
+    pub fn after_substep(&mut self, world: &PhysicsWorld, arm: &Arm) {
+        match self {
+            Task::Push(_) => {}
+            Task::Wipe(t) => t.after_substep(world, arm),
+            Task::Led(t) => t.after_substep(world, arm),
+        }
+    }
+
+    /// Scores the control step that just ended: its reward terms and whether the task is solved.
+    pub fn evaluate(&mut self, world: &PhysicsWorld, tcp: DVec3) -> (RewardTerms, bool) {
+        match self {
+            Task::Push(t) => {
+                let (r, s) = t.evaluate(world, tcp);
+                (RewardTerms::Push(r), s)
+            }
+            Task::Wipe(t) => {
+                let (r, s) = t.evaluate(tcp);
+                (RewardTerms::Wipe(r), s)
+            }
+            Task::Led(t) => {
+                let (r, s) = t.evaluate(tcp);
+                (RewardTerms::Led(r), s)
+            }
+        }
+    }
+
+    /// Markers wiped so far (0 outside Wipe).
+    pub fn markers_wiped(&self) -> u32 {
+        match self {
+            Task::Wipe(t) => t.wiped_count(),
+            Task::Push(_) | Task::Led(_) => 0,
+        }
+    }
+
+    /// Privileged state.
+    pub fn view(&self, world: &PhysicsWorld) -> TaskView {
+        match self {
+            Task::Push(t) => TaskView::Push(t.view(world)),
+            Task::Wipe(t) => TaskView::Wipe(t.view()),
+            Task::Led(t) => TaskView::Led(t.view()),
+        }
+    }
+
+    /// Draws the task's objects; with `goal`, as they are once the task is solved.
+    pub fn draw(&self, world: &PhysicsWorld, goal: bool, scene: &mut Scene) {
+        match self {
+            Task::Push(t) => t.draw(world, goal, scene),
+            Task::Wipe(t) => t.draw(goal, scene),
+            Task::Led(t) => t.draw(goal, scene),
+        }
+    }
+}

@@ -1,0 +1,167 @@
+//! Push: a red 5 cm cube to a green dot. Reward: decrease of the gripper–cube distance plus
+//! decrease of the cube–dot distance (metres per step), and +10 once on success.
+
+use rand::Rng;
+use rapier3d::glamx::{DVec2, DVec3, Mat4, Quat, Vec3};
+use rapier3d::prelude::*;
+use serde::Serialize;
+
+use crate::scene::{Part, Scene, Shape};
+
+/// Half the cube's side, metres.
+pub const CUBE_HALF: f32 = 0.025;
+/// Success: the cube's centre lies within this distance of the dot's centre (in the table plane), metres.
+pub const SUCCESS_RADIUS: f64 = 0.03;
+/// Radius of the drawn goal dot, metres.
+const DOT_RADIUS: f32 = 0.025;
+/// Bonus paid once when the cube reaches the dot.
+const SUCCESS_BONUS: f32 = 10.0;
+/// Mass of the cube, kilograms.
+const CUBE_MASS: f32 = 0.2;
+/// Friction coefficient of the cube (rapier averages it with the table's).
+const CUBE_FRICTION: f32 = 0.5;
+/// Red of the cube and green of the dot.
+pub const RED: [f32; 3] = [0.85, 0.08, 0.08];
+/// Green of the dot.
+const GREEN: [f32; 3] = [0.1, 0.75, 0.15];
+
+/// Push's per-episode state.
+#[derive(Clone, Debug)]
+pub struct Push {
+    cube: RigidBodyHandle,
+    /// Centre of the goal dot on the table top.
+    pub goal: DVec2,
+    previous: Option<(f64, f64)>,
+    succeeded: bool,
+}
+
+/// The reward terms of one Push step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct PushReward {
+    /// Decrease of the gripper–cube distance this step, metres.
+    pub gripper_to_cube: f32,
+    /// Decrease of the cube–dot distance this step, metres.
+    pub cube_to_goal: f32,
+    /// +10 on the step the cube first reaches the dot.
+    pub success_bonus: f32,
+}
+
+/// Push's privileged state, as written next to collected images.
+#[derive(Clone, Debug, Serialize)]
+pub struct PushView {
+    /// Cube centre, metres.
+    pub cube: [f64; 3],
+    /// Cube orientation quaternion (x, y, z, w).
+    pub cube_rotation: [f32; 4],
+    /// Dot centre on the table top, metres.
+    pub goal: [f64; 2],
+}
+
+impl Push {
+    /// Places the cube and the dot at random, the dot 10–20 cm from the cube.
+    pub fn spawn(world: &mut PhysicsWorld, rng: &mut impl Rng) -> Self {
+        let cube_xy = DVec2::new(rng.random_range(-0.1..0.1), rng.random_range(-0.2..0.2));
+        let goal = loop {
+            let angle: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+            let g = cube_xy + rng.random_range(0.1..0.2) * DVec2::new(angle.cos(), angle.sin());
+            if g.x.abs() < 0.15 && g.y.abs() < 0.28 {
+                break g;
+            }
+        };
+        let yaw = rng.random_range(-0.5..0.5f32);
+        let body = RigidBodyBuilder::dynamic()
+            .translation(Vector::new(cube_xy.x as f32, cube_xy.y as f32, CUBE_HALF))
+            .rotation(Vector::new(0.0, 0.0, yaw))
+            .build();
+        let cube = world.bodies.insert(body);
+        let collider = ColliderBuilder::cuboid(CUBE_HALF, CUBE_HALF, CUBE_HALF)
+            .mass(CUBE_MASS)
+            .friction(CUBE_FRICTION);
+        world
+            .colliders
+            .insert_with_parent(collider, cube, &mut world.bodies);
+        Self {
+            cube,
+            goal,
+            previous: None,
+            succeeded: false,
+        }
+    }
+
+    /// The cube's centre.
+    pub fn cube_position(&self, world: &PhysicsWorld) -> DVec3 {
+        world.bodies[self.cube].translation().as_dvec3()
+    }
+
+    fn distances(&self, world: &PhysicsWorld, tcp: DVec3) -> (f64, f64) {
+        let cube = self.cube_position(world);
+        (tcp.distance(cube), cube.truncate().distance(self.goal))
+    }
+
+    /// Starts the distance bookkeeping for a new episode.
+    pub fn begin(&mut self, world: &PhysicsWorld, tcp: DVec3) {
+        self.previous = Some(self.distances(world, tcp));
+    }
+
+    /// Whether the cube is on the dot now.
+    pub fn on_goal(&self, world: &PhysicsWorld) -> bool {
+        self.cube_position(world).truncate().distance(self.goal) < SUCCESS_RADIUS
+    }
+
+    /// This step's reward terms and whether the cube is on the dot.
+    pub fn evaluate(&mut self, world: &PhysicsWorld, tcp: DVec3) -> (PushReward, bool) {
+        let now = self.distances(world, tcp);
+        let before = self.previous.unwrap_or(now);
+        self.previous = Some(now);
+        let success = self.on_goal(world);
+        let bonus = if success && !self.succeeded {
+            SUCCESS_BONUS
+        } else {
+            0.0
+        };
+        self.succeeded |= success;
+        let reward = PushReward {
+            gripper_to_cube: (before.0 - now.0) as f32,
+            cube_to_goal: (before.1 - now.1) as f32,
+            success_bonus: bonus,
+        };
+        (reward, success)
+    }
+
+    /// Privileged state.
+    pub fn view(&self, world: &PhysicsWorld) -> PushView {
+        let r = world.bodies[self.cube].rotation();
+        PushView {
+            cube: self.cube_position(world).to_array(),
+            cube_rotation: [r.x, r.y, r.z, r.w],
+            goal: self.goal.to_array(),
+        }
+    }
+
+    /// Draws the dot and the cube; with `goal`, the cube sits on the dot instead.
+    pub fn draw(&self, world: &PhysicsWorld, goal: bool, scene: &mut Scene) {
+        let dot = Mat4::from_translation(Vec3::new(self.goal.x as f32, self.goal.y as f32, 0.0005));
+        scene.push(Part::new(
+            Shape::Cylinder,
+            dot,
+            Vec3::new(2.0 * DOT_RADIUS, 2.0 * DOT_RADIUS, 0.001),
+            GREEN,
+        ));
+        let body = &world.bodies[self.cube];
+        let (rotation, position) = if goal {
+            (
+                Quat::IDENTITY,
+                Vec3::new(self.goal.x as f32, self.goal.y as f32, CUBE_HALF),
+            )
+        } else {
+            (*body.rotation(), body.translation())
+        };
+        let pose = Mat4::from_rotation_translation(rotation, position);
+        scene.push(Part::new(
+            Shape::Box,
+            pose,
+            Vec3::splat(2.0 * CUBE_HALF),
+            RED,
+        ));
+    }
+}

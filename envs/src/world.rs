@@ -1,0 +1,73 @@
+//! The physics world every task starts from: z-up gravity, the fixed table, and the contact
+//! query the tasks use to tell touching from merely being close.
+
+use rapier3d::glamx::{Mat4, Vec3};
+use rapier3d::parry::query;
+use rapier3d::prelude::*;
+
+use crate::layout::{TABLE_FRICTION, TABLE_HALF, TABLE_THICKNESS};
+use crate::scene::{Part, Scene, Shape};
+
+/// Physics sub-step length, seconds (10 sub-steps per 20 Hz control step).
+pub const SUBSTEP_SECONDS: f32 = 0.005;
+/// The table's colour: white.
+const TABLE_WHITE: [f32; 3] = [0.9, 0.9, 0.9];
+/// The floor's colour.
+const FLOOR: [f32; 3] = [0.45, 0.42, 0.4];
+
+/// A fresh world holding the table; returns it with the table top's collider.
+pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
+    let mut world = PhysicsWorld::default();
+    world.gravity = Vector::new(0.0, 0.0, -9.81);
+    world.integration_parameters.dt = SUBSTEP_SECONDS;
+    let body = world
+        .bodies
+        .insert(RigidBodyBuilder::fixed().translation(Vector::new(
+            0.0,
+            0.0,
+            -(TABLE_THICKNESS as f32) / 2.0,
+        )));
+    let collider = ColliderBuilder::cuboid(
+        TABLE_HALF[0] as f32,
+        TABLE_HALF[1] as f32,
+        TABLE_THICKNESS as f32 / 2.0,
+    )
+    .friction(TABLE_FRICTION)
+    .build();
+    let table = world
+        .colliders
+        .insert_with_parent(collider, body, &mut world.bodies);
+    (world, table)
+}
+
+/// Draws the table top and the floor under it.
+pub fn draw_table(scene: &mut Scene) {
+    let size = Vec3::new(
+        2.0 * TABLE_HALF[0] as f32,
+        2.0 * TABLE_HALF[1] as f32,
+        TABLE_THICKNESS as f32,
+    );
+    scene.push(Part::new(
+        Shape::Box,
+        Mat4::from_translation(Vec3::new(0.0, 0.0, -size.z / 2.0)),
+        size,
+        TABLE_WHITE,
+    ));
+    let floor = Mat4::from_translation(Vec3::new(0.0, 0.0, -0.8));
+    scene.push(Part::new(
+        Shape::Box,
+        floor,
+        Vec3::new(6.0, 6.0, 0.02),
+        FLOOR,
+    ));
+}
+
+/// How deep colliders `a` and `b` interpenetrate at their current poses, in metres, when their
+/// shapes touch (a contact at zero or negative separation); `None` when they are apart, however
+/// close. Queried shape against shape, since rapier keeps no solver contacts between the
+/// kinematic arm and fixed bodies.
+pub fn penetration(world: &PhysicsWorld, a: ColliderHandle, b: ColliderHandle) -> Option<f32> {
+    let (a, b) = (&world.colliders[a], &world.colliders[b]);
+    let contact = query::contact(a.position(), a.shape(), b.position(), b.shape(), 0.0).ok()??;
+    (contact.dist <= 0.0).then_some(-contact.dist)
+}

@@ -1,0 +1,148 @@
+//! `lfvoid env`: render, collect and roll out the tabletop tasks. Parses arguments and hands them
+//! to lfvoid-envs; all the work (and its progress bars) lives there.
+
+use std::path::PathBuf;
+
+use lfvoid_envs::output::{self, CollectRequest, RenderRequest, RolloutRequest};
+use lfvoid_envs::policy::PolicyKind;
+use lfvoid_envs::TaskKind;
+
+/// The `env` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum EnvCommand {
+    /// Render one task's initial state (or its solved state with --goal) as a PNG.
+    Render {
+        /// push, wipe or led.
+        #[arg(long)]
+        task: TaskKind,
+        /// Episode seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Image side in pixels.
+        #[arg(long, default_value_t = 512)]
+        size: u32,
+        /// Show the task solved: markers gone, light green, cube on the dot.
+        #[arg(long)]
+        goal: bool,
+        /// PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Render randomly initialised envs with a JSON of each state (the source set for goal
+    /// generation); resumes where an earlier run stopped.
+    Collect {
+        /// push, wipe or led.
+        #[arg(long)]
+        task: TaskKind,
+        /// Number of images.
+        #[arg(long, default_value_t = 1024)]
+        count: usize,
+        /// Image side in pixels.
+        #[arg(long, default_value_t = 512)]
+        size: u32,
+        /// Image i is seed first_seed + i.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
+        /// Folder to write into.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Roll out a policy: a GIF per episode and a metrics JSON.
+    Rollout {
+        /// push, wipe or led.
+        #[arg(long)]
+        task: TaskKind,
+        /// scripted or random.
+        #[arg(long, default_value = "scripted")]
+        policy: PolicyKind,
+        /// Number of episodes.
+        #[arg(long, default_value_t = 4)]
+        episodes: usize,
+        /// GIF side in pixels.
+        #[arg(long, default_value_t = 128)]
+        size: u32,
+        /// Episode k is seed first_seed + k.
+        #[arg(long, default_value_t = 0)]
+        first_seed: u64,
+        /// Folder to write into.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// Runs an `env` subcommand on the given device.
+pub fn run(command: EnvCommand, device: &wgpu::Device, queue: &wgpu::Queue) -> anyhow::Result<()> {
+    match command {
+        EnvCommand::Render {
+            task,
+            seed,
+            size,
+            goal,
+            out,
+        } => {
+            output::render_image(
+                &RenderRequest {
+                    task,
+                    seed,
+                    size,
+                    goal,
+                    out: out.clone(),
+                },
+                device,
+                queue,
+            )?;
+            println!("wrote {}", out.display());
+        }
+        EnvCommand::Collect {
+            task,
+            count,
+            size,
+            first_seed,
+            out,
+        } => {
+            let summary = output::collect(
+                &CollectRequest {
+                    task,
+                    count,
+                    size,
+                    out: out.clone(),
+                    first_seed,
+                },
+                device,
+                queue,
+            )?;
+            println!(
+                "{}: {} written, {} kept",
+                out.display(),
+                summary.written,
+                summary.kept
+            );
+        }
+        EnvCommand::Rollout {
+            task,
+            policy,
+            episodes,
+            size,
+            first_seed,
+            out,
+        } => {
+            let request = RolloutRequest {
+                task,
+                policy,
+                episodes,
+                out: out.clone(),
+                size,
+                first_seed,
+            };
+            let summary = output::rollout(&request, device, queue)?;
+            println!(
+                "{}: success rate {:.2}, mean return {:.1}, mean markers wiped {:.1}",
+                out.display(),
+                summary.success_rate,
+                summary.mean_return,
+                summary.mean_markers_wiped
+            );
+        }
+    }
+    Ok(())
+}
