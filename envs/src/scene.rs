@@ -10,13 +10,11 @@ pub enum Shape {
     Box,
     /// A cylinder along z, radius 0.5, from z = −0.5 to 0.5.
     Cylinder,
-    /// A sphere of radius 0.5.
-    Sphere,
 }
 
 impl Shape {
     /// Every shape, in the order the renderer stores their meshes.
-    pub const ALL: [Shape; 3] = [Shape::Box, Shape::Cylinder, Shape::Sphere];
+    pub const ALL: [Shape; 2] = [Shape::Box, Shape::Cylinder];
 }
 
 /// One drawn object: a unit shape scaled to `size`, then placed by the rigid `pose`.

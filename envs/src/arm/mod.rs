@@ -8,7 +8,9 @@ pub mod tool;
 
 pub use tool::ToolKind;
 
-use rapier3d::glamx::{DMat3, DMat4, DVec3, Quat, Vec3};
+use std::sync::LazyLock;
+
+use rapier3d::glamx::{DMat3, DMat4, DVec3, Mat4, Quat, Vec3};
 use rapier3d::prelude::*;
 
 use crate::layout;
@@ -26,7 +28,7 @@ const LINK_RADIUS: f32 = 0.045;
 const HOUSING_RADIUS: f32 = 0.05;
 const HOUSING_LENGTH: f32 = 0.1;
 
-/// Franka's white (links) and grey (joints, hand).
+/// Franka's white, of the links.
 pub const WHITE: [f32; 3] = [0.93, 0.93, 0.93];
 /// Franka's grey.
 pub const GREY: [f32; 3] = [0.38, 0.38, 0.42];
@@ -63,7 +65,7 @@ impl Arm {
         );
         let mut bodies = Vec::new();
         let mut tool_colliders = Vec::new();
-        for (frame, capsules) in link_capsules().into_iter().enumerate() {
+        for (frame, capsules) in LINK_CAPSULES.iter().enumerate() {
             let is_flange = frame == JOINTS;
             if capsules.is_empty() && !is_flange {
                 continue;
@@ -71,7 +73,7 @@ impl Arm {
             let body = world
                 .bodies
                 .insert(RigidBodyBuilder::kinematic_position_based().pose(to_pose(frames[frame])));
-            for (a, b) in capsules {
+            for &(a, b) in capsules {
                 let collider = ColliderBuilder::capsule_from_endpoints(a, b, LINK_RADIUS).build();
                 world
                     .colliders
@@ -136,18 +138,18 @@ impl Arm {
         let base = self.base.as_mat4();
         scene.push(Part::new(
             Shape::Cylinder,
-            base * glam_translate(0.0, 0.0, 0.06),
+            base * Mat4::from_translation(Vec3::new(0.0, 0.0, 0.06)),
             Vec3::new(0.2, 0.2, 0.12),
             GREY,
         ));
         scene.push(capsule_part(base, Vec3::ZERO, Vec3::new(0.0, 0.0, 0.333)));
-        for (frame, capsules) in link_capsules().into_iter().enumerate() {
+        for (frame, capsules) in LINK_CAPSULES.iter().enumerate() {
             let pose = self.frames[frame].as_mat4();
             if frame < JOINTS {
                 let size = Vec3::new(2.0 * HOUSING_RADIUS, 2.0 * HOUSING_RADIUS, HOUSING_LENGTH);
                 scene.push(Part::new(Shape::Cylinder, pose, size, GREY));
             }
-            for (a, b) in capsules {
+            for &(a, b) in capsules {
                 scene.push(capsule_part(pose, a, b));
             }
         }
@@ -165,7 +167,7 @@ fn tool_target(position: DVec3) -> ToolTarget {
 
 /// The capsule segments each chain frame carries, in that frame's coordinates: from its origin
 /// along the next link's `a` offset, then along its `d` offset.
-fn link_capsules() -> Vec<Vec<(Vec3, Vec3)>> {
+static LINK_CAPSULES: LazyLock<Vec<Vec<(Vec3, Vec3)>>> = LazyLock::new(|| {
     (0..=JOINTS)
         .map(|frame| {
             let Some(next) = panda::CHAIN.get(frame + 1) else {
@@ -184,23 +186,19 @@ fn link_capsules() -> Vec<Vec<(Vec3, Vec3)>> {
                 .collect()
         })
         .collect()
-}
+});
 
-/// A white link segment drawn as a cylinder with rounded (sphere) ends.
-fn capsule_part(frame: rapier3d::glamx::Mat4, a: Vec3, b: Vec3) -> Part {
+/// A white link segment from `a` to `b` (in `frame`'s coordinates), drawn as a cylinder.
+fn capsule_part(frame: Mat4, a: Vec3, b: Vec3) -> Part {
     let length = a.distance(b);
     let rotation = Quat::from_rotation_arc(Vec3::Z, (b - a) / length);
-    let pose = frame * rapier3d::glamx::Mat4::from_rotation_translation(rotation, (a + b) * 0.5);
+    let pose = frame * Mat4::from_rotation_translation(rotation, (a + b) * 0.5);
     Part::new(
         Shape::Cylinder,
         pose,
         Vec3::new(2.0 * LINK_RADIUS, 2.0 * LINK_RADIUS, length),
         WHITE,
     )
-}
-
-fn glam_translate(x: f32, y: f32, z: f32) -> rapier3d::glamx::Mat4 {
-    rapier3d::glamx::Mat4::from_translation(Vec3::new(x, y, z))
 }
 
 /// A rigid f64 transform as rapier's f32 pose.

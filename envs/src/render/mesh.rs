@@ -1,4 +1,4 @@
-//! The unit meshes (box, cylinder, sphere) as position + normal triangle lists, counter-clockwise
+//! The unit meshes (box, cylinder) as position + normal triangle lists, counter-clockwise
 //! seen from outside.
 
 use bytemuck::{Pod, Zeroable};
@@ -6,10 +6,8 @@ use rapier3d::glamx::Vec3;
 
 use crate::scene::Shape;
 
-/// Segments around a cylinder or a sphere.
+/// Segments around a cylinder.
 const ROUND_SEGMENTS: usize = 32;
-/// Rings from pole to pole of a sphere.
-const SPHERE_RINGS: usize = 16;
 
 /// One mesh vertex.
 #[repr(C)]
@@ -48,7 +46,6 @@ pub fn unit_mesh(shape: Shape) -> MeshData {
     match shape {
         Shape::Box => unit_box(),
         Shape::Cylinder => unit_cylinder(),
-        Shape::Sphere => unit_sphere(),
     }
 }
 
@@ -103,37 +100,6 @@ fn unit_cylinder() -> MeshData {
                 });
             }
             mesh.indices.extend([base, base + 1, base + 2]);
-        }
-    }
-    mesh
-}
-
-fn unit_sphere() -> MeshData {
-    let mut mesh = MeshData {
-        vertices: Vec::new(),
-        indices: Vec::new(),
-    };
-    for ring in 0..=SPHERE_RINGS {
-        let theta = ring as f32 / SPHERE_RINGS as f32 * std::f32::consts::PI;
-        for seg in 0..=ROUND_SEGMENTS {
-            let phi = seg as f32 / ROUND_SEGMENTS as f32 * std::f32::consts::TAU;
-            let n = Vec3::new(
-                theta.sin() * phi.cos(),
-                theta.sin() * phi.sin(),
-                theta.cos(),
-            );
-            mesh.vertices.push(Vertex {
-                position: (n * 0.5).to_array(),
-                normal: n.to_array(),
-            });
-        }
-    }
-    let stride = ROUND_SEGMENTS as u32 + 1;
-    for ring in 0..SPHERE_RINGS as u32 {
-        for seg in 0..ROUND_SEGMENTS as u32 {
-            let a = ring * stride + seg;
-            let b = a + stride;
-            mesh.indices.extend([a, b, a + 1, a + 1, b, b + 1]);
         }
     }
     mesh
