@@ -3,18 +3,21 @@
 
 use rapier3d::glamx::{Mat4, Vec3};
 
-/// The unit meshes the renderer knows, each centred on the origin with extent 1 along each axis.
+/// The unit meshes the renderer knows, each centred on the origin with extent 1 along each of
+/// its axes (the disc is flat).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Shape {
     /// A cube from −0.5 to 0.5.
     Box,
     /// A cylinder along z, radius 0.5, from z = −0.5 to 0.5.
     Cylinder,
+    /// A flat disc of radius 0.5 in the z = 0 plane, facing +z (markers, dots).
+    Disc,
 }
 
 impl Shape {
     /// Every shape, in the order the renderer stores their meshes.
-    pub const ALL: [Shape; 2] = [Shape::Box, Shape::Cylinder];
+    pub const ALL: [Shape; 3] = [Shape::Box, Shape::Cylinder, Shape::Disc];
 }
 
 /// One drawn object: a unit shape scaled to `size`, then placed by the rigid `pose`.

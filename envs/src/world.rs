@@ -12,8 +12,6 @@ use crate::scene::{Part, Scene, Shape};
 pub const SUBSTEP_SECONDS: f32 = 0.005;
 /// The table's colour: white.
 const TABLE_WHITE: [f32; 3] = [0.9, 0.9, 0.9];
-/// The floor's colour.
-const FLOOR: [f32; 3] = [0.45, 0.42, 0.4];
 
 /// A fresh world holding the table; returns it with the table top's collider.
 pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
@@ -40,7 +38,7 @@ pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
     (world, table)
 }
 
-/// Draws the table top and the floor under it.
+/// Draws the table top (the floor is the renderer's background).
 pub fn draw_table(scene: &mut Scene) {
     let size = Vec3::new(
         2.0 * TABLE_HALF[0] as f32,
@@ -52,13 +50,6 @@ pub fn draw_table(scene: &mut Scene) {
         Mat4::from_translation(Vec3::new(0.0, 0.0, -size.z / 2.0)),
         size,
         TABLE_WHITE,
-    ));
-    let floor = Mat4::from_translation(Vec3::new(0.0, 0.0, -0.8));
-    scene.push(Part::new(
-        Shape::Box,
-        floor,
-        Vec3::new(6.0, 6.0, 0.02),
-        FLOOR,
     ));
 }
 

@@ -1,4 +1,4 @@
-//! The unit meshes (box, cylinder) as position + normal triangle lists, counter-clockwise
+//! The unit meshes (box, cylinder, disc) as position + normal triangle lists, counter-clockwise
 //! seen from outside.
 
 use bytemuck::{Pod, Zeroable};
@@ -6,8 +6,11 @@ use rapier3d::glamx::Vec3;
 
 use crate::scene::Shape;
 
-/// Segments around a cylinder.
-const ROUND_SEGMENTS: usize = 32;
+/// Segments around a cylinder: few, since the software rasteriser's cost grows with triangles,
+/// and smooth normals hide the facets.
+const ROUND_SEGMENTS: usize = 12;
+/// Segments around a disc (markers and dots, a few pixels wide in RL frames).
+const DISC_SEGMENTS: usize = 8;
 
 /// One mesh vertex.
 #[repr(C)]
@@ -46,6 +49,7 @@ pub fn unit_mesh(shape: Shape) -> MeshData {
     match shape {
         Shape::Box => unit_box(),
         Shape::Cylinder => unit_cylinder(),
+        Shape::Disc => unit_disc(),
     }
 }
 
@@ -103,6 +107,23 @@ fn unit_cylinder() -> MeshData {
         }
     }
     mesh
+}
+
+fn unit_disc() -> MeshData {
+    let mut vertices = vec![Vertex {
+        position: [0.0; 3],
+        normal: [0.0, 0.0, 1.0],
+    }];
+    for i in 0..DISC_SEGMENTS {
+        let a = i as f32 / DISC_SEGMENTS as f32 * std::f32::consts::TAU;
+        vertices.push(Vertex {
+            position: [0.5 * a.cos(), 0.5 * a.sin(), 0.0],
+            normal: [0.0, 0.0, 1.0],
+        });
+    }
+    let n = DISC_SEGMENTS as u32;
+    let indices = (0..n).flat_map(|i| [0, 1 + i, 1 + (i + 1) % n]).collect();
+    MeshData { vertices, indices }
 }
 
 #[cfg(test)]

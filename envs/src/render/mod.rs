@@ -30,7 +30,8 @@ const LIGHT_DIRECTION: [f32; 3] = [0.45, 0.3, 0.84];
 /// Ambient and diffuse strengths.
 const AMBIENT: f32 = 0.35;
 const DIFFUSE: f32 = 0.7;
-/// Background behind everything, linear RGB.
+/// Background behind the table, linear RGB. No floor is drawn: every triangle costs on the
+/// software rasteriser.
 const BACKGROUND: wgpu::Color = wgpu::Color {
     r: 0.55,
     g: 0.6,

@@ -140,11 +140,11 @@ impl Push {
 
     /// Draws the dot and the cube; with `goal`, the cube sits on the dot instead.
     pub fn draw(&self, world: &PhysicsWorld, goal: bool, scene: &mut Scene) {
-        let dot = Mat4::from_translation(Vec3::new(self.goal.x as f32, self.goal.y as f32, 0.0005));
+        let dot = Mat4::from_translation(Vec3::new(self.goal.x as f32, self.goal.y as f32, 0.001));
         scene.push(Part::new(
-            Shape::Cylinder,
+            Shape::Disc,
             dot,
-            Vec3::new(2.0 * DOT_RADIUS, 2.0 * DOT_RADIUS, 0.001),
+            Vec3::new(2.0 * DOT_RADIUS, 2.0 * DOT_RADIUS, 1.0),
             GREEN,
         ));
         let body = &world.bodies[self.cube];

@@ -181,8 +181,8 @@ impl Wipe {
             0.001,
         );
         for (marker, _) in self.markers.iter().zip(&self.wiped).filter(|(_, w)| !**w) {
-            let pose = Mat4::from_translation(Vec3::new(marker.x as f32, marker.y as f32, 0.0005));
-            scene.push(Part::new(Shape::Cylinder, pose, size, MARKER_COLOUR));
+            let pose = Mat4::from_translation(Vec3::new(marker.x as f32, marker.y as f32, 0.001));
+            scene.push(Part::new(Shape::Disc, pose, size, MARKER_COLOUR));
         }
     }
 }
