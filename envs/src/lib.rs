@@ -1,5 +1,21 @@
 //! lfvoid-envs: the tabletop tasks (Push, Wipe, LED) that lfvoid's agent learns in, simulated on
 //! rapier3d and rendered off-screen with wgpu, vectorised over many environments.
+//!
+//! ```no_run
+//! use lfvoid_envs::render::{Renderer, RL_SIZE};
+//! use lfvoid_envs::{EnvConfig, TaskKind, VecEnv};
+//!
+//! let (device, queue) = lfvoid_envs::gpu::headless_device()?;
+//! let renderer = Renderer::new(&device, &queue, RL_SIZE)?;
+//! let mut envs = VecEnv::new(EnvConfig::new(TaskKind::Wipe), 16, Some(renderer))?;
+//! let obs = envs.reset(&(0..16).collect::<Vec<u64>>())?; // u8 [16, 3, 84, 84]
+//! let step = envs.step(&vec![[0.0, 0.0, -1.0]; 16])?; // obs, reward, terminated, truncated, info
+//! # Ok::<(), lfvoid_envs::EnvError>(())
+//! ```
+//!
+//! Each env is a rapier world with the table, a Panda-like arm (kinematic links posed by IK
+//! towards an end-effector target moved by delta-position actions) and one task's objects.
+//! [`Env::scene`] with `goal = true` draws the same state with the task solved, the "real goal".
 
 pub mod arm;
 mod env;

@@ -131,17 +131,14 @@ impl VecEnv {
 
         let mut scenes: Vec<Scene> = self.envs.iter().map(|e| e.scene(false)).collect();
         scenes.extend(final_scenes);
-        let all = self.observe(&scenes)?;
+        let mut obs = self.observe(&scenes)?;
         let n = self.num_envs();
         let mut final_observations = vec![None; n];
-        let mut obs = Frames {
-            pixels: Vec::new(),
-            shape: [n, all.shape[1], all.shape[2], all.shape[3]],
-        };
-        obs.pixels = all.pixels[..n * all.frame_len()].to_vec();
         for (k, &i) in ended.iter().enumerate() {
-            final_observations[i] = Some(all.frame(n + k).to_vec()).filter(|f| !f.is_empty());
+            final_observations[i] = Some(obs.frame(n + k).to_vec()).filter(|f| !f.is_empty());
         }
+        obs.pixels.truncate(n * obs.frame_len());
+        obs.shape[0] = n;
         Ok(VecStep {
             obs,
             reward: transitions.iter().map(|t| t.reward).collect(),

@@ -40,20 +40,21 @@ impl ToolKind {
         DMat4::from_rotation_z(-std::f64::consts::FRAC_PI_4)
     }
 
-    /// Flange frame to the tool frame at the tool-centre point.
-    pub fn flange_to_tcp(self) -> DMat4 {
-        let depth = match self {
+    /// Distance from the flange to the tool-centre point along the hand's z, metres.
+    fn tcp_depth(self) -> f64 {
+        match self {
             ToolKind::Gripper => GRIPPER_TCP,
             ToolKind::Pad => PAD_TCP,
-        };
-        self.flange_to_hand() * DMat4::from_translation(DVec3::new(0.0, 0.0, depth))
+        }
+    }
+
+    /// Flange frame to the tool frame at the tool-centre point.
+    pub fn flange_to_tcp(self) -> DMat4 {
+        self.flange_to_hand() * DMat4::from_translation(DVec3::new(0.0, 0.0, self.tcp_depth()))
     }
 
     fn boxes(self) -> Vec<ToolBox> {
-        let tcp = match self {
-            ToolKind::Gripper => GRIPPER_TCP as f32,
-            ToolKind::Pad => PAD_TCP as f32,
-        };
+        let tcp = self.tcp_depth() as f32;
         match self {
             ToolKind::Gripper => vec![
                 ToolBox {
