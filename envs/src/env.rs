@@ -43,7 +43,7 @@ impl EnvConfig {
 pub struct Transition {
     /// The step's true reward (the sum of `info.reward_terms`).
     pub reward: f32,
-    /// The task was solved this step (the episode ends).
+    /// The episode ended: the task was solved, or can no longer be (Push's cube fell off).
     pub terminated: bool,
     /// The horizon was reached without solving the task.
     pub truncated: bool,
@@ -146,10 +146,11 @@ impl Env {
         self.arm.target = goal;
         self.steps += 1;
         let (terms, success) = self.task.evaluate(&self.world, self.arm.tcp());
+        let terminated = success || self.task.failed(&self.world);
         Ok(Transition {
             reward: terms.total(),
-            terminated: success,
-            truncated: !success && self.steps >= self.config.horizon,
+            terminated,
+            truncated: !terminated && self.steps >= self.config.horizon,
             info: StepInfo {
                 success,
                 markers_wiped: self.task.markers_wiped(),

@@ -16,13 +16,13 @@ pub const ROBOT_BASE: DVec3 = DVec3::new(-0.46, 0.0, 0.0);
 
 /// The box the tool-centre point is kept in: x and y inside the table (with a margin the arm can
 /// reach), z from just above the table (or slightly into it for the pad, so it can press) to
-/// 0.35 m above it.
+/// 0.3 m above it.
 pub fn workspace(tool: ToolKind) -> (DVec3, DVec3) {
     let floor = match tool {
         ToolKind::Gripper => 0.005,
         ToolKind::Pad => -0.008,
     };
-    (DVec3::new(-0.2, -0.35, floor), DVec3::new(0.22, 0.35, 0.35))
+    (DVec3::new(-0.15, -0.32, floor), DVec3::new(0.2, 0.32, 0.3))
 }
 
 /// `p` moved to the nearest point of the tool's workspace.

@@ -18,6 +18,12 @@ pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
     let mut world = PhysicsWorld::default();
     world.gravity = Vector::new(0.0, 0.0, -9.81);
     world.integration_parameters.dt = SUBSTEP_SECONDS;
+    // Recycled contacts are frozen while the pair's relative pose barely changes; a gripper
+    // moving away from a cube it touched then keeps dragging it by that frozen contact. Scenes
+    // here are small: always recompute contacts.
+    world
+        .integration_parameters
+        .normalized_contact_recycle_distance = 0.0;
     let body = world
         .bodies
         .insert(RigidBodyBuilder::fixed().translation(Vector::new(

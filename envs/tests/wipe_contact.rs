@@ -4,7 +4,7 @@ mod common;
 
 use common::drive;
 use lfvoid_envs::task::{Task, Wipe};
-use lfvoid_envs::{Env, EnvConfig, TaskKind};
+use lfvoid_envs::{Env, EnvConfig, RewardTerms, TaskKind};
 use rapier3d::glamx::{DVec2, DVec3};
 
 fn wipe(env: &Env) -> &Wipe {
@@ -28,8 +28,26 @@ fn hovering_two_millimetres_above_wipes_nothing_and_pressing_wipes_what_is_under
     assert_eq!(wipe(&env).pad_penetration(env.world(), env.arm()), None);
     assert_eq!(wipe(&env).wiped_count(), 0, "markers wiped without contact");
 
-    drive(&mut env, first.extend(-0.003), 5);
+    let mut wiped_reward = 0.0;
+    for _ in 0..5 {
+        let t = env
+            .step(common::action_towards(&env, first.extend(-0.003)), 0)
+            .unwrap();
+        let RewardTerms::Wipe(terms) = t.info.reward_terms else {
+            unreachable!()
+        };
+        wiped_reward += terms.wiped;
+        assert!(
+            terms.force_penalty == 0.0,
+            "3 mm reads as 30 N, under the 60 N limit"
+        );
+    }
     let w = wipe(&env);
+    assert_eq!(
+        wiped_reward,
+        50.0 * w.wiped_count() as f32,
+        "+50 per wiped marker"
+    );
     assert!(
         w.pad_penetration(env.world(), env.arm()).is_some(),
         "pad pressed down but no contact"

@@ -206,3 +206,38 @@ fn to_pose(m: DMat4) -> Pose {
     let (_, rotation, translation) = m.to_scale_rotation_translation();
     Pose::from_parts(translation.as_vec3(), rotation.as_quat().normalize())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every point of a grid over the workspace (floor, 8 cm and ceiling) is reached to within 5 mm (the
+    /// damped, posture-biased solve leaves ~1–4 mm), with every joint inside its limits.
+    #[test]
+    fn ik_reaches_the_workspace_within_its_limits() {
+        for tool in [ToolKind::Gripper, ToolKind::Pad] {
+            let (lo, hi) = layout::workspace(tool);
+            for i in 0..=4 {
+                for j in 0..=4 {
+                    for z in [lo.z, 0.08, hi.z] {
+                        let t = DVec3::new(
+                            lo.x + (hi.x - lo.x) * i as f64 / 4.0,
+                            lo.y + (hi.y - lo.y) * j as f64 / 4.0,
+                            z,
+                        );
+                        let mut world = PhysicsWorld::default();
+                        let arm = Arm::spawn(&mut world, tool, t);
+                        let error = arm.tcp().distance(t);
+                        assert!(error < 0.005, "{tool:?} misses {t:?} by {error} m");
+                        for (k, q) in arm.q.iter().enumerate() {
+                            assert!(
+                                (panda::LOWER[k]..=panda::UPPER[k]).contains(q),
+                                "joint {k} at {q}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

@@ -13,6 +13,8 @@ const PUSH_LOW: f64 = 0.012;
 const PUSH_HIGH: f64 = 0.085;
 /// Push: largest sideways offset from the cube–dot line at which pushing goes on, metres.
 const PUSH_LATERAL_TOLERANCE: f64 = 0.015;
+/// Push: the fingers back off to this distance from the cube's centre before lifting, metres.
+const PUSH_CLEARANCE: f64 = 0.07;
 /// Push: advance per step while pushing, metres.
 const PUSH_ADVANCE: f64 = 0.012;
 /// Wipe: how far into the table the pad is pressed (4 mm reads as 40 N), metres.
@@ -31,8 +33,8 @@ pub fn scripted_action(env: &Env) -> [f32; 3] {
     [command.x as f32, command.y as f32, command.z as f32]
 }
 
-/// Line up behind the cube on the cube–dot line, lower, push along it; lift and go round when
-/// the cube drifts off the line.
+/// Line up behind the cube on the cube–dot line, lower, push along it; back off, lift and go
+/// round when the cube drifts off the line.
 fn push_target(push: &Push, env: &Env, tcp: DVec3) -> (DVec3, f64) {
     let cube = push.cube_position(env.world()).truncate();
     let to_goal = push.goal - cube;
@@ -48,13 +50,17 @@ fn push_target(push: &Push, env: &Env, tcp: DVec3) -> (DVec3, f64) {
     if behind && lateral.abs() < PUSH_LATERAL_TOLERANCE && tcp.z < 0.03 {
         let advance = PUSH_ADVANCE.min(to_goal.length() + 0.005);
         let xy = tcp.truncate() + u * advance - side * lateral;
-        return (xy.extend(PUSH_LOW), 0.5);
+        return (xy.extend(PUSH_LOW), 0.4);
     }
     let line_up = cube - u * PUSH_STANDOFF;
-    let near_cube = rel.length() < 0.09;
     if tcp.truncate().distance(line_up) > 0.01 {
-        if near_cube && tcp.z < PUSH_HIGH - 0.01 {
-            return (tcp.truncate().extend(PUSH_HIGH), 1.0);
+        if rel.length() < PUSH_CLEARANCE && tcp.z < PUSH_HIGH - 0.03 {
+            // Back away from the cube before lifting, so the fingers do not drag it along.
+            let away = tcp.truncate() + rel.normalize_or_zero() * 0.02;
+            return (away.extend(tcp.z), 0.4);
+        }
+        if tcp.z < PUSH_HIGH - 0.01 && rel.length() < PUSH_CLEARANCE + 0.03 {
+            return (tcp.truncate().extend(PUSH_HIGH), 0.6);
         }
         return (line_up.extend(PUSH_HIGH), 1.0);
     }

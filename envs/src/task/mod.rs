@@ -181,6 +181,14 @@ impl Task {
         }
     }
 
+    /// Whether the episode can no longer be solved (Push's cube fell off the table).
+    pub fn failed(&self, world: &PhysicsWorld) -> bool {
+        match self {
+            Task::Push(t) => t.fell_off(world),
+            Task::Wipe(_) | Task::Led(_) => false,
+        }
+    }
+
     /// Markers wiped so far (0 outside Wipe).
     pub fn markers_wiped(&self) -> u32 {
         match self {

@@ -19,7 +19,7 @@ const SUCCESS_BONUS: f32 = 10.0;
 /// Mass of the cube, kilograms.
 const CUBE_MASS: f32 = 0.2;
 /// Friction coefficient of the cube (rapier averages it with the table's).
-const CUBE_FRICTION: f32 = 0.5;
+const CUBE_FRICTION: f32 = 1.0;
 /// Red of the cube and green of the dot.
 pub const RED: [f32; 3] = [0.85, 0.08, 0.08];
 /// Green of the dot.
@@ -101,6 +101,12 @@ impl Push {
     /// Starts the distance bookkeeping for a new episode.
     pub fn begin(&mut self, world: &PhysicsWorld, tcp: DVec3) {
         self.previous = Some(self.distances(world, tcp));
+    }
+
+    /// Whether the cube has fallen off the table (its centre below the table top), which ends
+    /// the episode as a failure.
+    pub fn fell_off(&self, world: &PhysicsWorld) -> bool {
+        self.cube_position(world).z < 0.0
     }
 
     /// Whether the cube is on the dot now.
