@@ -15,15 +15,18 @@ const TABLE_WHITE: [f32; 3] = [0.9, 0.9, 0.9];
 
 /// A fresh world holding the table; returns it with the table top's collider.
 pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
-    let mut world = PhysicsWorld::default();
-    world.gravity = Vector::new(0.0, 0.0, -9.81);
-    world.integration_parameters.dt = SUBSTEP_SECONDS;
-    // Recycled contacts are frozen while the pair's relative pose barely changes; a gripper
-    // moving away from a cube it touched then keeps dragging it by that frozen contact. Scenes
-    // here are small: always recompute contacts.
-    world
-        .integration_parameters
-        .normalized_contact_recycle_distance = 0.0;
+    let mut world = PhysicsWorld {
+        gravity: Vector::new(0.0, 0.0, -9.81),
+        integration_parameters: IntegrationParameters {
+            dt: SUBSTEP_SECONDS,
+            // Recycled contacts stay frozen while a pair's relative pose barely changes; a
+            // gripper moving away from a cube it touched then keeps dragging it by that frozen
+            // contact. Scenes here are small: always recompute contacts.
+            normalized_contact_recycle_distance: 0.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let body = world
         .bodies
         .insert(RigidBodyBuilder::fixed().translation(Vector::new(

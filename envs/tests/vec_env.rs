@@ -22,13 +22,13 @@ fn ended_episodes_reset_at_once_and_keep_their_final_observation() {
     for step in 1..=20 {
         let actions = [scripted_action(&envs.envs()[0]), [0.0; 3]];
         let out = envs.step(&actions).unwrap();
-        for i in 0..2 {
+        for (i, first_end) in ended.iter_mut().enumerate() {
             assert_eq!(
                 out.final_observations[i].is_some(),
                 out.terminated[i] || out.truncated[i]
             );
             if out.terminated[i] || out.truncated[i] {
-                ended[i].get_or_insert((step, out.terminated[i], out.info[i].success));
+                first_end.get_or_insert((step, out.terminated[i], out.info[i].success));
                 assert_eq!(
                     envs.envs()[i].state().episode_steps,
                     0,

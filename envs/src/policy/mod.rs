@@ -49,7 +49,7 @@ pub enum Policy {
     /// Scripted.
     Scripted,
     /// Random, with its generator.
-    Random(ChaCha8Rng),
+    Random(Box<ChaCha8Rng>),
 }
 
 impl Policy {
@@ -57,7 +57,7 @@ impl Policy {
     pub fn new(kind: PolicyKind, seed: u64) -> Self {
         match kind {
             PolicyKind::Scripted => Policy::Scripted,
-            PolicyKind::Random => Policy::Random(ChaCha8Rng::seed_from_u64(seed)),
+            PolicyKind::Random => Policy::Random(Box::new(ChaCha8Rng::seed_from_u64(seed))),
         }
     }
 
