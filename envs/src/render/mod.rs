@@ -17,8 +17,8 @@ use crate::scene::Scene;
 use instances::Instance;
 use pipeline::{GpuMesh, ScenePipeline, COLOUR_FORMAT, DEPTH_FORMAT};
 
-/// Most viewports drawn in one pass: enough to amortise a pass on the software adapter (64
-/// viewports per pass are ~4× faster than one pass each) while keeping the target small.
+/// Most viewports drawn in one pass: a pass and its readback have a fixed cost on the software
+/// adapter that many viewports share, while the tiled target stays small (64 × 512² pixels).
 pub const MAX_TILES_PER_PASS: u32 = 64;
 /// Side of RL observations, pixels.
 pub const RL_SIZE: u32 = 84;
