@@ -1,5 +1,9 @@
 //! The `lfvoid` command line: each subcommand calls one library function.
 
+mod cli {
+    pub mod env;
+}
+
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use lfvoid::diagnostics::{self_check, SELF_CHECK_TOLERANCE};
@@ -18,6 +22,11 @@ enum Command {
     /// Print the adapter, features and limits in use, then check a few kernels against their
     /// CPU references. LFVOID_ADAPTER=software forces the CPU adapter.
     Info,
+    /// The tabletop tasks: render a state, collect source images, roll out a policy.
+    Env {
+        #[command(subcommand)]
+        command: cli::env::EnvCommand,
+    },
 }
 
 fn info() -> Result<()> {
@@ -39,5 +48,9 @@ fn info() -> Result<()> {
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Info => info(),
+        Command::Env { command } => {
+            let gpu = Gpu::from_env().context("opening the GPU")?;
+            cli::env::run(command, gpu.device(), gpu.queue())
+        }
     }
 }
