@@ -35,8 +35,8 @@ pub enum DiffusionError {
     /// A config holds keys that the class never writes: the file belongs to another class or was
     /// edited by hand.
     #[error(
-        "{source_name}: unknown key(s) {keys:?} for a {class} config; these keys are not part of \
-         {class}, so the file is for another model or was edited: remove them or use the right config"
+        "{source_name}: unknown key(s) {keys:?}: {class} never writes them, so the file is for \
+         another model or was edited; remove them or use the component's own config"
     )]
     UnknownConfigKeys {
         /// The file (or label) that was parsed.
@@ -71,6 +71,29 @@ pub enum DiffusionError {
         path: PathBuf,
         /// What was wrong.
         message: String,
+    },
+
+    /// A prompt could not be tokenized.
+    #[error("cannot tokenize the prompt {prompt:?}: {message}; remove unusual characters from it")]
+    Encode {
+        /// The prompt.
+        prompt: String,
+        /// The tokenizer's message.
+        message: String,
+    },
+
+    /// A single-file checkpoint lacks one of the three models.
+    #[error(
+        "{path} holds no {component} weights (no key starts with `{prefix}`); use a complete SD 1.x \
+         checkpoint, such as v1-5-pruned-emaonly.safetensors"
+    )]
+    IncompleteCheckpoint {
+        /// The checkpoint file.
+        path: PathBuf,
+        /// The component without weights.
+        component: Component,
+        /// The key prefix CompVis uses for it.
+        prefix: &'static str,
     },
 
     /// A component's weight file is not where a diffusers folder keeps it.

@@ -7,7 +7,10 @@ mod compvis;
 mod safetensors_file;
 mod store;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
 
 pub use store::{HostTensor, WeightScope, WeightStore};
 
@@ -15,6 +18,9 @@ use crate::diffusion::config::{UNetConfig, VaeConfig};
 use crate::diffusion::error::{DiffusionError, Result};
 use compvis::CheckpointLayout;
 use safetensors_file::{read_routed, Route, Routed};
+
+/// How many keys an error lists by name (the count is always given).
+const LISTED_KEYS: usize = 10;
 
 /// The text encoder's position-id buffer (an `arange`, stored by older transformers): not a weight.
 const POSITION_IDS: &str = "embeddings.position_ids";
@@ -74,43 +80,45 @@ pub struct StableDiffusionWeights {
 }
 
 impl StableDiffusionWeights {
-    /// Reads unet/, vae/ and text_encoder/ of a diffusers folder.
-    pub fn from_dir(dir: &Path) -> Result<Self> {
+    /// Reads unet/, vae/ and text_encoder/ of a diffusers folder; `progress` counts bytes read
+    /// (pass `ProgressBar::hidden()` for none: the library never draws one itself).
+    pub fn from_dir(dir: &Path, progress: &ProgressBar) -> Result<Self> {
         Ok(Self {
-            unet: load_component(dir, Component::Unet)?,
-            vae: load_component(dir, Component::Vae)?,
-            text_encoder: load_component(dir, Component::TextEncoder)?,
+            unet: load_component(dir, Component::Unet, progress)?,
+            vae: load_component(dir, Component::Vae, progress)?,
+            text_encoder: load_component(dir, Component::TextEncoder, progress)?,
         })
     }
 
     /// Reads an original CompVis single-file `.safetensors` checkpoint (model.diffusion_model.*,
     /// first_stage_model.*, cond_stage_model.transformer.*), renaming every key to diffusers'
     /// names; the configs give the layer numbering (use the `sd_v1_5()` presets for the published
-    /// checkpoints). Keys with no SD 1.x meaning are an error listing them.
-    pub fn from_single_file(path: &Path, unet: &UNetConfig, vae: &VaeConfig) -> Result<Self> {
+    /// checkpoints). Keys with no SD 1.x meaning are an error listing them. `progress` counts
+    /// bytes read.
+    pub fn from_single_file(
+        path: &Path,
+        unet: &UNetConfig,
+        vae: &VaeConfig,
+        progress: &ProgressBar,
+    ) -> Result<Self> {
         if is_pickle(path) {
             return Err(DiffusionError::PickledWeights {
                 path: path.to_path_buf(),
                 suggested: path.with_extension("safetensors"),
             });
         }
-        if !path.is_file() {
-            return Err(DiffusionError::io(
-                path,
-                std::io::Error::from(std::io::ErrorKind::NotFound),
-            ));
-        }
         let layout = CheckpointLayout {
             unet_layers_per_block: unet.layers_per_block,
             vae_levels: vae.block_out_channels.len(),
         };
-        let Routed { kept, unknown } =
-            read_routed(path, |key, shape| compvis::route(key, shape, layout))?;
+        let Routed { kept, unknown } = read_routed(path, progress, |key, shape| {
+            compvis::route(key, shape, layout)
+        })?;
         if !unknown.is_empty() {
             return Err(DiffusionError::UnknownCheckpointKeys {
                 path: path.to_path_buf(),
                 count: unknown.len(),
-                keys: unknown.into_iter().take(10).collect(),
+                keys: unknown.into_iter().take(LISTED_KEYS).collect(),
             });
         }
         let mut weights = Self {
@@ -121,14 +129,12 @@ impl StableDiffusionWeights {
         for ((component, name), tensor) in kept {
             weights.store_mut(component).insert(name, tensor)?;
         }
-        for component in Component::ALL {
+        for (component, prefix) in compvis::COMPONENT_PREFIXES {
             if weights.store_mut(component).is_empty() {
-                return Err(DiffusionError::MissingWeightFile {
+                return Err(DiffusionError::IncompleteCheckpoint {
+                    path: path.to_path_buf(),
                     component,
-                    dir: path.to_path_buf(),
-                    expected: "keys under model.diffusion_model., first_stage_model. and \
-                               cond_stage_model.transformer. (an SD 1.x single-file checkpoint)"
-                        .into(),
+                    prefix,
                 });
             }
         }
@@ -147,9 +153,14 @@ impl StableDiffusionWeights {
 /// Reads one component of the diffusers folder `dir` (e.g. `dir/unet/diffusion_pytorch_model.safetensors`).
 /// Text-encoder keys lose their `text_model.` prefix where they have one; VAE attention keys
 /// saved by diffusers before 0.14 (`query`, `key`, `value`, `proj_attn`) get today's names.
-pub fn load_component(dir: &Path, component: Component) -> Result<WeightStore> {
+/// `progress` counts bytes read.
+pub fn load_component(
+    dir: &Path,
+    component: Component,
+    progress: &ProgressBar,
+) -> Result<WeightStore> {
     let path = weight_file(&dir.join(component.dir_name()), component)?;
-    let routed = read_routed(&path, |key, shape| {
+    let routed = read_routed(&path, progress, |key, shape| {
         let name = match component {
             Component::TextEncoder => {
                 let name = key.strip_prefix("text_model.").unwrap_or(key);
@@ -173,6 +184,25 @@ pub fn load_component(dir: &Path, component: Component) -> Result<WeightStore> {
     Ok(store)
 }
 
+/// Reads the float tensors of a `.safetensors` file whose names pass `keep` (e.g. a latents
+/// file, or reference outputs), as float32 by name.
+pub fn read_float_tensors(
+    path: &Path,
+    keep: impl Fn(&str) -> bool,
+) -> Result<BTreeMap<String, HostTensor>> {
+    let routed = read_routed(path, &ProgressBar::hidden(), |key, shape| {
+        if keep(key) {
+            Route::Keep {
+                to: key.to_string(),
+                shape: shape.to_vec(),
+            }
+        } else {
+            Route::Skip
+        }
+    })?;
+    Ok(routed.kept.into_iter().collect())
+}
+
 /// Finds a component's `.safetensors` file (full precision first, then the fp16 variant);
 /// a folder holding only pickled weights is refused with the conversion command.
 pub fn weight_file(component_dir: &Path, component: Component) -> Result<PathBuf> {
@@ -194,7 +224,6 @@ pub fn weight_file(component_dir: &Path, component: Component) -> Result<PathBuf
         .map(|name| component_dir.join(name))
         .find(|p| p.is_file())
     {
-        debug_assert!(is_pickle(&path));
         return Err(DiffusionError::PickledWeights {
             path,
             suggested: component_dir.join(&candidates[0]),
