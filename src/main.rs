@@ -1,8 +1,12 @@
 //! The `lfvoid` command line: each subcommand calls one library function.
 
+use std::path::PathBuf;
+
 use anyhow::{bail, Context, Result};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid::diagnostics::{self_check, SELF_CHECK_TOLERANCE};
+use lfvoid::diffusion::generate::{generate, tokenize, GenerateOptions};
 use lfvoid::gpu::{Gpu, GpuReport};
 
 /// Visual goals from a text-to-image model, and visual RL from those goals alone.
@@ -18,6 +22,60 @@ enum Command {
     /// Print the adapter, features and limits in use, then check a few kernels against their
     /// CPU references. LFVOID_ADAPTER=software forces the CPU adapter.
     Info,
+    /// Text to image with a Stable Diffusion 1.x diffusers folder (DDIM, classifier-free guidance).
+    Generate(GenerateArgs),
+    /// Print the 77 CLIP token ids of a prompt as a JSON array.
+    Tokenize {
+        /// The diffusers folder whose tokenizer/ to use.
+        #[arg(long)]
+        model: PathBuf,
+        /// The prompt.
+        #[arg(long)]
+        prompt: String,
+    },
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// The diffusers folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/, scheduler/).
+    #[arg(long)]
+    model: PathBuf,
+    /// The prompt.
+    #[arg(long)]
+    prompt: String,
+    /// What to steer away from.
+    #[arg(long)]
+    negative_prompt: Option<String>,
+    /// DDIM steps.
+    #[arg(long, default_value_t = 50)]
+    steps: usize,
+    /// Classifier-free guidance scale (at most 1: no guidance).
+    #[arg(long, default_value_t = 7.5)]
+    guidance: f32,
+    /// Seed of the initial latents and of the eta noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 512)]
+    width: usize,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 512)]
+    height: usize,
+    /// Images to generate (written as one grid).
+    #[arg(long, default_value_t = 1)]
+    batch: usize,
+    /// DDIM eta: 0 deterministic, 1 DDPM-like.
+    #[arg(long, default_value_t = 0.0)]
+    eta: f32,
+    /// safetensors file with one tensor `latents` [1 or batch, 4, height/8, width/8]: the initial noise, used as is.
+    #[arg(long)]
+    init_latents: Option<PathBuf>,
+    /// Write the final latents (before VAE decoding) to this safetensors file as `latents`.
+    #[arg(long)]
+    save_latents: Option<PathBuf>,
+    /// The PNG to write.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 fn info() -> Result<()> {
@@ -36,8 +94,50 @@ fn info() -> Result<()> {
     Ok(())
 }
 
+fn run_generate(args: GenerateArgs) -> Result<()> {
+    let options = GenerateOptions {
+        model: args.model,
+        prompt: args.prompt,
+        negative_prompt: args.negative_prompt,
+        steps: args.steps,
+        guidance: args.guidance,
+        seed: args.seed,
+        width: args.width,
+        height: args.height,
+        batch: args.batch,
+        eta: args.eta,
+        init_latents: args.init_latents,
+        save_latents: args.save_latents,
+        out: args.out,
+    };
+    let gpu = Gpu::from_env().context("opening the GPU")?;
+    let loading = ProgressBar::new(0).with_style(ProgressStyle::with_template("loading {bytes}").context("progress style")?);
+    let steps = ProgressBar::new(options.steps as u64)
+        .with_style(ProgressStyle::with_template("sampling {bar:30} {pos}/{len} steps {elapsed}").context("progress style")?);
+    let report = generate(&gpu, &options, &loading, &steps).with_context(|| format!("generating from {}", options.model.display()))?;
+    loading.finish_and_clear();
+    steps.finish();
+    for (prompt, truncation) in &report.truncated {
+        eprintln!("warning: {prompt:?}: {truncation}");
+    }
+    eprintln!("peak GPU memory: {:.1} MiB", report.peak_bytes as f64 / (1024.0 * 1024.0));
+    eprintln!("wrote {}", report.out.display());
+    Ok(())
+}
+
+fn run_tokenize(model: PathBuf, prompt: String) -> Result<()> {
+    let tokens = tokenize(&model, &prompt).with_context(|| format!("tokenizing with {}", model.join("tokenizer").display()))?;
+    if let Some(truncation) = tokens.truncation {
+        eprintln!("warning: {truncation}");
+    }
+    println!("{}", serde_json::to_string(&tokens.ids)?);
+    Ok(())
+}
+
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Info => info(),
+        Command::Generate(args) => run_generate(args),
+        Command::Tokenize { model, prompt } => run_tokenize(model, prompt),
     }
 }

@@ -1,11 +1,23 @@
 #![warn(missing_docs)]
-//! Stable Diffusion 1.x on the CPU side: configs, tokenizer, weight loading and the DDIM
-//! scheduler's arithmetic, everything the GPU model code is built from.
+//! Stable Diffusion 1.x: configs, tokenizer, weight loading and the DDIM schedule on the CPU
+//! side; the text encoder, U-Net and VAE on the engine; the attention-control hook; the
+//! text-to-image pipeline and the `generate` command built on them.
 
+pub mod clip_text;
 pub mod config;
+pub mod control;
 pub mod ddim;
+pub mod ddim_step;
 pub mod error;
+pub mod generate;
+pub mod image;
+pub mod pipeline;
+pub mod run_error;
 pub mod tokenizer;
+pub mod unet;
+pub mod upload;
+pub mod vae;
 pub mod weights;
 
 pub use error::{DiffusionError, Result};
+pub use run_error::{RunError, RunResult};

@@ -1,0 +1,104 @@
+//! The CLIP text encoder of Stable Diffusion 1.x: token ids [N, 77] to the last hidden states
+//! [N, 77, D] the U-Net's cross-attention reads.
+
+use crate::diffusion::config::TextEncoderConfig;
+use crate::diffusion::control::multi_head_attention;
+use crate::nn::{Embedding, LayerNorm, Linear, Weights};
+use crate::ops::Activation;
+use crate::{Error, Result, Tensor};
+
+/// transformers `CLIPAttention`: causal multi-head self-attention with biased projections.
+struct ClipAttention {
+    q_proj: Linear,
+    k_proj: Linear,
+    v_proj: Linear,
+    out_proj: Linear,
+    heads: usize,
+}
+
+impl ClipAttention {
+    fn new(w: &mut Weights<'_>, cfg: &TextEncoderConfig) -> Result<Self> {
+        let d = cfg.hidden_size;
+        Ok(Self {
+            q_proj: Linear::load(&mut w.at("q_proj"), d, d, true)?,
+            k_proj: Linear::load(&mut w.at("k_proj"), d, d, true)?,
+            v_proj: Linear::load(&mut w.at("v_proj"), d, d, true)?,
+            out_proj: Linear::load(&mut w.at("out_proj"), d, d, true)?,
+            heads: cfg.num_attention_heads,
+        })
+    }
+
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let (q, k, v) = (self.q_proj.forward(x)?, self.k_proj.forward(x)?, self.v_proj.forward(x)?);
+        self.out_proj.forward(&multi_head_attention(&q, &k, &v, self.heads, true)?)
+    }
+}
+
+/// transformers `CLIPEncoderLayer`: pre-norm attention and a quick_gelu MLP, each residual.
+struct ClipEncoderLayer {
+    layer_norm1: LayerNorm,
+    self_attn: ClipAttention,
+    layer_norm2: LayerNorm,
+    fc1: Linear,
+    fc2: Linear,
+}
+
+impl ClipEncoderLayer {
+    fn new(w: &mut Weights<'_>, cfg: &TextEncoderConfig) -> Result<Self> {
+        let (d, eps) = (cfg.hidden_size, cfg.layer_norm_eps);
+        Ok(Self {
+            layer_norm1: LayerNorm::load(&mut w.at("layer_norm1"), d, eps)?,
+            self_attn: ClipAttention::new(&mut w.at("self_attn"), cfg)?,
+            layer_norm2: LayerNorm::load(&mut w.at("layer_norm2"), d, eps)?,
+            fc1: Linear::load(&mut w.at("mlp.fc1"), d, cfg.intermediate_size, true)?,
+            fc2: Linear::load(&mut w.at("mlp.fc2"), cfg.intermediate_size, d, true)?,
+        })
+    }
+
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let x = x.add(&self.self_attn.forward(&self.layer_norm1.forward(x)?)?)?;
+        let mlp = self.fc2.forward(&self.fc1.forward_with(&self.layer_norm2.forward(&x)?, Activation::QuickGelu)?)?;
+        x.add(&mlp)
+    }
+}
+
+/// transformers `CLIPTextModel` (its `text_model`): token and position embeddings, causal
+/// transformer layers, final layer norm.
+pub struct ClipTextModel {
+    token_embedding: Embedding,
+    position_embedding: Tensor,
+    layers: Vec<ClipEncoderLayer>,
+    final_layer_norm: LayerNorm,
+    max_positions: usize,
+}
+
+impl ClipTextModel {
+    /// Loads the weights under `embeddings.*`, `encoder.layers.*` and `final_layer_norm.*`.
+    pub fn new(w: &mut Weights<'_>, cfg: &TextEncoderConfig) -> Result<Self> {
+        let d = cfg.hidden_size;
+        let token_embedding = Embedding::load(&mut w.at("embeddings.token_embedding"), cfg.vocab_size, d)?;
+        let position_embedding = w.get("embeddings.position_embedding.weight", &[cfg.max_position_embeddings, d])?;
+        let layers = (0..cfg.num_hidden_layers)
+            .map(|i| ClipEncoderLayer::new(&mut w.at(format!("encoder.layers.{i}")), cfg))
+            .collect::<Result<Vec<_>>>()?;
+        let final_layer_norm = LayerNorm::load(&mut w.at("final_layer_norm"), d, cfg.layer_norm_eps)?;
+        Ok(Self { token_embedding, position_embedding, layers, final_layer_norm, max_positions: cfg.max_position_embeddings })
+    }
+
+    /// ids (u32) [N, L] with L ≤ the position table's length -> last hidden states [N, L, D].
+    pub fn forward(&self, ids: &Tensor) -> Result<Tensor> {
+        let len = ids.dims().get(1).copied().unwrap_or(0);
+        if ids.rank() != 2 || len > self.max_positions {
+            return Err(Error::InvalidArgument {
+                op: "CLIP text encoder",
+                why: format!("token ids must be [N, L] with L <= {}; got {}", self.max_positions, ids.shape()),
+            });
+        }
+        let positions = crate::ops::layout::narrow(&self.position_embedding, 0, 0, len)?;
+        let mut x = self.token_embedding.forward(ids)?.add(&positions)?;
+        for layer in &self.layers {
+            x = layer.forward(&x)?;
+        }
+        self.final_layer_norm.forward(&x)
+    }
+}

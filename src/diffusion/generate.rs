@@ -1,0 +1,148 @@
+//! `lfvoid generate` and `lfvoid tokenize` as library functions: files in, files out. Outputs are
+//! written to a temporary file in the same folder and renamed, so a failed run leaves nothing
+//! half-written.
+
+use std::path::{Path, PathBuf};
+
+use indicatif::ProgressBar;
+use safetensors::tensor::{Dtype, TensorView};
+
+use crate::diffusion::image::RgbImage;
+use crate::diffusion::pipeline::{latents_fit, SampleRequest, StableDiffusion};
+use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt, Truncation};
+use crate::diffusion::weights::read_float_tensors;
+use crate::{Gpu, Tensor};
+
+/// The tensor name of a latents file, read by `--init-latents` and written by `--save-latents`.
+pub const LATENTS_KEY: &str = "latents";
+
+/// Everything `lfvoid generate` is asked to do.
+#[derive(Debug, Clone)]
+pub struct GenerateOptions {
+    /// The diffusers SD 1.x folder.
+    pub model: PathBuf,
+    /// The prompt, used for every image of the batch.
+    pub prompt: String,
+    /// The negative prompt (default: none, i.e. the empty prompt).
+    pub negative_prompt: Option<String>,
+    /// DDIM steps (default 50).
+    pub steps: usize,
+    /// Guidance scale (default 7.5).
+    pub guidance: f32,
+    /// Seed of the initial latents and of the η noise (default 0).
+    pub seed: u64,
+    /// Image width in pixels (default 512).
+    pub width: usize,
+    /// Image height in pixels (default 512).
+    pub height: usize,
+    /// Images (default 1); more than one are written as a grid.
+    pub batch: usize,
+    /// DDIM η (default 0).
+    pub eta: f32,
+    /// A safetensors file whose tensor `latents` [1 or batch, 4, h/8, w/8] is the initial noise.
+    pub init_latents: Option<PathBuf>,
+    /// Where to write the final latents (before decoding) as a safetensors file.
+    pub save_latents: Option<PathBuf>,
+    /// The PNG to write.
+    pub out: PathBuf,
+}
+
+/// What a finished `generate` run reports.
+#[derive(Debug, Clone)]
+pub struct GenerateReport {
+    /// Prompts cut to fit the text encoder (say so on stderr).
+    pub truncated: Vec<(String, Truncation)>,
+    /// The most device memory the engine held, in bytes.
+    pub peak_bytes: u64,
+    /// The PNG written.
+    pub out: PathBuf,
+}
+
+/// Loads the model, samples, decodes and writes `options.out` (and the latents when asked);
+/// `load_progress` counts weight bytes, `step_progress` sampling steps.
+pub fn generate(gpu: &Gpu, options: &GenerateOptions, load_progress: &ProgressBar, step_progress: &ProgressBar) -> RunResult<GenerateReport> {
+    if options.batch == 0 {
+        return Err(RunError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
+    }
+    let init_latents = match &options.init_latents {
+        Some(path) => Some(read_init_latents(gpu, path)?),
+        None => None,
+    };
+    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let request = SampleRequest {
+        prompts: vec![options.prompt.clone(); options.batch],
+        negative_prompt: options.negative_prompt.clone(),
+        steps: options.steps,
+        guidance: options.guidance,
+        eta: options.eta,
+        seed: options.seed,
+        size: (options.height, options.width),
+        init_latents,
+    };
+    if let (Some(path), Some(latents)) = (&options.init_latents, &request.init_latents) {
+        let shape = sd.latents_shape(options.batch, request.size)?;
+        if !latents_fit(latents.dims(), &shape) {
+            return Err(RunError::InitLatents {
+                path: path.clone(),
+                message: format!(
+                    "shape {} does not fit --batch {} at {}×{} pixels: expected [1 or {}, {}, {}, {}]",
+                    latents.shape(), options.batch, options.width, options.height, shape[0], shape[1], shape[2], shape[3]
+                ),
+            });
+        }
+    }
+    let sample = sd.sample(&request, None, step_progress)?;
+    if let Some(path) = &options.save_latents {
+        write_latents(path, &sample.latents)?;
+    }
+    let images = RgbImage::from_decoded(&sd.decode(&sample.latents)?)?;
+    let image = RgbImage::grid(&images).ok_or(RunError::Request { what: "--batch", message: "no image was produced".into() })?;
+    let png = image.to_png().map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;
+    write_atomically(&options.out, &png)?;
+    Ok(GenerateReport { truncated: sample.truncated, peak_bytes: gpu.memory().peak_bytes, out: options.out.clone() })
+}
+
+/// Reads the tensor `latents` of a safetensors file onto `gpu` (any float dtype, as float32).
+pub fn read_init_latents(gpu: &Gpu, path: &Path) -> RunResult<Tensor> {
+    let tensors = read_float_tensors(path, |_| true).map_err(|e| RunError::InitLatents { path: path.to_path_buf(), message: e.to_string() })?;
+    let names: Vec<&String> = tensors.keys().collect();
+    let latents = tensors.get(LATENTS_KEY).ok_or_else(|| RunError::InitLatents {
+        path: path.to_path_buf(),
+        message: format!("no tensor named `{LATENTS_KEY}` (found {names:?})"),
+    })?;
+    if latents.shape.len() != 4 {
+        return Err(RunError::InitLatents { path: path.to_path_buf(), message: format!("`{LATENTS_KEY}` has shape {:?}, not 4 axes", latents.shape) });
+    }
+    Ok(Tensor::from_f32(gpu, &latents.data, latents.shape.clone())?)
+}
+
+/// Writes `latents` as a safetensors file with one float32 tensor named `latents`.
+pub fn write_latents(path: &Path, latents: &Tensor) -> RunResult<()> {
+    let data = latents.to_vec_f32()?;
+    let bytes: &[u8] = bytemuck::cast_slice(&data);
+    let write_error = |message: String| RunError::Write { path: path.to_path_buf(), message };
+    let view = TensorView::new(Dtype::F32, latents.dims().to_vec(), bytes).map_err(|e| write_error(e.to_string()))?;
+    let file = safetensors::tensor::serialize([(LATENTS_KEY, view)], None).map_err(|e| write_error(e.to_string()))?;
+    write_atomically(path, &file)
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> RunResult<()> {
+    let write_error = |e: std::io::Error| RunError::Write { path: path.to_path_buf(), message: e.to_string() };
+    let name = path.file_name().ok_or_else(|| write_error(std::io::Error::other("the path names no file")))?;
+    let mut temp_name = std::ffi::OsString::from(".");
+    temp_name.push(name);
+    temp_name.push(format!(".{}.tmp", std::process::id()));
+    let temp = path.with_file_name(temp_name);
+    std::fs::write(&temp, bytes).map_err(write_error)?;
+    std::fs::rename(&temp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&temp);
+        write_error(e)
+    })
+}
+
+/// The 77 token ids of `prompt` with the tokenizer of the model folder `model`.
+pub fn tokenize(model: &Path, prompt: &str) -> RunResult<TokenizedPrompt> {
+    Ok(ClipTokenizer::from_dir(&model.join("tokenizer"))?.encode(prompt)?)
+}

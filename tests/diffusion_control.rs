@@ -1,0 +1,135 @@
+//! The attention hook: an AttentionStore sees exactly the U-Net's attention sites with the right
+//! shapes, materialising the probabilities does not change the result, and what a controller
+//! hands back is what multiplies V.
+
+mod diffusion_fixture;
+
+use diffusion_fixture::{model, relative_max_error, Golden};
+use indicatif::ProgressBar;
+use lfvoid::diffusion::config::UNetConfig;
+use lfvoid::diffusion::control::{AttentionControl, AttentionStore, Location, Place, Site, StoreFilter};
+use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
+use lfvoid::diffusion::tokenizer::CONTEXT_LENGTH;
+use lfvoid::{Result, Tensor};
+
+const CONFIG: &str = "tiny-a";
+/// Steps of the runs here: enough to see maps summed over steps, few to keep the test short.
+const STEPS: usize = 2;
+
+fn request(golden: &Golden) -> SampleRequest {
+    let size = golden.get(&["image_size"]);
+    SampleRequest {
+        prompts: vec![golden.get(&["pipe", "prompt"]).as_str().unwrap().to_string()],
+        negative_prompt: golden.get(&["pipe", "negative_prompt"]).as_str().map(str::to_string),
+        steps: STEPS,
+        guidance: golden.get(&["pipe", "guidance_scale"]).as_f64().unwrap() as f32,
+        size: (size["height"].as_u64().unwrap() as usize, size["width"].as_u64().unwrap() as usize),
+        init_latents: Some(golden.tensor("pipe.init_latents")),
+        ..SampleRequest::default()
+    }
+}
+
+/// Every attention site of a U-Net config as (location, resolution, heads), derived from the config.
+fn expected_sites(cfg: &UNetConfig, latent: (usize, usize)) -> Vec<(Location, (usize, usize), usize)> {
+    let levels = cfg.block_out_channels.len();
+    let res = |level: usize| (latent.0 >> level, latent.1 >> level);
+    let mut sites = Vec::new();
+    for i in (0..levels).filter(|&i| cfg.down_block_types[i].has_attention()) {
+        for layer in 0..cfg.layers_per_block {
+            sites.push((Location { place: Place::Down, block: i, layer }, res(i), cfg.attention_heads[i]));
+        }
+    }
+    sites.push((Location { place: Place::Mid, block: 0, layer: 0 }, res(levels - 1), cfg.mid_block_heads()));
+    for i in (0..levels).filter(|&i| cfg.up_block_types[i].has_attention()) {
+        for layer in 0..=cfg.layers_per_block {
+            sites.push((Location { place: Place::Up, block: i, layer }, res(levels - 1 - i), cfg.up_block_heads(i)));
+        }
+    }
+    sites
+}
+
+fn latent_size(sd: &StableDiffusion, request: &SampleRequest) -> (usize, usize) {
+    sd.latent_size(request.size).unwrap()
+}
+
+#[test]
+fn attention_store_keeps_maps_for_every_site_with_their_shapes() {
+    let golden = Golden::read(CONFIG);
+    let sd = model(CONFIG);
+    let request = request(&golden);
+    let mut store = AttentionStore::new(StoreFilter { max_pixels: usize::MAX, ..StoreFilter::default() });
+    let sample = sd.sample(&request, Some(&mut store), &ProgressBar::hidden()).unwrap();
+    let fused = sd.sample(&request, None, &ProgressBar::hidden()).unwrap();
+    assert_eq!(store.steps(), STEPS);
+
+    let latent = latent_size(sd, &request);
+    let expected = expected_sites(&sd.config().unet, latent);
+    let mut seen = Vec::new();
+    for (key, site, maps) in store.maps() {
+        let pixels = site.res.0 * site.res.1;
+        let keys = if site.cross { CONTEXT_LENGTH } else { pixels };
+        assert_eq!(maps.dims(), &[site.heads, pixels, keys], "{key:?}");
+        // Each row of a softmax sums to 1; the store holds the sum over STEPS steps.
+        let sums = maps.sum(-1, false).unwrap().to_vec_f32().unwrap();
+        assert!(sums.iter().all(|s| (s - STEPS as f32).abs() < 1e-4), "{key:?}: row sums {:?}", &sums[..4]);
+        seen.push((key.at, key.cross, site.res, site.heads));
+    }
+    let mut want: Vec<_> = expected.iter().flat_map(|&(at, res, heads)| [(at, false, res, heads), (at, true, res, heads)]).collect();
+    want.sort();
+    seen.sort();
+    assert_eq!(seen, want, "sites seen by the store");
+
+    // Materialising every map must not change the result.
+    let error = relative_max_error(&sample.latents.to_vec_f32().unwrap(), &fused.latents.to_vec_f32().unwrap());
+    assert!(error < 1e-5, "materialised and fused paths differ by {error:e}");
+}
+
+#[test]
+fn attention_store_filter_keeps_only_small_cross_attention_maps() {
+    let golden = Golden::read(CONFIG);
+    let sd = model(CONFIG);
+    let request = request(&golden);
+    let latent = latent_size(sd, &request);
+    let smallest = expected_sites(&sd.config().unet, latent).iter().map(|(_, r, _)| r.0 * r.1).min().unwrap();
+    let mut store = AttentionStore::new(StoreFilter { cross: true, self_attention: false, max_pixels: smallest });
+    sd.sample(&request, Some(&mut store), &ProgressBar::hidden()).unwrap();
+    assert!(store.maps().count() > 0, "the smallest sites were kept");
+    for (key, site, _) in store.maps() {
+        assert!(key.cross && site.res.0 * site.res.1 <= smallest, "{key:?} should have been filtered out");
+    }
+}
+
+/// Replaces every cross-attention map by uniform weights over the 77 tokens.
+struct UniformCrossAttention {
+    calls: usize,
+}
+
+impl AttentionControl for UniformCrossAttention {
+    fn wants(&self, site: &Site) -> bool {
+        site.cross
+    }
+
+    fn edit(&mut self, _site: &Site, probs: &mut Tensor) -> Result<()> {
+        self.calls += 1;
+        *probs = lfvoid::ops::layout::full(probs.gpu(), probs.shape().clone(), 1.0 / probs.dims()[3] as f32)?;
+        Ok(())
+    }
+
+    fn end_step(&mut self, _step: usize, _latents: &Tensor) -> Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn edited_probabilities_multiply_the_values() {
+    let golden = Golden::read(CONFIG);
+    let sd = model(CONFIG);
+    let request = request(&golden);
+    let mut control = UniformCrossAttention { calls: 0 };
+    let edited = sd.sample(&request, Some(&mut control), &ProgressBar::hidden()).unwrap();
+    let plain = sd.sample(&request, None, &ProgressBar::hidden()).unwrap();
+    let latent = latent_size(sd, &request);
+    assert_eq!(control.calls, STEPS * expected_sites(&sd.config().unet, latent).len());
+    let error = relative_max_error(&edited.latents.to_vec_f32().unwrap(), &plain.latents.to_vec_f32().unwrap());
+    assert!(error > 1e-3, "replacing the cross-attention maps changed the latents by only {error:e}");
+}

@@ -1,0 +1,145 @@
+//! Bad input gives a typed error that names the file or setting: missing and corrupt weight
+//! files, unsupported config values, a config that does not match its weights, over-long
+//! prompts (a warning, not an error) and initial latents of the wrong shape.
+
+mod diffusion_fixture;
+
+use std::path::{Path, PathBuf};
+
+use diffusion_fixture::{fixture_dir, gpu, Golden};
+use indicatif::ProgressBar;
+use lfvoid::diffusion::generate::{generate, tokenize, write_latents, GenerateOptions};
+use lfvoid::diffusion::pipeline::StableDiffusion;
+use lfvoid::diffusion::{DiffusionError, RunError};
+use lfvoid::Tensor;
+
+/// A writable copy of the tiny-a folder.
+fn copy_of_tiny_a() -> tempfile::TempDir {
+    fn copy(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for entry in std::fs::read_dir(from).unwrap() {
+            let entry = entry.unwrap();
+            let target = to.join(entry.file_name());
+            if entry.file_type().unwrap().is_dir() {
+                copy(&entry.path(), &target);
+            } else {
+                std::fs::copy(entry.path(), target).unwrap();
+            }
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    copy(&fixture_dir("tiny-a"), dir.path());
+    dir
+}
+
+fn load(dir: &Path) -> Result<StableDiffusion, RunError> {
+    StableDiffusion::load(gpu(), dir, &ProgressBar::hidden())
+}
+
+fn load_error(dir: &Path) -> RunError {
+    match load(dir) {
+        Ok(_) => panic!("loading {} should fail", dir.display()),
+        Err(e) => e,
+    }
+}
+
+fn edit_json(path: &Path, key: &str, value: serde_json::Value) {
+    let mut json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    json[key] = value;
+    std::fs::write(path, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+}
+
+#[test]
+fn missing_weight_file_names_the_folder() {
+    let dir = copy_of_tiny_a();
+    std::fs::remove_file(dir.path().join("unet/diffusion_pytorch_model.safetensors")).unwrap();
+    let error = load_error(dir.path());
+    assert!(matches!(error, RunError::Load(DiffusionError::MissingWeightFile { .. })), "{error:?}");
+    assert!(error.to_string().contains(&dir.path().join("unet").display().to_string()), "{error}");
+}
+
+#[test]
+fn corrupt_weight_file_names_the_file() {
+    let dir = copy_of_tiny_a();
+    let file = dir.path().join("vae/diffusion_pytorch_model.safetensors");
+    let bytes = std::fs::read(&file).unwrap();
+    std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
+    let error = load_error(dir.path());
+    assert!(matches!(error, RunError::Load(DiffusionError::CorruptWeights { .. })), "{error:?}");
+    assert!(error.to_string().contains(&file.display().to_string()), "{error}");
+}
+
+#[test]
+fn unsupported_config_value_names_the_key() {
+    let dir = copy_of_tiny_a();
+    edit_json(&dir.path().join("unet/config.json"), "act_fn", "gelu".into());
+    let error = load_error(dir.path());
+    assert!(matches!(&error, RunError::Load(DiffusionError::UnsupportedConfig { key, .. }) if key == "act_fn"), "{error:?}");
+}
+
+#[test]
+fn config_that_does_not_match_the_weights_names_the_missing_key_and_file() {
+    let dir = copy_of_tiny_a();
+    edit_json(&dir.path().join("unet/config.json"), "layers_per_block", 2.into());
+    let error = load_error(dir.path());
+    assert!(matches!(error, RunError::Engine(lfvoid::Error::MissingWeight { .. })), "{error:?}");
+    let message = error.to_string();
+    assert!(message.contains("down_blocks.0.resnets.1") && message.contains("diffusion_pytorch_model.safetensors"), "{message}");
+}
+
+#[test]
+fn prompt_over_77_tokens_is_truncated_with_a_warning() {
+    let golden = Golden::read("tiny-a");
+    let prompts = golden.get(&["text", "prompts"]).as_array().unwrap();
+    let long = prompts.iter().map(|p| p.as_str().unwrap()).max_by_key(|p| p.len()).unwrap();
+    let tokens = tokenize(&fixture_dir("tiny-a"), long).unwrap();
+    let truncation = tokens.truncation.expect("the longest golden prompt does not fit in 77 tokens");
+    assert!(truncation.dropped_tokens > 0);
+    assert!(truncation.to_string().contains(&format!("last {} tokens were dropped", truncation.dropped_tokens)), "{truncation}");
+    let sd = diffusion_fixture::model("tiny-a");
+    let embeddings = sd.encode_prompts(&[long.to_string(), "a cube".to_string()]).unwrap();
+    assert_eq!(embeddings.truncated.len(), 1, "only the long prompt is reported");
+    assert_eq!(embeddings.truncated[0].1, truncation);
+}
+
+fn options(dir: &Path, out: PathBuf, init: Option<PathBuf>) -> GenerateOptions {
+    GenerateOptions {
+        model: fixture_dir("tiny-a"),
+        prompt: "a cube".into(),
+        negative_prompt: None,
+        steps: 2,
+        guidance: 7.5,
+        seed: 0,
+        width: 64,
+        height: 64,
+        batch: 1,
+        eta: 0.0,
+        init_latents: init,
+        save_latents: Some(dir.join("latents.safetensors")),
+        out,
+    }
+}
+
+#[test]
+fn init_latents_of_the_wrong_shape_are_refused_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let init = dir.path().join("init.safetensors");
+    write_latents(&init, &Tensor::zeros(gpu(), [1, 4, 7, 7], lfvoid::DType::F32).unwrap()).unwrap();
+    let out = dir.path().join("out.png");
+    let hidden = ProgressBar::hidden();
+    let error = generate(gpu(), &options(dir.path(), out.clone(), Some(init.clone())), &hidden, &hidden).unwrap_err();
+    assert!(matches!(error, RunError::InitLatents { .. }), "{error:?}");
+    let message = error.to_string();
+    assert!(message.contains(&init.display().to_string()) && message.contains("[1 or 1, 4, 8, 8]"), "{message}");
+    assert!(!out.exists() && !dir.path().join("latents.safetensors").exists(), "no output on error");
+}
+
+#[test]
+fn init_latents_without_a_latents_tensor_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let init = dir.path().join("init.safetensors");
+    std::fs::write(&init, b"not a safetensors file").unwrap();
+    let hidden = ProgressBar::hidden();
+    let error = generate(gpu(), &options(dir.path(), dir.path().join("out.png"), Some(init)), &hidden, &hidden).unwrap_err();
+    assert!(matches!(error, RunError::InitLatents { .. }), "{error:?}");
+}
