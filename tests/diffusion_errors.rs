@@ -143,3 +143,22 @@ fn init_latents_without_a_latents_tensor_are_refused() {
     let error = generate(gpu(), &options(dir.path(), dir.path().join("out.png"), Some(init)), &hidden, &hidden).unwrap_err();
     assert!(matches!(error, RunError::InitLatents { .. }), "{error:?}");
 }
+
+#[test]
+fn weights_the_config_does_not_use_are_reported_with_their_keys() {
+    use lfvoid::diffusion::clip_text::ClipTextModel;
+    use lfvoid::diffusion::config::TextEncoderConfig;
+    use lfvoid::diffusion::upload::GpuWeights;
+    use lfvoid::diffusion::weights::{load_component, Component, HostTensor};
+    use lfvoid::nn::Weights;
+
+    let dir = fixture_dir("tiny-a");
+    let config = TextEncoderConfig::from_file(&dir.join("text_encoder/config.json")).unwrap();
+    let mut store = load_component(&dir, Component::TextEncoder, &ProgressBar::hidden()).unwrap();
+    let extra = format!("encoder.layers.{}.mlp.fc1.bias", config.num_hidden_layers);
+    store.insert(extra.clone(), HostTensor { shape: vec![config.intermediate_size], data: vec![0.0; config.intermediate_size] }).unwrap();
+    let mut source = GpuWeights::new(gpu(), store);
+    ClipTextModel::new(&mut Weights::new(&mut source), &config).unwrap();
+    let error = source.finish().unwrap_err();
+    assert!(matches!(&error, DiffusionError::UnusedWeights { keys, .. } if keys == &[extra.clone()]), "{error:?}");
+}

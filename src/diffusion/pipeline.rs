@@ -169,7 +169,7 @@ impl StableDiffusion {
     /// The latent (height, width) of an image size, checked against the models' multiples.
     pub fn latent_size(&self, size: (usize, usize)) -> RunResult<(usize, usize)> {
         let multiple = self.vae_scale_factor() * self.unet.size_multiple();
-        if size.0 == 0 || size.1 == 0 || size.0 % multiple != 0 || size.1 % multiple != 0 {
+        if size.0 == 0 || size.1 == 0 || !size.0.is_multiple_of(multiple) || !size.1.is_multiple_of(multiple) {
             return Err(RunError::Request {
                 what: "image size",
                 message: format!("{}×{} (height × width) is not a multiple of {multiple} pixels on each side; this model needs multiples of {multiple}", size.0, size.1),

@@ -4,6 +4,7 @@
 use crate::diffusion::config::VaeConfig;
 use crate::diffusion::unet::attention::{Attention, AttentionShape};
 use crate::diffusion::unet::blocks::Upsample2D;
+use crate::diffusion::unet::is_feature_map;
 use crate::diffusion::unet::resnet::{conv1x1, conv3x3, ResnetBlock2D, ResnetShape};
 use crate::nn::{Conv2d, Conv2dShape, GroupNorm, Weights};
 use crate::ops::conv::Conv2dOptions;
@@ -223,8 +224,7 @@ impl AutoencoderKL {
     }
 
     fn check(&self, x: &Tensor, channels: usize, multiple: usize, what: &str) -> Result<()> {
-        let d = x.dims();
-        if d.len() != 4 || d[1] != channels || d[2] % multiple != 0 || d[3] % multiple != 0 {
+        if !is_feature_map(x.dims(), channels, multiple) {
             return Err(Error::InvalidArgument {
                 op: "VAE",
                 why: format!("{what} must be [B, {channels}, H, W] with H and W multiples of {multiple}; got {}", x.shape()),

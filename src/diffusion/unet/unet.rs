@@ -8,6 +8,7 @@ use crate::{Error, Result, Tensor};
 
 use super::blocks::{BlockContext, BlockInput, BlockShape, DownBlock, UNetMidBlock2DCrossAttn, UpBlock};
 use super::embeddings::{timestep_table, TimestepEmbedding};
+use super::is_feature_map;
 use super::resnet::conv3x3;
 
 /// diffusers `UNet2DConditionModel`: conv_in, timestep embedding, down blocks with skips, the
@@ -113,7 +114,7 @@ impl UNet2DConditionModel {
     pub fn forward(&self, sample: &Tensor, timesteps: &[f32], context: &Tensor, hook: &mut AttentionHook<'_>) -> Result<Tensor> {
         let dims = sample.dims();
         let multiple = self.size_multiple();
-        if dims.len() != 4 || dims[1] != self.config.in_channels || dims[2] % multiple != 0 || dims[3] % multiple != 0 {
+        if !is_feature_map(dims, self.config.in_channels, multiple) {
             return Err(Error::InvalidArgument {
                 op: "U-Net",
                 why: format!(
