@@ -23,6 +23,8 @@ fn unet_step(c: &mut Criterion) {
     let context = random(&gpu, [2, CONTEXT_LENGTH, unet.config().cross_attention_dim], Distribution::Normal, key(1)).unwrap();
     let timesteps = [501.0];
     let mut group = c.benchmark_group(format!("unet tiny-a batch 2 {h}x{w} latents ({})", gpu.adapter_info().name));
+    // A step takes ~0.1 s on the software adapter: 20 samples keep the bench under a minute.
+    group.sample_size(20);
     group.bench_function("fused attention", |b| {
         b.iter(|| unet.forward(&sample, &timesteps, &context, &mut AttentionHook::none()).unwrap().to_vec_f32().unwrap())
     });

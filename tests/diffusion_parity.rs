@@ -117,4 +117,21 @@ macro_rules! parity_tests {
 }
 
 parity_tests!(tiny_a, "tiny-a");
+
+/// tiny-a as an original CompVis single-file checkpoint gives the folder's U-Net and VAE outputs.
+#[test]
+fn single_file_checkpoint_matches_the_folder() {
+    use lfvoid::diffusion::pipeline::StableDiffusion;
+    let config = "tiny-a";
+    let golden = Golden::read(config);
+    let checkpoint = diffusion_fixture::fixture_dir("tiny-a-single.safetensors");
+    let sd = StableDiffusion::load_single_file(diffusion_fixture::gpu(), &checkpoint, &diffusion_fixture::fixture_dir(config), &ProgressBar::hidden()).unwrap();
+    let hidden = sd.text_encoder().forward(&golden.ids("text.input_ids")).unwrap();
+    assert_parity(config, &golden, "text.last_hidden_state", &hidden, STAGE_TOLERANCE);
+    let timesteps = golden.values("unet.timestep").1.clone();
+    let out = sd.unet().forward(&golden.tensor("unet.sample"), &timesteps, &golden.tensor("unet.encoder_hidden_states"), &mut AttentionHook::none()).unwrap();
+    assert_parity(config, &golden, "unet.out", &out, STAGE_TOLERANCE);
+    let image = sd.vae().decode(&golden.tensor("vae.decode_in")).unwrap();
+    assert_parity(config, &golden, "vae.decode_out", &image, STAGE_TOLERANCE);
+}
 parity_tests!(tiny_b, "tiny-b");

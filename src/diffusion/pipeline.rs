@@ -94,10 +94,27 @@ impl StableDiffusion {
     /// scheduler/) onto `gpu`; `progress` counts weight bytes read. Weights the configs do not
     /// use are an error.
     pub fn load(gpu: &Gpu, dir: &Path, progress: &ProgressBar) -> RunResult<Self> {
+        let (config, tokenizer) = Self::read_configs(dir)?;
+        let weights = StableDiffusionWeights::from_dir(dir, progress)?;
+        Self::from_weights(gpu, config, tokenizer, weights)
+    }
+
+    /// Loads an original CompVis single-file `.safetensors` checkpoint, with the configs and
+    /// tokenizer of the diffusers folder `config_dir` (its weight files are not read).
+    pub fn load_single_file(gpu: &Gpu, checkpoint: &Path, config_dir: &Path, progress: &ProgressBar) -> RunResult<Self> {
+        let (config, tokenizer) = Self::read_configs(config_dir)?;
+        let weights = StableDiffusionWeights::from_single_file(checkpoint, &config.unet, &config.vae, progress)?;
+        Self::from_weights(gpu, config, tokenizer, weights)
+    }
+
+    fn read_configs(dir: &Path) -> RunResult<(StableDiffusionConfig, ClipTokenizer)> {
         let config = StableDiffusionConfig::from_dir(dir)?;
         config.check_components_fit(&dir.join("unet").join("config.json").display().to_string())?;
-        let tokenizer = ClipTokenizer::from_dir(&dir.join("tokenizer"))?;
-        let weights = StableDiffusionWeights::from_dir(dir, progress)?;
+        Ok((config, ClipTokenizer::from_dir(&dir.join("tokenizer"))?))
+    }
+
+    /// Builds every model from `weights` as `config` describes.
+    pub fn from_weights(gpu: &Gpu, config: StableDiffusionConfig, tokenizer: ClipTokenizer, weights: StableDiffusionWeights) -> RunResult<Self> {
         let mut source = GpuWeights::new(gpu, weights.text_encoder);
         let text_encoder = ClipTextModel::new(&mut Weights::new(&mut source), &config.text_encoder)?;
         source.finish()?;
