@@ -7,7 +7,7 @@ mod diffusion_fixture;
 use diffusion_fixture::{model, relative_max_error, Golden};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::config::UNetConfig;
-use lfvoid::diffusion::control::{AttentionControl, AttentionStore, Location, Place, Site, StoreFilter};
+use lfvoid::diffusion::control::{AttentionControl, AttentionStore, Chain, Location, Place, Site, StoreFilter};
 use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::diffusion::tokenizer::CONTEXT_LENGTH;
 use lfvoid::{Result, Tensor};
@@ -132,4 +132,23 @@ fn edited_probabilities_multiply_the_values() {
     assert_eq!(control.calls, STEPS * expected_sites(&sd.config().unet, latent).len());
     let error = relative_max_error(&edited.latents.to_vec_f32().unwrap(), &plain.latents.to_vec_f32().unwrap());
     assert!(error > 1e-3, "replacing the cross-attention maps changed the latents by only {error:e}");
+}
+
+#[test]
+fn chained_controllers_see_what_the_previous_ones_left() {
+    let golden = Golden::read(CONFIG);
+    let sd = model(CONFIG);
+    let request = request(&golden);
+    let mut uniform = UniformCrossAttention { calls: 0 };
+    let mut store = AttentionStore::new(StoreFilter { self_attention: false, max_pixels: usize::MAX, ..StoreFilter::default() });
+    let mut chain = Chain::new().then(&mut uniform).then(&mut store);
+    sd.sample(&request, Some(&mut chain), &ProgressBar::hidden()).unwrap();
+    assert_eq!(store.steps(), STEPS);
+    assert!(store.maps().count() > 0);
+    for (key, _, maps) in store.maps() {
+        let uniform_sum = STEPS as f32 / CONTEXT_LENGTH as f32;
+        let values = maps.to_vec_f32().unwrap();
+        assert!(values.iter().all(|v| (v - uniform_sum).abs() < 1e-6), "{key:?}: the store saw the maps before the edit");
+    }
+    assert!(uniform.calls > 0);
 }

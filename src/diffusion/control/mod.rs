@@ -4,8 +4,10 @@
 //! controller with the call's [`Site`], and what comes back multiplies V. Editing methods
 //! (prompt-to-prompt, directed diffusion) are controllers on top of this one hook.
 
+mod chain;
 mod store;
 
+pub use chain::Chain;
 pub use store::{AttentionStore, SiteKey, StoreFilter};
 
 use crate::ops::attention::{attend, attention_fused, attention_probabilities, AttentionInput, HeadLayout, Heads, MAX_HEAD_DIM};
