@@ -160,5 +160,5 @@ fn weights_the_config_does_not_use_are_reported_with_their_keys() {
     let mut source = GpuWeights::new(gpu(), store);
     ClipTextModel::new(&mut Weights::new(&mut source), &config).unwrap();
     let error = source.finish().unwrap_err();
-    assert!(matches!(&error, DiffusionError::UnusedWeights { keys, .. } if keys == &[extra.clone()]), "{error:?}");
+    assert!(matches!(&error, DiffusionError::UnusedWeights { keys, .. } if keys == std::slice::from_ref(&extra)), "{error:?}");
 }

@@ -53,5 +53,5 @@ fn image_sizes_the_models_cannot_halve_are_refused() {
     let bad = SampleRequest { size: (64, 64 + multiple / 2), ..request(1, 0.0, 7.5) };
     let error = sd.sample(&bad, None, &ProgressBar::hidden()).unwrap_err();
     assert!(matches!(error, RunError::Request { what: "image size", .. }), "{error:?}");
-    assert!(error.to_string().contains(&format!("multiples of {multiple}")), "{error}");
+    assert!(error.to_string().contains(&format!("multiples of {multiple} on each side")), "{error}");
 }

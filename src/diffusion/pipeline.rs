@@ -189,7 +189,10 @@ impl StableDiffusion {
         if size.0 == 0 || size.1 == 0 || !size.0.is_multiple_of(multiple) || !size.1.is_multiple_of(multiple) {
             return Err(RunError::Request {
                 what: "image size",
-                message: format!("{}×{} (height × width) is not a multiple of {multiple} pixels on each side; this model needs multiples of {multiple}", size.0, size.1),
+                message: format!(
+                    "{}×{} (height × width) pixels does not fit this model; use multiples of {multiple} on each side (the VAE scale factor times the U-Net's downsampling)",
+                    size.0, size.1
+                ),
             });
         }
         Ok((size.0 / self.vae_scale_factor(), size.1 / self.vae_scale_factor()))
