@@ -16,6 +16,7 @@ use indicatif::ProgressBar;
 use lfvoid::diffusion::control::AttentionHook;
 use lfvoid::diffusion::ddim_step::ddim_step;
 use lfvoid::diffusion::pipeline::SampleRequest;
+use lfvoid::ops::random::RandomKey;
 
 const STAGE_TOLERANCE: f32 = 1e-4;
 const STEP_TOLERANCE: f32 = 1e-5;
@@ -45,6 +46,16 @@ fn vae(config: &str) {
     assert_parity(config, &golden, "vae.latent_std", &posterior.std, STAGE_TOLERANCE);
     let image = vae.decode(&golden.tensor("vae.decode_in")).unwrap();
     assert_parity(config, &golden, "vae.decode_out", &image, STAGE_TOLERANCE);
+
+    // A posterior draw, standardised, is standard normal: with n values its mean is within
+    // 4/sqrt(n) of 0 and its variance within 0.35 of 1 (four standard errors each: the sample
+    // variance has standard error sqrt(2/n) = 0.088 at n = 256).
+    let draw = posterior.sample(RandomKey { seed: 5, stream: 0 }).unwrap().to_vec_f32().unwrap();
+    let (mean, std) = (posterior.mean.to_vec_f32().unwrap(), posterior.std.to_vec_f32().unwrap());
+    let z: Vec<f32> = draw.iter().zip(&mean).zip(&std).map(|((x, m), s)| (x - m) / s).collect();
+    let n = z.len() as f32;
+    let (z_mean, z_var) = (z.iter().sum::<f32>() / n, z.iter().map(|v| v * v).sum::<f32>() / n);
+    assert!(n >= 256.0 && z_mean.abs() < 4.0 / n.sqrt() && (z_var - 1.0).abs() < 0.35, "{config}: standardised draw mean {z_mean}, variance {z_var}");
 }
 
 fn ddim(config: &str) {

@@ -10,6 +10,7 @@ use crate::nn::{Conv2d, Conv2dShape, GroupNorm, Weights};
 use crate::ops::conv::Conv2dOptions;
 use crate::ops::layout::{concat, full, narrow, permute};
 use crate::ops::elementwise::{unary, UnaryOp};
+use crate::ops::random::{random, Distribution, RandomKey};
 use crate::ops::Activation;
 use crate::{Error, Result, Tensor};
 
@@ -139,6 +140,14 @@ pub struct LatentPosterior {
     pub mean: Tensor,
     /// Standard deviation [B, latent, h, w].
     pub std: Tensor,
+}
+
+impl LatentPosterior {
+    /// A draw mean + std · ε with ε standard normal from `key` (diffusers `DiagonalGaussianDistribution.sample`).
+    pub fn sample(&self, key: RandomKey) -> Result<Tensor> {
+        let noise = random(self.mean.gpu(), self.mean.shape().clone(), Distribution::Normal, key)?;
+        self.mean.add(&self.std.mul(&noise)?)
+    }
 }
 
 /// diffusers `Encoder` (+ `quant_conv`).
