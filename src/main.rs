@@ -2,6 +2,7 @@
 
 mod cli {
     pub mod env;
+    pub mod generate;
 }
 
 use anyhow::{bail, Context, Result};
@@ -22,6 +23,10 @@ enum Command {
     /// Print the adapter, features and limits in use, then check a few kernels against their
     /// CPU references. LFVOID_ADAPTER=software forces the CPU adapter.
     Info,
+    /// Text to image with a Stable Diffusion 1.x diffusers folder (DDIM, classifier-free guidance).
+    Generate(cli::generate::GenerateArgs),
+    /// Print the 77 CLIP token ids of a prompt as a JSON array.
+    Tokenize(cli::generate::TokenizeArgs),
     /// The tabletop tasks: render a state, collect source images, roll out a policy.
     Env {
         #[command(subcommand)]
@@ -48,6 +53,8 @@ fn info() -> Result<()> {
 fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Info => info(),
+        Command::Generate(args) => cli::generate::run_generate(args),
+        Command::Tokenize(args) => cli::generate::run_tokenize(args),
         Command::Env { command } => {
             let gpu = Gpu::from_env().context("opening the GPU")?;
             cli::env::run(command, gpu.device(), gpu.queue())
