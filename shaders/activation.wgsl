@@ -36,3 +36,23 @@ fn activate(kind: u32, x: f32) -> f32 {
         default: { return x; }
     }
 }
+
+// d activate(kind, x) / dx, for backward passes. Relu's derivative at 0 is 0 (as PyTorch's).
+fn activate_derivative(kind: u32, x: f32) -> f32 {
+    switch kind {
+        case 1u: { return select(0.0, 1.0, x > 0.0); }
+        case 2u: { let s = sigmoid(x); return s * (1.0 - s); }
+        case 3u: { let t = tanh_stable(x); return 1.0 - t * t; }
+        case 4u: { let s = sigmoid(x); return s * (1.0 + x * (1.0 - s)); }
+        case 5u: {
+            return 0.5 * (1.0 + erf_approx(x * 0.70710678118654752)) + x * 0.39894228040143268 * exp(-0.5 * x * x);
+        }
+        case 6u: {
+            let inner = 0.79788456080286536 * (x + 0.044715 * x * x * x);
+            let t = tanh_stable(inner);
+            return 0.5 * (1.0 + t) + 0.5 * x * (1.0 - t * t) * 0.79788456080286536 * (1.0 + 0.134145 * x * x);
+        }
+        case 7u: { let s = sigmoid(1.702 * x); return s * (1.0 + 1.702 * x * (1.0 - s)); }
+        default: { return 1.0; }
+    }
+}

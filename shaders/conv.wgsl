@@ -126,3 +126,66 @@ fn conv_transpose2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
     if (BIAS) { acc += bias[channel]; }
     dst[index] = activate(ACT, acc);
 }
+
+// The output gradient for `conv2d_weight_grad` (binding 5; the other entry points leave it out).
+@group(0) @binding(5) var<storage, read> out_grad: array<f32>;
+
+// `conv2d_weight_grad`: dW[cout, k] = sum over (sample, pixel) of G[cout, pixel] * X[k, pixel]
+// with k = (cin, kh, kw) gathered as in `conv2d`; each thread computes 4 output channels x 4 taps.
+// The (sample, pixel) range is split into `splits` chunks (wid.z / groups), each writing its
+// partial sums to its own [Cout, Cin / groups * KH * KW] slab, summed afterwards.
+// params: [the 16 geometry words, splits, chunk]; dst is [splits, Cout, Cin / groups * KH * KW]
+@compute @workgroup_size(WG_X, WG_Y)
+fn conv2d_weight_grad(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let c = conv_params();
+    let chunk = params[17];
+    let cin_g = c.cin / c.groups;
+    let cout_g = c.cout / c.groups;
+    let taps = c.kh * c.kw;
+    let k_len = cin_g * taps;
+    let pixels = c.ho * c.wo;
+    let k0 = (wid.x * WG_X + lid.x) * 4u;
+    let co0 = (wid.y * WG_Y + lid.y) * 4u;
+    if (k0 >= k_len || co0 >= cout_g) { return; }
+    let split = wid.z / c.groups;
+    let group = wid.z % c.groups;
+    var channel_in: vec4<u32>;
+    var tap_y: vec4<i32>;
+    var tap_x: vec4<i32>;
+    var g_rows: vec4<u32>;
+    for (var j = 0u; j < 4u; j++) {
+        let k = min(k0 + j, k_len - 1u);
+        channel_in[j] = group * cin_g + k / taps;
+        tap_y[j] = i32((k % taps) / c.kw) * c.dh;
+        tap_x[j] = i32(k % c.kw) * c.dw;
+        g_rows[j] = (group * cout_g + min(co0 + j, cout_g - 1u)) * pixels;
+    }
+    let plane = c.h * c.w;
+    let start = split * chunk;
+    let end = min(start + chunk, c.n * pixels);
+    var acc: array<vec4<f32>, 4>;
+    for (var q = start; q < end; q++) {
+        let sample = q / pixels;
+        let p = q % pixels;
+        let ih = vec4<i32>(i32(p / c.wo) * c.sh - c.ph) + tap_y;
+        let iw = vec4<i32>(i32(p % c.wo) * c.sw - c.pw) + tap_x;
+        let ok = ih >= vec4<i32>(0) & ih < vec4<i32>(i32(c.h)) & iw >= vec4<i32>(0) & iw < vec4<i32>(i32(c.w));
+        let offsets = (vec4<u32>(sample * c.cin) + channel_in) * plane + vec4<u32>(max(ih, vec4<i32>(0)) * i32(c.w) + max(iw, vec4<i32>(0)));
+        let safe = select(vec4<u32>(0u), offsets, ok);
+        let x = select(vec4<f32>(0.0), vec4<f32>(input[safe.x], input[safe.y], input[safe.z], input[safe.w]), ok);
+        let g_base = sample * c.cout * pixels + p;
+        acc[0] += out_grad[g_base + g_rows.x] * x;
+        acc[1] += out_grad[g_base + g_rows.y] * x;
+        acc[2] += out_grad[g_base + g_rows.z] * x;
+        acc[3] += out_grad[g_base + g_rows.w] * x;
+    }
+    for (var i = 0u; i < 4u; i++) {
+        let co = co0 + i;
+        if (co >= cout_g) { break; }
+        let row = (split * c.cout + group * cout_g + co) * k_len;
+        for (var j = 0u; j < 4u; j++) {
+            if (k0 + j >= k_len) { break; }
+            dst[row + k0 + j] = acc[i][j];
+        }
+    }
+}

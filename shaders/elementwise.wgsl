@@ -41,6 +41,40 @@ fn apply_unary(x: f32, alpha: f32, beta: f32) -> f32 {
     }
 }
 
+// d apply_unary(x) / dx for the same codes (clamp passes the gradient inside [min, max] and at
+// its ends, as PyTorch's; abs has derivative 0 at 0).
+fn unary_derivative(x: f32, alpha: f32, beta: f32) -> f32 {
+    if (OP < 8u) {
+        return activate_derivative(OP, x);
+    }
+    switch OP {
+        case 8u: { return -1.0; }
+        case 9u: { return exp(x); }
+        case 10u: { return 1.0 / x; }
+        case 11u: { return 0.5 * inverseSqrt(x); }
+        case 12u: { return -0.5 * inverseSqrt(x) / x; }
+        case 13u: { return sign(x); }
+        case 14u: { return alpha * pow(x, alpha - 1.0); }
+        case 15u: { return select(0.0, 1.0, x >= alpha && x <= beta); }
+        case 16u: { return select(alpha, 1.0, x >= 0.0); }
+        case 17u: { return alpha; }
+        case 18u: { return -1.0 / (x * x); }
+        case 19u: { return 2.0 * x; }
+        case 20u: { return cos(x); }
+        case 21u: { return -sin(x); }
+        default: { return 1.0; }
+    }
+}
+
+// params: [n, alpha bits, beta bits] ; dst = grad (binding 3) * d op(x) / dx, x at binding 2
+@compute @workgroup_size(256)
+fn unary_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if (i >= params[0]) { return; }
+    dst[i] = src1[i] * unary_derivative(src0[i], bitcast<f32>(params[1]), bitcast<f32>(params[2]));
+}
+
 // params: [n, alpha bits, beta bits]
 @compute @workgroup_size(256)
 fn unary(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,

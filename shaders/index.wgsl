@@ -42,3 +42,27 @@ fn one_hot(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     if (i >= params[0] * classes) { return; }
     dst[i] = select(0.0, 1.0, ids[i / classes] == i % classes);
 }
+
+// The adjoint of `index_select`: dst [outer, axis_len, inner] gets, at each entry, the sum of the
+// gradient rows (binding 2, [outer, ids_len, inner]) whose id picks it. One thread per output
+// element walks the ids, so the sum's order is fixed and the result deterministic.
+// params: [outer, axis_len, inner, ids_len]
+@compute @workgroup_size(256)
+fn index_add(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+             @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    let axis_len = params[1];
+    let inner = params[2];
+    let count = params[3];
+    if (i >= params[0] * axis_len * inner) { return; }
+    let c = i % inner;
+    let row = (i / inner) % axis_len;
+    let o = i / (inner * axis_len);
+    var acc = 0.0;
+    for (var slot = 0u; slot < count; slot++) {
+        if (ids[slot] == row) {
+            acc += src[(o * count + slot) * inner + c];
+        }
+    }
+    dst[i] = acc;
+}

@@ -64,3 +64,65 @@ fn pool2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     }
     dst[i] = select(sum / f32(kh * kw), best, MAX_POOL);
 }
+
+// The output gradient for `pool2d_backward` (binding 3).
+@group(0) @binding(3) var<storage, read> out_grad: array<f32>;
+
+// The gradient of `pool2d`'s input: each input element (one per thread) gathers from every window
+// that covers it. Average: grad / (KH * KW). Max: the grad of each window whose first maximum
+// (in row-major order, as the forward scans) is this element.
+// params: as `pool2d`
+@compute @workgroup_size(256)
+fn pool2d_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                   @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    let h = params[1];
+    let w = params[2];
+    let ho = params[3];
+    let wo = params[4];
+    if (i >= params[0] * h * w) { return; }
+    let kh = params[5];
+    let kw = params[6];
+    let sh = params[7];
+    let sw = params[8];
+    let ph = params[9];
+    let pw = params[10];
+    let x = i % w;
+    let y = (i / w) % h;
+    let plane = i / (w * h);
+    // Windows oy with oy * sh - ph <= y < oy * sh - ph + kh.
+    let oy_lo = select(0u, (y + ph + 1u - kh + sh - 1u) / sh, y + ph + 1u > kh);
+    let oy_hi = min((y + ph) / sh + 1u, ho);
+    let ox_lo = select(0u, (x + pw + 1u - kw + sw - 1u) / sw, x + pw + 1u > kw);
+    let ox_hi = min((x + pw) / sw + 1u, wo);
+    var acc = 0.0;
+    for (var oy = oy_lo; oy < oy_hi; oy++) {
+        for (var ox = ox_lo; ox < ox_hi; ox++) {
+            let g = out_grad[(plane * ho + oy) * wo + ox];
+            if (!MAX_POOL) {
+                acc += g / f32(kh * kw);
+                continue;
+            }
+            let y0 = i32(oy * sh) - i32(ph);
+            let x0 = i32(ox * sw) - i32(pw);
+            var best = -3.4028235e38;
+            var best_at = 0xffffffffu;
+            for (var ky = 0u; ky < kh; ky++) {
+                let yy = y0 + i32(ky);
+                if (yy < 0 || yy >= i32(h)) { continue; }
+                for (var kx = 0u; kx < kw; kx++) {
+                    let xx = x0 + i32(kx);
+                    if (xx < 0 || xx >= i32(w)) { continue; }
+                    let at = u32(yy) * w + u32(xx);
+                    let v = src[plane * h * w + at];
+                    if (v > best || best_at == 0xffffffffu) {
+                        best = v;
+                        best_at = at;
+                    }
+                }
+            }
+            if (best_at == y * w + x) { acc += g; }
+        }
+    }
+    dst[i] = acc;
+}

@@ -103,6 +103,42 @@ pub enum Error {
         /// The shape stored.
         found: Shape,
     },
+
+    /// Differentiation reached an op that has no backward rule.
+    #[error("{op} has no backward: {why}")]
+    NoBackward {
+        /// The op.
+        op: &'static str,
+        /// What to do instead.
+        why: String,
+    },
+
+    /// A backward pass was asked for something the graph cannot give.
+    #[error("autograd: {why}")]
+    Autograd {
+        /// What went wrong and how to fix it.
+        why: String,
+    },
+
+    /// A checkpoint's keys do not match the model's parameters.
+    #[error("{path}: checkpoint keys do not match the model: missing [{}], unknown [{}]", missing.join(", "), unknown.join(", "))]
+    CheckpointKeys {
+        /// The file.
+        path: String,
+        /// Parameters the model has but the file lacks.
+        missing: Vec<String>,
+        /// Tensors the file has but the model does not.
+        unknown: Vec<String>,
+    },
+
+    /// A checkpoint file could not be read or written.
+    #[error("{path}: {why}")]
+    Checkpoint {
+        /// The file.
+        path: String,
+        /// What failed and how to fix it.
+        why: String,
+    },
 }
 
 /// Result with lfvoid's [`Error`].

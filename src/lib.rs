@@ -5,6 +5,7 @@
 //! (shaped GPU buffers), [`ops`] (WGSL kernels with typed fronts), and [`reference`] (plain-Rust
 //! implementations of every kernel, the ground truth the kernels are tested against).
 
+pub mod autograd;
 pub mod diagnostics;
 pub mod diffusion;
 pub mod error;

@@ -3,9 +3,11 @@
 //! attention controller can read or edit them before they multiply V).
 
 use super::elementwise::{binary, BinaryOp};
-use super::matmul::{strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
+use super::layout::{gather_strided, scatter_strided};
+use super::matmul::{matmul_with, strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
 use super::params::Params;
-use super::softmax::softmax;
+use super::softmax::{softmax, softmax_backward};
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
@@ -110,8 +112,93 @@ fn mask_strides(input: &AttentionInput<'_>) -> Result<[usize; 4]> {
     Ok([s[0], s[1], s[2], s[3]])
 }
 
+/// One operand's heads without the borrow, for backward rules: layout, length, and the
+/// (batch, heads, head width) they share.
+#[derive(Debug, Clone, Copy)]
+struct HeadsOf {
+    layout: HeadLayout,
+    len: usize,
+    batch: usize,
+    heads: usize,
+    dim: usize,
+}
+
+impl HeadsOf {
+    fn new(heads: &Heads<'_>, batch: usize, count: usize, dim: usize) -> Self {
+        Self { layout: heads.layout, len: heads.len, batch, heads: count, dim }
+    }
+
+    fn strides(&self) -> [usize; 4] {
+        let [b, h, l] = self.layout.strides;
+        [b, h, l, 1]
+    }
+
+    /// The heads of `tensor` as a contiguous [B, H, L, D] tensor.
+    fn gather(&self, tensor: &Tensor) -> Result<Tensor> {
+        gather_strided(tensor, &[self.batch, self.heads, self.len, self.dim], &self.strides())
+    }
+
+    /// A [B, H, L, D] gradient written back into a tensor shaped and laid out like `like`.
+    fn scatter(&self, grad: &Tensor, like: &Tensor) -> Result<Tensor> {
+        scatter_strided(grad, like.shape(), &self.strides())
+    }
+}
+
+/// Gradients of the probabilities and of V from the output gradient of `probabilities @ V`.
+fn attend_grads(probabilities: &Tensor, grad: &Tensor, value: &Tensor, v: &HeadsOf, need_v: bool) -> Result<(Tensor, Option<Tensor>)> {
+    let vc = v.gather(value)?;
+    let d_probabilities = matmul_with(grad, &vc, &MatmulOptions { transpose_b: true, ..Default::default() })?;
+    let dv = need_v
+        .then(|| v.scatter(&matmul_with(probabilities, grad, &MatmulOptions { transpose_a: true, ..Default::default() })?, value))
+        .transpose()?;
+    Ok((d_probabilities, dv))
+}
+
+/// Gradients of Q and K from the probabilities P and their gradient: dS = P (dP - sum(dP P)),
+/// dQ = scale dS K, dK = scale dS^T Q.
+fn score_grads(p: &Tensor, dp: &Tensor, tensors: [&Tensor; 2], heads: [&HeadsOf; 2], scale: f32, needs: [bool; 2]) -> Result<[Option<Tensor>; 2]> {
+    let ds = softmax_backward(p, dp)?;
+    let [query, key] = tensors;
+    let [q, k] = heads;
+    let dq = needs[0]
+        .then(|| q.scatter(&matmul_with(&ds, &k.gather(key)?, &MatmulOptions { alpha: scale, ..Default::default() })?, query))
+        .transpose()?;
+    let dk = needs[1]
+        .then(|| k.scatter(&matmul_with(&ds, &q.gather(query)?, &MatmulOptions { transpose_a: true, alpha: scale, ..Default::default() })?, key))
+        .transpose()?;
+    Ok([dq, dk])
+}
+
 /// softmax(Q K^T scale + mask) V without materialising the probabilities; output [B, H, Lq, D].
+/// Its backward recomputes the probabilities (nothing but the inputs is kept); the mask gets no
+/// gradient.
 pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
+    let (b, h, d) = (input.batch, input.heads, input.head_dim);
+    let heads = [&input.query, &input.key, &input.value].map(|x| HeadsOf::new(x, b, h, d));
+    let (scale, causal, mask) = (input.scale, input.causal, input.mask.map(Tensor::detach));
+    let inputs = [input.query.tensor, input.key.tensor, input.value.tensor];
+    record("attention_fused", &inputs, || attention_fused_kernel(input), move |s| {
+        let [q, k, v] = &heads;
+        let [query, key, value] = [&s.inputs[0], &s.inputs[1], &s.inputs[2]];
+        let recomputed = AttentionInput {
+            batch: b,
+            heads: h,
+            head_dim: d,
+            query: Heads { tensor: query, layout: q.layout, len: q.len },
+            key: Heads { tensor: key, layout: k.layout, len: k.len },
+            value: Heads { tensor: value, layout: v.layout, len: v.len },
+            scale,
+            mask: mask.as_ref(),
+            causal,
+        };
+        let p = attention_probabilities(&recomputed)?;
+        let (dp, dv) = attend_grads(&p, s.grad, value, v, s.needs[2])?;
+        let [dq, dk] = score_grads(&p, &dp, [query, key], [q, k], scale, [s.needs[0], s.needs[1]])?;
+        Ok(vec![dq, dk, dv])
+    })
+}
+
+fn attention_fused_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
     check(input)?;
     if input.head_dim > MAX_HEAD_DIM {
         return Err(Error::InvalidArgument {
@@ -148,8 +235,19 @@ pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
     Ok(out)
 }
 
-/// The attention probabilities softmax(Q K^T scale + mask), [B, H, Lq, Lk].
+/// The attention probabilities softmax(Q K^T scale + mask), [B, H, Lq, Lk]; the mask gets no
+/// gradient.
 pub fn attention_probabilities(input: &AttentionInput<'_>) -> Result<Tensor> {
+    let (b, h, d) = (input.batch, input.heads, input.head_dim);
+    let heads = [&input.query, &input.key].map(|x| HeadsOf::new(x, b, h, d));
+    let scale = input.scale;
+    record("attention_probabilities", &[input.query.tensor, input.key.tensor], || probabilities_kernel(input), move |s| {
+        let [dq, dk] = score_grads(s.output, s.grad, [&s.inputs[0], &s.inputs[1]], [&heads[0], &heads[1]], scale, [s.needs[0], s.needs[1]])?;
+        Ok(vec![dq, dk])
+    })
+}
+
+fn probabilities_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
     check(input)?;
     let (b, h, lq, lk) = (input.batch, input.heads, input.query.len, input.key.len);
     let [qb, qh, ql] = input.query.layout.strides;
@@ -186,6 +284,16 @@ pub fn causal_mask(gpu: &crate::Gpu, lq: usize, lk: usize) -> Result<Tensor> {
 
 /// probabilities [B, H, Lq, Lk] @ V: the second half of the materialised path, [B, H, Lq, D].
 pub fn attend(probabilities: &Tensor, value: &Heads<'_>, head_dim: usize) -> Result<Tensor> {
+    let dims = probabilities.dims();
+    let v = (dims.len() == 4).then(|| HeadsOf::new(value, dims[0], dims[1], head_dim));
+    record("attend", &[probabilities, value.tensor], || attend_kernel(probabilities, value, head_dim), move |s| {
+        let v = v.as_ref().ok_or(Error::Autograd { why: "attend recorded without [B, H, Lq, Lk] probabilities".into() })?;
+        let (dp, dv) = attend_grads(&s.inputs[0], s.grad, &s.inputs[1], v, s.needs[1])?;
+        Ok(vec![Some(dp), dv])
+    })
+}
+
+fn attend_kernel(probabilities: &Tensor, value: &Heads<'_>, head_dim: usize) -> Result<Tensor> {
     let dims = probabilities.dims();
     if dims.len() != 4 || dims[3] != value.len {
         return Err(Error::ShapeMismatch {

@@ -2,10 +2,15 @@
 
 use super::activation::Activation;
 use super::params::Params;
+use super::reduce::{reduce, ReduceOp};
+use crate::autograd::{is_tracking, record};
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
 const CONV2D: Kernel = Kernel::new(Shader::Conv, "conv2d");
+const CONV2D_WEIGHT_GRAD: Kernel = Kernel::new(Shader::Conv, "conv2d_weight_grad");
+/// The weight gradient splits its (sample, pixel) sum until about this many threads run.
+const WEIGHT_GRAD_THREADS: usize = 16_384;
 const CONV_TRANSPOSE2D: Kernel = Kernel::new(Shader::Conv, "conv_transpose2d");
 const WG_X: usize = 16;
 const WG_Y: usize = 8;
@@ -112,8 +117,103 @@ fn constants(epilogue: &Epilogue<'_>) -> [(&'static str, f64); 4] {
     ]
 }
 
+/// Inputs of a convolution op for recording: x, weight and the bias when there is one.
+fn conv_inputs<'a>(x: &'a Tensor, weight: &'a Tensor, epilogue: &Epilogue<'a>) -> Vec<&'a Tensor> {
+    let mut inputs = vec![x, weight];
+    inputs.extend(epilogue.bias);
+    inputs
+}
+
+/// The bias gradient: the output gradient summed over samples and pixels.
+fn bias_grad(grad: &Tensor) -> Result<Tensor> {
+    let d = grad.dims();
+    grad.reshape([d[0], d[1], d[2] * d[3]])?.sum(2, false)?.sum(0, false)
+}
+
+/// Runs a convolution `forward` under recording with its activation as a separate op, so the
+/// activation's backward sees the pre-activation.
+fn tracked_conv(
+    inputs: &[&Tensor],
+    epilogue: &Epilogue<'_>,
+    forward: impl FnOnce(&Epilogue<'_>) -> Result<Tensor>,
+    rule: impl FnOnce(crate::autograd::Saved<'_>) -> Result<Vec<Option<Tensor>>> + Send + 'static,
+) -> Result<Tensor> {
+    let linear_part = Epilogue { bias: epilogue.bias, activation: Activation::Identity };
+    let out = record("conv", inputs, || forward(&linear_part), rule)?;
+    match epilogue.activation {
+        Activation::Identity => Ok(out),
+        activation => out.activate(activation),
+    }
+}
+
 /// Convolution of x [N, Cin, H, W] with weight [Cout, Cin / groups, KH, KW] (torch's conv2d).
 pub fn conv2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
+    let inputs = conv_inputs(x, weight, epilogue);
+    if !is_tracking(&inputs) {
+        return conv2d_kernel(x, weight, options, epilogue);
+    }
+    let o = *options;
+    tracked_conv(&inputs, epilogue, |e| conv2d_kernel(x, weight, options, e), move |s| {
+        let (g, x, w) = (s.grad, &s.inputs[0], &s.inputs[1]);
+        let dx = s.needs[0]
+            .then(|| {
+                // The adjoint of a strided conv may need extra rows and columns to reach x's size.
+                let (stride, padding, dilation) = ([o.stride.0, o.stride.1], [o.padding.0, o.padding.1], [o.dilation.0, o.dilation.1]);
+                let extra = |i: usize| {
+                    let natural = (g.dims()[2 + i] - 1) * stride[i] + dilation[i] * (w.dims()[2 + i] - 1) + 1;
+                    (x.dims()[2 + i] + 2 * padding[i]).saturating_sub(natural)
+                };
+                let output_padding = (extra(0), extra(1));
+                conv_transpose2d_kernel(g, w, &Conv2dOptions { output_padding, ..o }, &Epilogue::default())
+            })
+            .transpose()?;
+        let dw = s.needs[1].then(|| conv2d_weight_grad(x, g, (w.dims()[2], w.dims()[3]), &o)).transpose()?;
+        let db = s.needs.get(2).copied().unwrap_or(false).then(|| bias_grad(g)).transpose()?;
+        Ok(vec![dx, dw, db])
+    })
+}
+
+/// The gradient of [`conv2d`]'s weight [Cout, Cin / groups, KH, KW] from its input x and the
+/// output gradient `grad` [N, Cout, Ho, Wo] under the same `options`.
+pub fn conv2d_weight_grad(x: &Tensor, grad: &Tensor, kernel: (usize, usize), options: &Conv2dOptions) -> Result<Tensor> {
+    x.expect_dtype("conv2d_weight_grad", DType::F32)?;
+    grad.expect_dtype("conv2d_weight_grad", DType::F32)?;
+    let g = options.groups;
+    let fits = x.rank() == 4 && grad.rank() == 4 && x.dims()[0] == grad.dims()[0] && g > 0
+        && x.dims()[1] % g == 0 && grad.dims()[1] % g == 0;
+    if !fits {
+        return Err(Error::ShapeMismatch {
+            op: "conv2d_weight_grad",
+            lhs: x.shape().clone(),
+            rhs: grad.shape().clone(),
+            why: format!("needs x [N, Cin, H, W] and grad [N, Cout, Ho, Wo] with channels divisible by {g} groups"),
+        });
+    }
+    let (n, cin, cout) = (x.dims()[0], x.dims()[1], grad.dims()[1]);
+    let (ho, wo) = (grad.dims()[2], grad.dims()[3]);
+    let k_len = cin / g * kernel.0 * kernel.1;
+    let tiles = k_len.div_ceil(4 * WG_X) * (cout / g).div_ceil(4 * WG_Y) * g;
+    let threads = tiles * WG_X * WG_Y;
+    let total = n * ho * wo;
+    let splits = (WEIGHT_GRAD_THREADS / threads.max(1)).clamp(1, total.div_ceil(64).max(1));
+    let chunk = total.div_ceil(splits);
+    let partial = Tensor::empty(x.gpu(), [splits, cout, k_len], DType::F32)?;
+    let params = Params::new()
+        .counts(&geometry(x, cin, cout, kernel, (ho, wo), options).words)?
+        .counts(&[splits, chunk])?;
+    let grid = Grid::Dims([
+        k_len.div_ceil(4 * WG_X) as u32,
+        (cout / g).div_ceil(4 * WG_Y) as u32,
+        u32::try_from(splits * g).unwrap_or(u32::MAX),
+    ]);
+    let bindings = [(1, partial.buffer()), (2, x.buffer()), (5, grad.buffer())];
+    let constants = [("WG_X", WG_X as f64), ("WG_Y", WG_Y as f64)];
+    x.gpu().dispatch(CONV2D_WEIGHT_GRAD, &constants, params.words(), &bindings, grid)?;
+    let summed = if splits == 1 { partial } else { reduce(&partial, ReduceOp::Sum, 0, false)? };
+    summed.reshape([cout, cin / g, kernel.0, kernel.1])
+}
+
+fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
     check_common(x, weight, epilogue, weight.dims().first().copied().unwrap_or(0), options)?;
     let [n, cin, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];
     let [cout, cin_g, kh, kw] = [weight.dims()[0], weight.dims()[1], weight.dims()[2], weight.dims()[3]];
@@ -145,6 +245,23 @@ pub fn conv2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &E
 /// Transposed convolution of x [N, Cin, H, W] with weight [Cin, Cout / groups, KH, KW]
 /// (torch's conv_transpose2d): the adjoint of [`conv2d`] with the same geometry.
 pub fn conv_transpose2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
+    let inputs = conv_inputs(x, weight, epilogue);
+    if !is_tracking(&inputs) {
+        return conv_transpose2d_kernel(x, weight, options, epilogue);
+    }
+    let o = Conv2dOptions { output_padding: (0, 0), ..*options };
+    tracked_conv(&inputs, epilogue, |e| conv_transpose2d_kernel(x, weight, options, e), move |s| {
+        let (g, x, w) = (s.grad, &s.inputs[0], &s.inputs[1]);
+        // The adjoint of the transposed conv is the conv; its weight gradient is conv2d's with the
+        // roles of input and output gradient swapped.
+        let dx = s.needs[0].then(|| conv2d_kernel(g, w, &o, &Epilogue::default())).transpose()?;
+        let dw = s.needs[1].then(|| conv2d_weight_grad(g, x, (w.dims()[2], w.dims()[3]), &o)).transpose()?;
+        let db = s.needs.get(2).copied().unwrap_or(false).then(|| bias_grad(g)).transpose()?;
+        Ok(vec![dx, dw, db])
+    })
+}
+
+fn conv_transpose2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
     let g = options.groups;
     check_common(x, weight, epilogue, weight.dims().get(1).copied().unwrap_or(0) * g, options)?;
     let [n, cin, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];

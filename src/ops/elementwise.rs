@@ -1,11 +1,14 @@
 //! Elementwise maps: unary functions, broadcasting binary arithmetic and comparisons, `where`.
 
 use super::activation::Activation;
+use super::layout::full;
 use super::params::{check_rank, Params};
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Result, Shape, Tensor};
 
 const UNARY: Kernel = Kernel::new(Shader::Elementwise, "unary");
+const UNARY_BACKWARD: Kernel = Kernel::new(Shader::Elementwise, "unary_backward");
 const BINARY: Kernel = Kernel::new(Shader::Elementwise, "binary");
 const WHERE: Kernel = Kernel::new(Shader::Elementwise, "where_select");
 const WG: u64 = 256;
@@ -128,17 +131,33 @@ impl CompareOp {
 
 /// Applies `op` to every element.
 pub fn unary(x: &Tensor, op: UnaryOp) -> Result<Tensor> {
+    record("unary", &[x], || unary_kernel(UNARY, x, None, op), move |s| Ok(vec![Some(unary_backward(&s.inputs[0], s.grad, op)?)]))
+}
+
+/// grad * d op(x) / dx elementwise: the backward of [`unary`] in one kernel.
+pub fn unary_backward(x: &Tensor, grad: &Tensor, op: UnaryOp) -> Result<Tensor> {
+    if x.shape() != grad.shape() {
+        return Err(crate::Error::ShapeMismatch {
+            op: "unary_backward",
+            lhs: x.shape().clone(),
+            rhs: grad.shape().clone(),
+            why: "the gradient needs the input's shape".into(),
+        });
+    }
+    unary_kernel(UNARY_BACKWARD, x, Some(grad), op)
+}
+
+fn unary_kernel(kernel: Kernel, x: &Tensor, grad: Option<&Tensor>, op: UnaryOp) -> Result<Tensor> {
     x.expect_dtype("unary", DType::F32)?;
     let (code, alpha, beta) = op.code();
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
     let params = Params::new().count(x.numel())?.float(alpha).float(beta);
-    x.gpu().dispatch(
-        UNARY,
-        &[("OP", code as f64)],
-        params.words(),
-        &[(1, out.buffer()), (2, x.buffer())],
-        Grid::covering(x.numel() as u64, WG),
-    )?;
+    let mut bindings = vec![(1, out.buffer()), (2, x.buffer())];
+    if let Some(grad) = grad {
+        grad.expect_dtype("unary_backward", DType::F32)?;
+        bindings.push((3, grad.buffer()));
+    }
+    x.gpu().dispatch(kernel, &[("OP", code as f64)], params.words(), &bindings, Grid::covering(x.numel() as u64, WG))?;
     Ok(out)
 }
 
@@ -171,7 +190,31 @@ fn binary_code(a: &Tensor, b: &Tensor, code: u32, op: &'static str) -> Result<Te
 
 /// `op(a, b)` with numpy broadcasting.
 pub fn binary(a: &Tensor, b: &Tensor, op: BinaryOp) -> Result<Tensor> {
-    binary_code(a, b, op.code(), "binary")
+    record("binary", &[a, b], || binary_code(a, b, op.code(), "binary"), move |s| binary_backward(op, s))
+}
+
+/// Gradients of both operands in the output's (broadcast) shape; the engine sums them back.
+fn binary_backward(op: BinaryOp, s: crate::autograd::Saved<'_>) -> Result<Vec<Option<Tensor>>> {
+    let (g, a, b, out) = (s.grad, &s.inputs[0], &s.inputs[1], s.output);
+    let (ga, gb) = match op {
+        BinaryOp::Add => (g.clone(), g.clone()),
+        BinaryOp::Sub => (g.clone(), g.neg()?),
+        BinaryOp::Mul => (g.mul(b)?, g.mul(a)?),
+        BinaryOp::Div => (g.div(b)?, g.mul(out)?.div(b)?.neg()?),
+        BinaryOp::Pow => {
+            let a_pow = binary(a, &b.affine(1.0, -1.0)?, BinaryOp::Pow)?;
+            let log_a = unary(a, UnaryOp::Log)?;
+            (g.mul(&a_pow)?.mul(b)?, g.mul(out)?.mul(&log_a)?)
+        }
+        BinaryOp::Maximum | BinaryOp::Minimum => {
+            // The winner takes the gradient; ties split it evenly (as torch.maximum).
+            let wins = if op == BinaryOp::Maximum { CompareOp::Gt } else { CompareOp::Lt };
+            let share_a = compare(a, b, wins)?.add(&compare(a, b, CompareOp::Eq)?.scale(0.5)?)?;
+            let share_b = share_a.affine(-1.0, 1.0)?;
+            (g.mul(&share_a)?, g.mul(&share_b)?)
+        }
+    };
+    Ok(vec![s.needs[0].then_some(ga), s.needs[1].then_some(gb)])
 }
 
 /// 1.0 where `op(a, b)` holds, 0.0 elsewhere, with broadcasting.
@@ -180,7 +223,18 @@ pub fn compare(a: &Tensor, b: &Tensor, op: CompareOp) -> Result<Tensor> {
 }
 
 /// `on_true` where `condition` is non-zero, `on_false` elsewhere, all three broadcast together.
+/// The condition gets no gradient.
 pub fn where_(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result<Tensor> {
+    record("where", &[condition, on_true, on_false], || where_kernel(condition, on_true, on_false), |s| {
+        let zero = full(s.grad.gpu(), [1], 0.0)?;
+        let cond = &s.inputs[0];
+        let on_true = s.needs[1].then(|| where_(cond, s.grad, &zero)).transpose()?;
+        let on_false = s.needs[2].then(|| where_(cond, &zero, s.grad)).transpose()?;
+        Ok(vec![None, on_true, on_false])
+    })
+}
+
+fn where_kernel(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result<Tensor> {
     for t in [condition, on_true, on_false] {
         t.expect_dtype("where", DType::F32)?;
     }
@@ -248,5 +302,15 @@ impl Tensor {
     /// sqrt(self).
     pub fn sqrt(&self) -> Result<Tensor> {
         unary(self, UnaryOp::Sqrt)
+    }
+
+    /// 1 / self.
+    pub fn recip(&self) -> Result<Tensor> {
+        unary(self, UnaryOp::Recip)
+    }
+
+    /// self * self.
+    pub fn square(&self) -> Result<Tensor> {
+        unary(self, UnaryOp::Square)
     }
 }

@@ -1,15 +1,54 @@
 //! Gathers by u32 ids: embedding lookup, index-select along an axis, one-hot encoding.
 
 use super::params::Params;
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
 
 const INDEX_SELECT: Kernel = Kernel::new(Shader::Index, "index_select");
+const INDEX_ADD: Kernel = Kernel::new(Shader::Index, "index_add");
 const ONE_HOT: Kernel = Kernel::new(Shader::Index, "one_hot");
 
 /// Entries of `x` along `axis` picked by `ids` (u32, any shape, flattened); the axis is replaced
 /// by the ids' count. An id past the axis gives NaN entries.
 pub fn index_select(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> {
+    let saved_ids = ids.detach();
+    record("index_select", &[x], || index_select_kernel(x, axis, ids), move |s| {
+        let axis_len = s.inputs[0].dims()[s.inputs[0].shape().axis("index_select", axis)?];
+        Ok(vec![Some(index_add(s.grad, axis, &saved_ids, axis_len)?)])
+    })
+}
+
+/// The adjoint of [`index_select`]: `values` [.., ids' count, ..] summed into a zero tensor with
+/// `axis_len` entries along `axis`, slot j going to entry `ids[j]` (scatter-add; deterministic,
+/// costing axis_len x ids per element).
+pub fn index_add(values: &Tensor, axis: isize, ids: &Tensor, axis_len: usize) -> Result<Tensor> {
+    values.expect_dtype("index_add", DType::F32)?;
+    ids.expect_dtype("index_add", DType::U32)?;
+    let axis = values.shape().axis("index_add", axis)?;
+    if values.dims()[axis] != ids.numel() {
+        return Err(Error::InvalidArgument {
+            op: "index_add",
+            why: format!("axis {axis} of {} must have one entry per id ({})", values.shape(), ids.numel()),
+        });
+    }
+    let outer: usize = values.dims()[..axis].iter().product();
+    let inner: usize = values.dims()[axis + 1..].iter().product();
+    let mut dims = values.dims().to_vec();
+    dims[axis] = axis_len;
+    let out = Tensor::empty(values.gpu(), dims, DType::F32)?;
+    let params = Params::new().counts(&[outer, axis_len, inner, ids.numel()])?;
+    values.gpu().dispatch(
+        INDEX_ADD,
+        &[],
+        params.words(),
+        &[(1, out.buffer()), (2, values.buffer()), (3, ids.buffer())],
+        Grid::covering(out.numel() as u64, 256),
+    )?;
+    Ok(out)
+}
+
+fn index_select_kernel(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> {
     x.expect_dtype("index_select", DType::F32)?;
     ids.expect_dtype("index_select", DType::U32)?;
     let axis = x.shape().axis("index_select", axis)?;

@@ -1,6 +1,7 @@
 //! Layout changes as copy kernels: permute, transpose, narrow, concat, broadcast, fill.
 
 use super::params::{check_rank, Params};
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Gpu, Result, Shape, Tensor};
 
@@ -36,6 +37,17 @@ fn copy_region(src: &Tensor, dst: &Tensor, region: Region<'_>) -> Result<()> {
 
 /// Reorders axes: output axis i is input axis `axes[i]`.
 pub fn permute(x: &Tensor, axes: &[usize]) -> Result<Tensor> {
+    let owned = axes.to_vec();
+    record("permute", &[x], || permute_kernel(x, axes), move |s| {
+        let mut inverse = vec![0; owned.len()];
+        for (i, &a) in owned.iter().enumerate() {
+            inverse[a] = i;
+        }
+        Ok(vec![Some(permute_kernel(s.grad, &inverse)?)])
+    })
+}
+
+fn permute_kernel(x: &Tensor, axes: &[usize]) -> Result<Tensor> {
     let mut seen = vec![false; x.rank()];
     let valid = axes.len() == x.rank()
         && axes.iter().all(|&a| a < x.rank() && !std::mem::replace(&mut seen[a], true));
@@ -65,6 +77,24 @@ pub fn transpose(x: &Tensor, a: isize, b: isize) -> Result<Tensor> {
 
 /// `len` entries of `axis` starting at `start`.
 pub fn narrow(x: &Tensor, axis: isize, start: usize, len: usize) -> Result<Tensor> {
+    record("narrow", &[x], || narrow_kernel(x, axis, start, len), move |s| {
+        let x = &s.inputs[0];
+        let axis = x.shape().axis("narrow", axis)?;
+        let out = Tensor::zeros(x.gpu(), x.shape().clone(), DType::F32)?;
+        let dst_strides = x.shape().strides();
+        let src_strides = s.grad.shape().strides();
+        copy_region(s.grad, &out, Region {
+            dims: s.grad.dims(),
+            src_offset: 0,
+            src_strides: &src_strides,
+            dst_offset: start * dst_strides[axis],
+            dst_strides: &dst_strides,
+        })?;
+        Ok(vec![Some(out)])
+    })
+}
+
+fn narrow_kernel(x: &Tensor, axis: isize, start: usize, len: usize) -> Result<Tensor> {
     let axis = x.shape().axis("narrow", axis)?;
     let size = x.dims()[axis];
     if start + len > size {
@@ -84,6 +114,19 @@ pub fn narrow(x: &Tensor, axis: isize, start: usize, len: usize) -> Result<Tenso
 
 /// Joins tensors along `axis`; all other dimensions must agree.
 pub fn concat(parts: &[&Tensor], axis: isize) -> Result<Tensor> {
+    let sizes: Vec<usize> = parts.iter().map(|p| p.shape().axis("concat", axis).map_or(0, |a| p.dims()[a])).collect();
+    record("concat", parts, || concat_kernel(parts, axis), move |s| {
+        let mut start = 0;
+        let mut grads = Vec::with_capacity(sizes.len());
+        for (&size, &needed) in sizes.iter().zip(s.needs) {
+            grads.push(needed.then(|| narrow_kernel(s.grad, axis, start, size)).transpose()?);
+            start += size;
+        }
+        Ok(grads)
+    })
+}
+
+fn concat_kernel(parts: &[&Tensor], axis: isize) -> Result<Tensor> {
     let first = parts.first().ok_or(Error::InvalidArgument { op: "concat", why: "no tensors to join".into() })?;
     let axis = first.shape().axis("concat", axis)?;
     let mut dims = first.dims().to_vec();
@@ -121,6 +164,11 @@ pub fn concat(parts: &[&Tensor], axis: isize) -> Result<Tensor> {
 /// Materialises `x` broadcast to `shape` (numpy rules).
 pub fn broadcast_to(x: &Tensor, shape: impl Into<Shape>) -> Result<Tensor> {
     let shape = shape.into();
+    // The engine sums the output-shaped gradient back to the input's shape.
+    record("broadcast_to", &[x], || broadcast_kernel(x, shape), |s| Ok(vec![Some(s.grad.clone())]))
+}
+
+fn broadcast_kernel(x: &Tensor, shape: Shape) -> Result<Tensor> {
     if Shape::broadcast("broadcast_to", x.shape(), &shape)? != shape {
         return Err(Error::ShapeMismatch {
             op: "broadcast_to",
@@ -141,5 +189,34 @@ pub fn full(gpu: &Gpu, shape: impl Into<Shape>, value: f32) -> Result<Tensor> {
     let out = Tensor::empty(gpu, shape, DType::F32)?;
     let params = Params::new().count(out.numel())?.float(value);
     gpu.dispatch(FILL, &[], params.words(), &[(1, out.buffer())], Grid::covering(out.numel() as u64, WG))?;
+    Ok(out)
+}
+
+/// The elements of `x`'s buffer at `strides` over `dims`, as a contiguous tensor (untracked).
+pub(crate) fn gather_strided(x: &Tensor, dims: &[usize], strides: &[usize]) -> Result<Tensor> {
+    let out = Tensor::empty(x.gpu(), dims.to_vec(), x.dtype())?;
+    let dst_strides = out.shape().strides();
+    copy_region(x, &out, Region { dims, src_offset: 0, src_strides: strides, dst_offset: 0, dst_strides: &dst_strides })?;
+    Ok(out)
+}
+
+/// The adjoint of [`gather_strided`]: a zero tensor of `shape` with contiguous `values` written
+/// at `strides`, which must not send two elements to one place (untracked).
+pub(crate) fn scatter_strided(values: &Tensor, shape: &Shape, strides: &[usize]) -> Result<Tensor> {
+    let mut axes: Vec<(usize, usize)> = strides.iter().copied().zip(values.dims().iter().copied()).filter(|a| a.1 > 1).collect();
+    axes.sort();
+    let mut reach = 1;
+    for &(stride, dim) in &axes {
+        if stride < reach {
+            return Err(Error::NoBackward {
+                op: "strided view",
+                why: format!("strides {strides:?} over {} overlap, so their gradient would need a sum; use a contiguous copy", values.shape()),
+            });
+        }
+        reach = stride * dim;
+    }
+    let out = Tensor::zeros(values.gpu(), shape.clone(), values.dtype())?;
+    let src_strides = values.shape().strides();
+    copy_region(values, &out, Region { dims: values.dims(), src_offset: 0, src_strides: &src_strides, dst_offset: 0, dst_strides: strides })?;
     Ok(out)
 }

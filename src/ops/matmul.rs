@@ -3,6 +3,7 @@
 use super::activation::Activation;
 use super::layout::broadcast_to;
 use super::params::Params;
+use crate::autograd::{is_tracking, no_backward, record};
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
@@ -82,8 +83,15 @@ impl StridedProduct {
 
 /// C [outer * inner, M, N] = act(alpha * A @ B + bias) over strided views of `a` and `b`'s buffers.
 /// The entry point for callers that already know their layout (attention heads, convolution
-/// backward); [`matmul_with`] derives the layout from shapes.
+/// backward); [`matmul_with`] derives the layout from shapes. Raw layouts have no backward: the
+/// ops built on this one (attention) carry their own.
 pub fn strided_matmul(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &MatmulOptions<'_>) -> Result<Tensor> {
+    let mut inputs = vec![a, b];
+    inputs.extend(options.bias);
+    record("strided_matmul", &inputs, || strided_kernel(a, b, product, options), no_backward("strided_matmul"))
+}
+
+fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &MatmulOptions<'_>) -> Result<Tensor> {
     a.expect_dtype("matmul", DType::F32)?;
     b.expect_dtype("matmul", DType::F32)?;
     let StridedProduct { batch, m, n, k, a: la, b: lb } = *product;
@@ -132,8 +140,36 @@ pub fn matmul(a: &Tensor, b: &Tensor) -> Result<Tensor> {
     matmul_with(a, b, &MatmulOptions::default())
 }
 
-/// [`matmul`] with transposes, scaling, bias and activation.
+/// [`matmul`] with transposes, scaling, bias and activation. While recording, the activation
+/// runs as its own op so that its backward sees the pre-activation.
 pub fn matmul_with(a: &Tensor, b: &Tensor, options: &MatmulOptions<'_>) -> Result<Tensor> {
+    let mut inputs = vec![a, b];
+    inputs.extend(options.bias);
+    if !is_tracking(&inputs) {
+        return matmul_kernel(a, b, options);
+    }
+    let linear_part = MatmulOptions { activation: Activation::Identity, ..*options };
+    let (ta, tb, alpha) = (options.transpose_a, options.transpose_b, options.alpha);
+    let product = record("matmul", &inputs, || matmul_kernel(a, b, &linear_part), move |s| {
+        let (g, a, b) = (s.grad, &s.inputs[0], &s.inputs[1]);
+        let with = |transpose_a, transpose_b| MatmulOptions { transpose_a, transpose_b, alpha, ..Default::default() };
+        // C = op(A) op(B): d op(A) = G op(B)^T and d op(B) = op(A)^T G, transposed back for a
+        // transposed operand; broadcast batch axes are summed by the engine.
+        let da = s.needs[0]
+            .then(|| if ta { matmul_kernel(b, g, &with(tb, true)) } else { matmul_kernel(g, b, &with(false, !tb)) })
+            .transpose()?;
+        let db = s.needs[1]
+            .then(|| if tb { matmul_kernel(g, a, &with(true, ta)) } else { matmul_kernel(a, g, &with(!ta, false)) })
+            .transpose()?;
+        Ok(vec![da, db, Some(g.clone())])
+    })?;
+    match options.activation {
+        Activation::Identity => Ok(product),
+        activation => product.activate(activation),
+    }
+}
+
+fn matmul_kernel(a: &Tensor, b: &Tensor, options: &MatmulOptions<'_>) -> Result<Tensor> {
     if a.rank() < 2 || b.rank() < 2 {
         return Err(Error::ShapeMismatch {
             op: "matmul",
@@ -174,7 +210,7 @@ pub fn matmul_with(a: &Tensor, b: &Tensor, options: &MatmulOptions<'_>) -> Resul
     let a_layout = layout(ar, ac, options.transpose_a, a.1);
     let b_layout = layout(br, bc, options.transpose_b, b.1);
     let product = StridedProduct { batch: [1, batch.numel()], m, n, k, a: a_layout, b: b_layout };
-    let out = strided_matmul(&a.0, &b.0, &product, options)?;
+    let out = strided_kernel(&a.0, &b.0, &product, options)?;
     let mut dims = batch.dims().to_vec();
     dims.extend([m, n]);
     out.reshape(dims)

@@ -1,6 +1,8 @@
 //! Group norm and layer norm with an optional per-channel affine.
 
 use super::params::Params;
+use super::reduce::{reduce, ReduceOp};
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
@@ -31,6 +33,7 @@ fn check_affine(op: &'static str, affine: Option<Affine<'_>>, channels: usize) -
     Ok(())
 }
 
+#[derive(Clone, Copy)]
 struct Groups {
     count: usize,
     channels_per_group: usize,
@@ -39,6 +42,43 @@ struct Groups {
 }
 
 fn normalize(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
+    let mut inputs = vec![x];
+    if let Some(a) = affine {
+        inputs.extend([a.weight, a.bias]);
+    }
+    record("normalize", &inputs, || normalize_kernel(x, groups, eps, affine), move |s| {
+        normalize_backward(s.grad, &s.inputs[0], s.inputs.get(1), groups, eps)
+    })
+}
+
+/// Gradients of x, gamma and beta, recomputing the normalised input: with x̂ = (x - mean) rstd
+/// and dx̂ = g gamma, dx = rstd (dx̂ - mean(dx̂) - x̂ mean(dx̂ x̂)) over each group.
+fn normalize_backward(g: &Tensor, x: &Tensor, gamma: Option<&Tensor>, groups: Groups, eps: f32) -> Result<Vec<Option<Tensor>>> {
+    let flat = [groups.count, groups.channels_per_group * groups.spatial];
+    let samples = groups.count / groups.groups_per_sample;
+    let channels = groups.channels_per_group * groups.groups_per_sample;
+    let by_channel = [samples, channels, groups.spatial];
+    let xf = x.reshape(flat)?;
+    let mean = reduce(&xf, ReduceOp::Mean, 1, true)?;
+    let variance = reduce(&xf, ReduceOp::Variance { correction: 0.0 }, 1, true)?;
+    let rstd = variance.affine(1.0, eps)?.sqrt()?.recip()?;
+    let x_hat = xf.sub(&mean)?.mul(&rstd)?;
+    let d_hat = match gamma {
+        Some(gamma) => g.reshape(by_channel)?.mul(&gamma.reshape([channels, 1])?)?.reshape(flat)?,
+        None => g.reshape(flat)?,
+    };
+    let mean_d = reduce(&d_hat, ReduceOp::Mean, 1, true)?;
+    let mean_dx = reduce(&d_hat.mul(&x_hat)?, ReduceOp::Mean, 1, true)?;
+    let dx = d_hat.sub(&mean_d)?.sub(&x_hat.mul(&mean_dx)?)?.mul(&rstd)?.reshape(x.shape().clone())?;
+    let per_channel = |t: &Tensor| t.reshape(by_channel)?.sum(2, false)?.sum(0, false);
+    let (d_gamma, d_beta) = match gamma {
+        Some(_) => (Some(per_channel(&g.reshape(flat)?.mul(&x_hat)?)?), Some(per_channel(g)?)),
+        None => (None, None),
+    };
+    Ok(vec![Some(dx), d_gamma, d_beta])
+}
+
+fn normalize_kernel(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
     let params = Params::new()
         .counts(&[groups.count, groups.channels_per_group, groups.spatial, groups.groups_per_sample])?

@@ -1,8 +1,11 @@
 //! Reductions along one axis: sum, mean, max, min, variance, argmax.
 
+use super::elementwise::{compare, CompareOp};
+use super::layout::broadcast_to;
 use super::params::Params;
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::{DType, Result, Tensor};
+use crate::{DType, Error, Result, Shape, Tensor};
 
 const REDUCE_ROWS: Kernel = Kernel::new(Shader::Reduce, "reduce_rows");
 const REDUCE_STRIDED: Kernel = Kernel::new(Shader::Reduce, "reduce_strided");
@@ -58,6 +61,60 @@ fn split_at_axis(x: &Tensor, axis: isize, keep_dim: bool, op: &'static str) -> R
 
 /// Reduces `axis` (negative counts from the end); `keep_dim` leaves it as size 1.
 pub fn reduce(x: &Tensor, op: ReduceOp, axis: isize, keep_dim: bool) -> Result<Tensor> {
+    record("reduce", &[x], || reduce_kernel(x, op, axis, keep_dim), move |s| {
+        let x = &s.inputs[0];
+        let axis = x.shape().axis("reduce", axis)?;
+        let mut kept = x.dims().to_vec();
+        kept[axis] = 1;
+        let (g, out) = (s.grad.reshape(kept.clone())?, s.output.reshape(kept)?);
+        let len = x.dims()[axis] as f32;
+        let dx = match op {
+            ReduceOp::Sum => broadcast_to(&g, x.shape().clone())?,
+            ReduceOp::Mean => broadcast_to(&g.scale(1.0 / len)?, x.shape().clone())?,
+            ReduceOp::Max | ReduceOp::Min => {
+                // Ties share the gradient evenly.
+                let hits = compare(x, &out, CompareOp::Eq)?;
+                let count = reduce_kernel(&hits, ReduceOp::Sum, axis as isize, true)?;
+                hits.mul(&g.div(&count)?)?
+            }
+            ReduceOp::Variance { correction } => {
+                let mean = reduce_kernel(x, ReduceOp::Mean, axis as isize, true)?;
+                x.sub(&mean)?.mul(&g.scale(2.0 / (len - correction))?)?
+            }
+        };
+        Ok(vec![Some(dx)])
+    })
+}
+
+/// `x` summed over the axes that `shape` lacks or has as 1: the adjoint of broadcasting `shape` to
+/// x's shape. A tensor with `shape`'s element count is only reshaped.
+pub fn sum_to_shape(x: &Tensor, shape: &Shape) -> Result<Tensor> {
+    if x.shape() == shape {
+        return Ok(x.clone());
+    }
+    if x.numel() == shape.numel() {
+        return x.reshape(shape.clone());
+    }
+    let mismatch = || Error::ShapeMismatch {
+        op: "sum_to_shape",
+        lhs: x.shape().clone(),
+        rhs: shape.clone(),
+        why: "the target must broadcast to the tensor's shape".into(),
+    };
+    let offset = x.rank().checked_sub(shape.rank()).ok_or_else(mismatch)?;
+    let mut total = x.clone();
+    for axis in 0..x.rank() {
+        let target = if axis < offset { 1 } else { shape.dims()[axis - offset] };
+        if target == 1 && total.dims()[axis] != 1 {
+            total = reduce(&total, ReduceOp::Sum, axis as isize, true)?;
+        } else if target != total.dims()[axis] {
+            return Err(mismatch());
+        }
+    }
+    total.reshape(shape.clone())
+}
+
+fn reduce_kernel(x: &Tensor, op: ReduceOp, axis: isize, keep_dim: bool) -> Result<Tensor> {
     x.expect_dtype("reduce", DType::F32)?;
     let (outer, len, inner, out_dims) = split_at_axis(x, axis, keep_dim, "reduce")?;
     let (code, correction) = op.code();

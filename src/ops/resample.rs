@@ -1,11 +1,13 @@
 //! Nearest upsampling and 2-D pooling of NCHW tensors.
 
 use super::params::Params;
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
 
 const UPSAMPLE_NEAREST: Kernel = Kernel::new(Shader::Resample, "upsample_nearest");
 const POOL2D: Kernel = Kernel::new(Shader::Resample, "pool2d");
+const POOL2D_BACKWARD: Kernel = Kernel::new(Shader::Resample, "pool2d_backward");
 
 fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
     x.expect_dtype(op, DType::F32)?;
@@ -17,6 +19,14 @@ fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
 
 /// Each pixel repeated `factor` x `factor` times (the U-Net's Upsample2D uses 2).
 pub fn upsample_nearest(x: &Tensor, factor: usize) -> Result<Tensor> {
+    record("upsample_nearest", &[x], || upsample_kernel(x, factor), move |s| {
+        // Each input pixel's gradient is the sum over its factor x factor block.
+        let window = Pool2dOptions { kernel: (factor, factor), stride: (factor, factor), padding: (0, 0) };
+        Ok(vec![Some(pool2d_kernel(s.grad, PoolKind::Average, &window)?.scale((factor * factor) as f32)?)])
+    })
+}
+
+fn upsample_kernel(x: &Tensor, factor: usize) -> Result<Tensor> {
     let [n, c, h, w] = expect_nchw("upsample_nearest", x)?;
     if factor == 0 {
         return Err(Error::InvalidArgument { op: "upsample_nearest", why: "the factor must be at least 1".into() });
@@ -49,6 +59,37 @@ pub struct Pool2dOptions {
 
 /// 2-D pooling (torch's avg_pool2d / max_pool2d, floor mode).
 pub fn pool2d(x: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<Tensor> {
+    let o = *options;
+    record("pool2d", &[x], || pool2d_kernel(x, kind, options), move |s| Ok(vec![Some(pool2d_backward(&s.inputs[0], s.grad, kind, &o)?)]))
+}
+
+/// The gradient of [`pool2d`]'s input x from the output gradient `grad` (max pooling routes each
+/// window's gradient to its first maximum).
+pub fn pool2d_backward(x: &Tensor, grad: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<Tensor> {
+    let [n, c, h, w] = expect_nchw("pool2d_backward", x)?;
+    let [gn, gc, ho, wo] = expect_nchw("pool2d_backward", grad)?;
+    if (gn, gc) != (n, c) {
+        return Err(Error::ShapeMismatch {
+            op: "pool2d_backward",
+            lhs: x.shape().clone(),
+            rhs: grad.shape().clone(),
+            why: "the gradient needs the input's batch and channels".into(),
+        });
+    }
+    let Pool2dOptions { kernel: k, stride: s, padding: p } = *options;
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    let params = Params::new().counts(&[n * c, h, w, ho, wo, k.0, k.1, s.0, s.1, p.0, p.1])?;
+    x.gpu().dispatch(
+        POOL2D_BACKWARD,
+        &[("MAX_POOL", if kind == PoolKind::Max { 1.0 } else { 0.0 })],
+        params.words(),
+        &[(1, out.buffer()), (2, x.buffer()), (3, grad.buffer())],
+        Grid::covering(out.numel() as u64, 256),
+    )?;
+    Ok(out)
+}
+
+fn pool2d_kernel(x: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<Tensor> {
     let [n, c, h, w] = expect_nchw("pool2d", x)?;
     let Pool2dOptions { kernel: k, stride: s, padding: p } = *options;
     let valid = k.0 > 0 && k.1 > 0 && s.0 > 0 && s.1 > 0 && 2 * p.0 <= k.0 && 2 * p.1 <= k.1

@@ -1,6 +1,7 @@
 //! Softmax and log-softmax along the last axis.
 
 use super::params::Params;
+use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
 
@@ -27,10 +28,19 @@ fn softmax_kind(x: &Tensor, log: bool) -> Result<Tensor> {
 
 /// exp(x - max) / sum(exp(x - max)) along the last axis.
 pub fn softmax(x: &Tensor) -> Result<Tensor> {
-    softmax_kind(x, false)
+    record("softmax", &[x], || softmax_kind(x, false), |s| Ok(vec![Some(softmax_backward(s.output, s.grad)?)]))
+}
+
+/// The gradient of softmax's input from its output y and output gradient g:
+/// y * (g - sum(g * y)) along the last axis.
+pub fn softmax_backward(y: &Tensor, g: &Tensor) -> Result<Tensor> {
+    y.mul(&g.sub(&g.mul(y)?.sum(-1, true)?)?)
 }
 
 /// x - max - log(sum(exp(x - max))) along the last axis.
 pub fn log_softmax(x: &Tensor) -> Result<Tensor> {
-    softmax_kind(x, true)
+    record("log_softmax", &[x], || softmax_kind(x, true), |s| {
+        // dx = g - softmax(x) * sum(g), with softmax(x) = exp(output).
+        Ok(vec![Some(s.grad.sub(&s.output.exp()?.mul(&s.grad.sum(-1, true)?)?)?)])
+    })
 }

@@ -9,6 +9,7 @@ use std::sync::Arc;
 pub use shape::Shape;
 use storage::Storage;
 
+use crate::autograd::{record, Node, TensorId};
 use crate::{Error, Gpu, Result};
 
 /// Element types a tensor can hold.
@@ -28,11 +29,13 @@ impl DType {
 }
 
 /// A shaped GPU buffer. Cloning shares the buffer; dropping the last clone returns it to the pool.
+/// A tensor that tracks gradients also holds its place in the autograd graph.
 #[derive(Clone)]
 pub struct Tensor {
     shape: Shape,
     dtype: DType,
     storage: Arc<Storage>,
+    node: Option<Arc<Node>>,
 }
 
 impl std::fmt::Debug for Tensor {
@@ -46,7 +49,7 @@ impl Tensor {
     pub fn empty(gpu: &Gpu, shape: impl Into<Shape>, dtype: DType) -> Result<Self> {
         let shape = shape.into();
         let bytes = Self::checked_bytes(gpu, &shape, dtype)?;
-        Ok(Self { storage: Arc::new(Storage::new(gpu, bytes)), shape, dtype })
+        Ok(Self { storage: Arc::new(Storage::new(gpu, bytes)), shape, dtype, node: None })
     }
 
     /// Uploads f32 data; `data.len()` must equal the shape's element count.
@@ -77,7 +80,7 @@ impl Tensor {
             });
         }
         Self::checked_bytes(gpu, &shape, dtype)?;
-        Ok(Self { storage: Arc::new(Storage::with_data(gpu, bytes)?), shape, dtype })
+        Ok(Self { storage: Arc::new(Storage::with_data(gpu, bytes)?), shape, dtype, node: None })
     }
 
     fn checked_bytes(gpu: &Gpu, shape: &Shape, dtype: DType) -> Result<u64> {
@@ -128,7 +131,40 @@ impl Tensor {
                 why: "a reshape keeps the element count".into(),
             });
         }
-        Ok(Self { shape, dtype: self.dtype, storage: self.storage.clone() })
+        // The gradient of a view is the output's gradient under the input's shape, which the
+        // engine's shape fitting does on its own.
+        record("reshape", &[self], || Ok(Self { shape, dtype: self.dtype, storage: self.storage.clone(), node: None }), |s| {
+            Ok(vec![Some(s.grad.clone())])
+        })
+    }
+
+    /// The same tensor as a new leaf of the autograd graph: ops on it record, and a backward
+    /// pass through them leaves its gradient in the store.
+    pub fn requires_grad(&self) -> Self {
+        Self { node: Some(Node::leaf()), ..self.detach() }
+    }
+
+    /// The same data cut off from the autograd graph: no gradient flows through it.
+    pub fn detach(&self) -> Self {
+        Self { shape: self.shape.clone(), dtype: self.dtype, storage: self.storage.clone(), node: None }
+    }
+
+    /// Whether the tensor is part of an autograd graph (a leaf or an op's result).
+    pub fn tracks_grad(&self) -> bool {
+        self.node.is_some()
+    }
+
+    /// The identity the gradient store keys this tensor by, if it tracks gradients.
+    pub fn id(&self) -> Option<TensorId> {
+        self.node.as_ref().map(|n| n.id)
+    }
+
+    pub(crate) fn node(&self) -> Option<&Arc<Node>> {
+        self.node.as_ref()
+    }
+
+    pub(crate) fn with_node(self, node: Arc<Node>) -> Self {
+        Self { node: Some(node), ..self }
     }
 
     /// Errors unless the tensor holds `dtype`.
