@@ -29,11 +29,15 @@ pub enum Shader {
     Index,
     /// Counter-based random numbers.
     Random,
+    /// Image augmentation: replicate padding and bilinear translation, with backward.
+    Augment,
+    /// Fused optimiser updates (Adam, AdamW, SGD).
+    Optim,
 }
 
 impl Shader {
     /// Every shader, for the test that compiles them all.
-    pub const ALL: [Shader; 11] = [
+    pub const ALL: [Shader; 13] = [
         Shader::Elementwise,
         Shader::Layout,
         Shader::Reduce,
@@ -45,6 +49,8 @@ impl Shader {
         Shader::Resample,
         Shader::Index,
         Shader::Random,
+        Shader::Augment,
+        Shader::Optim,
     ];
 
     /// The WGSL text, compiled into the binary; kernels with fused activations get
@@ -72,6 +78,8 @@ impl Shader {
             Shader::Resample => include_str!("../../shaders/resample.wgsl"),
             Shader::Index => include_str!("../../shaders/index.wgsl"),
             Shader::Random => include_str!("../../shaders/random.wgsl"),
+            Shader::Augment => include_str!("../../shaders/augment.wgsl"),
+            Shader::Optim => include_str!("../../shaders/optim.wgsl"),
         }
     }
 
@@ -89,6 +97,8 @@ impl Shader {
             Shader::Resample => "resample.wgsl",
             Shader::Index => "index.wgsl",
             Shader::Random => "random.wgsl",
+            Shader::Augment => "augment.wgsl",
+            Shader::Optim => "optim.wgsl",
         }
     }
 }

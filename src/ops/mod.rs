@@ -3,12 +3,14 @@
 
 pub mod activation;
 pub mod attention;
+pub mod augment;
 pub mod conv;
 pub mod elementwise;
 pub mod index;
 pub mod layout;
 pub mod matmul;
 pub mod norm;
+pub mod optim;
 mod params;
 pub mod random;
 pub mod reduce;

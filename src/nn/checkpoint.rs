@@ -1,0 +1,140 @@
+//! Safetensors files of named tensors (f32 or f16), written to a temporary file in the same
+//! folder and renamed, so a crash never leaves half a checkpoint; and the strict load of a
+//! [`ParamStore`] (with its optimiser's state) from one.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::Path;
+
+use half::f16;
+use safetensors::tensor::TensorView;
+use safetensors::{Dtype, SafeTensors};
+
+use super::optim::Optimizer;
+use super::store::{write_in_place, ParamStore};
+use crate::{Error, Result, Shape, Tensor};
+
+/// The element type a checkpoint stores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FileDType {
+    /// 32-bit floats: exact, for resuming training.
+    #[default]
+    F32,
+    /// 16-bit floats: half the size, for shipping weights.
+    F16,
+}
+
+/// Tensors read from a file: dims and f32 values by key, plus the file's metadata.
+pub struct HostTensors {
+    /// Dims and values by key.
+    pub tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    /// The header's string metadata.
+    pub metadata: HashMap<String, String>,
+}
+
+fn file_error(path: &Path, why: impl std::fmt::Display) -> Error {
+    Error::Checkpoint { path: path.display().to_string(), why: why.to_string() }
+}
+
+/// Writes `tensors` (read back from the GPU) with `metadata` to `path` atomically.
+pub fn save_tensors(path: &Path, tensors: &BTreeMap<String, Tensor>, metadata: HashMap<String, String>, dtype: FileDType) -> Result<()> {
+    let mut encoded: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::with_capacity(tensors.len());
+    for (name, tensor) in tensors {
+        let values = tensor.to_vec_f32()?;
+        let bytes = match dtype {
+            FileDType::F32 => values.iter().flat_map(|v| v.to_le_bytes()).collect(),
+            FileDType::F16 => values.iter().flat_map(|v| f16::from_f32(*v).to_le_bytes()).collect(),
+        };
+        encoded.push((name.clone(), tensor.dims().to_vec(), bytes));
+    }
+    let file_dtype = match dtype {
+        FileDType::F32 => Dtype::F32,
+        FileDType::F16 => Dtype::F16,
+    };
+    let views = encoded
+        .iter()
+        .map(|(name, dims, bytes)| Ok((name.as_str(), TensorView::new(file_dtype, dims.clone(), bytes).map_err(|e| file_error(path, e))?)))
+        .collect::<Result<Vec<_>>>()?;
+    let bytes = safetensors::serialize(views, Some(metadata)).map_err(|e| file_error(path, e))?;
+    let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| file_error(path, "the path names no file"))?;
+    let temporary = folder.join(format!(".{}.partial", name.to_string_lossy()));
+    std::fs::write(&temporary, bytes).map_err(|e| file_error(&temporary, format!("cannot write: {e}")))?;
+    std::fs::rename(&temporary, path).map_err(|e| file_error(path, format!("cannot move the finished file into place: {e}")))
+}
+
+/// Reads every tensor of a safetensors file (F32, F16 or BF16) as f32.
+pub fn read_tensors(path: &Path) -> Result<HostTensors> {
+    let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
+    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
+    let metadata = header.metadata().clone().unwrap_or_default();
+    let file = SafeTensors::deserialize(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
+    let mut tensors = BTreeMap::new();
+    for (name, view) in file.tensors() {
+        let data = view.data();
+        let values: Vec<f32> = match view.dtype() {
+            Dtype::F32 => data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            Dtype::F16 => data.chunks_exact(2).map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
+            Dtype::BF16 => data.chunks_exact(2).map(|b| half::bf16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
+            other => return Err(file_error(path, format!("tensor `{name}` is {other:?}; only F32, F16 and BF16 load"))),
+        };
+        tensors.insert(name, (view.shape().to_vec(), values));
+    }
+    Ok(HostTensors { tensors, metadata })
+}
+
+/// The optimiser's keys in a checkpoint start with this.
+pub const OPTIMIZER_PREFIX: &str = "optimizer.";
+
+/// Saves the parameters (and the optimiser's state, so that training resumes exactly) to `path`.
+pub fn save_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&dyn Optimizer>, dtype: FileDType) -> Result<()> {
+    let mut tensors: BTreeMap<String, Tensor> = params.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let mut metadata = HashMap::new();
+    if let Some(optimizer) = optimizer {
+        for (key, tensor) in optimizer.state_tensors() {
+            tensors.insert(format!("{OPTIMIZER_PREFIX}{key}"), tensor);
+        }
+        metadata.insert(format!("{OPTIMIZER_PREFIX}steps"), optimizer.steps().to_string());
+    }
+    save_tensors(path, &tensors, metadata, dtype)
+}
+
+/// Loads `path` into the parameters in place (layers built on them see the values) and, when
+/// given, the optimiser's state. Keys must match exactly: the error lists the missing and the
+/// unknown ones.
+pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut dyn Optimizer>) -> Result<()> {
+    let HostTensors { mut tensors, metadata } = read_tensors(path)?;
+    let optimizer_keys: Vec<String> = tensors.keys().filter(|k| k.starts_with(OPTIMIZER_PREFIX)).cloned().collect();
+    let optimizer_state: BTreeMap<String, (Vec<usize>, Vec<f32>)> = optimizer_keys
+        .iter()
+        .filter_map(|k| tensors.remove_entry(k))
+        .map(|(k, v)| (k[OPTIMIZER_PREFIX.len()..].to_string(), v))
+        .collect();
+    let wanted: BTreeSet<String> = params.names().into_iter().collect();
+    let found: BTreeSet<String> = tensors.keys().cloned().collect();
+    let missing: Vec<String> = wanted.difference(&found).cloned().collect();
+    let mut unknown: Vec<String> = found.difference(&wanted).cloned().collect();
+    if optimizer.is_none() {
+        unknown.extend(optimizer_keys);
+    }
+    if !missing.is_empty() || !unknown.is_empty() {
+        return Err(Error::CheckpointKeys { path: path.display().to_string(), missing, unknown });
+    }
+    for (name, (dims, values)) in &tensors {
+        let param = params.get(name).expect("keys checked above");
+        if param.dims() != dims.as_slice() {
+            return Err(Error::WeightShape { name: name.clone(), expected: param.shape().clone(), found: Shape::new(dims.clone()) });
+        }
+        write_in_place(param, values);
+    }
+    if let Some(optimizer) = optimizer {
+        let steps = match metadata.get(&format!("{OPTIMIZER_PREFIX}steps")) {
+            Some(text) => text.parse().map_err(|_| file_error(path, format!("optimizer.steps is `{text}`, not a count")))?,
+            None => 0,
+        };
+        optimizer.restore(params, steps, optimizer_state).map_err(|e| match e {
+            Error::CheckpointKeys { missing, unknown, .. } => Error::CheckpointKeys { path: path.display().to_string(), missing, unknown },
+            other => other,
+        })?;
+    }
+    Ok(())
+}
