@@ -169,7 +169,7 @@ fn conv2d_weight_grad(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
         let p = q % pixels;
         let ih = vec4<i32>(i32(p / c.wo) * c.sh - c.ph) + tap_y;
         let iw = vec4<i32>(i32(p % c.wo) * c.sw - c.pw) + tap_x;
-        let ok = ih >= vec4<i32>(0) & ih < vec4<i32>(i32(c.h)) & iw >= vec4<i32>(0) & iw < vec4<i32>(i32(c.w));
+        let ok = (ih >= vec4<i32>(0)) & (ih < vec4<i32>(i32(c.h))) & (iw >= vec4<i32>(0)) & (iw < vec4<i32>(i32(c.w)));
         let offsets = (vec4<u32>(sample * c.cin) + channel_in) * plane + vec4<u32>(max(ih, vec4<i32>(0)) * i32(c.w) + max(iw, vec4<i32>(0)));
         let safe = select(vec4<u32>(0u), offsets, ok);
         let x = select(vec4<f32>(0.0), vec4<f32>(input[safe.x], input[safe.y], input[safe.z], input[safe.w]), ok);
