@@ -88,3 +88,39 @@ pub fn conv_transpose2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDi
         .collect();
     (out, [n, cout, ho, wo])
 }
+
+/// conv2d's weight gradient [Cout, Cin / g, KH, KW] from its input x and output gradient `grad`
+/// (dims: the input's, and the weight's).
+pub fn conv2d_weight_grad(x: &[f32], grad: &[f32], dims: ConvDims, o: &Conv2dOptions) -> Vec<f32> {
+    let [n, cin, h, wd] = dims.input;
+    let [cout, cin_g, kh, kw] = dims.weight;
+    let cout_g = cout / o.groups;
+    let ho = (h + 2 * o.padding.0 - o.dilation.0 * (kh - 1) - 1) / o.stride.0 + 1;
+    let wo = (wd + 2 * o.padding.1 - o.dilation.1 * (kw - 1) - 1) / o.stride.1 + 1;
+    let mut out = vec![0.0f32; cout * cin_g * kh * kw];
+    for co in 0..cout {
+        let group = co / cout_g;
+        for ci in 0..cin_g {
+            let c = group * cin_g + ci;
+            for ky in 0..kh {
+                for kx in 0..kw {
+                    let mut acc = 0.0f64;
+                    for b in 0..n {
+                        for oy in 0..ho {
+                            let iy = (oy * o.stride.0 + ky * o.dilation.0) as isize - o.padding.0 as isize;
+                            if iy < 0 || iy >= h as isize { continue; }
+                            for ox in 0..wo {
+                                let ix = (ox * o.stride.1 + kx * o.dilation.1) as isize - o.padding.1 as isize;
+                                if ix < 0 || ix >= wd as isize { continue; }
+                                acc += grad[((b * cout + co) * ho + oy) * wo + ox] as f64
+                                    * x[((b * cin + c) * h + iy as usize) * wd + ix as usize] as f64;
+                            }
+                        }
+                    }
+                    out[((co * cin_g + ci) * kh + ky) * kw + kx] = acc as f32;
+                }
+            }
+        }
+    }
+    out
+}

@@ -3,12 +3,14 @@
 //! Tensors here are row-major `&[f32]` with their dimensions passed beside them.
 
 pub mod attention;
+pub mod augment;
 pub mod conv;
 pub mod elementwise;
 pub mod index;
 pub mod layout;
 pub mod matmul;
 pub mod norm;
+pub mod optim;
 pub mod random;
 pub mod reduce;
 pub mod resample;

@@ -4,6 +4,8 @@
 //! software adapter in CI).
 
 mod attention;
+mod augment;
+mod backward;
 mod common;
 mod compile;
 mod conv;
