@@ -3,11 +3,12 @@
 //! twin Q MLPs with hidden 1024, the twin MSE loss, backward, and an Adam step on every
 //! parameter. The PyTorch baseline for the same model is tools/reference/bench_critic_torch.py.
 //!
-//! An update takes seconds on the software adapter, so the sample size is criterion's minimum (10).
+//! An update takes many seconds on the software adapter, so the bench takes criterion's minimum
+//! of 10 samples of one update each (flat sampling), after one warm-up update.
 
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
 use lfvoid::nn::{init, Adam, AdamConfig, Conv2d, Conv2dShape, LayerNorm, Linear, Mlp, Optimizer, ParamStore, Weights};
 use lfvoid::ops::augment::random_shift;
 use lfvoid::ops::conv::Conv2dOptions;
@@ -82,7 +83,7 @@ fn critic_update(c: &mut Criterion) {
         loss.to_scalar().unwrap()
     };
     let mut group = c.benchmark_group("critic");
-    group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(30));
+    group.sample_size(10).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_millis(1)).measurement_time(Duration::from_secs(1));
     group.bench_function(format!("update batch {BATCH} ({})", gpu.adapter_info().name), |b| b.iter(&mut update));
     group.finish();
 }

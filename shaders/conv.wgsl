@@ -132,8 +132,8 @@ fn conv_transpose2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
 
 // `conv2d_weight_grad`: dW[cout, k] = sum over (sample, pixel) of G[cout, pixel] * X[k, pixel]
 // with k = (cin, kh, kw) gathered as in `conv2d`; each thread computes 4 output channels x 4 taps.
-// The (sample, pixel) range is split into `splits` chunks (wid.z / groups), each writing its
-// partial sums to its own [Cout, Cin / groups * KH * KW] slab, summed afterwards.
+// The (sample, output row) range is split into `splits` chunks (wid.z / groups), each writing
+// its partial sums to its own [Cout, Cin / groups * KH * KW] slab, summed afterwards.
 // params: [the 16 geometry words, splits, chunk]; dst is [splits, Cout, Cin / groups * KH * KW]
 @compute @workgroup_size(WG_X, WG_Y)
 fn conv2d_weight_grad(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
@@ -162,22 +162,27 @@ fn conv2d_weight_grad(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
     }
     let plane = c.h * c.w;
     let start = split * chunk;
-    let end = min(start + chunk, c.n * pixels);
+    let end = min(start + chunk, c.n * c.ho);
     var acc: array<vec4<f32>, 4>;
-    for (var q = start; q < end; q++) {
-        let sample = q / pixels;
-        let p = q % pixels;
-        let ih = vec4<i32>(i32(p / c.wo) * c.sh - c.ph) + tap_y;
-        let iw = vec4<i32>(i32(p % c.wo) * c.sw - c.pw) + tap_x;
-        let ok = (ih >= vec4<i32>(0)) & (ih < vec4<i32>(i32(c.h))) & (iw >= vec4<i32>(0)) & (iw < vec4<i32>(i32(c.w)));
-        let offsets = (vec4<u32>(sample * c.cin) + channel_in) * plane + vec4<u32>(max(ih, vec4<i32>(0)) * i32(c.w) + max(iw, vec4<i32>(0)));
-        let safe = select(vec4<u32>(0u), offsets, ok);
-        let x = select(vec4<f32>(0.0), vec4<f32>(input[safe.x], input[safe.y], input[safe.z], input[safe.w]), ok);
-        let g_base = sample * c.cout * pixels + p;
-        acc[0] += out_grad[g_base + g_rows.x] * x;
-        acc[1] += out_grad[g_base + g_rows.y] * x;
-        acc[2] += out_grad[g_base + g_rows.z] * x;
-        acc[3] += out_grad[g_base + g_rows.w] * x;
+    for (var r = start; r < end; r++) {
+        let sample = r / c.ho;
+        let oy = r % c.ho;
+        let ih = vec4<i32>(i32(oy) * c.sh - c.ph) + tap_y;
+        let row_ok = (ih >= vec4<i32>(0)) & (ih < vec4<i32>(i32(c.h)));
+        let x_row = (vec4<u32>(sample * c.cin) + channel_in) * plane + vec4<u32>(max(ih, vec4<i32>(0))) * c.w;
+        let g_row = sample * c.cout * pixels + oy * c.wo;
+        var iw = tap_x - vec4<i32>(c.pw);
+        for (var ox = 0u; ox < c.wo; ox++) {
+            let ok = row_ok & (iw >= vec4<i32>(0)) & (iw < vec4<i32>(i32(c.w)));
+            let safe = select(vec4<u32>(0u), x_row + vec4<u32>(max(iw, vec4<i32>(0))), ok);
+            let x = select(vec4<f32>(0.0), vec4<f32>(input[safe.x], input[safe.y], input[safe.z], input[safe.w]), ok);
+            let g_at = g_row + ox;
+            acc[0] += out_grad[g_at + g_rows.x] * x;
+            acc[1] += out_grad[g_at + g_rows.y] * x;
+            acc[2] += out_grad[g_at + g_rows.z] * x;
+            acc[3] += out_grad[g_at + g_rows.w] * x;
+            iw += vec4<i32>(c.sw);
+        }
     }
     for (var i = 0u; i < 4u; i++) {
         let co = co0 + i;

@@ -1,6 +1,8 @@
 //! 2-D convolution (NCHW) with stride, padding, dilation and groups, and its transpose.
 
 use super::activation::Activation;
+use super::index::index_select;
+use super::layout::permute;
 use super::params::Params;
 use super::reduce::{reduce, ReduceOp};
 use crate::autograd::{is_tracking, record};
@@ -9,7 +11,7 @@ use crate::{DType, Error, Result, Shape, Tensor};
 
 const CONV2D: Kernel = Kernel::new(Shader::Conv, "conv2d");
 const CONV2D_WEIGHT_GRAD: Kernel = Kernel::new(Shader::Conv, "conv2d_weight_grad");
-/// The weight gradient splits its (sample, pixel) sum until about this many threads run.
+/// The weight gradient splits its (sample, output row) sum until about this many threads run.
 const WEIGHT_GRAD_THREADS: usize = 16_384;
 const CONV_TRANSPOSE2D: Kernel = Kernel::new(Shader::Conv, "conv_transpose2d");
 const WG_X: usize = 16;
@@ -163,14 +165,30 @@ pub fn conv2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &E
                     let natural = (g.dims()[2 + i] - 1) * stride[i] + dilation[i] * (w.dims()[2 + i] - 1) + 1;
                     (x.dims()[2 + i] + 2 * padding[i]).saturating_sub(natural)
                 };
-                let output_padding = (extra(0), extra(1));
-                conv_transpose2d_kernel(g, w, &Conv2dOptions { output_padding, ..o }, &Epilogue::default())
+                input_grad(g, w, &Conv2dOptions { output_padding: (extra(0), extra(1)), ..o })
             })
             .transpose()?;
         let dw = s.needs[1].then(|| conv2d_weight_grad(x, g, (w.dims()[2], w.dims()[3]), &o)).transpose()?;
         let db = s.needs.get(2).copied().unwrap_or(false).then(|| bias_grad(g)).transpose()?;
         Ok(vec![dx, dw, db])
     })
+}
+
+/// conv2d's input gradient: the transposed convolution of the output gradient. With stride 1
+/// and one group that is a plain convolution with the weight's channels swapped and its taps
+/// flipped, which runs on the faster forward kernel.
+fn input_grad(g: &Tensor, w: &Tensor, o: &Conv2dOptions) -> Result<Tensor> {
+    let (kh, kw) = (w.dims()[2], w.dims()[3]);
+    let reach = (o.dilation.0 * (kh - 1), o.dilation.1 * (kw - 1));
+    let as_conv = o.stride == (1, 1) && o.groups == 1 && o.output_padding == (0, 0) && reach.0 >= o.padding.0 && reach.1 >= o.padding.1;
+    if !as_conv {
+        return conv_transpose2d_kernel(g, w, o, &Epilogue::default());
+    }
+    let reversed = |len: usize| Tensor::from_u32(g.gpu(), &(0..len as u32).rev().collect::<Vec<_>>(), [len]);
+    let swapped = permute(w, &[1, 0, 2, 3])?;
+    let flipped = index_select(&index_select(&swapped, 2, &reversed(kh)?)?, 3, &reversed(kw)?)?;
+    let options = Conv2dOptions { padding: (reach.0 - o.padding.0, reach.1 - o.padding.1), ..*o };
+    conv2d_kernel(g, &flipped, &options, &Epilogue::default())
 }
 
 /// The gradient of [`conv2d`]'s weight [Cout, Cin / groups, KH, KW] from its input x and the
@@ -194,9 +212,9 @@ pub fn conv2d_weight_grad(x: &Tensor, grad: &Tensor, kernel: (usize, usize), opt
     let k_len = cin / g * kernel.0 * kernel.1;
     let tiles = k_len.div_ceil(4 * WG_X) * (cout / g).div_ceil(4 * WG_Y) * g;
     let threads = tiles * WG_X * WG_Y;
-    let total = n * ho * wo;
-    let splits = (WEIGHT_GRAD_THREADS / threads.max(1)).clamp(1, total.div_ceil(64).max(1));
-    let chunk = total.div_ceil(splits);
+    let rows = n * ho;
+    let splits = (WEIGHT_GRAD_THREADS / threads.max(1)).clamp(1, rows.max(1));
+    let chunk = rows.div_ceil(splits);
     let partial = Tensor::empty(x.gpu(), [splits, cout, k_len], DType::F32)?;
     let params = Params::new()
         .counts(&geometry(x, cin, cout, kernel, (ho, wo), options).words)?
