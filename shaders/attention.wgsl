@@ -26,50 +26,73 @@ override HEAD_DIM: u32 = 64u;
 @group(0) @binding(6) var<storage, read> key4: array<vec4<f32>>;
 @group(0) @binding(7) var<storage, read> value4: array<vec4<f32>>;
 
+// One query row's place: which (batch, head, query) it is and where its operands start.
+struct QueryRow {
+    valid: bool,
+    qi: u32,
+    q_base: u32,
+    k_base: u32,
+    v_base: u32,
+    m_base: u32,
+    o_base: u32,
+    keys: u32,
+}
+
+fn query_row(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> QueryRow {
+    let heads = params[1];
+    let lq = params[2];
+    let row = (wid.x + wid.y * nwg.x) * WG + lid;
+    var r: QueryRow;
+    r.valid = row < params[0] * heads * lq;
+    r.qi = row % lq;
+    let h = (row / lq) % heads;
+    let b = row / (lq * heads);
+    r.q_base = b * params[6] + h * params[7] + r.qi * params[8];
+    r.k_base = b * params[9] + h * params[10];
+    r.v_base = b * params[12] + h * params[13];
+    r.m_base = b * params[18] + h * params[19] + r.qi * params[20];
+    r.o_base = b * params[15] + h * params[16] + r.qi * params[17];
+    r.keys = params[3];
+    if (CAUSAL) { r.keys = min(r.keys, r.qi + 1u); }
+    return r;
+}
+
+// The online-softmax update for one key's logit `s`: returns (correction for the old state, p).
+fn online_update(s: f32, running_max: ptr<function, f32>, normaliser: ptr<function, f32>) -> vec2<f32> {
+    let new_max = max(*running_max, s);
+    let correction = exp(*running_max - new_max);
+    let p = exp(s - new_max);
+    *normaliser = *normaliser * correction + p;
+    *running_max = new_max;
+    return vec2<f32>(correction, p);
+}
+
 @compute @workgroup_size(64)
 fn attention_fused(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                    @builtin(local_invocation_index) lid: u32) {
-    let heads = params[1];
-    let lq = params[2];
-    let lk = params[3];
+    let r = query_row(wid, nwg, lid);
+    if (!r.valid) { return; }
     let d = params[4];
     let scale = bitcast<f32>(params[5]);
-    let row = (wid.x + wid.y * nwg.x) * WG + lid;
-    if (row >= params[0] * heads * lq) { return; }
-    let qi = row % lq;
-    let h = (row / lq) % heads;
-    let b = row / (lq * heads);
-    let q_base = b * params[6] + h * params[7] + qi * params[8];
-    let k_base = b * params[9] + h * params[10];
-    let v_base = b * params[12] + h * params[13];
-    let m_base = b * params[18] + h * params[19] + qi * params[20];
-
     var q: array<f32, MAX_D>;
     var acc: array<f32, MAX_D>;
     for (var c = 0u; c < d; c++) {
-        q[c] = query[q_base + c] * scale;
+        q[c] = query[r.q_base + c] * scale;
         acc[c] = 0.0;
     }
     var running_max = -3.4028235e38;
     var normaliser = 0.0;
-    var keys = lk;
-    if (CAUSAL) { keys = min(lk, qi + 1u); }
-    for (var j = 0u; j < keys; j++) {
-        let k_row = k_base + j * params[11];
+    for (var j = 0u; j < r.keys; j++) {
+        let k_row = r.k_base + j * params[11];
         var s = 0.0;
         for (var c = 0u; c < d; c++) { s += q[c] * key[k_row + c]; }
-        if (HAS_MASK) { s += mask[m_base + j * params[21]]; }
-        let new_max = max(running_max, s);
-        let correction = exp(running_max - new_max);
-        let p = exp(s - new_max);
-        normaliser = normaliser * correction + p;
-        let v_row = v_base + j * params[14];
-        for (var c = 0u; c < d; c++) { acc[c] = acc[c] * correction + p * value[v_row + c]; }
-        running_max = new_max;
+        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+        let w = online_update(s, &running_max, &normaliser);
+        let v_row = r.v_base + j * params[14];
+        for (var c = 0u; c < d; c++) { acc[c] = acc[c] * w.x + w.y * value[v_row + c]; }
     }
-    let o_base = b * params[15] + h * params[16] + qi * params[17];
     let inv = 1.0 / normaliser;
-    for (var c = 0u; c < d; c++) { dst[o_base + c] = acc[c] * inv; }
+    for (var c = 0u; c < d; c++) { dst[r.o_base + c] = acc[c] * inv; }
 }
 
 // The same with D a multiple of 4 and K/V strides multiples of 4: K and V rows are read as vec4
@@ -77,52 +100,34 @@ fn attention_fused(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
 @compute @workgroup_size(64)
 fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                         @builtin(local_invocation_index) lid: u32) {
-    let heads = params[1];
-    let lq = params[2];
-    let lk = params[3];
+    let r = query_row(wid, nwg, lid);
+    if (!r.valid) { return; }
     let d4 = HEAD_DIM / 4u;
     let scale = bitcast<f32>(params[5]);
-    let row = (wid.x + wid.y * nwg.x) * WG + lid;
-    if (row >= params[0] * heads * lq) { return; }
-    let qi = row % lq;
-    let h = (row / lq) % heads;
-    let b = row / (lq * heads);
-    let q_base = b * params[6] + h * params[7] + qi * params[8];
-    let k_base = (b * params[9] + h * params[10]) / 4u;
-    let v_base = (b * params[12] + h * params[13]) / 4u;
     let k_step = params[11] / 4u;
     let v_step = params[14] / 4u;
-    let m_base = b * params[18] + h * params[19] + qi * params[20];
-
     var q: array<vec4<f32>, MAX_D / 4u>;
     var acc: array<vec4<f32>, MAX_D / 4u>;
     for (var c = 0u; c < d4; c++) {
-        let at = q_base + 4u * c;
+        let at = r.q_base + 4u * c;
         q[c] = vec4<f32>(query[at], query[at + 1u], query[at + 2u], query[at + 3u]) * scale;
         acc[c] = vec4<f32>(0.0);
     }
     var running_max = -3.4028235e38;
     var normaliser = 0.0;
-    var keys = lk;
-    if (CAUSAL) { keys = min(lk, qi + 1u); }
-    for (var j = 0u; j < keys; j++) {
-        let k_row = k_base + j * k_step;
+    for (var j = 0u; j < r.keys; j++) {
+        let k_row = r.k_base / 4u + j * k_step;
         var s = 0.0;
         for (var c = 0u; c < d4; c++) { s += dot(q[c], key4[k_row + c]); }
-        if (HAS_MASK) { s += mask[m_base + j * params[21]]; }
-        let new_max = max(running_max, s);
-        let correction = exp(running_max - new_max);
-        let p = exp(s - new_max);
-        normaliser = normaliser * correction + p;
-        let v_row = v_base + j * v_step;
-        for (var c = 0u; c < d4; c++) { acc[c] = acc[c] * correction + p * value4[v_row + c]; }
-        running_max = new_max;
+        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+        let w = online_update(s, &running_max, &normaliser);
+        let v_row = r.v_base / 4u + j * v_step;
+        for (var c = 0u; c < d4; c++) { acc[c] = acc[c] * w.x + w.y * value4[v_row + c]; }
     }
-    let o_base = b * params[15] + h * params[16] + qi * params[17];
     let inv = 1.0 / normaliser;
     for (var c = 0u; c < d4; c++) {
         let out = acc[c] * inv;
-        let at = o_base + 4u * c;
+        let at = r.o_base + 4u * c;
         dst[at] = out.x;
         dst[at + 1u] = out.y;
         dst[at + 2u] = out.z;
