@@ -83,7 +83,11 @@ fn critic_update(c: &mut Criterion) {
         loss.to_scalar().unwrap()
     };
     let mut group = c.benchmark_group("critic");
-    group.sample_size(10).sampling_mode(SamplingMode::Flat).warm_up_time(Duration::from_millis(1)).measurement_time(Duration::from_secs(1));
+    group
+        .sample_size(10)
+        .sampling_mode(SamplingMode::Flat)
+        .warm_up_time(Duration::from_millis(1))
+        .measurement_time(Duration::from_secs(1));
     group.bench_function(format!("update batch {BATCH} ({})", gpu.adapter_info().name), |b| b.iter(&mut update));
     group.finish();
 }

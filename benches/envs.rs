@@ -21,23 +21,15 @@ fn actions(n: usize, t: usize) -> Vec<[f32; 3]> {
 
 fn bench_task(c: &mut Criterion, task: TaskKind, device: &wgpu::Device, queue: &wgpu::Queue) {
     let mut group = c.benchmark_group(format!("envs/{task}"));
-    group
-        .sample_size(10)
-        .warm_up_time(std::time::Duration::from_secs(1));
+    group.sample_size(10).warm_up_time(std::time::Duration::from_secs(1));
     group.measurement_time(std::time::Duration::from_secs(3));
     for n in SIZES {
         group.throughput(Throughput::Elements(n as u64));
         for rendered in [true, false] {
-            let renderer =
-                rendered.then(|| Renderer::new(device, queue, RL_SIZE).expect("renderer"));
+            let renderer = rendered.then(|| Renderer::new(device, queue, RL_SIZE).expect("renderer"));
             let mut envs = VecEnv::new(EnvConfig::new(task), n, renderer).expect("vec env");
-            envs.reset(&(0..n as u64).collect::<Vec<_>>())
-                .expect("reset");
-            let label = if rendered {
-                "rendered_84"
-            } else {
-                "physics_only"
-            };
+            envs.reset(&(0..n as u64).collect::<Vec<_>>()).expect("reset");
+            let label = if rendered { "rendered_84" } else { "physics_only" };
             let mut t = 0;
             group.bench_function(BenchmarkId::new(label, n), |b| {
                 b.iter(|| {

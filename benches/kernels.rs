@@ -22,8 +22,27 @@ fn values(n: usize) -> Vec<f32> {
 fn cpu_matmul(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize, k: usize) {
     // SAFETY: the slices hold m*k, k*n and m*n elements laid out row-major as the strides say.
     unsafe {
-        gemm::gemm(m, n, k, c.as_mut_ptr(), 1, n as isize, false, a.as_ptr(), 1, k as isize, b.as_ptr(), 1, n as isize,
-            0.0, 1.0, false, false, false, gemm::Parallelism::Rayon(0));
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            a.as_ptr(),
+            1,
+            k as isize,
+            b.as_ptr(),
+            1,
+            n as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::Rayon(0),
+        );
     }
 }
 
@@ -58,7 +77,8 @@ impl ConvCase {
                             let iy = (oy * self.stride + ky) as isize - self.padding as isize;
                             let ix = (ox * self.stride + kx) as isize - self.padding as isize;
                             let inside = iy >= 0 && ix >= 0 && (iy as usize) < s && (ix as usize) < s;
-                            columns[row + oy * o + ox] = if inside { x[(c * s + iy as usize) * s + ix as usize] } else { 0.0 };
+                            columns[row + oy * o + ox] =
+                                if inside { x[(c * s + iy as usize) * s + ix as usize] } else { 0.0 };
                         }
                     }
                 }
@@ -97,7 +117,9 @@ fn bench_matmul(c: &mut Criterion, gpu: &Gpu) {
             })
         });
         let mut out = vec![0.0; m * n];
-        group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| bench.iter(|| cpu_matmul(&a, &b, &mut out, m, n, k)));
+        group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| {
+            bench.iter(|| cpu_matmul(&a, &b, &mut out, m, n, k))
+        });
     }
     group.finish();
 }
@@ -111,7 +133,11 @@ fn bench_conv(c: &mut Criterion, gpu: &Gpu) {
         let w = values(case.cout * case.cin * 9);
         let xt = Tensor::from_f32(gpu, &x, [case.batch, case.cin, case.size, case.size]).unwrap();
         let wt = Tensor::from_f32(gpu, &w, [case.cout, case.cin, 3, 3]).unwrap();
-        let options = Conv2dOptions { stride: (case.stride, case.stride), padding: (case.padding, case.padding), ..Default::default() };
+        let options = Conv2dOptions {
+            stride: (case.stride, case.stride),
+            padding: (case.padding, case.padding),
+            ..Default::default()
+        };
         group.bench_function(BenchmarkId::new("lfvoid", case.name), |bench| {
             bench.iter(|| {
                 let out = conv2d(&xt, &wt, &options, &Epilogue::default()).unwrap();
@@ -135,14 +161,44 @@ fn bench_conv(c: &mut Criterion, gpu: &Gpu) {
     group.finish();
 }
 
-fn cpu_attention(q: &[f32], k: &[f32], v: &[f32], out: &mut [f32], scores: &mut [f32], heads: usize, lq: usize, lk: usize, d: usize) {
+fn cpu_attention(
+    q: &[f32],
+    k: &[f32],
+    v: &[f32],
+    out: &mut [f32],
+    scores: &mut [f32],
+    heads: usize,
+    lq: usize,
+    lk: usize,
+    d: usize,
+) {
     let scale = 1.0 / (d as f32).sqrt();
     for h in 0..heads {
-        let (qh, kh, vh) = (&q[h * lq * d..(h + 1) * lq * d], &k[h * lk * d..(h + 1) * lk * d], &v[h * lk * d..(h + 1) * lk * d]);
+        let (qh, kh, vh) =
+            (&q[h * lq * d..(h + 1) * lq * d], &k[h * lk * d..(h + 1) * lk * d], &v[h * lk * d..(h + 1) * lk * d]);
         // SAFETY: q is [lq, d], k is [lk, d] read transposed as [d, lk], scores is [lq, lk].
         unsafe {
-            gemm::gemm(lq, lk, d, scores.as_mut_ptr(), 1, lk as isize, false, qh.as_ptr(), 1, d as isize, kh.as_ptr(), d as isize, 1,
-                0.0, scale, false, false, false, gemm::Parallelism::Rayon(0));
+            gemm::gemm(
+                lq,
+                lk,
+                d,
+                scores.as_mut_ptr(),
+                1,
+                lk as isize,
+                false,
+                qh.as_ptr(),
+                1,
+                d as isize,
+                kh.as_ptr(),
+                d as isize,
+                1,
+                0.0,
+                scale,
+                false,
+                false,
+                false,
+                gemm::Parallelism::Rayon(0),
+            );
         }
         for row in scores.chunks_mut(lk) {
             let max = row.iter().cloned().fold(f32::MIN, f32::max);
@@ -160,7 +216,8 @@ fn cpu_attention(q: &[f32], k: &[f32], v: &[f32], out: &mut [f32], scores: &mut 
 fn bench_attention(c: &mut Criterion, gpu: &Gpu) {
     let mut group = c.benchmark_group("attention");
     group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));
-    for (name, heads, lq, lk, d) in [("self 8h 4096 d40", 8, 4096, 4096, 40), ("cross 8h 4096x77 d40", 8, 4096, 77, 40)] {
+    for (name, heads, lq, lk, d) in [("self 8h 4096 d40", 8, 4096, 4096, 40), ("cross 8h 4096x77 d40", 8, 4096, 77, 40)]
+    {
         group.throughput(Throughput::Elements((4 * heads * lq * lk * d) as u64));
         let (q, k, v) = (values(heads * lq * d), values(heads * lk * d), values(heads * lk * d));
         let (qt, kt, vt) = (
@@ -213,12 +270,16 @@ fn summary(_: &mut Criterion) {
     for case in &CONV_CASES {
         rows.push(("conv3x3".into(), "cpu-im2col-gemm".into(), case.name.into(), case.flops()));
     }
-    for (name, heads, lq, lk, d) in [("self 8h 4096 d40", 8usize, 4096usize, 4096usize, 40usize), ("cross 8h 4096x77 d40", 8, 4096, 77, 40)] {
+    for (name, heads, lq, lk, d) in
+        [("self 8h 4096 d40", 8usize, 4096usize, 4096usize, 40usize), ("cross 8h 4096x77 d40", 8, 4096, 77, 40)]
+    {
         rows.push(("attention".into(), "cpu-gemm".into(), name.into(), (4 * heads * lq * lk * d) as u64));
     }
     println!("\n{:<10} {:<26} {:>14} {:>14} {:>8}", "op", "case", "lfvoid GFLOP/s", "CPU GFLOP/s", "ratio");
     for (group, baseline, case, flops) in rows {
-        let (Some(ours), Some(theirs)) = (recorded_seconds(&group, "lfvoid", &case), recorded_seconds(&group, &baseline, &case)) else {
+        let (Some(ours), Some(theirs)) =
+            (recorded_seconds(&group, "lfvoid", &case), recorded_seconds(&group, &baseline, &case))
+        else {
             continue;
         };
         let (g_ours, g_theirs) = (flops as f64 / ours * 1e-9, flops as f64 / theirs * 1e-9);

@@ -20,13 +20,16 @@ fn unet_step(c: &mut Criterion) {
     let (h, w) = sd.latent_size((64, 64)).expect("64 × 64 fits tiny-a");
     let key = |stream| RandomKey { seed: 7, stream };
     let sample = random(&gpu, [2, unet.config().in_channels, h, w], Distribution::Normal, key(0)).unwrap();
-    let context = random(&gpu, [2, CONTEXT_LENGTH, unet.config().cross_attention_dim], Distribution::Normal, key(1)).unwrap();
+    let context =
+        random(&gpu, [2, CONTEXT_LENGTH, unet.config().cross_attention_dim], Distribution::Normal, key(1)).unwrap();
     let timesteps = [501.0];
     let mut group = c.benchmark_group(format!("unet tiny-a batch 2 {h}x{w} latents ({})", gpu.adapter_info().name));
     // A step takes ~0.1 s on the software adapter: 20 samples keep the bench under a minute.
     group.sample_size(20);
     group.bench_function("fused attention", |b| {
-        b.iter(|| unet.forward(&sample, &timesteps, &context, &mut AttentionHook::none()).unwrap().to_vec_f32().unwrap())
+        b.iter(|| {
+            unet.forward(&sample, &timesteps, &context, &mut AttentionHook::none()).unwrap().to_vec_f32().unwrap()
+        })
     });
     group.bench_function("materialised attention (AttentionStore at every site)", |b| {
         let mut store = AttentionStore::new(StoreFilter { max_pixels: usize::MAX, ..StoreFilter::default() });

@@ -33,7 +33,11 @@ fn pseudo_random(n: usize, salt: u32) -> Vec<f32> {
 fn timed(name: &str, run: impl FnOnce() -> Result<(Vec<f32>, Vec<f32>)>) -> Result<KernelCheck> {
     let start = Instant::now();
     let (got, want) = run()?;
-    Ok(KernelCheck { name: name.to_string(), relative_error: relative_error(&got, &want), millis: start.elapsed().as_secs_f64() * 1e3 })
+    Ok(KernelCheck {
+        name: name.to_string(),
+        relative_error: relative_error(&got, &want),
+        millis: start.elapsed().as_secs_f64() * 1e3,
+    })
 }
 
 /// Runs a matmul, a convolution and an attention call and compares each with its reference.
@@ -60,12 +64,23 @@ pub fn self_check(gpu: &Gpu) -> Result<Vec<KernelCheck>> {
     let (bh, l, d) = (4, 77, 40);
     let (q, kk, v) = (pseudo_random(bh * l * d, 5), pseudo_random(bh * l * d, 6), pseudo_random(bh * l * d, 7));
     checks.push(timed("attention 4 heads, 77 tokens, d 40", || {
-        let (qt, kt, vt) = (Tensor::from_f32(gpu, &q, [1, bh, l, d])?, Tensor::from_f32(gpu, &kk, [1, bh, l, d])?, Tensor::from_f32(gpu, &v, [1, bh, l, d])?);
+        let (qt, kt, vt) = (
+            Tensor::from_f32(gpu, &q, [1, bh, l, d])?,
+            Tensor::from_f32(gpu, &kk, [1, bh, l, d])?,
+            Tensor::from_f32(gpu, &v, [1, bh, l, d])?,
+        );
         let layout = attention::HeadLayout::bhld(bh, l, d);
         let heads = |t| attention::Heads { tensor: t, layout, len: l };
         let input = attention::AttentionInput {
-            batch: 1, heads: bh, head_dim: d, query: heads(&qt), key: heads(&kt), value: heads(&vt),
-            scale: 1.0 / (d as f32).sqrt(), mask: None, causal: false,
+            batch: 1,
+            heads: bh,
+            head_dim: d,
+            query: heads(&qt),
+            key: heads(&kt),
+            value: heads(&vt),
+            scale: 1.0 / (d as f32).sqrt(),
+            mask: None,
+            causal: false,
         };
         let out = attention::attention_fused(&input)?;
         let want = reference::attention::attention(&q, &kk, &v, bh, l, l, d, 1.0 / (d as f32).sqrt(), None).0;

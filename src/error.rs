@@ -94,7 +94,9 @@ pub enum Error {
     },
 
     /// A stored parameter has a different shape than the layer expects.
-    #[error("weight `{name}` has shape {found} but the model expects {expected}; check the config against the checkpoint")]
+    #[error(
+        "weight `{name}` has shape {found} but the model expects {expected}; check the config against the checkpoint"
+    )]
     WeightShape {
         /// The full key.
         name: String,

@@ -42,7 +42,13 @@ fn info() -> Result<()> {
     for check in self_check(&gpu)? {
         let ok = check.relative_error <= SELF_CHECK_TOLERANCE;
         failed |= !ok;
-        println!("  {:<40} {:>9.2e}  {:>8.1} ms  {}", check.name, check.relative_error, check.millis, if ok { "ok" } else { "FAILED" });
+        println!(
+            "  {:<40} {:>9.2e}  {:>8.1} ms  {}",
+            check.name,
+            check.relative_error,
+            check.millis,
+            if ok { "ok" } else { "FAILED" }
+        );
     }
     if failed {
         bail!("the adapter computed wrong results; try another adapter with LFVOID_ADAPTER");

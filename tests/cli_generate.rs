@@ -60,7 +60,10 @@ fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&out).unwrap()));
     let reader = decoder.read_info().unwrap();
     let info = reader.info();
-    assert_eq!((info.width as u64, info.height as u64), (size["width"].as_u64().unwrap(), size["height"].as_u64().unwrap()));
+    assert_eq!(
+        (info.width as u64, info.height as u64),
+        (size["width"].as_u64().unwrap(), size["height"].as_u64().unwrap())
+    );
     assert_eq!(info.color_type, png::ColorType::Rgb);
 }
 
@@ -68,7 +71,15 @@ fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
 fn generate_with_a_bad_model_folder_fails_with_a_message_naming_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.png");
-    let output = lfvoid().arg("generate").arg("--model").arg(dir.path()).args(["--prompt", "a cube"]).arg("--out").arg(&out).output().unwrap();
+    let output = lfvoid()
+        .arg("generate")
+        .arg("--model")
+        .arg(dir.path())
+        .args(["--prompt", "a cube"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
     assert!(!output.status.success());
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains(&dir.path().display().to_string()), "{stderr}");
@@ -81,12 +92,21 @@ fn tokenize_prints_the_golden_ids_and_warns_on_truncation() {
     let prompts = golden.get(&["text", "prompts"]).as_array().unwrap();
     let ids = golden.ids_values("text.input_ids");
     for (i, prompt) in prompts.iter().enumerate() {
-        let output = lfvoid().arg("tokenize").arg("--model").arg(fixture_dir("tiny-a")).args(["--prompt", prompt.as_str().unwrap()]).output().unwrap();
+        let output = lfvoid()
+            .arg("tokenize")
+            .arg("--model")
+            .arg(fixture_dir("tiny-a"))
+            .args(["--prompt", prompt.as_str().unwrap()])
+            .output()
+            .unwrap();
         assert!(output.status.success());
         let printed: Vec<u32> = serde_json::from_slice(&output.stdout).unwrap();
         assert_eq!(printed, ids[i * 77..(i + 1) * 77], "prompt {i}");
         let warned = String::from_utf8_lossy(&output.stderr).contains("tokens were dropped");
-        let cut = lfvoid::diffusion::generate::tokenize(&fixture_dir("tiny-a"), prompt.as_str().unwrap()).unwrap().truncation.is_some();
+        let cut = lfvoid::diffusion::generate::tokenize(&fixture_dir("tiny-a"), prompt.as_str().unwrap())
+            .unwrap()
+            .truncation
+            .is_some();
         assert_eq!(warned, cut, "prompt {i}: a warning exactly when the prompt was cut");
     }
 }

@@ -4,16 +4,14 @@
 use std::path::{Path, PathBuf};
 
 use lfvoid::diffusion::config::{
-    BetaSchedule, DdimConfig, ModelIndex, PredictionType, StableDiffusionConfig, TextEncoderConfig,
-    TimestepSpacing, UNetConfig, VaeConfig,
+    BetaSchedule, DdimConfig, ModelIndex, PredictionType, StableDiffusionConfig, TextEncoderConfig, TimestepSpacing,
+    UNetConfig, VaeConfig,
 };
 use lfvoid::diffusion::DiffusionError;
 use serde_json::{json, Value};
 
 fn published(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/configs/sd-v1-5")
-        .join(file)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/configs/sd-v1-5").join(file)
 }
 
 fn published_text(file: &str) -> String {
@@ -46,27 +44,15 @@ fn parse(file: &str, text: &str) -> Result<(), DiffusionError> {
 
 #[test]
 fn presets_match_the_published_v1_5_configs() {
-    assert_eq!(
-        UNetConfig::from_file(&published("unet/config.json")).unwrap(),
-        UNetConfig::sd_v1_5()
-    );
-    assert_eq!(
-        VaeConfig::from_file(&published("vae/config.json")).unwrap(),
-        VaeConfig::sd_v1_5()
-    );
+    assert_eq!(UNetConfig::from_file(&published("unet/config.json")).unwrap(), UNetConfig::sd_v1_5());
+    assert_eq!(VaeConfig::from_file(&published("vae/config.json")).unwrap(), VaeConfig::sd_v1_5());
     assert_eq!(
         TextEncoderConfig::from_file(&published("text_encoder/config.json")).unwrap(),
         TextEncoderConfig::sd_v1_5()
     );
-    assert_eq!(
-        DdimConfig::from_json(&ddim_text(), "ddim").unwrap(),
-        DdimConfig::sd_v1_5()
-    );
+    assert_eq!(DdimConfig::from_json(&ddim_text(), "ddim").unwrap(), DdimConfig::sd_v1_5());
     let preset = StableDiffusionConfig::sd_v1_5();
-    assert_eq!(
-        preset.unet.cross_attention_dim,
-        preset.text_encoder.hidden_size
-    );
+    assert_eq!(preset.unet.cross_attention_dim, preset.text_encoder.hidden_size);
 }
 
 /// SD v1.x ships a PNDMScheduler config and lists it in model_index.json: both are refused, and
@@ -75,33 +61,16 @@ fn presets_match_the_published_v1_5_configs() {
 fn published_pndm_scheduler_is_refused_with_the_fix() {
     let error = DdimConfig::from_file(&published("scheduler/scheduler_config.json")).unwrap_err();
     match &error {
-        DiffusionError::UnsupportedConfig {
-            key,
-            value,
-            supported,
-            ..
-        } => {
-            assert_eq!(
-                (key.as_str(), value.as_str()),
-                ("_class_name", "\"PNDMScheduler\"")
-            );
-            assert!(
-                supported.contains("DDIMScheduler") && supported.contains("model_index.json"),
-                "{supported}"
-            );
+        DiffusionError::UnsupportedConfig { key, value, supported, .. } => {
+            assert_eq!((key.as_str(), value.as_str()), ("_class_name", "\"PNDMScheduler\""));
+            assert!(supported.contains("DDIMScheduler") && supported.contains("model_index.json"), "{supported}");
         }
         other => panic!("unexpected {other}"),
     }
-    assert!(
-        error.to_string().contains("scheduler_config.json"),
-        "{error}"
-    );
+    assert!(error.to_string().contains("scheduler_config.json"), "{error}");
 
     let error = ModelIndex::from_file(&published("model_index.json")).unwrap_err();
-    assert!(
-        matches!(&error, DiffusionError::UnsupportedConfig { key, .. } if key == "scheduler"),
-        "{error}"
-    );
+    assert!(matches!(&error, DiffusionError::UnsupportedConfig { key, .. } if key == "scheduler"), "{error}");
     let fixed = published_text("model_index.json").replace("PNDMScheduler", "DDIMScheduler");
     let index = ModelIndex::from_json(&fixed, "model_index.json").unwrap();
     assert_eq!(index.diffusers_version.as_deref(), Some("0.6.0"));
@@ -117,52 +86,26 @@ fn tiny_fixture_folders_read_as_their_architectures() {
     assert_eq!((a.unet.layers_per_block, a.unet.norm_num_groups), (1, 8));
     assert_eq!(a.unet.attention_heads, [2, 2]);
     assert!(!a.unet.use_linear_projection);
-    assert_eq!(
-        (a.unet.cross_attention_dim, a.text_encoder.hidden_size),
-        (16, 16)
-    );
+    assert_eq!((a.unet.cross_attention_dim, a.text_encoder.hidden_size), (16, 16));
     assert_eq!(a.vae.block_out_channels, [8, 16, 16, 16]);
     assert_eq!(a.scheduler, DdimConfig::sd_v1_5());
 
     let b = StableDiffusionConfig::from_dir(&dir.join("tiny-b")).unwrap();
     assert_eq!(b.unet.attention_heads, [2, 4, 4]);
-    assert_eq!(
-        (
-            b.unet.mid_block_heads(),
-            b.unet.up_block_heads(1),
-            b.unet.up_block_heads(2)
-        ),
-        (4, 4, 2)
-    );
+    assert_eq!((b.unet.mid_block_heads(), b.unet.up_block_heads(1), b.unet.up_block_heads(2)), (4, 4, 2));
     assert!(b.unet.use_linear_projection);
     assert_eq!((b.unet.layers_per_block, b.unet.norm_num_groups), (2, 16));
-    assert_eq!(
-        (
-            b.text_encoder.num_hidden_layers,
-            b.text_encoder.num_attention_heads
-        ),
-        (3, 3)
-    );
+    assert_eq!((b.text_encoder.num_hidden_layers, b.text_encoder.num_attention_heads), (3, 3));
     assert_eq!((b.vae.layers_per_block, b.vae.norm_num_groups), (2, 8));
 }
 
 #[test]
 fn unknown_keys_are_named_with_their_file() {
-    for file in [
-        "model_index.json",
-        "unet/config.json",
-        "vae/config.json",
-        "text_encoder/config.json",
-    ] {
+    for file in ["model_index.json", "unet/config.json", "vae/config.json", "text_encoder/config.json"] {
         let error = parse(file, &edited(file, "not_a_key", json!(1))).unwrap_err();
         match &error {
-            DiffusionError::UnknownConfigKeys {
-                source_name, keys, ..
-            } => {
-                assert_eq!(
-                    (source_name.as_str(), keys.as_slice()),
-                    (file, ["not_a_key".to_string()].as_slice())
-                );
+            DiffusionError::UnknownConfigKeys { source_name, keys, .. } => {
+                assert_eq!((source_name.as_str(), keys.as_slice()), (file, ["not_a_key".to_string()].as_slice()));
             }
             other => panic!("{file}: unexpected {other}"),
         }
@@ -177,29 +120,16 @@ fn unknown_keys_are_named_with_their_file() {
 #[test]
 fn unsupported_values_name_key_value_and_what_is_supported() {
     let cases = [
-        (
-            "unet/config.json",
-            "resnet_time_scale_shift",
-            json!("scale_shift"),
-        ),
+        ("unet/config.json", "resnet_time_scale_shift", json!("scale_shift")),
         ("unet/config.json", "class_embed_type", json!("timestep")),
         ("unet/config.json", "attention_head_dim", json!([8, 8])),
         ("unet/config.json", "attention_head_dim", json!(7)),
         ("unet/config.json", "layers_per_block", json!([2, 2, 2, 2])),
-        (
-            "unet/config.json",
-            "cross_attention_dim",
-            json!([768, 768, 768, 768]),
-        ),
+        ("unet/config.json", "cross_attention_dim", json!([768, 768, 768, 768])),
         (
             "unet/config.json",
             "down_block_types",
-            json!([
-                "SimpleCrossAttnDownBlock2D",
-                "DownBlock2D",
-                "DownBlock2D",
-                "DownBlock2D"
-            ]),
+            json!(["SimpleCrossAttnDownBlock2D", "DownBlock2D", "DownBlock2D", "DownBlock2D"]),
         ),
         ("unet/config.json", "up_block_types", json!(["UpBlock2D"])),
         ("unet/config.json", "mid_block_type", Value::Null),
@@ -207,41 +137,17 @@ fn unsupported_values_name_key_value_and_what_is_supported() {
         ("unet/config.json", "time_embedding_type", json!("fourier")),
         ("unet/config.json", "transformer_layers_per_block", json!(2)),
         ("unet/config.json", "num_attention_heads", json!(8)),
-        (
-            "unet/config.json",
-            "addition_embed_type",
-            json!("text_time"),
-        ),
+        ("unet/config.json", "addition_embed_type", json!("text_time")),
         ("vae/config.json", "shift_factor", json!(0.1159)),
         ("vae/config.json", "use_quant_conv", json!(false)),
-        (
-            "vae/config.json",
-            "down_block_types",
-            json!(["DownEncoderBlock2D"]),
-        ),
+        ("vae/config.json", "down_block_types", json!(["DownEncoderBlock2D"])),
         ("vae/config.json", "act_fn", json!("relu")),
         ("text_encoder/config.json", "hidden_act", json!("gelu")),
-        (
-            "text_encoder/config.json",
-            "model_type",
-            json!("clip_vision_model"),
-        ),
+        ("text_encoder/config.json", "model_type", json!("clip_vision_model")),
         ("text_encoder/config.json", "num_attention_heads", json!(7)),
-        (
-            "text_encoder/config.json",
-            "max_position_embeddings",
-            json!(64),
-        ),
-        (
-            "model_index.json",
-            "unet",
-            json!(["diffusers", "UNet2DModel"]),
-        ),
-        (
-            "model_index.json",
-            "_class_name",
-            json!("StableDiffusionXLPipeline"),
-        ),
+        ("text_encoder/config.json", "max_position_embeddings", json!(64)),
+        ("model_index.json", "unet", json!(["diffusers", "UNet2DModel"])),
+        ("model_index.json", "_class_name", json!("StableDiffusionXLPipeline")),
     ];
     for (file, key, value) in cases {
         let error = parse(file, &edited(file, key, value.clone())).unwrap_err();
@@ -261,27 +167,14 @@ fn unsupported_values_name_key_value_and_what_is_supported() {
         let mut config: Value = serde_json::from_str(&ddim_text()).unwrap();
         config[key] = value;
         let file = "scheduler/scheduler_config.json";
-        assert_unsupported(
-            &DdimConfig::from_json(&config.to_string(), file).unwrap_err(),
-            file,
-            key,
-        );
+        assert_unsupported(&DdimConfig::from_json(&config.to_string(), file).unwrap_err(), file, key);
     }
 }
 
 fn assert_unsupported(error: &DiffusionError, file: &str, expected_key: &str) {
     match error {
-        DiffusionError::UnsupportedConfig {
-            source_name,
-            key,
-            supported,
-            ..
-        } => {
-            assert_eq!(
-                (source_name.as_str(), key.as_str()),
-                (file, expected_key),
-                "{error}"
-            );
+        DiffusionError::UnsupportedConfig { source_name, key, supported, .. } => {
+            assert_eq!((source_name.as_str(), key.as_str()), (file, expected_key), "{error}");
             assert!(!supported.is_empty());
             assert!(error.to_string().contains("supported:"), "{error}");
         }
@@ -296,19 +189,9 @@ fn absent_keys_take_the_diffusers_defaults() {
     assert_eq!(unet.attention_heads, [8; 4]);
     assert_eq!(unet.time_embed_dim(), 1280);
     let vae = VaeConfig::from_json(r#"{"_class_name": "AutoencoderKL"}"#, "vae").unwrap();
-    assert_eq!(
-        (vae.block_out_channels.as_slice(), vae.layers_per_block),
-        ([64].as_slice(), 1)
-    );
-    let scheduler =
-        DdimConfig::from_json(r#"{"_class_name": "DDIMScheduler"}"#, "scheduler").unwrap();
-    assert_eq!(
-        scheduler.betas,
-        BetaSchedule::Linear {
-            start: 0.0001,
-            end: 0.02
-        }
-    );
+    assert_eq!((vae.block_out_channels.as_slice(), vae.layers_per_block), ([64].as_slice(), 1));
+    let scheduler = DdimConfig::from_json(r#"{"_class_name": "DDIMScheduler"}"#, "scheduler").unwrap();
+    assert_eq!(scheduler.betas, BetaSchedule::Linear { start: 0.0001, end: 0.02 });
     assert_eq!(scheduler.clip_sample, Some(1.0));
     assert!(scheduler.set_alpha_to_one);
     assert_eq!(scheduler.steps_offset, 0);
@@ -331,21 +214,10 @@ fn scheduler_options_are_honoured() {
 
 #[test]
 fn wrong_types_and_missing_files_are_errors() {
-    let error = UNetConfig::from_json(
-        &edited("unet/config.json", "layers_per_block", json!("two")),
-        "unet/config.json",
-    )
-    .unwrap_err();
-    assert!(
-        matches!(
-            &error,
-            DiffusionError::ConfigSyntax {
-                class: "UNet2DConditionModel",
-                ..
-            }
-        ),
-        "{error}"
-    );
+    let error =
+        UNetConfig::from_json(&edited("unet/config.json", "layers_per_block", json!("two")), "unet/config.json")
+            .unwrap_err();
+    assert!(matches!(&error, DiffusionError::ConfigSyntax { class: "UNet2DConditionModel", .. }), "{error}");
     let error = UNetConfig::from_file(Path::new("/nonexistent/unet/config.json")).unwrap_err();
     assert!(matches!(error, DiffusionError::Io { .. }), "{error}");
 }
@@ -359,9 +231,5 @@ fn components_must_fit_each_other() {
     assert_unsupported(&error, "unet/config.json", "cross_attention_dim");
     let mut config = StableDiffusionConfig::sd_v1_5();
     config.vae.latent_channels = 16;
-    assert_unsupported(
-        &config.check_components_fit("unet").unwrap_err(),
-        "unet",
-        "in_channels",
-    );
+    assert_unsupported(&config.check_components_fit("unet").unwrap_err(), "unet", "in_channels");
 }

@@ -74,7 +74,8 @@ fn attention_store_keeps_maps_for_every_site_with_their_shapes() {
         assert!(sums.iter().all(|s| (s - STEPS as f32).abs() < 1e-4), "{key:?}: row sums {:?}", &sums[..4]);
         seen.push((key.at, key.cross, site.res, site.heads));
     }
-    let mut want: Vec<_> = expected.iter().flat_map(|&(at, res, heads)| [(at, false, res, heads), (at, true, res, heads)]).collect();
+    let mut want: Vec<_> =
+        expected.iter().flat_map(|&(at, res, heads)| [(at, false, res, heads), (at, true, res, heads)]).collect();
     want.sort();
     seen.sort();
     assert_eq!(seen, want, "sites seen by the store");
@@ -140,7 +141,8 @@ fn chained_controllers_see_what_the_previous_ones_left() {
     let sd = model(CONFIG);
     let request = request(&golden);
     let mut uniform = UniformCrossAttention { calls: 0 };
-    let mut store = AttentionStore::new(StoreFilter { self_attention: false, max_pixels: usize::MAX, ..StoreFilter::default() });
+    let mut store =
+        AttentionStore::new(StoreFilter { self_attention: false, max_pixels: usize::MAX, ..StoreFilter::default() });
     let mut chain = Chain::new().then(&mut uniform).then(&mut store);
     sd.sample(&request, Some(&mut chain), &ProgressBar::hidden()).unwrap();
     assert_eq!(store.steps(), STEPS);
@@ -148,7 +150,10 @@ fn chained_controllers_see_what_the_previous_ones_left() {
     for (key, _, maps) in store.maps() {
         let uniform_sum = STEPS as f32 / CONTEXT_LENGTH as f32;
         let values = maps.to_vec_f32().unwrap();
-        assert!(values.iter().all(|v| (v - uniform_sum).abs() < 1e-6), "{key:?}: the store saw the maps before the edit");
+        assert!(
+            values.iter().all(|v| (v - uniform_sum).abs() < 1e-6),
+            "{key:?}: the store saw the maps before the edit"
+        );
     }
     assert!(uniform.calls > 0);
 }

@@ -74,7 +74,10 @@ fn unsupported_config_value_names_the_key() {
     let dir = copy_of_tiny_a();
     edit_json(&dir.path().join("unet/config.json"), "act_fn", "gelu".into());
     let error = load_error(dir.path());
-    assert!(matches!(&error, RunError::Load(DiffusionError::UnsupportedConfig { key, .. }) if key == "act_fn"), "{error:?}");
+    assert!(
+        matches!(&error, RunError::Load(DiffusionError::UnsupportedConfig { key, .. }) if key == "act_fn"),
+        "{error:?}"
+    );
 }
 
 #[test]
@@ -84,7 +87,10 @@ fn config_that_does_not_match_the_weights_names_the_missing_key_and_file() {
     let error = load_error(dir.path());
     assert!(matches!(error, RunError::Engine(lfvoid::Error::MissingWeight { .. })), "{error:?}");
     let message = error.to_string();
-    assert!(message.contains("down_blocks.0.resnets.1") && message.contains("diffusion_pytorch_model.safetensors"), "{message}");
+    assert!(
+        message.contains("down_blocks.0.resnets.1") && message.contains("diffusion_pytorch_model.safetensors"),
+        "{message}"
+    );
 }
 
 #[test]
@@ -95,7 +101,10 @@ fn prompt_over_77_tokens_is_truncated_with_a_warning() {
     let tokens = tokenize(&fixture_dir("tiny-a"), long).unwrap();
     let truncation = tokens.truncation.expect("the longest golden prompt does not fit in 77 tokens");
     assert!(truncation.dropped_tokens > 0);
-    assert!(truncation.to_string().contains(&format!("last {} tokens were dropped", truncation.dropped_tokens)), "{truncation}");
+    assert!(
+        truncation.to_string().contains(&format!("last {} tokens were dropped", truncation.dropped_tokens)),
+        "{truncation}"
+    );
     let sd = diffusion_fixture::model("tiny-a");
     let embeddings = sd.encode_prompts(&[long.to_string(), "a cube".to_string()]).unwrap();
     assert_eq!(embeddings.truncated.len(), 1, "only the long prompt is reported");
@@ -140,7 +149,8 @@ fn init_latents_without_a_latents_tensor_are_refused() {
     let init = dir.path().join("init.safetensors");
     std::fs::write(&init, b"not a safetensors file").unwrap();
     let hidden = ProgressBar::hidden();
-    let error = generate(gpu(), &options(dir.path(), dir.path().join("out.png"), Some(init)), &hidden, &hidden).unwrap_err();
+    let error =
+        generate(gpu(), &options(dir.path(), dir.path().join("out.png"), Some(init)), &hidden, &hidden).unwrap_err();
     assert!(matches!(error, RunError::InitLatents { .. }), "{error:?}");
 }
 
@@ -156,9 +166,17 @@ fn weights_the_config_does_not_use_are_reported_with_their_keys() {
     let config = TextEncoderConfig::from_file(&dir.join("text_encoder/config.json")).unwrap();
     let mut store = load_component(&dir, Component::TextEncoder, &ProgressBar::hidden()).unwrap();
     let extra = format!("encoder.layers.{}.mlp.fc1.bias", config.num_hidden_layers);
-    store.insert(extra.clone(), HostTensor { shape: vec![config.intermediate_size], data: vec![0.0; config.intermediate_size] }).unwrap();
+    store
+        .insert(
+            extra.clone(),
+            HostTensor { shape: vec![config.intermediate_size], data: vec![0.0; config.intermediate_size] },
+        )
+        .unwrap();
     let mut source = GpuWeights::new(gpu(), store);
     ClipTextModel::new(&mut Weights::new(&mut source), &config).unwrap();
     let error = source.finish().unwrap_err();
-    assert!(matches!(&error, DiffusionError::UnusedWeights { keys, .. } if keys == std::slice::from_ref(&extra)), "{error:?}");
+    assert!(
+        matches!(&error, DiffusionError::UnusedWeights { keys, .. } if keys == std::slice::from_ref(&extra)),
+        "{error:?}"
+    );
 }

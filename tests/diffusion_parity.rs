@@ -33,7 +33,12 @@ fn unet(config: &str) {
     let timesteps: Vec<f32> = golden.values("unet.timestep").1.clone();
     let out = model(config)
         .unet()
-        .forward(&golden.tensor("unet.sample"), &timesteps, &golden.tensor("unet.encoder_hidden_states"), &mut AttentionHook::none())
+        .forward(
+            &golden.tensor("unet.sample"),
+            &timesteps,
+            &golden.tensor("unet.encoder_hidden_states"),
+            &mut AttentionHook::none(),
+        )
         .unwrap();
     assert_parity(config, &golden, "unet.out", &out, STAGE_TOLERANCE);
 }
@@ -55,7 +60,10 @@ fn vae(config: &str) {
     let z: Vec<f32> = draw.iter().zip(&mean).zip(&std).map(|((x, m), s)| (x - m) / s).collect();
     let n = z.len() as f32;
     let (z_mean, z_var) = (z.iter().sum::<f32>() / n, z.iter().map(|v| v * v).sum::<f32>() / n);
-    assert!(n >= 256.0 && z_mean.abs() < 4.0 / n.sqrt() && (z_var - 1.0).abs() < 0.35, "{config}: standardised draw mean {z_mean}, variance {z_var}");
+    assert!(
+        n >= 256.0 && z_mean.abs() < 4.0 / n.sqrt() && (z_var - 1.0).abs() < 0.35,
+        "{config}: standardised draw mean {z_mean}, variance {z_var}"
+    );
 }
 
 fn ddim(config: &str) {
@@ -66,7 +74,8 @@ fn ddim(config: &str) {
     let expected: Vec<usize> = golden.values("ddim.timesteps").1.iter().map(|&t| t as usize).collect();
     assert_eq!(timesteps, expected, "{config}: inference timesteps");
     let t = golden.get(&["ddim", "step_timestep"]).as_u64().unwrap() as usize;
-    let (sample, eps, noise) = (golden.tensor("ddim.step_sample"), golden.tensor("ddim.step_eps"), golden.tensor("ddim.step_noise"));
+    let (sample, eps, noise) =
+        (golden.tensor("ddim.step_sample"), golden.tensor("ddim.step_eps"), golden.tensor("ddim.step_noise"));
     for (eta_key, key, noise) in [("eta", "ddim.step_prev", None), ("eta_noisy", "ddim.step_prev_eta", Some(&noise))] {
         let eta = golden.get(&["ddim", eta_key]).as_f64().unwrap() as f32;
         let coefficients = sd.scheduler().coefficients(t, steps, eta).unwrap();
@@ -136,11 +145,25 @@ fn single_file_checkpoint_matches_the_folder() {
     let config = "tiny-a";
     let golden = Golden::read(config);
     let checkpoint = diffusion_fixture::fixture_dir("tiny-a-single.safetensors");
-    let sd = StableDiffusion::load_single_file(diffusion_fixture::gpu(), &checkpoint, &diffusion_fixture::fixture_dir(config), &ProgressBar::hidden()).unwrap();
+    let sd = StableDiffusion::load_single_file(
+        diffusion_fixture::gpu(),
+        &checkpoint,
+        &diffusion_fixture::fixture_dir(config),
+        &ProgressBar::hidden(),
+    )
+    .unwrap();
     let hidden = sd.text_encoder().forward(&golden.ids("text.input_ids")).unwrap();
     assert_parity(config, &golden, "text.last_hidden_state", &hidden, STAGE_TOLERANCE);
     let timesteps = golden.values("unet.timestep").1.clone();
-    let out = sd.unet().forward(&golden.tensor("unet.sample"), &timesteps, &golden.tensor("unet.encoder_hidden_states"), &mut AttentionHook::none()).unwrap();
+    let out = sd
+        .unet()
+        .forward(
+            &golden.tensor("unet.sample"),
+            &timesteps,
+            &golden.tensor("unet.encoder_hidden_states"),
+            &mut AttentionHook::none(),
+        )
+        .unwrap();
     assert_parity(config, &golden, "unet.out", &out, STAGE_TOLERANCE);
     let image = sd.vae().decode(&golden.tensor("vae.decode_in")).unwrap();
     assert_parity(config, &golden, "vae.decode_out", &image, STAGE_TOLERANCE);

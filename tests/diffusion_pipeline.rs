@@ -13,7 +13,15 @@ const CONFIG: &str = "tiny-a";
 
 /// Two steps at tiny-a's image size: enough to exercise the loop, quick on the CPU.
 fn request(seed: u64, eta: f32, guidance: f32) -> SampleRequest {
-    SampleRequest { prompts: vec!["a red cube".into()], steps: 2, seed, eta, guidance, size: (64, 64), ..SampleRequest::default() }
+    SampleRequest {
+        prompts: vec!["a red cube".into()],
+        steps: 2,
+        seed,
+        eta,
+        guidance,
+        size: (64, 64),
+        ..SampleRequest::default()
+    }
 }
 
 fn latents(request: &SampleRequest) -> Vec<f32> {

@@ -54,8 +54,18 @@ impl Net {
         let mut w = Weights::new(store);
         let stride2 = Conv2dOptions { stride: (2, 2), ..Default::default() };
         Ok(Self {
-            conv1: Conv2d::load(&mut w.at("conv1"), Conv2dShape { in_channels: 1, out_channels: 8, kernel: (3, 3) }, stride2, true)?,
-            conv2: Conv2d::load(&mut w.at("conv2"), Conv2dShape { in_channels: 8, out_channels: 8, kernel: (3, 3) }, Conv2dOptions::default(), true)?,
+            conv1: Conv2d::load(
+                &mut w.at("conv1"),
+                Conv2dShape { in_channels: 1, out_channels: 8, kernel: (3, 3) },
+                stride2,
+                true,
+            )?,
+            conv2: Conv2d::load(
+                &mut w.at("conv2"),
+                Conv2dShape { in_channels: 8, out_channels: 8, kernel: (3, 3) },
+                Conv2dOptions::default(),
+                true,
+            )?,
             head: Linear::load(&mut w.at("head"), 8 * 3 * 3, CLASSES, true)?,
         })
     }
@@ -93,6 +103,10 @@ fn small_cnn_learns_quadrants() {
     let predicted = no_grad(|| argmax(&net.logits(&images_tensor).unwrap(), -1, false).unwrap()).to_vec_u32().unwrap();
     let correct = predicted.iter().zip(&labels).filter(|(a, b)| a == b).count();
     let accuracy = correct as f64 / labels.len() as f64;
-    println!("held-out accuracy {:.1}% after 80 steps of batch 32 in {:.1} s", 100.0 * accuracy, start.elapsed().as_secs_f64());
+    println!(
+        "held-out accuracy {:.1}% after 80 steps of batch 32 in {:.1} s",
+        100.0 * accuracy,
+        start.elapsed().as_secs_f64()
+    );
     assert!(accuracy >= 0.95, "accuracy {accuracy}");
 }

@@ -4,7 +4,9 @@
 use std::sync::OnceLock;
 
 use lfvoid::autograd::Gradients;
-use lfvoid::nn::{clip_grad_norm, init, Adam, AdamConfig, LrSchedule, Optimizer, ParamStore, Sgd, SgdConfig, WeightSource};
+use lfvoid::nn::{
+    clip_grad_norm, init, Adam, AdamConfig, LrSchedule, Optimizer, ParamStore, Sgd, SgdConfig, WeightSource,
+};
 use lfvoid::{Gpu, Tensor};
 
 fn gpu() -> &'static Gpu {
@@ -35,11 +37,15 @@ fn adam_and_adamw_match_pytorch() {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/optim/adam.json")).unwrap();
     let fixture: serde_json::Value = serde_json::from_str(&text).unwrap();
     let dims: Vec<usize> = fixture["shape"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect();
-    for (name, config) in [("adam", AdamConfig { weight_decay: 0.1, ..AdamConfig::adam(1e-2) }), ("adamw", AdamConfig::adamw(1e-2, 0.1))] {
+    for (name, config) in
+        [("adam", AdamConfig { weight_decay: 0.1, ..AdamConfig::adam(1e-2) }), ("adamw", AdamConfig::adamw(1e-2, 0.1))]
+    {
         let case = &fixture[name];
         let (store, param) = store_with(&floats(&fixture["initial"]), &dims);
         let mut optimizer = Adam::new(config);
-        for (step, (grad, want)) in case["grads"].as_array().unwrap().iter().zip(case["after_steps"].as_array().unwrap()).enumerate() {
+        for (step, (grad, want)) in
+            case["grads"].as_array().unwrap().iter().zip(case["after_steps"].as_array().unwrap()).enumerate()
+        {
             optimizer.step(&store, &grads_for(&param, &floats(grad))).unwrap();
             let got = param.to_vec_f32().unwrap();
             // Same f32 formula as PyTorch's single-tensor step; only sqrt and division may round
@@ -71,7 +77,9 @@ fn schedules() {
     assert_eq!([0, 2, 4, 9].map(|s| linear.at(s)), [1.0, 0.5, 0.0, 0.0]);
     let cosine = LrSchedule::WarmupCosine { peak: 1.0, floor: 0.1, warmup: 2, total: 12 };
     assert_eq!([cosine.at(0), cosine.at(1)], [0.5, 1.0], "linear warm-up");
-    assert!((cosine.at(2) - 1.0).abs() < 1e-6 && (cosine.at(7) - 0.55).abs() < 1e-6 && (cosine.at(12) - 0.1).abs() < 1e-6);
+    assert!(
+        (cosine.at(2) - 1.0).abs() < 1e-6 && (cosine.at(7) - 0.55).abs() < 1e-6 && (cosine.at(12) - 0.1).abs() < 1e-6
+    );
     assert!((cosine.at(100) - 0.1).abs() < 1e-6, "floor after the end");
 }
 

@@ -4,7 +4,9 @@
 use std::sync::OnceLock;
 
 use lfvoid::nn::init::{self, Init};
-use lfvoid::nn::{load_checkpoint, save_checkpoint, Adam, AdamConfig, FileDType, Linear, Optimizer, ParamStore, Weights};
+use lfvoid::nn::{
+    load_checkpoint, save_checkpoint, Adam, AdamConfig, FileDType, Linear, Optimizer, ParamStore, Weights,
+};
 use lfvoid::ops::Activation;
 use lfvoid::{Error, Gpu, Tensor};
 
@@ -36,7 +38,9 @@ fn init_is_seeded_and_orthogonal() {
     let a = Init::Orthogonal { gain: 2.0 }.values(&[4, 9], 3, 7);
     assert_eq!(a, Init::Orthogonal { gain: 2.0 }.values(&[4, 9], 3, 7), "same seed, same values");
     assert_ne!(a, Init::Orthogonal { gain: 2.0 }.values(&[4, 9], 4, 7));
-    let gram = |w: &[f32], cols: usize, i: usize, j: usize| (0..cols).map(|c| w[i * cols + c] as f64 * w[j * cols + c] as f64).sum::<f64>();
+    let gram = |w: &[f32], cols: usize, i: usize, j: usize| {
+        (0..cols).map(|c| w[i * cols + c] as f64 * w[j * cols + c] as f64).sum::<f64>()
+    };
     for i in 0..4 {
         for j in 0..4 {
             let want = if i == j { 4.0 } else { 0.0 };
@@ -117,5 +121,8 @@ fn training_resumes_exactly() {
     assert_eq!(optimizer.steps(), 2);
     train_step(&layers, &resumed, &mut optimizer, 2);
     assert_eq!(values(&resumed), values(&straight), "bit-identical after resuming");
-    assert!(matches!(load_checkpoint(&path, &resumed, None), Err(Error::CheckpointKeys { .. })), "optimizer keys without an optimizer are unknown");
+    assert!(
+        matches!(load_checkpoint(&path, &resumed, None), Err(Error::CheckpointKeys { .. })),
+        "optimizer keys without an optimizer are unknown"
+    );
 }

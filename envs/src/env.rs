@@ -31,10 +31,7 @@ pub struct EnvConfig {
 impl EnvConfig {
     /// The task with its default horizon.
     pub fn new(task: TaskKind) -> Self {
-        Self {
-            task,
-            horizon: task.default_horizon(),
-        }
+        Self { task, horizon: task.default_horizon() }
     }
 }
 
@@ -105,22 +102,12 @@ impl Env {
     pub fn new(config: EnvConfig, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let (mut world, table) = world::with_table();
-        let start = DVec3::new(
-            rng.random_range(-0.12..0.12),
-            rng.random_range(-0.2..0.2),
-            rng.random_range(0.12..0.22),
-        );
+        let start =
+            DVec3::new(rng.random_range(-0.12..0.12), rng.random_range(-0.2..0.2), rng.random_range(0.12..0.22));
         let arm = Arm::spawn(&mut world, config.task.tool(), start);
         let mut task = Task::spawn(config.task, &mut world, table, &mut rng);
         task.begin(&world, arm.tcp());
-        Self {
-            config,
-            seed,
-            world,
-            arm,
-            task,
-            steps: 0,
-        }
+        Self { config, seed, world, arm, task, steps: 0 }
     }
 
     /// Starts a new episode from `seed`.
@@ -133,8 +120,7 @@ impl Env {
     /// action is an error and leaves the env untouched; `env_index` only labels that error.
     pub fn step(&mut self, action: [f32; 3], env_index: usize) -> Result<Transition, EnvError> {
         let action = checked_action(env_index, action)?;
-        let delta =
-            DVec3::new(action[0].into(), action[1].into(), action[2].into()) * MAX_STEP_METRES;
+        let delta = DVec3::new(action[0].into(), action[1].into(), action[2].into()) * MAX_STEP_METRES;
         let start = self.arm.target;
         let goal = layout::clamp_to_workspace(start + delta, self.arm.tool());
         for s in 1..=SUBSTEPS {

@@ -31,44 +31,22 @@ pub fn run_episodes(
     policy: PolicyKind,
     mut observe: impl FnMut(&[Env], &[bool]) -> Result<(), EnvError>,
 ) -> Result<Vec<EpisodeMetrics>, EnvError> {
-    let mut envs: Vec<Env> = seeds
-        .par_iter()
-        .map(|&seed| Env::new(config, seed))
-        .collect();
-    let mut policies: Vec<Policy> = seeds
-        .iter()
-        .map(|&seed| Policy::new(policy, seed))
-        .collect();
+    let mut envs: Vec<Env> = seeds.par_iter().map(|&seed| Env::new(config, seed)).collect();
+    let mut policies: Vec<Policy> = seeds.iter().map(|&seed| Policy::new(policy, seed)).collect();
     let mut metrics: Vec<EpisodeMetrics> = seeds
         .iter()
-        .map(|&seed| EpisodeMetrics {
-            seed,
-            steps: 0,
-            episode_return: 0.0,
-            success: false,
-            markers_wiped: 0,
-        })
+        .map(|&seed| EpisodeMetrics { seed, steps: 0, episode_return: 0.0, success: false, markers_wiped: 0 })
         .collect();
     let mut running = vec![true; seeds.len()];
     observe(&envs, &running)?;
     while running.iter().any(|r| *r) {
-        let actions: Vec<[f32; 3]> = envs
-            .iter()
-            .zip(&mut policies)
-            .map(|(env, p)| p.act(env))
-            .collect();
+        let actions: Vec<[f32; 3]> = envs.iter().zip(&mut policies).map(|(env, p)| p.act(env)).collect();
         let outcomes: Vec<_> = envs
             .par_iter_mut()
             .zip(&actions)
             .zip(&running)
             .enumerate()
-            .map(|(i, ((env, action), &run))| {
-                if run {
-                    env.step(*action, i).map(Some)
-                } else {
-                    Ok(None)
-                }
-            })
+            .map(|(i, ((env, action), &run))| if run { env.step(*action, i).map(Some) } else { Ok(None) })
             .collect::<Result<_, _>>()?;
         for ((outcome, m), run) in outcomes.into_iter().zip(&mut metrics).zip(&mut running) {
             let Some(t) = outcome else { continue };

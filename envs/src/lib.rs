@@ -31,9 +31,7 @@ pub mod task;
 mod vec_env;
 mod world;
 
-pub use env::{
-    checked_action, Env, EnvConfig, EnvState, StepInfo, Transition, MAX_STEP_METRES, SUBSTEPS,
-};
+pub use env::{checked_action, Env, EnvConfig, EnvState, StepInfo, Transition, MAX_STEP_METRES, SUBSTEPS};
 pub use episodes::{run_episodes, EpisodeMetrics};
 pub use error::EnvError;
 pub use task::{RewardTerms, TaskKind};

@@ -36,12 +36,7 @@ pub struct Part {
 impl Part {
     /// A part from its fields.
     pub fn new(shape: Shape, pose: Mat4, size: Vec3, colour: [f32; 3]) -> Self {
-        Self {
-            shape,
-            pose,
-            size,
-            colour,
-        }
+        Self { shape, pose, size, colour }
     }
 }
 

@@ -48,20 +48,11 @@ pub fn next_episode_seed(seed: u64) -> u64 {
 impl VecEnv {
     /// `num_envs` envs of `config`. With a renderer, observations are its frames; without, they
     /// are empty ([N, 3, 0, 0]), for physics-only use.
-    pub fn new(
-        config: EnvConfig,
-        num_envs: usize,
-        renderer: Option<Renderer>,
-    ) -> Result<Self, EnvError> {
+    pub fn new(config: EnvConfig, num_envs: usize, renderer: Option<Renderer>) -> Result<Self, EnvError> {
         if num_envs == 0 {
             return Err(EnvError::NoEnvs);
         }
-        Ok(Self {
-            config,
-            envs: Vec::new(),
-            seeds: vec![0; num_envs],
-            renderer,
-        })
+        Ok(Self { config, envs: Vec::new(), seeds: vec![0; num_envs], renderer })
     }
 
     /// Number of envs.
@@ -78,10 +69,7 @@ impl VecEnv {
     pub fn reset(&mut self, seeds: &[u64]) -> Result<Frames, EnvError> {
         self.check_len("seeds", seeds.len())?;
         let config = self.config;
-        self.envs = seeds
-            .par_iter()
-            .map(|&seed| Env::new(config, seed))
-            .collect();
+        self.envs = seeds.par_iter().map(|&seed| Env::new(config, seed)).collect();
         self.seeds = seeds.to_vec();
         let scenes: Vec<Scene> = self.envs.iter().map(|e| e.scene(false)).collect();
         self.observe(&scenes)
@@ -95,11 +83,8 @@ impl VecEnv {
         if self.envs.is_empty() {
             return Err(EnvError::NotReset);
         }
-        let actions: Vec<[f32; 3]> = actions
-            .iter()
-            .enumerate()
-            .map(|(i, a)| checked_action(i, *a))
-            .collect::<Result<_, _>>()?;
+        let actions: Vec<[f32; 3]> =
+            actions.iter().enumerate().map(|(i, a)| checked_action(i, *a)).collect::<Result<_, _>>()?;
         let transitions = self
             .envs
             .par_iter_mut()
@@ -121,13 +106,9 @@ impl VecEnv {
             self.seeds[i] = next_episode_seed(self.seeds[i]);
         }
         let seeds = &self.seeds;
-        self.envs
-            .par_iter_mut()
-            .enumerate()
-            .filter(|(i, _)| ended.contains(i))
-            .for_each(|(i, env)| {
-                *env = Env::new(config, seeds[i]);
-            });
+        self.envs.par_iter_mut().enumerate().filter(|(i, _)| ended.contains(i)).for_each(|(i, env)| {
+            *env = Env::new(config, seeds[i]);
+        });
 
         let mut scenes: Vec<Scene> = self.envs.iter().map(|e| e.scene(false)).collect();
         scenes.extend(final_scenes);
@@ -161,11 +142,7 @@ impl VecEnv {
         if got == expected {
             Ok(())
         } else {
-            Err(EnvError::BatchSize {
-                what,
-                expected,
-                got,
-            })
+            Err(EnvError::BatchSize { what, expected, got })
         }
     }
 }

@@ -27,39 +27,22 @@ pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
         },
         ..Default::default()
     };
-    let body = world
-        .bodies
-        .insert(RigidBodyBuilder::fixed().translation(Vector::new(
-            0.0,
-            0.0,
-            -(TABLE_THICKNESS as f32) / 2.0,
-        )));
-    let collider = ColliderBuilder::cuboid(
-        TABLE_HALF[0] as f32,
-        TABLE_HALF[1] as f32,
-        TABLE_THICKNESS as f32 / 2.0,
-    )
-    .friction(TABLE_FRICTION)
-    .build();
-    let table = world
-        .colliders
-        .insert_with_parent(collider, body, &mut world.bodies);
+    let body = world.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(
+        0.0,
+        0.0,
+        -(TABLE_THICKNESS as f32) / 2.0,
+    )));
+    let collider = ColliderBuilder::cuboid(TABLE_HALF[0] as f32, TABLE_HALF[1] as f32, TABLE_THICKNESS as f32 / 2.0)
+        .friction(TABLE_FRICTION)
+        .build();
+    let table = world.colliders.insert_with_parent(collider, body, &mut world.bodies);
     (world, table)
 }
 
 /// Draws the table top (the floor is the renderer's background).
 pub fn draw_table(scene: &mut Scene) {
-    let size = Vec3::new(
-        2.0 * TABLE_HALF[0] as f32,
-        2.0 * TABLE_HALF[1] as f32,
-        TABLE_THICKNESS as f32,
-    );
-    scene.push(Part::new(
-        Shape::Box,
-        Mat4::from_translation(Vec3::new(0.0, 0.0, -size.z / 2.0)),
-        size,
-        TABLE_WHITE,
-    ));
+    let size = Vec3::new(2.0 * TABLE_HALF[0] as f32, 2.0 * TABLE_HALF[1] as f32, TABLE_THICKNESS as f32);
+    scene.push(Part::new(Shape::Box, Mat4::from_translation(Vec3::new(0.0, 0.0, -size.z / 2.0)), size, TABLE_WHITE));
 }
 
 /// How deep colliders `a` and `b` interpenetrate at their current poses, in metres, when their

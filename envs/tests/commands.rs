@@ -4,9 +4,7 @@ mod common;
 
 use common::scratch_dir;
 use lfvoid_envs::gpu::headless_device;
-use lfvoid_envs::output::{
-    collect, render_image, rollout, CollectRequest, RenderRequest, RolloutRequest,
-};
+use lfvoid_envs::output::{collect, render_image, rollout, CollectRequest, RenderRequest, RolloutRequest};
 use lfvoid_envs::policy::PolicyKind;
 use lfvoid_envs::TaskKind;
 
@@ -24,28 +22,11 @@ fn render_writes_a_png_of_the_requested_size_for_every_task() {
     for task in TaskKind::ALL {
         for goal in [false, true] {
             let out = dir.join(format!("{task}-{goal}.png"));
-            render_image(
-                &RenderRequest {
-                    task,
-                    seed: 1,
-                    size: 48,
-                    goal,
-                    out: out.clone(),
-                },
-                &device,
-                &queue,
-            )
-            .unwrap();
+            render_image(&RenderRequest { task, seed: 1, size: 48, goal, out: out.clone() }, &device, &queue).unwrap();
             assert_eq!(png_size(&out), (48, 48));
         }
     }
-    let too_big = RenderRequest {
-        task: TaskKind::Push,
-        seed: 0,
-        size: 1 << 20,
-        goal: false,
-        out: dir.join("x.png"),
-    };
+    let too_big = RenderRequest { task: TaskKind::Push, seed: 0, size: 1 << 20, goal: false, out: dir.join("x.png") };
     assert!(render_image(&too_big, &device, &queue).is_err());
     assert!(!dir.join("x.png").exists());
 }
@@ -54,47 +35,25 @@ fn render_writes_a_png_of_the_requested_size_for_every_task() {
 fn collect_writes_an_image_and_a_state_per_index_and_resumes() {
     let (device, queue) = headless_device().unwrap();
     let dir = scratch_dir("collect");
-    let request = CollectRequest {
-        task: TaskKind::Wipe,
-        count: 3,
-        size: 32,
-        out: dir.clone(),
-        first_seed: 10,
-    };
+    let request = CollectRequest { task: TaskKind::Wipe, count: 3, size: 32, out: dir.clone(), first_seed: 10 };
     let first = collect(&request, &device, &queue).unwrap();
     assert_eq!((first.written, first.kept), (3, 0));
     let state: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("wipe_00001.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("wipe_00001.json")).unwrap()).unwrap();
     assert_eq!(state["image"], "wipe_00001.png");
     assert_eq!(state["state"]["seed"], 11);
-    assert_eq!(
-        state["state"]["objects"]["markers"]
-            .as_array()
-            .unwrap()
-            .len(),
-        100
-    );
+    assert_eq!(state["state"]["objects"]["markers"].as_array().unwrap().len(), 100);
     let kept_png = std::fs::read(dir.join("wipe_00000.png")).unwrap();
 
     std::fs::remove_file(dir.join("wipe_00002.png")).unwrap();
-    let again = collect(
-        &CollectRequest {
-            count: 4,
-            ..request
-        },
-        &device,
-        &queue,
-    )
-    .unwrap();
+    let again = collect(&CollectRequest { count: 4, ..request }, &device, &queue).unwrap();
     assert_eq!((again.written, again.kept), (2, 2));
     assert_eq!(std::fs::read(dir.join("wipe_00000.png")).unwrap(), kept_png);
     for i in 0..4 {
         assert_eq!(png_size(&dir.join(format!("wipe_{i:05}.png"))), (32, 32));
     }
-    let leftovers = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter(|e| e.as_ref().unwrap().path().extension() == Some("tmp".as_ref()));
+    let leftovers =
+        std::fs::read_dir(&dir).unwrap().filter(|e| e.as_ref().unwrap().path().extension() == Some("tmp".as_ref()));
     assert_eq!(leftovers.count(), 0);
 }
 

@@ -11,12 +11,7 @@ const STEPS: usize = 30;
 const SIZE: u32 = 32;
 
 /// Runs `seeds` side by side with scripted actions; returns every step's frames and rewards.
-fn run(
-    task: TaskKind,
-    seeds: &[u64],
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-) -> (Vec<Vec<u8>>, Vec<Vec<f32>>) {
+fn run(task: TaskKind, seeds: &[u64], device: &wgpu::Device, queue: &wgpu::Queue) -> (Vec<Vec<u8>>, Vec<Vec<f32>>) {
     let renderer = Renderer::new(device, queue, SIZE).unwrap();
     let mut envs = VecEnv::new(EnvConfig::new(task), seeds.len(), Some(renderer)).unwrap();
     let mut frames = vec![envs.reset(seeds).unwrap().pixels];
@@ -43,29 +38,20 @@ fn same_seed_gives_identical_frames_and_rewards() {
         let alone = run(task, &[5], &device, &queue);
         let column: Vec<f32> = first.1.iter().map(|r| r[2]).collect();
         let alone_rewards: Vec<f32> = alone.1.iter().map(|r| r[0]).collect();
-        assert_eq!(
-            column, alone_rewards,
-            "{task}: a batched env differs from the same env alone"
-        );
+        assert_eq!(column, alone_rewards, "{task}: a batched env differs from the same env alone");
         // Frames of a batched env match the env alone except where two surfaces interpenetrate
         // (the pad pressed into the table): the rasteriser resolves those depth ties differently
         // at another viewport offset. Allow at most 1% of the pixels to differ.
         let frame = (3 * SIZE * SIZE) as usize;
         for (k, (batch, single)) in first.0.iter().zip(&alone.0).enumerate() {
-            let differing = (0..frame)
-                .filter(|&p| batch[2 * frame + p] != single[p])
-                .count();
+            let differing = (0..frame).filter(|&p| batch[2 * frame + p] != single[p]).count();
             assert!(
                 differing * 100 <= frame,
                 "{task} step {k}: {differing} of {frame} values differ from the env alone"
             );
         }
         // Different seeds really give different episodes (the comparison above can fail).
-        assert_ne!(
-            first.1.iter().map(|r| r[0]).collect::<Vec<_>>(),
-            column,
-            "{task}: seeds 3 and 5 look alike"
-        );
+        assert_ne!(first.1.iter().map(|r| r[0]).collect::<Vec<_>>(), column, "{task}: seeds 3 and 5 look alike");
     }
 }
 

@@ -9,9 +9,7 @@ fn a_cube_pushed_off_the_table_ends_the_episode() {
     let mut env = Env::new(EnvConfig::new(TaskKind::Push), 0);
     let mut ended = None;
     for step in 0..200 {
-        let Task::Push(push) = env.task() else {
-            unreachable!()
-        };
+        let Task::Push(push) = env.task() else { unreachable!() };
         // Stand behind the cube (towards the robot), low, and keep pushing it to the front edge.
         let cube = push.cube_position(env.world());
         let tcp = env.arm().tcp();
@@ -33,8 +31,5 @@ fn a_cube_pushed_off_the_table_ends_the_episode() {
         }
     }
     let (_, terminated, success) = ended.expect("episode never ended");
-    assert!(
-        terminated && !success,
-        "expected a failed termination, got {ended:?}"
-    );
+    assert!(terminated && !success, "expected a failed termination, got {ended:?}");
 }

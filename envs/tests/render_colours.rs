@@ -44,37 +44,21 @@ fn push_cube_is_red_dot_green_table_white_and_goal_puts_the_cube_on_the_dot() {
     let mut checked = 0;
     for seed in 0..8 {
         let env = Env::new(EnvConfig::new(TaskKind::Push), seed);
-        let Task::Push(push) = env.task() else {
-            unreachable!()
-        };
+        let Task::Push(push) = env.task() else { unreachable!() };
         let cube = push.cube_position(env.world());
         let goal = push.goal.extend(0.0);
         // Skip starts where the hand hangs between the camera and the cube or the dot.
         let tcp = env.arm().tcp();
-        if tcp.truncate().distance(cube.truncate()) < 0.12
-            || tcp.truncate().distance(push.goal) < 0.12
-        {
+        if tcp.truncate().distance(cube.truncate()) < 0.12 || tcp.truncate().distance(push.goal) < 0.12 {
             continue;
         }
         checked += 1;
         let frame = render(&mut renderer, &env, false);
         let top = cube + DVec3::new(0.0, 0.0, f64::from(CUBE_HALF));
-        assert!(
-            is_red(pixel_at(&frame, top)),
-            "seed {seed}: cube top is {:?}",
-            pixel_at(&frame, top)
-        );
-        assert!(
-            is_green(pixel_at(&frame, goal)),
-            "seed {seed}: dot is {:?}",
-            pixel_at(&frame, goal)
-        );
+        assert!(is_red(pixel_at(&frame, top)), "seed {seed}: cube top is {:?}", pixel_at(&frame, top));
+        assert!(is_green(pixel_at(&frame, goal)), "seed {seed}: dot is {:?}", pixel_at(&frame, goal));
         let bare = DVec3::new(0.2, if cube.y > 0.0 { -0.33 } else { 0.33 }, 0.0);
-        assert!(
-            is_white(pixel_at(&frame, bare)),
-            "seed {seed}: table is {:?}",
-            pixel_at(&frame, bare)
-        );
+        assert!(is_white(pixel_at(&frame, bare)), "seed {seed}: table is {:?}", pixel_at(&frame, bare));
         let solved = render(&mut renderer, &env, true);
         let on_dot = goal + DVec3::new(0.0, 0.0, 2.0 * f64::from(CUBE_HALF));
         assert!(
@@ -87,10 +71,7 @@ fn push_cube_is_red_dot_green_table_white_and_goal_puts_the_cube_on_the_dot() {
             "seed {seed}: cube still drawn where it was"
         );
     }
-    assert!(
-        checked >= 3,
-        "only {checked} seeds had an unobstructed view"
-    );
+    assert!(checked >= 3, "only {checked} seeds had an unobstructed view");
 }
 
 #[test]
@@ -98,15 +79,10 @@ fn led_light_is_red_and_turns_green_when_the_button_is_pressed() {
     let (device, queue) = headless_device().unwrap();
     let mut renderer = Renderer::new(&device, &queue, SIZE).unwrap();
     let mut env = Env::new(EnvConfig::new(TaskKind::Led), 3);
-    let Task::Led(led) = env.task() else {
-        unreachable!()
-    };
+    let Task::Led(led) = env.task() else { unreachable!() };
     let light = led.light + DVec3::new(0.0, 0.0, 0.05);
     assert!(is_red(pixel_at(&render(&mut renderer, &env, false), light)));
-    assert!(
-        is_green(pixel_at(&render(&mut renderer, &env, true), light)),
-        "goal render keeps the light red"
-    );
+    assert!(is_green(pixel_at(&render(&mut renderer, &env, true), light)), "goal render keeps the light red");
     let mut solved = false;
     for _ in 0..env.config().horizon {
         let t = env.step(scripted_action(&env), 0).unwrap();
@@ -117,11 +93,7 @@ fn led_light_is_red_and_turns_green_when_the_button_is_pressed() {
     }
     assert!(solved, "scripted policy did not press the button");
     let after = render(&mut renderer, &env, false);
-    assert!(
-        is_green(pixel_at(&after, light)),
-        "light is {:?} after success",
-        pixel_at(&after, light)
-    );
+    assert!(is_green(pixel_at(&after, light)), "light is {:?} after success", pixel_at(&after, light));
 }
 
 #[test]
@@ -129,49 +101,29 @@ fn wipe_markers_are_dark_and_gone_in_the_goal_render() {
     let (device, queue) = headless_device().unwrap();
     let mut renderer = Renderer::new(&device, &queue, SIZE).unwrap();
     let env = Env::new(EnvConfig::new(TaskKind::Wipe), 1);
-    let Task::Wipe(wipe) = env.task() else {
-        unreachable!()
-    };
+    let Task::Wipe(wipe) = env.task() else { unreachable!() };
     let now = render(&mut renderer, &env, false);
     let goal = render(&mut renderer, &env, true);
-    let at = |f: &Frames| {
-        wipe.markers
-            .iter()
-            .map(|m| pixel_at(f, m.extend(0.0)))
-            .collect::<Vec<_>>()
-    };
+    let at = |f: &Frames| wipe.markers.iter().map(|m| pixel_at(f, m.extend(0.0))).collect::<Vec<_>>();
     let dark = at(&now).into_iter().filter(|p| is_dark(*p)).count();
     let white = at(&goal).into_iter().filter(|p| is_white(*p)).count();
     // The arm starts at least 12 cm above the table and may hide a few markers from the camera.
     assert!(dark >= 90, "only {dark} of 100 marker centres render dark");
-    assert!(
-        white >= 90,
-        "only {white} of 100 marker centres render as bare table in the goal image"
-    );
+    assert!(white >= 90, "only {white} of 100 marker centres render as bare table in the goal image");
 }
 
 #[test]
 fn frames_are_laid_out_frame_channel_row_column() {
     let (device, queue) = headless_device().unwrap();
     let mut renderer = Renderer::new(&device, &queue, SIZE).unwrap();
-    let scenes: Vec<_> = (0..70)
-        .map(|s| Env::new(EnvConfig::new(TaskKind::Push), s).scene(false))
-        .collect();
+    let scenes: Vec<_> = (0..70).map(|s| Env::new(EnvConfig::new(TaskKind::Push), s).scene(false)).collect();
     // 70 scenes take two passes of at most 64 tiles; each frame must equal the scene rendered alone
     // up to the few pixels where surfaces intersect (see the determinism test).
     let batch = renderer.render(&scenes).unwrap();
     assert_eq!(batch.shape, [70, 3, SIZE as usize, SIZE as usize]);
     for i in [0, 1, 63, 64, 69] {
         let alone = renderer.render(&scenes[i..=i]).unwrap();
-        let differing = batch
-            .frame(i)
-            .iter()
-            .zip(alone.frame(0))
-            .filter(|(a, b)| a != b)
-            .count();
-        assert!(
-            differing * 100 <= alone.frame_len(),
-            "frame {i}: {differing} values differ"
-        );
+        let differing = batch.frame(i).iter().zip(alone.frame(0)).filter(|(a, b)| a != b).count();
+        assert!(differing * 100 <= alone.frame_len(), "frame {i}: {differing} values differ");
     }
 }

@@ -10,13 +10,7 @@ const REQUIRED: f64 = 0.9;
 
 fn success_rate(task: TaskKind) -> f64 {
     let seeds: Vec<u64> = (0..SEEDS).collect();
-    let metrics = run_episodes(
-        EnvConfig::new(task),
-        &seeds,
-        PolicyKind::Scripted,
-        |_, _| Ok(()),
-    )
-    .unwrap();
+    let metrics = run_episodes(EnvConfig::new(task), &seeds, PolicyKind::Scripted, |_, _| Ok(())).unwrap();
     for m in &metrics {
         eprintln!(
             "{task} seed {}: success {} in {} steps, wiped {}, return {:.1}",

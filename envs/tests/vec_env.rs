@@ -9,10 +9,7 @@ use lfvoid_envs::{next_episode_seed, Env, EnvConfig, TaskKind, VecEnv};
 #[test]
 fn ended_episodes_reset_at_once_and_keep_their_final_observation() {
     let (device, queue) = headless_device().unwrap();
-    let config = EnvConfig {
-        task: TaskKind::Led,
-        horizon: 20,
-    };
+    let config = EnvConfig { task: TaskKind::Led, horizon: 20 };
     let renderer = Renderer::new(&device, &queue, 24).unwrap();
     let mut envs = VecEnv::new(config, 2, Some(renderer)).unwrap();
     let obs = envs.reset(&[8, 9]).unwrap();
@@ -23,36 +20,19 @@ fn ended_episodes_reset_at_once_and_keep_their_final_observation() {
         let actions = [scripted_action(&envs.envs()[0]), [0.0; 3]];
         let out = envs.step(&actions).unwrap();
         for (i, first_end) in ended.iter_mut().enumerate() {
-            assert_eq!(
-                out.final_observations[i].is_some(),
-                out.terminated[i] || out.truncated[i]
-            );
+            assert_eq!(out.final_observations[i].is_some(), out.terminated[i] || out.truncated[i]);
             if out.terminated[i] || out.truncated[i] {
                 first_end.get_or_insert((step, out.terminated[i], out.info[i].success));
-                assert_eq!(
-                    envs.envs()[i].state().episode_steps,
-                    0,
-                    "env {i} was not reset"
-                );
-                assert_eq!(
-                    out.final_observations[i].as_ref().unwrap().len(),
-                    3 * 24 * 24
-                );
+                assert_eq!(envs.envs()[i].state().episode_steps, 0, "env {i} was not reset");
+                assert_eq!(out.final_observations[i].as_ref().unwrap().len(), 3 * 24 * 24);
             }
         }
     }
     let (step0, terminated0, success0) = ended[0].expect("env 0 never ended");
-    assert!(
-        step0 < 20 && terminated0 && success0,
-        "env 0: {:?}",
-        ended[0]
-    );
+    assert!(step0 < 20 && terminated0 && success0, "env 0: {:?}", ended[0]);
     assert_eq!(ended[1], Some((20, false, false)));
     // Env 1 restarted from the next seed of its sequence.
     assert_eq!(envs.envs()[1].state().seed, next_episode_seed(9));
     let fresh = Env::new(config, next_episode_seed(9));
-    assert_eq!(
-        serde_json::to_value(envs.envs()[1].state()).unwrap(),
-        serde_json::to_value(fresh.state()).unwrap()
-    );
+    assert_eq!(serde_json::to_value(envs.envs()[1].state()).unwrap(), serde_json::to_value(fresh.state()).unwrap());
 }

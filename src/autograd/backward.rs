@@ -74,7 +74,9 @@ fn run(root: &Arc<Node>, seed: Tensor) -> Result<Gradients> {
             State::Freed(op) => {
                 *node.lock() = State::Freed(op);
                 return Err(Error::Autograd {
-                    why: format!("the graph through `{op}` was already consumed by a backward pass; run the forward again"),
+                    why: format!(
+                        "the graph through `{op}` was already consumed by a backward pass; run the forward again"
+                    ),
                 });
             }
             State::Op(recorded) => recorded,
@@ -83,7 +85,8 @@ fn run(root: &Arc<Node>, seed: Tensor) -> Result<Gradients> {
         let Some(grad) = grads.remove(&node.id) else { continue };
         let inputs: Vec<Tensor> = recorded.inputs.iter().map(Tensor::detach).collect();
         let needs: Vec<bool> = recorded.inputs.iter().map(Tensor::tracks_grad).collect();
-        let input_grads = (recorded.rule)(Saved { grad: &grad, inputs: &inputs, output: &recorded.output, needs: &needs })?;
+        let input_grads =
+            (recorded.rule)(Saved { grad: &grad, inputs: &inputs, output: &recorded.output, needs: &needs })?;
         for ((input, needed), input_grad) in recorded.inputs.iter().zip(needs).zip(input_grads) {
             let (Some(id), true, Some(input_grad)) = (input.id(), needed, input_grad) else { continue };
             let input_grad = sum_to_shape(&input_grad, input.shape())?;

@@ -72,7 +72,12 @@ pub(crate) fn is_tracking(inputs: &[&Tensor]) -> bool {
 
 /// Runs `forward` with recording off (ops it calls inside stay untracked) and, when grad mode is
 /// on and an input tracks gradients, makes the result remember `op`, its inputs and `rule`.
-pub(crate) fn record<R>(op: &'static str, inputs: &[&Tensor], forward: impl FnOnce() -> Result<Tensor>, rule: R) -> Result<Tensor>
+pub(crate) fn record<R>(
+    op: &'static str,
+    inputs: &[&Tensor],
+    forward: impl FnOnce() -> Result<Tensor>,
+    rule: R,
+) -> Result<Tensor>
 where
     R: FnOnce(Saved<'_>) -> Result<InputGrads> + Send + 'static,
 {

@@ -73,67 +73,17 @@ pub enum EnvCommand {
 /// Runs an `env` subcommand on the given device.
 pub fn run(command: EnvCommand, device: &wgpu::Device, queue: &wgpu::Queue) -> anyhow::Result<()> {
     match command {
-        EnvCommand::Render {
-            task,
-            seed,
-            size,
-            goal,
-            out,
-        } => {
-            output::render_image(
-                &RenderRequest {
-                    task,
-                    seed,
-                    size,
-                    goal,
-                    out: out.clone(),
-                },
-                device,
-                queue,
-            )?;
+        EnvCommand::Render { task, seed, size, goal, out } => {
+            output::render_image(&RenderRequest { task, seed, size, goal, out: out.clone() }, device, queue)?;
             println!("wrote {}", out.display());
         }
-        EnvCommand::Collect {
-            task,
-            count,
-            size,
-            first_seed,
-            out,
-        } => {
-            let summary = output::collect(
-                &CollectRequest {
-                    task,
-                    count,
-                    size,
-                    out: out.clone(),
-                    first_seed,
-                },
-                device,
-                queue,
-            )?;
-            println!(
-                "{}: {} written, {} kept",
-                out.display(),
-                summary.written,
-                summary.kept
-            );
+        EnvCommand::Collect { task, count, size, first_seed, out } => {
+            let summary =
+                output::collect(&CollectRequest { task, count, size, out: out.clone(), first_seed }, device, queue)?;
+            println!("{}: {} written, {} kept", out.display(), summary.written, summary.kept);
         }
-        EnvCommand::Rollout {
-            task,
-            policy,
-            episodes,
-            size,
-            first_seed,
-            out,
-        } => {
-            let request = RolloutRequest {
-                task,
-                policy,
-                episodes,
-                out: out.clone(),
-                size,
-                first_seed,
-            };
+        EnvCommand::Rollout { task, policy, episodes, size, first_seed, out } => {
+            let request = RolloutRequest { task, policy, episodes, out: out.clone(), size, first_seed };
             let summary = output::rollout(&request, device, queue)?;
             println!(
                 "{}: success rate {:.2}, mean return {:.1}, mean markers wiped {:.1}",

@@ -82,10 +82,13 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let loading = ProgressBar::new(0).with_style(ProgressStyle::with_template("loading {bytes}").context("progress style")?);
-    let steps = ProgressBar::new(options.steps as u64)
-        .with_style(ProgressStyle::with_template("sampling {bar:30} {pos}/{len} steps {elapsed}").context("progress style")?);
-    let report = generate(&gpu, &options, &loading, &steps).with_context(|| format!("generating from {}", options.model.display()))?;
+    let loading =
+        ProgressBar::new(0).with_style(ProgressStyle::with_template("loading {bytes}").context("progress style")?);
+    let steps = ProgressBar::new(options.steps as u64).with_style(
+        ProgressStyle::with_template("sampling {bar:30} {pos}/{len} steps {elapsed}").context("progress style")?,
+    );
+    let report = generate(&gpu, &options, &loading, &steps)
+        .with_context(|| format!("generating from {}", options.model.display()))?;
     loading.finish_and_clear();
     steps.finish();
     for (prompt, truncation) in &report.truncated {
@@ -99,7 +102,8 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
 /// Runs `lfvoid tokenize`.
 pub fn run_tokenize(args: TokenizeArgs) -> Result<()> {
     let TokenizeArgs { model, prompt } = args;
-    let tokens = tokenize(&model, &prompt).with_context(|| format!("tokenizing with {}", model.join("tokenizer").display()))?;
+    let tokens =
+        tokenize(&model, &prompt).with_context(|| format!("tokenizing with {}", model.join("tokenizer").display()))?;
     if let Some(truncation) = tokens.truncation {
         eprintln!("warning: {truncation}");
     }

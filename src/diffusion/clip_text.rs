@@ -82,7 +82,13 @@ impl ClipTextModel {
             .map(|i| ClipEncoderLayer::new(&mut w.at(format!("encoder.layers.{i}")), cfg))
             .collect::<Result<Vec<_>>>()?;
         let final_layer_norm = LayerNorm::load(&mut w.at("final_layer_norm"), d, cfg.layer_norm_eps)?;
-        Ok(Self { token_embedding, position_embedding, layers, final_layer_norm, max_positions: cfg.max_position_embeddings })
+        Ok(Self {
+            token_embedding,
+            position_embedding,
+            layers,
+            final_layer_norm,
+            max_positions: cfg.max_position_embeddings,
+        })
     }
 
     /// ids (u32) [N, L] with L ≤ the position table's length -> last hidden states [N, L, D].

@@ -66,10 +66,7 @@ impl DdimScheduler {
         let betas: Vec<f32> = match &config.betas {
             BetaSchedule::Linear { start, end } => linspace_f32(*start as f32, *end as f32, steps),
             BetaSchedule::ScaledLinear { start, end } => {
-                linspace_f32(start.sqrt() as f32, end.sqrt() as f32, steps)
-                    .into_iter()
-                    .map(|b| b * b)
-                    .collect()
+                linspace_f32(start.sqrt() as f32, end.sqrt() as f32, steps).into_iter().map(|b| b * b).collect()
             }
             BetaSchedule::Trained(betas) => betas.iter().map(|&b| b as f32).collect(),
         };
@@ -81,17 +78,8 @@ impl DdimScheduler {
                 product as f32
             })
             .collect();
-        let final_alpha_cumprod = if config.set_alpha_to_one {
-            1.0
-        } else {
-            alphas_cumprod[0]
-        };
-        Ok(Self {
-            config: config.clone(),
-            betas,
-            alphas_cumprod,
-            final_alpha_cumprod,
-        })
+        let final_alpha_cumprod = if config.set_alpha_to_one { 1.0 } else { alphas_cumprod[0] };
+        Ok(Self { config: config.clone(), betas, alphas_cumprod, final_alpha_cumprod })
     }
 
     /// The config this schedule was built from.
@@ -118,18 +106,13 @@ impl DdimScheduler {
         let timesteps: Vec<i64> = match self.config.timestep_spacing {
             TimestepSpacing::Leading => {
                 let ratio = (train / n) as i64;
-                (0..n as i64)
-                    .rev()
-                    .map(|k| k * ratio + self.config.steps_offset as i64)
-                    .collect()
+                (0..n as i64).rev().map(|k| k * ratio + self.config.steps_offset as i64).collect()
             }
             TimestepSpacing::Trailing => {
                 // numpy: round(arange(T, 0, -T/n)) - 1, arange's length being ceil(T / (T/n)).
                 let ratio = train as f64 / n as f64;
                 let len = (-(train as f64) / -ratio).ceil() as usize;
-                (0..len)
-                    .map(|k| (train as f64 - k as f64 * ratio).round_ties_even() as i64 - 1)
-                    .collect()
+                (0..len).map(|k| (train as f64 - k as f64 * ratio).round_ties_even() as i64 - 1).collect()
             }
             TimestepSpacing::Linspace => {
                 // numpy: round(linspace(0, T-1, n)) reversed, the last point exactly T-1.
@@ -137,13 +120,7 @@ impl DdimScheduler {
                 let step = if n > 1 { last / (n - 1) as f64 } else { 0.0 };
                 (0..n)
                     .rev()
-                    .map(|k| {
-                        if k + 1 == n && n > 1 {
-                            last
-                        } else {
-                            k as f64 * step
-                        }
-                    })
+                    .map(|k| if k + 1 == n && n > 1 { last } else { k as f64 * step })
                     .map(|t| t.round_ties_even() as i64)
                     .collect()
             }
@@ -151,16 +128,13 @@ impl DdimScheduler {
         timesteps
             .into_iter()
             .map(|t| {
-                usize::try_from(t)
-                    .ok()
-                    .filter(|&t| t < train)
-                    .ok_or_else(|| DiffusionError::Schedule {
-                        message: format!(
-                            "timestep {t} for {n} steps falls outside the {train} training steps; \
+                usize::try_from(t).ok().filter(|&t| t < train).ok_or_else(|| DiffusionError::Schedule {
+                    message: format!(
+                        "timestep {t} for {n} steps falls outside the {train} training steps; \
                          lower steps_offset ({}) or the step count",
-                            self.config.steps_offset
-                        ),
-                    })
+                        self.config.steps_offset
+                    ),
+                })
             })
             .collect()
     }
@@ -168,27 +142,17 @@ impl DdimScheduler {
     /// The coefficients of the step from `timestep` in an `num_inference_steps`-step run with
     /// noise weight `eta` (0 = deterministic DDIM, 1 = DDPM-like). As in diffusers, the previous
     /// timestep is `timestep − T div num_inference_steps` whatever the spacing.
-    pub fn coefficients(
-        &self,
-        timestep: usize,
-        num_inference_steps: usize,
-        eta: f32,
-    ) -> Result<StepCoefficients> {
+    pub fn coefficients(&self, timestep: usize, num_inference_steps: usize, eta: f32) -> Result<StepCoefficients> {
         let train = self.config.num_train_timesteps;
         self.check_steps(num_inference_steps)?;
         if timestep >= train {
             return Err(DiffusionError::Schedule {
-                message: format!(
-                    "timestep {timestep} is not a training step (0 ..= {})",
-                    train - 1
-                ),
+                message: format!("timestep {timestep} is not a training step (0 ..= {})", train - 1),
             });
         }
         if !(0.0..=1.0).contains(&eta) {
             return Err(DiffusionError::Schedule {
-                message: format!(
-                    "eta = {eta}; use a value in [0, 1] (0: deterministic DDIM, 1: DDPM-like)"
-                ),
+                message: format!("eta = {eta}; use a value in [0, 1] (0: deterministic DDIM, 1: DDPM-like)"),
             });
         }
         let prev_timestep = timestep as i64 - (train / num_inference_steps) as i64;
@@ -201,12 +165,11 @@ impl DdimScheduler {
         let variance = (beta_prev / beta_t) * (1.0 - alpha_t / alpha_prev);
         let noise_std = f64::from(eta) * variance.sqrt();
         let (sa, sb) = (alpha_t.sqrt(), beta_t.sqrt());
-        let (x0_from_sample, x0_from_output, eps_from_sample, eps_from_output) =
-            match self.config.prediction_type {
-                PredictionType::Epsilon => (1.0 / sa, -sb / sa, 0.0, 1.0),
-                PredictionType::VPrediction => (sa, -sb, sb, sa),
-                PredictionType::Sample => (0.0, 1.0, 1.0 / sb, -sa / sb),
-            };
+        let (x0_from_sample, x0_from_output, eps_from_sample, eps_from_output) = match self.config.prediction_type {
+            PredictionType::Epsilon => (1.0 / sa, -sb / sa, 0.0, 1.0),
+            PredictionType::VPrediction => (sa, -sb, sb, sa),
+            PredictionType::Sample => (0.0, 1.0, 1.0 / sb, -sa / sb),
+        };
         Ok(StepCoefficients {
             timestep,
             prev_timestep,
@@ -235,11 +198,7 @@ impl DdimScheduler {
             if found == len {
                 Ok(())
             } else {
-                Err(DiffusionError::StepLength {
-                    name,
-                    expected: len,
-                    found,
-                })
+                Err(DiffusionError::StepLength { name, expected: len, found })
             }
         };
         check("model_output", model_output.len())?;
@@ -278,9 +237,7 @@ impl DdimScheduler {
             Ok(())
         } else {
             Err(DiffusionError::Schedule {
-                message: format!(
-                    "{num_inference_steps} inference steps; use 1 ..= {train} (num_train_timesteps)"
-                ),
+                message: format!("{num_inference_steps} inference steps; use 1 ..= {train} (num_train_timesteps)"),
             })
         }
     }
@@ -295,12 +252,6 @@ fn linspace_f32(start: f32, end: f32, steps: usize) -> Vec<f32> {
     let step = (end - start) / (steps - 1) as f32;
     let halfway = steps / 2;
     (0..steps)
-        .map(|i| {
-            if i < halfway {
-                start + step * i as f32
-            } else {
-                end - step * (steps - 1 - i) as f32
-            }
-        })
+        .map(|i| if i < halfway { start + step * i as f32 } else { end - step * (steps - 1 - i) as f32 })
         .collect()
 }

@@ -253,9 +253,6 @@ pub type Result<T, E = DiffusionError> = std::result::Result<T, E>;
 impl DiffusionError {
     /// An [`DiffusionError::Io`] for `path`.
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io {
-            path: path.into(),
-            source,
-        }
+        Self::Io { path: path.into(), source }
     }
 }

@@ -61,7 +61,12 @@ pub struct GenerateReport {
 
 /// Loads the model, samples, decodes and writes `options.out` (and the latents when asked);
 /// `load_progress` counts weight bytes, `step_progress` sampling steps.
-pub fn generate(gpu: &Gpu, options: &GenerateOptions, load_progress: &ProgressBar, step_progress: &ProgressBar) -> RunResult<GenerateReport> {
+pub fn generate(
+    gpu: &Gpu,
+    options: &GenerateOptions,
+    load_progress: &ProgressBar,
+    step_progress: &ProgressBar,
+) -> RunResult<GenerateReport> {
     if options.batch == 0 {
         return Err(RunError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
     }
@@ -87,7 +92,14 @@ pub fn generate(gpu: &Gpu, options: &GenerateOptions, load_progress: &ProgressBa
                 path: path.clone(),
                 message: format!(
                     "shape {} does not fit --batch {} at {}×{} pixels: expected [1 or {}, {}, {}, {}]",
-                    latents.shape(), options.batch, options.width, options.height, shape[0], shape[1], shape[2], shape[3]
+                    latents.shape(),
+                    options.batch,
+                    options.width,
+                    options.height,
+                    shape[0],
+                    shape[1],
+                    shape[2],
+                    shape[3]
                 ),
             });
         }
@@ -97,7 +109,8 @@ pub fn generate(gpu: &Gpu, options: &GenerateOptions, load_progress: &ProgressBa
         write_latents(path, &sample.latents)?;
     }
     let images = RgbImage::from_decoded(&sd.decode(&sample.latents)?)?;
-    let image = RgbImage::grid(&images).ok_or(RunError::Request { what: "--batch", message: "no image was produced".into() })?;
+    let image = RgbImage::grid(&images)
+        .ok_or(RunError::Request { what: "--batch", message: "no image was produced".into() })?;
     let png = image.to_png().map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;
     write_atomically(&options.out, &png)?;
     Ok(GenerateReport { truncated: sample.truncated, peak_bytes: gpu.memory().peak_bytes, out: options.out.clone() })
@@ -105,14 +118,18 @@ pub fn generate(gpu: &Gpu, options: &GenerateOptions, load_progress: &ProgressBa
 
 /// Reads the tensor `latents` of a safetensors file onto `gpu` (any float dtype, as float32).
 pub fn read_init_latents(gpu: &Gpu, path: &Path) -> RunResult<Tensor> {
-    let tensors = read_float_tensors(path, |_| true).map_err(|e| RunError::InitLatents { path: path.to_path_buf(), message: e.to_string() })?;
+    let tensors = read_float_tensors(path, |_| true)
+        .map_err(|e| RunError::InitLatents { path: path.to_path_buf(), message: e.to_string() })?;
     let names: Vec<&String> = tensors.keys().collect();
     let latents = tensors.get(LATENTS_KEY).ok_or_else(|| RunError::InitLatents {
         path: path.to_path_buf(),
         message: format!("no tensor named `{LATENTS_KEY}` (found {names:?})"),
     })?;
     if latents.shape.len() != 4 {
-        return Err(RunError::InitLatents { path: path.to_path_buf(), message: format!("`{LATENTS_KEY}` has shape {:?}, not 4 axes", latents.shape) });
+        return Err(RunError::InitLatents {
+            path: path.to_path_buf(),
+            message: format!("`{LATENTS_KEY}` has shape {:?}, not 4 axes", latents.shape),
+        });
     }
     Ok(Tensor::from_f32(gpu, &latents.data, latents.shape.clone())?)
 }

@@ -19,7 +19,10 @@ impl RgbImage {
     pub fn from_decoded(images: &Tensor) -> Result<Vec<RgbImage>> {
         let d = images.dims();
         if d.len() != 4 || d[1] != 3 {
-            return Err(Error::InvalidArgument { op: "RGB image", why: format!("expected [B, 3, H, W], got {}", images.shape()) });
+            return Err(Error::InvalidArgument {
+                op: "RGB image",
+                why: format!("expected [B, 3, H, W], got {}", images.shape()),
+            });
         }
         let (b, h, w) = (d[0], d[2], d[3]);
         let data = images.to_vec_f32()?;

@@ -58,7 +58,16 @@ pub struct SampleRequest {
 
 impl Default for SampleRequest {
     fn default() -> Self {
-        Self { prompts: Vec::new(), negative_prompt: None, steps: 50, guidance: 7.5, eta: 0.0, seed: 0, size: (512, 512), init_latents: None }
+        Self {
+            prompts: Vec::new(),
+            negative_prompt: None,
+            steps: 50,
+            guidance: 7.5,
+            eta: 0.0,
+            seed: 0,
+            size: (512, 512),
+            init_latents: None,
+        }
     }
 }
 
@@ -101,7 +110,12 @@ impl StableDiffusion {
 
     /// Loads an original CompVis single-file `.safetensors` checkpoint, with the configs and
     /// tokenizer of the diffusers folder `config_dir` (its weight files are not read).
-    pub fn load_single_file(gpu: &Gpu, checkpoint: &Path, config_dir: &Path, progress: &ProgressBar) -> RunResult<Self> {
+    pub fn load_single_file(
+        gpu: &Gpu,
+        checkpoint: &Path,
+        config_dir: &Path,
+        progress: &ProgressBar,
+    ) -> RunResult<Self> {
         let (config, tokenizer) = Self::read_configs(config_dir)?;
         let weights = StableDiffusionWeights::from_single_file(checkpoint, &config.unet, &config.vae, progress)?;
         Self::from_weights(gpu, config, tokenizer, weights)
@@ -114,7 +128,12 @@ impl StableDiffusion {
     }
 
     /// Builds every model from `weights` as `config` describes.
-    pub fn from_weights(gpu: &Gpu, config: StableDiffusionConfig, tokenizer: ClipTokenizer, weights: StableDiffusionWeights) -> RunResult<Self> {
+    pub fn from_weights(
+        gpu: &Gpu,
+        config: StableDiffusionConfig,
+        tokenizer: ClipTokenizer,
+        weights: StableDiffusionWeights,
+    ) -> RunResult<Self> {
         let mut source = GpuWeights::new(gpu, weights.text_encoder);
         let text_encoder = ClipTextModel::new(&mut Weights::new(&mut source), &config.text_encoder)?;
         source.finish()?;
@@ -206,7 +225,12 @@ impl StableDiffusion {
 
     /// Runs DDIM sampling for `request`, asking `control` at every attention layer of every step
     /// and calling its `end_step` after each; `progress` advances once per step.
-    pub fn sample(&self, request: &SampleRequest, mut control: Option<&mut dyn AttentionControl>, progress: &ProgressBar) -> RunResult<Sample> {
+    pub fn sample(
+        &self,
+        request: &SampleRequest,
+        mut control: Option<&mut dyn AttentionControl>,
+        progress: &ProgressBar,
+    ) -> RunResult<Sample> {
         let batch = request.prompts.len();
         if batch == 0 {
             return Err(RunError::Request { what: "prompts", message: "no prompt given; give at least one".into() });
@@ -229,17 +253,33 @@ impl StableDiffusion {
                 if !latents_fit(given.dims(), &shape) {
                     return Err(RunError::Request {
                         what: "init latents",
-                        message: format!("shape {} does not fit; expected [1 or {batch}, {}, {}, {}]", given.shape(), shape[1], shape[2], shape[3]),
+                        message: format!(
+                            "shape {} does not fit; expected [1 or {batch}, {}, {}, {}]",
+                            given.shape(),
+                            shape[1],
+                            shape[2],
+                            shape[3]
+                        ),
                     });
                 }
                 broadcast_to(given, shape)?
             }
-            None => random(&self.gpu, shape, Distribution::Normal, RandomKey { seed: request.seed, stream: INIT_LATENTS_STREAM })?,
+            None => random(
+                &self.gpu,
+                shape,
+                Distribution::Normal,
+                RandomKey { seed: request.seed, stream: INIT_LATENTS_STREAM },
+            )?,
         };
         progress.set_length(timesteps.len() as u64);
         for (i, &t) in timesteps.iter().enumerate() {
             let input = if guided { concat(&[&latents, &latents], 0)? } else { latents.clone() };
-            let mut hook = AttentionHook::new(control.as_mut().map(|c| &mut **c as &mut dyn AttentionControl), i, timesteps.len(), if guided { batch } else { 0 });
+            let mut hook = AttentionHook::new(
+                control.as_mut().map(|c| &mut **c as &mut dyn AttentionControl),
+                i,
+                timesteps.len(),
+                if guided { batch } else { 0 },
+            );
             let out = self.unet.forward(&input, &[t as f32], &context, &mut hook)?;
             let prediction = if guided {
                 let uncond = narrow(&out, 0, 0, batch)?;
@@ -250,7 +290,12 @@ impl StableDiffusion {
             };
             let coefficients = self.scheduler.coefficients(t, request.steps, request.eta)?;
             let noise = if coefficients.noise_std > 0.0 {
-                Some(random(&self.gpu, shape, Distribution::Normal, RandomKey { seed: request.seed, stream: i as u64 + 1 })?)
+                Some(random(
+                    &self.gpu,
+                    shape,
+                    Distribution::Normal,
+                    RandomKey { seed: request.seed, stream: i as u64 + 1 },
+                )?)
             } else {
                 None
             };

@@ -90,24 +90,16 @@ impl ClipTokenizer {
             .build()
             .map_err(|e| tokenizer_error(vocab, &format!("cannot build the BPE model: {e}")))?;
         let lookup = |token: &str| {
-            tokenizers::Model::token_to_id(&model, token).ok_or_else(|| {
-                tokenizer_error(vocab, &format!("the vocabulary has no `{token}` entry"))
-            })
+            tokenizers::Model::token_to_id(&model, token)
+                .ok_or_else(|| tokenizer_error(vocab, &format!("the vocabulary has no `{token}` entry")))
         };
         let (bos_id, eos_id) = (lookup(BOS_TOKEN)?, lookup(EOS_TOKEN)?);
 
         let mut inner = Tokenizer::new(model);
         inner.with_normalizer(Some(clip_normalizer(vocab)?));
         inner.with_pre_tokenizer(Some(clip_pre_tokenizer(vocab)?));
-        inner.add_special_tokens(&[
-            AddedToken::from(BOS_TOKEN, true),
-            AddedToken::from(EOS_TOKEN, true),
-        ]);
-        Ok(Self {
-            inner,
-            bos_id,
-            eos_id,
-        })
+        inner.add_special_tokens(&[AddedToken::from(BOS_TOKEN, true), AddedToken::from(EOS_TOKEN, true)]);
+        Ok(Self { inner, bos_id, eos_id })
     }
 
     /// The start-of-text id (49406 for CLIP's vocabulary).
@@ -126,10 +118,7 @@ impl ClipTokenizer {
         let encoding = self
             .inner
             .encode(prompt, false)
-            .map_err(|e| DiffusionError::Encode {
-                prompt: prompt.to_string(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| DiffusionError::Encode { prompt: prompt.to_string(), message: e.to_string() })?;
         let tokens = encoding.get_ids();
         let room = CONTEXT_LENGTH - 2;
         let kept = tokens.len().min(room);
@@ -137,10 +126,8 @@ impl ClipTokenizer {
         ids.push(self.bos_id);
         ids.extend_from_slice(&tokens[..kept]);
         ids.resize(CONTEXT_LENGTH, self.eos_id);
-        let truncation = (tokens.len() > room).then(|| Truncation {
-            prompt_tokens: tokens.len(),
-            dropped_tokens: tokens.len() - room,
-        });
+        let truncation = (tokens.len() > room)
+            .then(|| Truncation { prompt_tokens: tokens.len(), dropped_tokens: tokens.len() - room });
         Ok(TokenizedPrompt { ids, truncation })
     }
 }
@@ -149,25 +136,15 @@ impl ClipTokenizer {
 fn clip_normalizer(vocab: &Path) -> Result<NormalizerSequence> {
     let whitespace = Replace::new(ReplacePattern::Regex(r"\s+".into()), " ")
         .map_err(|e| tokenizer_error(vocab, &format!("whitespace pattern: {e}")))?;
-    Ok(NormalizerSequence::new(vec![
-        NFC.into(),
-        whitespace.into(),
-        Lowercase.into(),
-    ]))
+    Ok(NormalizerSequence::new(vec![NFC.into(), whitespace.into(), Lowercase.into()]))
 }
 
 /// CLIP's split (matches kept), then bytes to printable characters without a prefix space.
 fn clip_pre_tokenizer(vocab: &Path) -> Result<PreTokenizerSequence> {
-    let split = Split::new(
-        SplitPattern::Regex(CLIP_PRE_TOKENIZER_PATTERN.into()),
-        SplitDelimiterBehavior::Removed,
-        true,
-    )
-    .map_err(|e| tokenizer_error(vocab, &format!("pre-tokeniser pattern: {e}")))?;
-    Ok(PreTokenizerSequence::new(vec![
-        split.into(),
-        ByteLevel::new(false, false, false).into(),
-    ]))
+    let split =
+        Split::new(SplitPattern::Regex(CLIP_PRE_TOKENIZER_PATTERN.into()), SplitDelimiterBehavior::Removed, true)
+            .map_err(|e| tokenizer_error(vocab, &format!("pre-tokeniser pattern: {e}")))?;
+    Ok(PreTokenizerSequence::new(vec![split.into(), ByteLevel::new(false, false, false).into()]))
 }
 
 /// Accepts a missing file (CLIPTokenizer's default pad token is EOS) or one whose `pad_token`
@@ -178,8 +155,8 @@ fn check_pad_token(config: &Path) -> Result<()> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
         Err(e) => return Err(DiffusionError::io(config, e)),
     };
-    let json: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| tokenizer_error(config, &format!("not valid JSON: {e}")))?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| tokenizer_error(config, &format!("not valid JSON: {e}")))?;
     let pad = match json.get("pad_token") {
         None | Some(serde_json::Value::Null) => return Ok(()),
         Some(token) => token.get("content").unwrap_or(token),
@@ -195,13 +172,9 @@ fn check_pad_token(config: &Path) -> Result<()> {
 }
 
 fn utf8_path(path: &Path) -> Result<&str> {
-    path.to_str()
-        .ok_or_else(|| tokenizer_error(path, "the path is not valid UTF-8; move the folder"))
+    path.to_str().ok_or_else(|| tokenizer_error(path, "the path is not valid UTF-8; move the folder"))
 }
 
 fn tokenizer_error(path: &Path, message: &str) -> DiffusionError {
-    DiffusionError::Tokenizer {
-        path: path.to_path_buf(),
-        message: message.to_string(),
-    }
+    DiffusionError::Tokenizer { path: path.to_path_buf(), message: message.to_string() }
 }

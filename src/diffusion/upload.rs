@@ -31,7 +31,10 @@ impl WeightSource for GpuWeights {
         match self.store.shape(name) {
             None => {
                 let keys: Vec<String> = self.store.keys().map(str::to_string).collect();
-                Err(Error::MissingWeight { name: name.to_string(), hint: format!("in {source}; {}", nearest_keys(keys.iter(), name)) })
+                Err(Error::MissingWeight {
+                    name: name.to_string(),
+                    hint: format!("in {source}; {}", nearest_keys(keys.iter(), name)),
+                })
             }
             Some(found) if found != shape => Err(Error::WeightShape {
                 name: format!("{name} in {source}"),
@@ -39,7 +42,10 @@ impl WeightSource for GpuWeights {
                 found: Shape::new(found),
             }),
             Some(_) => {
-                let host = self.store.take(name, shape).map_err(|e| Error::InvalidArgument { op: "weight upload", why: e.to_string() })?;
+                let host = self
+                    .store
+                    .take(name, shape)
+                    .map_err(|e| Error::InvalidArgument { op: "weight upload", why: e.to_string() })?;
                 Tensor::from_f32(&self.gpu, &host.data, shape)
             }
         }

@@ -8,8 +8,8 @@ use crate::diffusion::unet::is_feature_map;
 use crate::diffusion::unet::resnet::{conv1x1, conv3x3, ResnetBlock2D, ResnetShape};
 use crate::nn::{Conv2d, Conv2dShape, GroupNorm, Weights};
 use crate::ops::conv::Conv2dOptions;
-use crate::ops::layout::{concat, full, narrow, permute};
 use crate::ops::elementwise::{unary, UnaryOp};
+use crate::ops::layout::{concat, full, narrow, permute};
 use crate::ops::random::{random, Distribution, RandomKey};
 use crate::ops::Activation;
 use crate::{Error, Result, Tensor};
@@ -20,7 +20,14 @@ const VAE_NORM_EPS: f32 = 1e-6;
 const LOGVAR_RANGE: (f32, f32) = (-30.0, 20.0);
 
 fn resnet_shape(cfg: &VaeConfig, in_channels: usize, out_channels: usize) -> ResnetShape {
-    ResnetShape { in_channels, out_channels, temb_channels: None, groups: cfg.norm_num_groups, eps: VAE_NORM_EPS, output_scale_factor: 1.0 }
+    ResnetShape {
+        in_channels,
+        out_channels,
+        temb_channels: None,
+        groups: cfg.norm_num_groups,
+        eps: VAE_NORM_EPS,
+        output_scale_factor: 1.0,
+    }
 }
 
 /// diffusers `Attention` as the VAE's mid block uses it: GroupNorm, one head over the channels,
@@ -34,7 +41,16 @@ impl VaeAttention {
     fn new(w: &mut Weights<'_>, cfg: &VaeConfig, channels: usize) -> Result<Self> {
         Ok(Self {
             group_norm: GroupNorm::load(&mut w.at("group_norm"), cfg.norm_num_groups, channels, VAE_NORM_EPS)?,
-            attention: Attention::new(w, AttentionShape { query_dim: channels, context_dim: channels, heads: 1, head_dim: channels, qkv_bias: true })?,
+            attention: Attention::new(
+                w,
+                AttentionShape {
+                    query_dim: channels,
+                    context_dim: channels,
+                    heads: 1,
+                    head_dim: channels,
+                    qkv_bias: true,
+                },
+            )?,
         })
     }
 
@@ -96,7 +112,14 @@ struct PaddedDownsample {
 impl PaddedDownsample {
     fn new(w: &mut Weights<'_>, channels: usize) -> Result<Self> {
         let options = Conv2dOptions { stride: (2, 2), ..Default::default() };
-        Ok(Self { conv: Conv2d::load(&mut w.at("conv"), Conv2dShape { in_channels: channels, out_channels: channels, kernel: (3, 3) }, options, true)? })
+        Ok(Self {
+            conv: Conv2d::load(
+                &mut w.at("conv"),
+                Conv2dShape { in_channels: channels, out_channels: channels, kernel: (3, 3) },
+                options,
+                true,
+            )?,
+        })
     }
 
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
@@ -114,9 +137,20 @@ struct CoderBlock<R> {
 }
 
 impl<R> CoderBlock<R> {
-    fn new(w: &mut Weights<'_>, cfg: &VaeConfig, layers: usize, in_channels: usize, out_channels: usize) -> Result<Self> {
+    fn new(
+        w: &mut Weights<'_>,
+        cfg: &VaeConfig,
+        layers: usize,
+        in_channels: usize,
+        out_channels: usize,
+    ) -> Result<Self> {
         let resnets = (0..layers)
-            .map(|j| ResnetBlock2D::new(&mut w.at(format!("resnets.{j}")), resnet_shape(cfg, if j == 0 { in_channels } else { out_channels }, out_channels)))
+            .map(|j| {
+                ResnetBlock2D::new(
+                    &mut w.at(format!("resnets.{j}")),
+                    resnet_shape(cfg, if j == 0 { in_channels } else { out_channels }, out_channels),
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         Ok(Self { resnets, resampler: None })
     }
@@ -185,7 +219,13 @@ impl AutoencoderKL {
         let down_blocks = (0..levels)
             .map(|i| {
                 let mut b = e.at(format!("down_blocks.{i}"));
-                let mut block = CoderBlock::new(&mut b, cfg, cfg.layers_per_block, if i == 0 { channels[0] } else { channels[i - 1] }, channels[i])?;
+                let mut block = CoderBlock::new(
+                    &mut b,
+                    cfg,
+                    cfg.layers_per_block,
+                    if i == 0 { channels[0] } else { channels[i - 1] },
+                    channels[i],
+                )?;
                 if i + 1 < levels {
                     block.resampler = Some(PaddedDownsample::new(&mut b.at("downsamplers.0"), channels[i])?);
                 }
@@ -205,7 +245,13 @@ impl AutoencoderKL {
         let up_blocks = (0..levels)
             .map(|i| {
                 let mut b = d.at(format!("up_blocks.{i}"));
-                let mut block = CoderBlock::new(&mut b, cfg, cfg.layers_per_block + 1, if i == 0 { reversed[0] } else { reversed[i - 1] }, reversed[i])?;
+                let mut block = CoderBlock::new(
+                    &mut b,
+                    cfg,
+                    cfg.layers_per_block + 1,
+                    if i == 0 { reversed[0] } else { reversed[i - 1] },
+                    reversed[i],
+                )?;
                 if i + 1 < levels {
                     block.resampler = Some(Upsample2D::new(&mut b.at("upsamplers.0"), reversed[i])?);
                 }
@@ -236,7 +282,10 @@ impl AutoencoderKL {
         if !is_feature_map(x.dims(), channels, multiple) {
             return Err(Error::InvalidArgument {
                 op: "VAE",
-                why: format!("{what} must be [B, {channels}, H, W] with H and W multiples of {multiple}; got {}", x.shape()),
+                why: format!(
+                    "{what} must be [B, {channels}, H, W] with H and W multiples of {multiple}; got {}",
+                    x.shape()
+                ),
             });
         }
         Ok(())
@@ -253,7 +302,8 @@ impl AutoencoderKL {
         let moments = e.quant_conv.forward(&e.head.forward(&e.mid_block.forward(&h)?)?)?;
         let latent = self.config.latent_channels;
         let mean = narrow(&moments, 1, 0, latent)?;
-        let logvar = unary(&narrow(&moments, 1, latent, latent)?, UnaryOp::Clamp { min: LOGVAR_RANGE.0, max: LOGVAR_RANGE.1 })?;
+        let logvar =
+            unary(&narrow(&moments, 1, latent, latent)?, UnaryOp::Clamp { min: LOGVAR_RANGE.0, max: LOGVAR_RANGE.1 })?;
         Ok(LatentPosterior { mean, std: logvar.scale(0.5)?.exp()? })
     }
 

@@ -95,25 +95,16 @@ impl StableDiffusionWeights {
     /// names; the configs give the layer numbering (use the `sd_v1_5()` presets for the published
     /// checkpoints). Keys with no SD 1.x meaning are an error listing them. `progress` counts
     /// bytes read.
-    pub fn from_single_file(
-        path: &Path,
-        unet: &UNetConfig,
-        vae: &VaeConfig,
-        progress: &ProgressBar,
-    ) -> Result<Self> {
+    pub fn from_single_file(path: &Path, unet: &UNetConfig, vae: &VaeConfig, progress: &ProgressBar) -> Result<Self> {
         if is_pickle(path) {
             return Err(DiffusionError::PickledWeights {
                 path: path.to_path_buf(),
                 suggested: path.with_extension("safetensors"),
             });
         }
-        let layout = CheckpointLayout {
-            unet_layers_per_block: unet.layers_per_block,
-            vae_levels: vae.block_out_channels.len(),
-        };
-        let Routed { kept, unknown } = read_routed(path, progress, |key, shape| {
-            compvis::route(key, shape, layout)
-        })?;
+        let layout =
+            CheckpointLayout { unet_layers_per_block: unet.layers_per_block, vae_levels: vae.block_out_channels.len() };
+        let Routed { kept, unknown } = read_routed(path, progress, |key, shape| compvis::route(key, shape, layout))?;
         if !unknown.is_empty() {
             return Err(DiffusionError::UnknownCheckpointKeys {
                 path: path.to_path_buf(),
@@ -131,11 +122,7 @@ impl StableDiffusionWeights {
         }
         for (component, prefix) in compvis::COMPONENT_PREFIXES {
             if weights.store_mut(component).is_empty() {
-                return Err(DiffusionError::IncompleteCheckpoint {
-                    path: path.to_path_buf(),
-                    component,
-                    prefix,
-                });
+                return Err(DiffusionError::IncompleteCheckpoint { path: path.to_path_buf(), component, prefix });
             }
         }
         Ok(weights)
@@ -154,11 +141,7 @@ impl StableDiffusionWeights {
 /// Text-encoder keys lose their `text_model.` prefix where they have one; VAE attention keys
 /// saved by diffusers before 0.14 (`query`, `key`, `value`, `proj_attn`) get today's names.
 /// `progress` counts bytes read.
-pub fn load_component(
-    dir: &Path,
-    component: Component,
-    progress: &ProgressBar,
-) -> Result<WeightStore> {
+pub fn load_component(dir: &Path, component: Component, progress: &ProgressBar) -> Result<WeightStore> {
     let path = weight_file(&dir.join(component.dir_name()), component)?;
     let routed = read_routed(&path, progress, |key, shape| {
         let name = match component {
@@ -172,10 +155,7 @@ pub fn load_component(
             Component::Vae => modern_vae_attention_name(key),
             Component::Unet => key.to_string(),
         };
-        Route::Keep {
-            to: name,
-            shape: shape.to_vec(),
-        }
+        Route::Keep { to: name, shape: shape.to_vec() }
     })?;
     let mut store = WeightStore::new(component, &path);
     for (name, tensor) in routed.kept {
@@ -186,16 +166,10 @@ pub fn load_component(
 
 /// Reads the float tensors of a `.safetensors` file whose names pass `keep` (e.g. a latents
 /// file, or reference outputs), as float32 by name.
-pub fn read_float_tensors(
-    path: &Path,
-    keep: impl Fn(&str) -> bool,
-) -> Result<BTreeMap<String, HostTensor>> {
+pub fn read_float_tensors(path: &Path, keep: impl Fn(&str) -> bool) -> Result<BTreeMap<String, HostTensor>> {
     let routed = read_routed(path, &ProgressBar::hidden(), |key, shape| {
         if keep(key) {
-            Route::Keep {
-                to: key.to_string(),
-                shape: shape.to_vec(),
-            }
+            Route::Keep { to: key.to_string(), shape: shape.to_vec() }
         } else {
             Route::Skip
         }
@@ -207,27 +181,13 @@ pub fn read_float_tensors(
 /// a folder holding only pickled weights is refused with the conversion command.
 pub fn weight_file(component_dir: &Path, component: Component) -> Result<PathBuf> {
     let stem = component.file_stem();
-    let candidates = [
-        format!("{stem}.safetensors"),
-        format!("{stem}.fp16.safetensors"),
-    ];
-    if let Some(found) = candidates
-        .iter()
-        .map(|name| component_dir.join(name))
-        .find(|p| p.is_file())
-    {
+    let candidates = [format!("{stem}.safetensors"), format!("{stem}.fp16.safetensors")];
+    if let Some(found) = candidates.iter().map(|name| component_dir.join(name)).find(|p| p.is_file()) {
         return Ok(found);
     }
     let pickled = [format!("{stem}.bin"), format!("{stem}.fp16.bin")];
-    if let Some(path) = pickled
-        .iter()
-        .map(|name| component_dir.join(name))
-        .find(|p| p.is_file())
-    {
-        return Err(DiffusionError::PickledWeights {
-            path,
-            suggested: component_dir.join(&candidates[0]),
-        });
+    if let Some(path) = pickled.iter().map(|name| component_dir.join(name)).find(|p| p.is_file()) {
+        return Err(DiffusionError::PickledWeights { path, suggested: component_dir.join(&candidates[0]) });
     }
     Err(DiffusionError::MissingWeightFile {
         component,
@@ -238,21 +198,14 @@ pub fn weight_file(component_dir: &Path, component: Component) -> Result<PathBuf
 
 /// Whether `path` names a pickled PyTorch file, which is never unpickled.
 fn is_pickle(path: &Path) -> bool {
-    matches!(
-        path.extension().and_then(|e| e.to_str()),
-        Some("bin" | "ckpt" | "pt" | "pth")
-    )
+    matches!(path.extension().and_then(|e| e.to_str()), Some("bin" | "ckpt" | "pt" | "pth"))
 }
 
 /// diffusers < 0.14 saved the VAE's mid-block attention as `query`/`key`/`value`/`proj_attn`;
 /// today's names are `to_q`/`to_k`/`to_v`/`to_out.0` (the tensors are the same).
 fn modern_vae_attention_name(key: &str) -> String {
-    const RENAMES: [(&str, &str); 4] = [
-        (".query.", ".to_q."),
-        (".key.", ".to_k."),
-        (".value.", ".to_v."),
-        (".proj_attn.", ".to_out.0."),
-    ];
+    const RENAMES: [(&str, &str); 4] =
+        [(".query.", ".to_q."), (".key.", ".to_k."), (".value.", ".to_v."), (".proj_attn.", ".to_out.0.")];
     if key.contains(".mid_block.attentions.") {
         for (old, new) in RENAMES {
             if key.contains(old) {

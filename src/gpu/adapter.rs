@@ -73,18 +73,13 @@ pub(crate) fn choose_adapter(instance: &wgpu::Instance, choice: &AdapterChoice) 
             match choice {
                 AdapterChoice::Best => true,
                 AdapterChoice::Software => info.device_type == wgpu::DeviceType::Cpu,
-                AdapterChoice::Named(name) => {
-                    info.name.to_lowercase().contains(&name.to_lowercase())
-                }
+                AdapterChoice::Named(name) => info.name.to_lowercase().contains(&name.to_lowercase()),
             }
         })
         .collect();
     // Stable sort: among equals the system's order (Vulkan before GL) is kept.
     candidates.sort_by_key(|a| preference(a.get_info().device_type));
-    candidates
-        .into_iter()
-        .next()
-        .ok_or_else(|| Error::NoAdapter { wanted: choice.describe(), found })
+    candidates.into_iter().next().ok_or_else(|| Error::NoAdapter { wanted: choice.describe(), found })
 }
 
 #[cfg(test)]

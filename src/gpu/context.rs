@@ -13,9 +13,8 @@ use super::pool::{BufferPool, PoolStats};
 use crate::{Error, Result};
 
 /// Optional device features lfvoid uses where the adapter has them; none is required.
-pub const WANTED_FEATURES: wgpu::Features = wgpu::Features::SHADER_F16
-    .union(wgpu::Features::SUBGROUP)
-    .union(wgpu::Features::TIMESTAMP_QUERY);
+pub const WANTED_FEATURES: wgpu::Features =
+    wgpu::Features::SHADER_F16.union(wgpu::Features::SUBGROUP).union(wgpu::Features::TIMESTAMP_QUERY);
 
 /// How to open the GPU context.
 #[derive(Debug, Clone)]
@@ -168,20 +167,20 @@ impl Gpu {
             usage: wgpu::BufferUsages::STORAGE,
         });
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
-        entries.extend(bindings.iter().map(|(binding, buffer)| wgpu::BindGroupEntry {
-            binding: *binding,
-            resource: buffer.as_entire_binding(),
-        }));
+        entries.extend(
+            bindings.iter().map(|(binding, buffer)| wgpu::BindGroupEntry {
+                binding: *binding,
+                resource: buffer.as_entire_binding(),
+            }),
+        );
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(kernel.entry),
             layout: &pipeline.get_bind_group_layout(0),
             entries: &entries,
         });
         self.record(|encoder| {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some(kernel.entry),
-                timestamp_writes: None,
-            });
+            let mut pass = encoder
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(kernel.entry), timestamp_writes: None });
             pass.set_pipeline(&pipeline);
             pass.set_bind_group(0, &bind_group, &[]);
             pass.dispatch_workgroups(workgroups[0], workgroups[1], workgroups[2]);
@@ -247,9 +246,8 @@ impl Gpu {
             .recv()
             .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?
             .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?;
-        let view = staging
-            .get_mapped_range(..)
-            .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?;
+        let view =
+            staging.get_mapped_range(..).map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?;
         let data = view[..bytes as usize].to_vec();
         drop(view);
         staging.unmap();

@@ -16,10 +16,13 @@ impl std::fmt::Display for GpuReport<'_> {
         writeln!(f, "backend      {:?}", info.backend)?;
         writeln!(f, "device type  {:?}", info.device_type)?;
         writeln!(f, "driver       {} {}", info.driver, info.driver_info)?;
-        writeln!(f, "features     shader-f16: {}, subgroup: {}, timestamp-query: {}",
+        writeln!(
+            f,
+            "features     shader-f16: {}, subgroup: {}, timestamp-query: {}",
             yes_no(wgpu::Features::SHADER_F16),
             yes_no(wgpu::Features::SUBGROUP),
-            yes_no(wgpu::Features::TIMESTAMP_QUERY))?;
+            yes_no(wgpu::Features::TIMESTAMP_QUERY)
+        )?;
         writeln!(f, "limits")?;
         let rows: [(&str, u64); 9] = [
             ("max_buffer_size", limits.max_buffer_size),

@@ -60,9 +60,7 @@ impl Shader {
     pub fn source(self) -> Cow<'static, str> {
         let own = self.own_source();
         match self {
-            Shader::Elementwise | Shader::Matmul | Shader::Conv => {
-                Cow::Owned(format!("{ACTIVATIONS}\n{own}"))
-            }
+            Shader::Elementwise | Shader::Matmul | Shader::Conv => Cow::Owned(format!("{ACTIVATIONS}\n{own}")),
             Shader::Reduce | Shader::Softmax | Shader::Norm => Cow::Owned(format!("{WORKGROUP_REDUCTIONS}\n{own}")),
             _ => Cow::Borrowed(own),
         }

@@ -5,9 +5,8 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 
 /// Usage every tensor buffer gets: bound as storage, copied in and out.
-pub const TENSOR_USAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
-    .union(wgpu::BufferUsages::COPY_SRC)
-    .union(wgpu::BufferUsages::COPY_DST);
+pub const TENSOR_USAGE: wgpu::BufferUsages =
+    wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_SRC).union(wgpu::BufferUsages::COPY_DST);
 
 /// Rounds a request up to its size class: multiples of 256 bytes, then eight classes per doubling,
 /// so a reused buffer wastes at most 12.5%.

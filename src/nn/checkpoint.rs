@@ -36,7 +36,12 @@ fn file_error(path: &Path, why: impl std::fmt::Display) -> Error {
 }
 
 /// Writes `tensors` (read back from the GPU) with `metadata` to `path` atomically.
-pub fn save_tensors(path: &Path, tensors: &BTreeMap<String, Tensor>, metadata: HashMap<String, String>, dtype: FileDType) -> Result<()> {
+pub fn save_tensors(
+    path: &Path,
+    tensors: &BTreeMap<String, Tensor>,
+    metadata: HashMap<String, String>,
+    dtype: FileDType,
+) -> Result<()> {
     let mut encoded: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::with_capacity(tensors.len());
     for (name, tensor) in tensors {
         let values = tensor.to_vec_f32()?;
@@ -52,22 +57,27 @@ pub fn save_tensors(path: &Path, tensors: &BTreeMap<String, Tensor>, metadata: H
     };
     let views = encoded
         .iter()
-        .map(|(name, dims, bytes)| Ok((name.as_str(), TensorView::new(file_dtype, dims.clone(), bytes).map_err(|e| file_error(path, e))?)))
+        .map(|(name, dims, bytes)| {
+            Ok((name.as_str(), TensorView::new(file_dtype, dims.clone(), bytes).map_err(|e| file_error(path, e))?))
+        })
         .collect::<Result<Vec<_>>>()?;
     let bytes = safetensors::serialize(views, Some(metadata)).map_err(|e| file_error(path, e))?;
     let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| file_error(path, "the path names no file"))?;
     let temporary = folder.join(format!(".{}.partial", name.to_string_lossy()));
     std::fs::write(&temporary, bytes).map_err(|e| file_error(&temporary, format!("cannot write: {e}")))?;
-    std::fs::rename(&temporary, path).map_err(|e| file_error(path, format!("cannot move the finished file into place: {e}")))
+    std::fs::rename(&temporary, path)
+        .map_err(|e| file_error(path, format!("cannot move the finished file into place: {e}")))
 }
 
 /// Reads every tensor of a safetensors file (F32, F16 or BF16) as f32.
 pub fn read_tensors(path: &Path) -> Result<HostTensors> {
     let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
-    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
+    let (_, header) =
+        SafeTensors::read_metadata(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
     let metadata = header.metadata().clone().unwrap_or_default();
-    let file = SafeTensors::deserialize(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
+    let file =
+        SafeTensors::deserialize(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
     let mut tensors = BTreeMap::new();
     for (name, view) in file.tensors() {
         let data = view.data();
@@ -75,7 +85,9 @@ pub fn read_tensors(path: &Path) -> Result<HostTensors> {
             Dtype::F32 => data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
             Dtype::F16 => data.chunks_exact(2).map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
             Dtype::BF16 => data.chunks_exact(2).map(|b| half::bf16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
-            other => return Err(file_error(path, format!("tensor `{name}` is {other:?}; only F32, F16 and BF16 load"))),
+            other => {
+                return Err(file_error(path, format!("tensor `{name}` is {other:?}; only F32, F16 and BF16 load")))
+            }
         };
         tensors.insert(name, (view.shape().to_vec(), values));
     }
@@ -86,7 +98,12 @@ pub fn read_tensors(path: &Path) -> Result<HostTensors> {
 pub const OPTIMIZER_PREFIX: &str = "optimizer.";
 
 /// Saves the parameters (and the optimiser's state, so that training resumes exactly) to `path`.
-pub fn save_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&dyn Optimizer>, dtype: FileDType) -> Result<()> {
+pub fn save_checkpoint(
+    path: &Path,
+    params: &ParamStore,
+    optimizer: Option<&dyn Optimizer>,
+    dtype: FileDType,
+) -> Result<()> {
     let mut tensors: BTreeMap<String, Tensor> = params.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
     let mut metadata = HashMap::new();
     if let Some(optimizer) = optimizer {
@@ -122,17 +139,25 @@ pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut 
     for (name, (dims, values)) in &tensors {
         let param = params.get(name).expect("keys checked above");
         if param.dims() != dims.as_slice() {
-            return Err(Error::WeightShape { name: name.clone(), expected: param.shape().clone(), found: Shape::new(dims.clone()) });
+            return Err(Error::WeightShape {
+                name: name.clone(),
+                expected: param.shape().clone(),
+                found: Shape::new(dims.clone()),
+            });
         }
         write_in_place(param, values);
     }
     if let Some(optimizer) = optimizer {
         let steps = match metadata.get(&format!("{OPTIMIZER_PREFIX}steps")) {
-            Some(text) => text.parse().map_err(|_| file_error(path, format!("optimizer.steps is `{text}`, not a count")))?,
+            Some(text) => {
+                text.parse().map_err(|_| file_error(path, format!("optimizer.steps is `{text}`, not a count")))?
+            }
             None => 0,
         };
         optimizer.restore(params, steps, optimizer_state).map_err(|e| match e {
-            Error::CheckpointKeys { missing, unknown, .. } => Error::CheckpointKeys { path: path.display().to_string(), missing, unknown },
+            Error::CheckpointKeys { missing, unknown, .. } => {
+                Error::CheckpointKeys { path: path.display().to_string(), missing, unknown }
+            }
             other => other,
         })?;
     }

@@ -84,7 +84,9 @@ impl Init {
     pub fn values(self, shape: &[usize], seed: u64, stream: u64) -> Vec<f32> {
         let n: usize = shape.iter().product();
         let (fan_in, fan_out) = fans(shape);
-        let uniform_in = |bound: f32| -> Vec<f32> { (0..n).map(|i| (uniform(i as u32, seed, stream) * 2.0 - 1.0) * bound).collect() };
+        let uniform_in = |bound: f32| -> Vec<f32> {
+            (0..n).map(|i| (uniform(i as u32, seed, stream) * 2.0 - 1.0) * bound).collect()
+        };
         let normal_with = |std: f32| -> Vec<f32> { (0..n).map(|i| normal(i as u32, seed, stream) * std).collect() };
         match self {
             Init::Constant(value) => vec![value; n],
@@ -105,9 +107,8 @@ fn orthogonal(shape: &[usize], seed: u64, stream: u64, gain: f32) -> Vec<f32> {
     let cols = shape.iter().product::<usize>() / rows.max(1);
     // Orthonormalise `count` vectors of length `len`; vector j is row j when rows <= cols.
     let (count, len) = if rows <= cols { (rows, cols) } else { (cols, rows) };
-    let mut vectors: Vec<Vec<f64>> = (0..count)
-        .map(|j| (0..len).map(|i| normal((j * len + i) as u32, seed, stream) as f64).collect())
-        .collect();
+    let mut vectors: Vec<Vec<f64>> =
+        (0..count).map(|j| (0..len).map(|i| normal((j * len + i) as u32, seed, stream) as f64).collect()).collect();
     for j in 0..count {
         let (done, rest) = vectors.split_at_mut(j);
         let v = &mut rest[0];

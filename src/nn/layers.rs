@@ -63,7 +63,8 @@ impl Conv2d {
     /// Reads `weight` and `bias` (when `with_bias`).
     pub fn load(w: &mut Weights<'_>, shape: Conv2dShape, options: Conv2dOptions, with_bias: bool) -> Result<Self> {
         let groups = options.groups.max(1);
-        let weight = w.get("weight", &[shape.out_channels, shape.in_channels / groups, shape.kernel.0, shape.kernel.1])?;
+        let weight =
+            w.get("weight", &[shape.out_channels, shape.in_channels / groups, shape.kernel.0, shape.kernel.1])?;
         let bias = if with_bias { Some(w.get("bias", &[shape.out_channels])?) } else { None };
         Ok(Self { weight, bias, options })
     }

@@ -20,7 +20,10 @@ impl Mlp {
     /// Sequential's indices, activations taking the odd ones).
     pub fn load(w: &mut Weights<'_>, widths: &[usize], activation: Activation) -> Result<Self> {
         if widths.len() < 2 {
-            return Err(Error::InvalidArgument { op: "Mlp::load", why: format!("needs at least an input and an output width, got {widths:?}") });
+            return Err(Error::InvalidArgument {
+                op: "Mlp::load",
+                why: format!("needs at least an input and an output width, got {widths:?}"),
+            });
         }
         let layers = widths
             .windows(2)

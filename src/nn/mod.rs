@@ -10,7 +10,9 @@ mod optim;
 mod store;
 mod weights;
 
-pub use checkpoint::{load_checkpoint, read_tensors, save_checkpoint, save_tensors, FileDType, HostTensors, OPTIMIZER_PREFIX};
+pub use checkpoint::{
+    load_checkpoint, read_tensors, save_checkpoint, save_tensors, FileDType, HostTensors, OPTIMIZER_PREFIX,
+};
 pub use init::Init;
 pub use layers::{Conv2d, Conv2dShape, Embedding, GroupNorm, LayerNorm, Linear};
 pub use mlp::Mlp;

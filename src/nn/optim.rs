@@ -68,7 +68,12 @@ pub trait Optimizer {
     /// The state tensors by key.
     fn state_tensors(&self) -> BTreeMap<String, Tensor>;
     /// Replaces the state with one read from a checkpoint (keys must match the parameters).
-    fn restore(&mut self, params: &ParamStore, steps: u64, state: BTreeMap<String, (Vec<usize>, Vec<f32>)>) -> Result<()>;
+    fn restore(
+        &mut self,
+        params: &ParamStore,
+        steps: u64,
+        state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    ) -> Result<()>;
 }
 
 /// Adam's hyper-parameters (PyTorch's defaults but the rate).
@@ -120,26 +125,43 @@ const MOMENTUM: &str = "momentum_buffer.";
 /// Uploads the state tensors under `prefixes` for each parameter. A parameter with no state had
 /// no gradient yet; one with only part of it, or a key for no parameter, is a
 /// [`Error::CheckpointKeys`].
-fn restore_state(params: &ParamStore, prefixes: &[&str], mut state: BTreeMap<String, (Vec<usize>, Vec<f32>)>) -> Result<BTreeMap<String, Vec<Tensor>>> {
+fn restore_state(
+    params: &ParamStore,
+    prefixes: &[&str],
+    mut state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+) -> Result<BTreeMap<String, Vec<Tensor>>> {
     let mut restored = BTreeMap::new();
     let mut missing = Vec::new();
     for (name, param) in params.iter() {
-        let found: Vec<Option<(Vec<usize>, Vec<f32>)>> = prefixes.iter().map(|p| state.remove(&format!("{p}{name}"))).collect();
+        let found: Vec<Option<(Vec<usize>, Vec<f32>)>> =
+            prefixes.iter().map(|p| state.remove(&format!("{p}{name}"))).collect();
         if found.iter().all(Option::is_none) {
             continue;
         }
         let mut tensors = Vec::new();
         for (prefix, entry) in prefixes.iter().zip(found) {
             match entry {
-                Some((dims, values)) if dims == param.dims() => tensors.push(Tensor::from_f32(params.gpu(), &values, dims)?),
-                Some((dims, _)) => return Err(Error::WeightShape { name: format!("optimizer.{prefix}{name}"), expected: param.shape().clone(), found: Shape::new(dims) }),
+                Some((dims, values)) if dims == param.dims() => {
+                    tensors.push(Tensor::from_f32(params.gpu(), &values, dims)?)
+                }
+                Some((dims, _)) => {
+                    return Err(Error::WeightShape {
+                        name: format!("optimizer.{prefix}{name}"),
+                        expected: param.shape().clone(),
+                        found: Shape::new(dims),
+                    })
+                }
                 None => missing.push(format!("optimizer.{prefix}{name}")),
             }
         }
         restored.insert(name.to_string(), tensors);
     }
     if !missing.is_empty() || !state.is_empty() {
-        return Err(Error::CheckpointKeys { path: String::new(), missing, unknown: state.keys().map(|k| format!("optimizer.{k}")).collect() });
+        return Err(Error::CheckpointKeys {
+            path: String::new(),
+            missing,
+            unknown: state.keys().map(|k| format!("optimizer.{k}")).collect(),
+        });
     }
     Ok(restored)
 }
@@ -184,7 +206,12 @@ impl Optimizer for Adam {
         out
     }
 
-    fn restore(&mut self, params: &ParamStore, steps: u64, state: BTreeMap<String, (Vec<usize>, Vec<f32>)>) -> Result<()> {
+    fn restore(
+        &mut self,
+        params: &ParamStore,
+        steps: u64,
+        state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    ) -> Result<()> {
         let restored = restore_state(params, &[EXP_AVG, EXP_AVG_SQ], state)?;
         self.moments = restored.into_iter().map(|(k, mut t)| (k, (t.remove(0), t.remove(0)))).collect();
         self.steps = steps;
@@ -229,9 +256,16 @@ impl Optimizer for Sgd {
                 let Some(grad) = grads.get(param) else { continue };
                 let first = !self.buffers.contains_key(name);
                 if first {
-                    self.buffers.insert(name.to_string(), Tensor::zeros(param.gpu(), param.shape().clone(), DType::F32)?);
+                    self.buffers
+                        .insert(name.to_string(), Tensor::zeros(param.gpu(), param.shape().clone(), DType::F32)?);
                 }
-                let step = SgdStep { lr, momentum: self.config.momentum, dampening: self.config.dampening, weight_decay: self.config.weight_decay, first };
+                let step = SgdStep {
+                    lr,
+                    momentum: self.config.momentum,
+                    dampening: self.config.dampening,
+                    weight_decay: self.config.weight_decay,
+                    first,
+                };
                 sgd_update(param, grad, &self.buffers[name], &step)?;
             }
             Ok(())
@@ -246,7 +280,12 @@ impl Optimizer for Sgd {
         self.buffers.iter().map(|(k, v)| (format!("{MOMENTUM}{k}"), v.clone())).collect()
     }
 
-    fn restore(&mut self, params: &ParamStore, steps: u64, state: BTreeMap<String, (Vec<usize>, Vec<f32>)>) -> Result<()> {
+    fn restore(
+        &mut self,
+        params: &ParamStore,
+        steps: u64,
+        state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    ) -> Result<()> {
         let restored = restore_state(params, &[MOMENTUM], state)?;
         self.buffers = restored.into_iter().map(|(k, mut t)| (k, t.remove(0))).collect();
         self.steps = steps;
@@ -271,7 +310,10 @@ pub fn clip_grad_norm(grads: &mut Gradients, params: &ParamStore, max_norm: f32)
         }
         let Some(total) = total else { return Tensor::zeros(params.gpu(), [1], DType::F32) };
         let norm = total.sqrt()?;
-        let factor = crate::ops::elementwise::unary(&norm.affine(1.0, 1e-6)?.recip()?.scale(max_norm)?, UnaryOp::Clamp { min: 0.0, max: 1.0 })?;
+        let factor = crate::ops::elementwise::unary(
+            &norm.affine(1.0, 1e-6)?.recip()?.scale(max_norm)?,
+            UnaryOp::Clamp { min: 0.0, max: 1.0 },
+        )?;
         for (_, param) in params.iter() {
             if let Some(grad) = grads.get(param) {
                 let clipped = grad.mul(&factor)?;

@@ -68,7 +68,11 @@ impl ParamStore {
             hint: nearest_keys(self.params.keys(), name),
         })?;
         if data.len() != param.numel() {
-            return Err(Error::WeightShape { name: name.to_string(), expected: param.shape().clone(), found: Shape::new([data.len()]) });
+            return Err(Error::WeightShape {
+                name: name.to_string(),
+                expected: param.shape().clone(),
+                found: Shape::new([data.len()]),
+            });
         }
         write_in_place(param, data);
         Ok(())
@@ -86,7 +90,11 @@ impl WeightSource for ParamStore {
     fn tensor(&mut self, name: &str, shape: &[usize]) -> Result<Tensor> {
         if let Some(existing) = self.params.get(name) {
             if existing.dims() != shape {
-                return Err(Error::WeightShape { name: name.to_string(), expected: Shape::new(shape), found: existing.shape().clone() });
+                return Err(Error::WeightShape {
+                    name: name.to_string(),
+                    expected: Shape::new(shape),
+                    found: existing.shape().clone(),
+                });
             }
             return Ok(existing.clone());
         }

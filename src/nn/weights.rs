@@ -78,7 +78,11 @@ impl WeightSource for HostWeights {
             hint: nearest_keys(self.tensors.keys(), name),
         })?;
         if dims.as_slice() != shape {
-            return Err(Error::WeightShape { name: name.to_string(), expected: Shape::new(shape), found: Shape::new(dims.clone()) });
+            return Err(Error::WeightShape {
+                name: name.to_string(),
+                expected: Shape::new(shape),
+                found: Shape::new(dims.clone()),
+            });
         }
         self.used.insert(name.to_string());
         Tensor::from_f32(&self.gpu, data, shape)

@@ -84,13 +84,21 @@ fn check(input: &AttentionInput<'_>) -> Result<()> {
     }
     for heads in [&input.query, &input.key, &input.value] {
         let [sb, sh, sl] = heads.layout.strides;
-        let last = (input.batch.max(1) - 1) * sb + (input.heads.max(1) - 1) * sh + (heads.len.max(1) - 1) * sl + input.head_dim;
+        let last = (input.batch.max(1) - 1) * sb
+            + (input.heads.max(1) - 1) * sh
+            + (heads.len.max(1) - 1) * sl
+            + input.head_dim;
         if heads.len > 0 && last > heads.tensor.numel() {
             return Err(Error::InvalidArgument {
                 op: "attention",
                 why: format!(
                     "a layout with strides {:?} over B={} H={} L={} D={} reads past the tensor of shape {}",
-                    heads.layout.strides, input.batch, input.heads, heads.len, input.head_dim, heads.tensor.shape()
+                    heads.layout.strides,
+                    input.batch,
+                    input.heads,
+                    heads.len,
+                    input.head_dim,
+                    heads.tensor.shape()
                 ),
             });
         }
@@ -146,26 +154,55 @@ impl HeadsOf {
 }
 
 /// Gradients of the probabilities and of V from the output gradient of `probabilities @ V`.
-fn attend_grads(probabilities: &Tensor, grad: &Tensor, value: &Tensor, v: &HeadsOf, need_v: bool) -> Result<(Tensor, Option<Tensor>)> {
+fn attend_grads(
+    probabilities: &Tensor,
+    grad: &Tensor,
+    value: &Tensor,
+    v: &HeadsOf,
+    need_v: bool,
+) -> Result<(Tensor, Option<Tensor>)> {
     let vc = v.gather(value)?;
     let d_probabilities = matmul_with(grad, &vc, &MatmulOptions { transpose_b: true, ..Default::default() })?;
     let dv = need_v
-        .then(|| v.scatter(&matmul_with(probabilities, grad, &MatmulOptions { transpose_a: true, ..Default::default() })?, value))
+        .then(|| {
+            v.scatter(
+                &matmul_with(probabilities, grad, &MatmulOptions { transpose_a: true, ..Default::default() })?,
+                value,
+            )
+        })
         .transpose()?;
     Ok((d_probabilities, dv))
 }
 
 /// Gradients of Q and K from the probabilities P and their gradient: dS = P (dP - sum(dP P)),
 /// dQ = scale dS K, dK = scale dS^T Q.
-fn score_grads(p: &Tensor, dp: &Tensor, tensors: [&Tensor; 2], heads: [&HeadsOf; 2], scale: f32, needs: [bool; 2]) -> Result<[Option<Tensor>; 2]> {
+fn score_grads(
+    p: &Tensor,
+    dp: &Tensor,
+    tensors: [&Tensor; 2],
+    heads: [&HeadsOf; 2],
+    scale: f32,
+    needs: [bool; 2],
+) -> Result<[Option<Tensor>; 2]> {
     let ds = softmax_backward(p, dp)?;
     let [query, key] = tensors;
     let [q, k] = heads;
     let dq = needs[0]
-        .then(|| q.scatter(&matmul_with(&ds, &k.gather(key)?, &MatmulOptions { alpha: scale, ..Default::default() })?, query))
+        .then(|| {
+            q.scatter(&matmul_with(&ds, &k.gather(key)?, &MatmulOptions { alpha: scale, ..Default::default() })?, query)
+        })
         .transpose()?;
     let dk = needs[1]
-        .then(|| k.scatter(&matmul_with(&ds, &q.gather(query)?, &MatmulOptions { transpose_a: true, alpha: scale, ..Default::default() })?, key))
+        .then(|| {
+            k.scatter(
+                &matmul_with(
+                    &ds,
+                    &q.gather(query)?,
+                    &MatmulOptions { transpose_a: true, alpha: scale, ..Default::default() },
+                )?,
+                key,
+            )
+        })
         .transpose()?;
     Ok([dq, dk])
 }
@@ -178,25 +215,30 @@ pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
     let heads = [&input.query, &input.key, &input.value].map(|x| HeadsOf::new(x, b, h, d));
     let (scale, causal, mask) = (input.scale, input.causal, input.mask.map(Tensor::detach));
     let inputs = [input.query.tensor, input.key.tensor, input.value.tensor];
-    record("attention_fused", &inputs, || attention_fused_kernel(input), move |s| {
-        let [q, k, v] = &heads;
-        let [query, key, value] = [&s.inputs[0], &s.inputs[1], &s.inputs[2]];
-        let recomputed = AttentionInput {
-            batch: b,
-            heads: h,
-            head_dim: d,
-            query: Heads { tensor: query, layout: q.layout, len: q.len },
-            key: Heads { tensor: key, layout: k.layout, len: k.len },
-            value: Heads { tensor: value, layout: v.layout, len: v.len },
-            scale,
-            mask: mask.as_ref(),
-            causal,
-        };
-        let p = attention_probabilities(&recomputed)?;
-        let (dp, dv) = attend_grads(&p, s.grad, value, v, s.needs[2])?;
-        let [dq, dk] = score_grads(&p, &dp, [query, key], [q, k], scale, [s.needs[0], s.needs[1]])?;
-        Ok(vec![dq, dk, dv])
-    })
+    record(
+        "attention_fused",
+        &inputs,
+        || attention_fused_kernel(input),
+        move |s| {
+            let [q, k, v] = &heads;
+            let [query, key, value] = [&s.inputs[0], &s.inputs[1], &s.inputs[2]];
+            let recomputed = AttentionInput {
+                batch: b,
+                heads: h,
+                head_dim: d,
+                query: Heads { tensor: query, layout: q.layout, len: q.len },
+                key: Heads { tensor: key, layout: k.layout, len: k.len },
+                value: Heads { tensor: value, layout: v.layout, len: v.len },
+                scale,
+                mask: mask.as_ref(),
+                causal,
+            };
+            let p = attention_probabilities(&recomputed)?;
+            let (dp, dv) = attend_grads(&p, s.grad, value, v, s.needs[2])?;
+            let [dq, dk] = score_grads(&p, &dp, [query, key], [q, k], scale, [s.needs[0], s.needs[1]])?;
+            Ok(vec![dq, dk, dv])
+        },
+    )
 }
 
 fn attention_fused_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
@@ -246,10 +288,22 @@ pub fn attention_probabilities(input: &AttentionInput<'_>) -> Result<Tensor> {
     let (b, h, d) = (input.batch, input.heads, input.head_dim);
     let heads = [&input.query, &input.key].map(|x| HeadsOf::new(x, b, h, d));
     let scale = input.scale;
-    record("attention_probabilities", &[input.query.tensor, input.key.tensor], || probabilities_kernel(input), move |s| {
-        let [dq, dk] = score_grads(s.output, s.grad, [&s.inputs[0], &s.inputs[1]], [&heads[0], &heads[1]], scale, [s.needs[0], s.needs[1]])?;
-        Ok(vec![dq, dk])
-    })
+    record(
+        "attention_probabilities",
+        &[input.query.tensor, input.key.tensor],
+        || probabilities_kernel(input),
+        move |s| {
+            let [dq, dk] = score_grads(
+                s.output,
+                s.grad,
+                [&s.inputs[0], &s.inputs[1]],
+                [&heads[0], &heads[1]],
+                scale,
+                [s.needs[0], s.needs[1]],
+            )?;
+            Ok(vec![dq, dk])
+        },
+    )
 }
 
 fn probabilities_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
@@ -265,8 +319,13 @@ fn probabilities_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
         a: OperandLayout { row_stride: ql, col_stride: 1, batch_strides: [qb, qh] },
         b: OperandLayout { row_stride: 1, col_stride: kl, batch_strides: [kb, kh] },
     };
-    let scores = strided_matmul(input.query.tensor, input.key.tensor, &product, &MatmulOptions { alpha: input.scale, ..Default::default() })?
-        .reshape([b, h, lq, lk])?;
+    let scores = strided_matmul(
+        input.query.tensor,
+        input.key.tensor,
+        &product,
+        &MatmulOptions { alpha: input.scale, ..Default::default() },
+    )?
+    .reshape([b, h, lq, lk])?;
     let mut scores = match input.mask {
         Some(mask) => {
             mask_strides(input)?;
@@ -291,11 +350,18 @@ pub fn causal_mask(gpu: &crate::Gpu, lq: usize, lk: usize) -> Result<Tensor> {
 pub fn attend(probabilities: &Tensor, value: &Heads<'_>, head_dim: usize) -> Result<Tensor> {
     let dims = probabilities.dims();
     let v = (dims.len() == 4).then(|| HeadsOf::new(value, dims[0], dims[1], head_dim));
-    record("attend", &[probabilities, value.tensor], || attend_kernel(probabilities, value, head_dim), move |s| {
-        let v = v.as_ref().ok_or(Error::Autograd { why: "attend recorded without [B, H, Lq, Lk] probabilities".into() })?;
-        let (dp, dv) = attend_grads(&s.inputs[0], s.grad, &s.inputs[1], v, s.needs[1])?;
-        Ok(vec![Some(dp), dv])
-    })
+    record(
+        "attend",
+        &[probabilities, value.tensor],
+        || attend_kernel(probabilities, value, head_dim),
+        move |s| {
+            let v = v
+                .as_ref()
+                .ok_or(Error::Autograd { why: "attend recorded without [B, H, Lq, Lk] probabilities".into() })?;
+            let (dp, dv) = attend_grads(&s.inputs[0], s.grad, &s.inputs[1], v, s.needs[1])?;
+            Ok(vec![Some(dp), dv])
+        },
+    )
 }
 
 fn attend_kernel(probabilities: &Tensor, value: &Heads<'_>, head_dim: usize) -> Result<Tensor> {

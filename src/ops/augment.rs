@@ -16,16 +16,21 @@ fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
     x.expect_dtype(op, DType::F32)?;
     match x.dims() {
         &[n, c, h, w] if h > 0 && w > 0 => Ok([n, c, h, w]),
-        _ => Err(Error::InvalidArgument { op, why: format!("needs a non-empty [N, C, H, W] tensor, got {}", x.shape()) }),
+        _ => {
+            Err(Error::InvalidArgument { op, why: format!("needs a non-empty [N, C, H, W] tensor, got {}", x.shape()) })
+        }
     }
 }
 
 /// x [N, C, H, W] padded by `pad` on every side with copies of the edge pixels
 /// (torch's F.pad(mode="replicate")): [N, C, H + 2 pad, W + 2 pad].
 pub fn pad_replicate(x: &Tensor, pad: usize) -> Result<Tensor> {
-    record("pad_replicate", &[x], || pad_kernel(PAD_REPLICATE, x, pad, None), move |s| {
-        Ok(vec![Some(pad_kernel(PAD_REPLICATE_BACKWARD, s.grad, pad, Some(s.inputs[0].dims()))?)])
-    })
+    record(
+        "pad_replicate",
+        &[x],
+        || pad_kernel(PAD_REPLICATE, x, pad, None),
+        move |s| Ok(vec![Some(pad_kernel(PAD_REPLICATE_BACKWARD, s.grad, pad, Some(s.inputs[0].dims()))?)]),
+    )
 }
 
 /// The forward (`input` None: x is the image) or the backward (x is the padded gradient, `input`
@@ -38,7 +43,13 @@ fn pad_kernel(kernel: Kernel, x: &Tensor, pad: usize, input: Option<&[usize]>) -
     let dims = if input.is_some() { [n, c, h, w] } else { [n, c, h + 2 * pad, w + 2 * pad] };
     let out = Tensor::empty(x.gpu(), dims, DType::F32)?;
     let params = Params::new().counts(&[n * c, h, w, pad])?;
-    x.gpu().dispatch(kernel, &[], params.words(), &[(1, out.buffer()), (2, x.buffer())], Grid::covering(out.numel() as u64, 256))?;
+    x.gpu().dispatch(
+        kernel,
+        &[],
+        params.words(),
+        &[(1, out.buffer()), (2, x.buffer())],
+        Grid::covering(out.numel() as u64, 256),
+    )?;
     Ok(out)
 }
 
@@ -65,7 +76,13 @@ pub fn translate_bilinear(x: &Tensor, offsets: &Tensor, out_size: (usize, usize)
     )
 }
 
-fn translate_kernel(kernel: Kernel, x: &Tensor, offsets: &Tensor, words: &[usize; 6], out: [usize; 4]) -> Result<Tensor> {
+fn translate_kernel(
+    kernel: Kernel,
+    x: &Tensor,
+    offsets: &Tensor,
+    words: &[usize; 6],
+    out: [usize; 4],
+) -> Result<Tensor> {
     let out = Tensor::empty(x.gpu(), out, DType::F32)?;
     let params = Params::new().counts(words)?;
     let bindings = [(1, out.buffer()), (2, x.buffer()), (3, offsets.buffer())];
@@ -77,7 +94,8 @@ fn translate_kernel(kernel: Kernel, x: &Tensor, offsets: &Tensor, words: &[usize
 /// same numbers on every adapter.
 pub fn random_shift_offsets(gpu: &crate::Gpu, batch: usize, pad: usize, seed: u64, stream: u64) -> Result<Tensor> {
     let choices = (2 * pad + 1) as f32;
-    let offsets: Vec<f32> = (0..2 * batch).map(|i| (uniform(i as u32, seed, stream) * choices).floor().min(choices - 1.0)).collect();
+    let offsets: Vec<f32> =
+        (0..2 * batch).map(|i| (uniform(i as u32, seed, stream) * choices).floor().min(choices - 1.0)).collect();
     Tensor::from_f32(gpu, &offsets, [batch, 2])
 }
 

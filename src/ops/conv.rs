@@ -67,17 +67,44 @@ struct Geometry {
     words: Vec<usize>,
 }
 
-fn geometry(x: &Tensor, in_channels: usize, out_channels: usize, kernel: (usize, usize), out: (usize, usize), o: &Conv2dOptions) -> Geometry {
+fn geometry(
+    x: &Tensor,
+    in_channels: usize,
+    out_channels: usize,
+    kernel: (usize, usize),
+    out: (usize, usize),
+    o: &Conv2dOptions,
+) -> Geometry {
     let d = x.dims();
     Geometry {
         words: vec![
-            d[0], in_channels, d[2], d[3], out_channels, out.0, out.1, kernel.0, kernel.1,
-            o.stride.0, o.stride.1, o.padding.0, o.padding.1, o.dilation.0, o.dilation.1, o.groups,
+            d[0],
+            in_channels,
+            d[2],
+            d[3],
+            out_channels,
+            out.0,
+            out.1,
+            kernel.0,
+            kernel.1,
+            o.stride.0,
+            o.stride.1,
+            o.padding.0,
+            o.padding.1,
+            o.dilation.0,
+            o.dilation.1,
+            o.groups,
         ],
     }
 }
 
-fn check_common(x: &Tensor, weight: &Tensor, epilogue: &Epilogue<'_>, channels_out: usize, o: &Conv2dOptions) -> Result<()> {
+fn check_common(
+    x: &Tensor,
+    weight: &Tensor,
+    epilogue: &Epilogue<'_>,
+    channels_out: usize,
+    o: &Conv2dOptions,
+) -> Result<()> {
     x.expect_dtype("conv2d", DType::F32)?;
     weight.expect_dtype("conv2d", DType::F32)?;
     if x.rank() != 4 || weight.rank() != 4 {
@@ -104,7 +131,12 @@ fn check_common(x: &Tensor, weight: &Tensor, epilogue: &Epilogue<'_>, channels_o
     Ok(())
 }
 
-fn bindings<'a>(out: &'a Tensor, x: &'a Tensor, weight: &'a Tensor, epilogue: &Epilogue<'a>) -> Vec<(u32, &'a wgpu::Buffer)> {
+fn bindings<'a>(
+    out: &'a Tensor,
+    x: &'a Tensor,
+    weight: &'a Tensor,
+    epilogue: &Epilogue<'a>,
+) -> Vec<(u32, &'a wgpu::Buffer)> {
     // The kernel never reads binding 4 without BIAS, but its layout still has the slot.
     let bias = epilogue.bias.unwrap_or(x);
     vec![(1, out.buffer()), (2, x.buffer()), (3, weight.buffer()), (4, bias.buffer())]
@@ -155,23 +187,29 @@ pub fn conv2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &E
         return conv2d_kernel(x, weight, options, epilogue);
     }
     let o = *options;
-    tracked_conv(&inputs, epilogue, |e| conv2d_kernel(x, weight, options, e), move |s| {
-        let (g, x, w) = (s.grad, &s.inputs[0], &s.inputs[1]);
-        let dx = s.needs[0]
-            .then(|| {
-                // The adjoint of a strided conv may need extra rows and columns to reach x's size.
-                let (stride, padding, dilation) = ([o.stride.0, o.stride.1], [o.padding.0, o.padding.1], [o.dilation.0, o.dilation.1]);
-                let extra = |i: usize| {
-                    let natural = (g.dims()[2 + i] - 1) * stride[i] + dilation[i] * (w.dims()[2 + i] - 1) + 1;
-                    (x.dims()[2 + i] + 2 * padding[i]).saturating_sub(natural)
-                };
-                input_grad(g, w, &Conv2dOptions { output_padding: (extra(0), extra(1)), ..o })
-            })
-            .transpose()?;
-        let dw = s.needs[1].then(|| conv2d_weight_grad(x, g, (w.dims()[2], w.dims()[3]), &o)).transpose()?;
-        let db = s.needs.get(2).copied().unwrap_or(false).then(|| bias_grad(g)).transpose()?;
-        Ok(vec![dx, dw, db])
-    })
+    tracked_conv(
+        &inputs,
+        epilogue,
+        |e| conv2d_kernel(x, weight, options, e),
+        move |s| {
+            let (g, x, w) = (s.grad, &s.inputs[0], &s.inputs[1]);
+            let dx = s.needs[0]
+                .then(|| {
+                    // The adjoint of a strided conv may need extra rows and columns to reach x's size.
+                    let (stride, padding, dilation) =
+                        ([o.stride.0, o.stride.1], [o.padding.0, o.padding.1], [o.dilation.0, o.dilation.1]);
+                    let extra = |i: usize| {
+                        let natural = (g.dims()[2 + i] - 1) * stride[i] + dilation[i] * (w.dims()[2 + i] - 1) + 1;
+                        (x.dims()[2 + i] + 2 * padding[i]).saturating_sub(natural)
+                    };
+                    input_grad(g, w, &Conv2dOptions { output_padding: (extra(0), extra(1)), ..o })
+                })
+                .transpose()?;
+            let dw = s.needs[1].then(|| conv2d_weight_grad(x, g, (w.dims()[2], w.dims()[3]), &o)).transpose()?;
+            let db = s.needs.get(2).copied().unwrap_or(false).then(|| bias_grad(g)).transpose()?;
+            Ok(vec![dx, dw, db])
+        },
+    )
 }
 
 /// conv2d's input gradient: the transposed convolution of the output gradient. With stride 1
@@ -180,7 +218,11 @@ pub fn conv2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &E
 fn input_grad(g: &Tensor, w: &Tensor, o: &Conv2dOptions) -> Result<Tensor> {
     let (kh, kw) = (w.dims()[2], w.dims()[3]);
     let reach = (o.dilation.0 * (kh - 1), o.dilation.1 * (kw - 1));
-    let as_conv = o.stride == (1, 1) && o.groups == 1 && o.output_padding == (0, 0) && reach.0 >= o.padding.0 && reach.1 >= o.padding.1;
+    let as_conv = o.stride == (1, 1)
+        && o.groups == 1
+        && o.output_padding == (0, 0)
+        && reach.0 >= o.padding.0
+        && reach.1 >= o.padding.1;
     if !as_conv {
         return conv_transpose2d_kernel(g, w, o, &Epilogue::default());
     }
@@ -193,12 +235,21 @@ fn input_grad(g: &Tensor, w: &Tensor, o: &Conv2dOptions) -> Result<Tensor> {
 
 /// The gradient of [`conv2d`]'s weight [Cout, Cin / groups, KH, KW] from its input x and the
 /// output gradient `grad` [N, Cout, Ho, Wo] under the same `options`.
-pub fn conv2d_weight_grad(x: &Tensor, grad: &Tensor, kernel: (usize, usize), options: &Conv2dOptions) -> Result<Tensor> {
+pub fn conv2d_weight_grad(
+    x: &Tensor,
+    grad: &Tensor,
+    kernel: (usize, usize),
+    options: &Conv2dOptions,
+) -> Result<Tensor> {
     x.expect_dtype("conv2d_weight_grad", DType::F32)?;
     grad.expect_dtype("conv2d_weight_grad", DType::F32)?;
     let g = options.groups;
-    let fits = x.rank() == 4 && grad.rank() == 4 && x.dims()[0] == grad.dims()[0] && g > 0
-        && x.dims()[1] % g == 0 && grad.dims()[1] % g == 0;
+    let fits = x.rank() == 4
+        && grad.rank() == 4
+        && x.dims()[0] == grad.dims()[0]
+        && g > 0
+        && x.dims()[1] % g == 0
+        && grad.dims()[1] % g == 0;
     if !fits {
         return Err(Error::ShapeMismatch {
             op: "conv2d_weight_grad",
@@ -216,9 +267,8 @@ pub fn conv2d_weight_grad(x: &Tensor, grad: &Tensor, kernel: (usize, usize), opt
     let splits = (WEIGHT_GRAD_THREADS / threads.max(1)).clamp(1, rows.max(1));
     let chunk = rows.div_ceil(splits);
     let partial = Tensor::empty(x.gpu(), [splits, cout, k_len], DType::F32)?;
-    let params = Params::new()
-        .counts(&geometry(x, cin, cout, kernel, (ho, wo), options).words)?
-        .counts(&[splits, chunk])?;
+    let params =
+        Params::new().counts(&geometry(x, cin, cout, kernel, (ho, wo), options).words)?.counts(&[splits, chunk])?;
     let grid = Grid::Dims([
         k_len.div_ceil(4 * WG_X) as u32,
         (cout / g).div_ceil(4 * WG_Y) as u32,
@@ -262,24 +312,39 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
 
 /// Transposed convolution of x [N, Cin, H, W] with weight [Cin, Cout / groups, KH, KW]
 /// (torch's conv_transpose2d): the adjoint of [`conv2d`] with the same geometry.
-pub fn conv_transpose2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
+pub fn conv_transpose2d(
+    x: &Tensor,
+    weight: &Tensor,
+    options: &Conv2dOptions,
+    epilogue: &Epilogue<'_>,
+) -> Result<Tensor> {
     let inputs = conv_inputs(x, weight, epilogue);
     if !is_tracking(&inputs) {
         return conv_transpose2d_kernel(x, weight, options, epilogue);
     }
     let o = Conv2dOptions { output_padding: (0, 0), ..*options };
-    tracked_conv(&inputs, epilogue, |e| conv_transpose2d_kernel(x, weight, options, e), move |s| {
-        let (g, x, w) = (s.grad, &s.inputs[0], &s.inputs[1]);
-        // The adjoint of the transposed conv is the conv; its weight gradient is conv2d's with the
-        // roles of input and output gradient swapped.
-        let dx = s.needs[0].then(|| conv2d_kernel(g, w, &o, &Epilogue::default())).transpose()?;
-        let dw = s.needs[1].then(|| conv2d_weight_grad(g, x, (w.dims()[2], w.dims()[3]), &o)).transpose()?;
-        let db = s.needs.get(2).copied().unwrap_or(false).then(|| bias_grad(g)).transpose()?;
-        Ok(vec![dx, dw, db])
-    })
+    tracked_conv(
+        &inputs,
+        epilogue,
+        |e| conv_transpose2d_kernel(x, weight, options, e),
+        move |s| {
+            let (g, x, w) = (s.grad, &s.inputs[0], &s.inputs[1]);
+            // The adjoint of the transposed conv is the conv; its weight gradient is conv2d's with the
+            // roles of input and output gradient swapped.
+            let dx = s.needs[0].then(|| conv2d_kernel(g, w, &o, &Epilogue::default())).transpose()?;
+            let dw = s.needs[1].then(|| conv2d_weight_grad(g, x, (w.dims()[2], w.dims()[3]), &o)).transpose()?;
+            let db = s.needs.get(2).copied().unwrap_or(false).then(|| bias_grad(g)).transpose()?;
+            Ok(vec![dx, dw, db])
+        },
+    )
 }
 
-fn conv_transpose2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
+fn conv_transpose2d_kernel(
+    x: &Tensor,
+    weight: &Tensor,
+    options: &Conv2dOptions,
+    epilogue: &Epilogue<'_>,
+) -> Result<Tensor> {
     let g = options.groups;
     check_common(x, weight, epilogue, weight.dims().get(1).copied().unwrap_or(0) * g, options)?;
     let [n, cin, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];

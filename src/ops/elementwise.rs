@@ -131,7 +131,12 @@ impl CompareOp {
 
 /// Applies `op` to every element.
 pub fn unary(x: &Tensor, op: UnaryOp) -> Result<Tensor> {
-    record("unary", &[x], || unary_kernel(UNARY, x, None, op), move |s| Ok(vec![Some(unary_backward(&s.inputs[0], s.grad, op)?)]))
+    record(
+        "unary",
+        &[x],
+        || unary_kernel(UNARY, x, None, op),
+        move |s| Ok(vec![Some(unary_backward(&s.inputs[0], s.grad, op)?)]),
+    )
 }
 
 /// grad * d op(x) / dx elementwise: the backward of [`unary`] in one kernel.
@@ -157,7 +162,13 @@ fn unary_kernel(kernel: Kernel, x: &Tensor, grad: Option<&Tensor>, op: UnaryOp) 
         grad.expect_dtype("unary_backward", DType::F32)?;
         bindings.push((3, grad.buffer()));
     }
-    x.gpu().dispatch(kernel, &[("OP", code as f64)], params.words(), &bindings, Grid::covering(x.numel() as u64, WG))?;
+    x.gpu().dispatch(
+        kernel,
+        &[("OP", code as f64)],
+        params.words(),
+        &bindings,
+        Grid::covering(x.numel() as u64, WG),
+    )?;
     Ok(out)
 }
 
@@ -225,13 +236,18 @@ pub fn compare(a: &Tensor, b: &Tensor, op: CompareOp) -> Result<Tensor> {
 /// `on_true` where `condition` is non-zero, `on_false` elsewhere, all three broadcast together.
 /// The condition gets no gradient.
 pub fn where_(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result<Tensor> {
-    record("where", &[condition, on_true, on_false], || where_kernel(condition, on_true, on_false), |s| {
-        let zero = full(s.grad.gpu(), [1], 0.0)?;
-        let cond = &s.inputs[0];
-        let on_true = s.needs[1].then(|| where_(cond, s.grad, &zero)).transpose()?;
-        let on_false = s.needs[2].then(|| where_(cond, &zero, s.grad)).transpose()?;
-        Ok(vec![None, on_true, on_false])
-    })
+    record(
+        "where",
+        &[condition, on_true, on_false],
+        || where_kernel(condition, on_true, on_false),
+        |s| {
+            let zero = full(s.grad.gpu(), [1], 0.0)?;
+            let cond = &s.inputs[0];
+            let on_true = s.needs[1].then(|| where_(cond, s.grad, &zero)).transpose()?;
+            let on_false = s.needs[2].then(|| where_(cond, &zero, s.grad)).transpose()?;
+            Ok(vec![None, on_true, on_false])
+        },
+    )
 }
 
 fn where_kernel(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result<Tensor> {

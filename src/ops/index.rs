@@ -13,10 +13,15 @@ const ONE_HOT: Kernel = Kernel::new(Shader::Index, "one_hot");
 /// by the ids' count. An id past the axis gives NaN entries.
 pub fn index_select(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> {
     let saved_ids = ids.detach();
-    record("index_select", &[x], || index_select_kernel(x, axis, ids), move |s| {
-        let axis_len = s.inputs[0].dims()[s.inputs[0].shape().axis("index_select", axis)?];
-        Ok(vec![Some(index_add(s.grad, axis, &saved_ids, axis_len)?)])
-    })
+    record(
+        "index_select",
+        &[x],
+        || index_select_kernel(x, axis, ids),
+        move |s| {
+            let axis_len = s.inputs[0].dims()[s.inputs[0].shape().axis("index_select", axis)?];
+            Ok(vec![Some(index_add(s.grad, axis, &saved_ids, axis_len)?)])
+        },
+    )
 }
 
 /// The adjoint of [`index_select`]: `values` [.., ids' count, ..] summed into a zero tensor with
@@ -71,7 +76,10 @@ fn index_select_kernel(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> 
 /// Rows of `table` [V, D] for each id: output is the ids' shape + [D].
 pub fn embedding(table: &Tensor, ids: &Tensor) -> Result<Tensor> {
     if table.rank() != 2 {
-        return Err(Error::InvalidArgument { op: "embedding", why: format!("the table must be [V, D], got {}", table.shape()) });
+        return Err(Error::InvalidArgument {
+            op: "embedding",
+            why: format!("the table must be [V, D], got {}", table.shape()),
+        });
     }
     let rows = index_select(table, 0, ids)?;
     let mut dims = ids.dims().to_vec();
@@ -86,6 +94,12 @@ pub fn one_hot(ids: &Tensor, classes: usize) -> Result<Tensor> {
     dims.push(classes);
     let out = Tensor::empty(ids.gpu(), dims, DType::F32)?;
     let params = Params::new().counts(&[ids.numel(), classes])?;
-    ids.gpu().dispatch(ONE_HOT, &[], params.words(), &[(1, out.buffer()), (3, ids.buffer())], Grid::covering(out.numel() as u64, 256))?;
+    ids.gpu().dispatch(
+        ONE_HOT,
+        &[],
+        params.words(),
+        &[(1, out.buffer()), (3, ids.buffer())],
+        Grid::covering(out.numel() as u64, 256),
+    )?;
     Ok(out)
 }

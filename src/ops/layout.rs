@@ -38,19 +38,23 @@ fn copy_region(src: &Tensor, dst: &Tensor, region: Region<'_>) -> Result<()> {
 /// Reorders axes: output axis i is input axis `axes[i]`.
 pub fn permute(x: &Tensor, axes: &[usize]) -> Result<Tensor> {
     let owned = axes.to_vec();
-    record("permute", &[x], || permute_kernel(x, axes), move |s| {
-        let mut inverse = vec![0; owned.len()];
-        for (i, &a) in owned.iter().enumerate() {
-            inverse[a] = i;
-        }
-        Ok(vec![Some(permute_kernel(s.grad, &inverse)?)])
-    })
+    record(
+        "permute",
+        &[x],
+        || permute_kernel(x, axes),
+        move |s| {
+            let mut inverse = vec![0; owned.len()];
+            for (i, &a) in owned.iter().enumerate() {
+                inverse[a] = i;
+            }
+            Ok(vec![Some(permute_kernel(s.grad, &inverse)?)])
+        },
+    )
 }
 
 fn permute_kernel(x: &Tensor, axes: &[usize]) -> Result<Tensor> {
     let mut seen = vec![false; x.rank()];
-    let valid = axes.len() == x.rank()
-        && axes.iter().all(|&a| a < x.rank() && !std::mem::replace(&mut seen[a], true));
+    let valid = axes.len() == x.rank() && axes.iter().all(|&a| a < x.rank() && !std::mem::replace(&mut seen[a], true));
     if !valid {
         return Err(Error::InvalidArgument {
             op: "permute",
@@ -62,7 +66,11 @@ fn permute_kernel(x: &Tensor, axes: &[usize]) -> Result<Tensor> {
     let src_strides: Vec<usize> = axes.iter().map(|&a| strides[a]).collect();
     let out = Tensor::empty(x.gpu(), dims.clone(), x.dtype())?;
     let dst_strides = out.shape().strides();
-    copy_region(x, &out, Region { dims: &dims, src_offset: 0, src_strides: &src_strides, dst_offset: 0, dst_strides: &dst_strides })?;
+    copy_region(
+        x,
+        &out,
+        Region { dims: &dims, src_offset: 0, src_strides: &src_strides, dst_offset: 0, dst_strides: &dst_strides },
+    )?;
     Ok(out)
 }
 
@@ -77,21 +85,30 @@ pub fn transpose(x: &Tensor, a: isize, b: isize) -> Result<Tensor> {
 
 /// `len` entries of `axis` starting at `start`.
 pub fn narrow(x: &Tensor, axis: isize, start: usize, len: usize) -> Result<Tensor> {
-    record("narrow", &[x], || narrow_kernel(x, axis, start, len), move |s| {
-        let x = &s.inputs[0];
-        let axis = x.shape().axis("narrow", axis)?;
-        let out = Tensor::zeros(x.gpu(), x.shape().clone(), DType::F32)?;
-        let dst_strides = x.shape().strides();
-        let src_strides = s.grad.shape().strides();
-        copy_region(s.grad, &out, Region {
-            dims: s.grad.dims(),
-            src_offset: 0,
-            src_strides: &src_strides,
-            dst_offset: start * dst_strides[axis],
-            dst_strides: &dst_strides,
-        })?;
-        Ok(vec![Some(out)])
-    })
+    record(
+        "narrow",
+        &[x],
+        || narrow_kernel(x, axis, start, len),
+        move |s| {
+            let x = &s.inputs[0];
+            let axis = x.shape().axis("narrow", axis)?;
+            let out = Tensor::zeros(x.gpu(), x.shape().clone(), DType::F32)?;
+            let dst_strides = x.shape().strides();
+            let src_strides = s.grad.shape().strides();
+            copy_region(
+                s.grad,
+                &out,
+                Region {
+                    dims: s.grad.dims(),
+                    src_offset: 0,
+                    src_strides: &src_strides,
+                    dst_offset: start * dst_strides[axis],
+                    dst_strides: &dst_strides,
+                },
+            )?;
+            Ok(vec![Some(out)])
+        },
+    )
 }
 
 fn narrow_kernel(x: &Tensor, axis: isize, start: usize, len: usize) -> Result<Tensor> {
@@ -108,22 +125,37 @@ fn narrow_kernel(x: &Tensor, axis: isize, start: usize, len: usize) -> Result<Te
     let strides = x.shape().strides();
     let out = Tensor::empty(x.gpu(), dims.clone(), x.dtype())?;
     let dst_strides = out.shape().strides();
-    copy_region(x, &out, Region { dims: &dims, src_offset: start * strides[axis], src_strides: &strides, dst_offset: 0, dst_strides: &dst_strides })?;
+    copy_region(
+        x,
+        &out,
+        Region {
+            dims: &dims,
+            src_offset: start * strides[axis],
+            src_strides: &strides,
+            dst_offset: 0,
+            dst_strides: &dst_strides,
+        },
+    )?;
     Ok(out)
 }
 
 /// Joins tensors along `axis`; all other dimensions must agree.
 pub fn concat(parts: &[&Tensor], axis: isize) -> Result<Tensor> {
     let sizes: Vec<usize> = parts.iter().map(|p| p.shape().axis("concat", axis).map_or(0, |a| p.dims()[a])).collect();
-    record("concat", parts, || concat_kernel(parts, axis), move |s| {
-        let mut start = 0;
-        let mut grads = Vec::with_capacity(sizes.len());
-        for (&size, &needed) in sizes.iter().zip(s.needs) {
-            grads.push(needed.then(|| narrow_kernel(s.grad, axis, start, size)).transpose()?);
-            start += size;
-        }
-        Ok(grads)
-    })
+    record(
+        "concat",
+        parts,
+        || concat_kernel(parts, axis),
+        move |s| {
+            let mut start = 0;
+            let mut grads = Vec::with_capacity(sizes.len());
+            for (&size, &needed) in sizes.iter().zip(s.needs) {
+                grads.push(needed.then(|| narrow_kernel(s.grad, axis, start, size)).transpose()?);
+                start += size;
+            }
+            Ok(grads)
+        },
+    )
 }
 
 fn concat_kernel(parts: &[&Tensor], axis: isize) -> Result<Tensor> {
@@ -149,13 +181,17 @@ fn concat_kernel(parts: &[&Tensor], axis: isize) -> Result<Tensor> {
     let dst_strides = out.shape().strides();
     let mut offset = 0;
     for part in parts {
-        copy_region(part, &out, Region {
-            dims: part.dims(),
-            src_offset: 0,
-            src_strides: &part.shape().strides(),
-            dst_offset: offset * dst_strides[axis],
-            dst_strides: &dst_strides,
-        })?;
+        copy_region(
+            part,
+            &out,
+            Region {
+                dims: part.dims(),
+                src_offset: 0,
+                src_strides: &part.shape().strides(),
+                dst_offset: offset * dst_strides[axis],
+                dst_strides: &dst_strides,
+            },
+        )?;
         offset += part.dims()[axis];
     }
     Ok(out)
@@ -180,7 +216,17 @@ fn broadcast_kernel(x: &Tensor, shape: Shape) -> Result<Tensor> {
     let src_strides = x.shape().broadcast_strides(&shape);
     let out = Tensor::empty(x.gpu(), shape.clone(), x.dtype())?;
     let dst_strides = shape.strides();
-    copy_region(x, &out, Region { dims: shape.dims(), src_offset: 0, src_strides: &src_strides, dst_offset: 0, dst_strides: &dst_strides })?;
+    copy_region(
+        x,
+        &out,
+        Region {
+            dims: shape.dims(),
+            src_offset: 0,
+            src_strides: &src_strides,
+            dst_offset: 0,
+            dst_strides: &dst_strides,
+        },
+    )?;
     Ok(out)
 }
 
@@ -196,27 +242,39 @@ pub fn full(gpu: &Gpu, shape: impl Into<Shape>, value: f32) -> Result<Tensor> {
 pub(crate) fn gather_strided(x: &Tensor, dims: &[usize], strides: &[usize]) -> Result<Tensor> {
     let out = Tensor::empty(x.gpu(), dims.to_vec(), x.dtype())?;
     let dst_strides = out.shape().strides();
-    copy_region(x, &out, Region { dims, src_offset: 0, src_strides: strides, dst_offset: 0, dst_strides: &dst_strides })?;
+    copy_region(
+        x,
+        &out,
+        Region { dims, src_offset: 0, src_strides: strides, dst_offset: 0, dst_strides: &dst_strides },
+    )?;
     Ok(out)
 }
 
 /// The adjoint of [`gather_strided`]: a zero tensor of `shape` with contiguous `values` written
 /// at `strides`, which must not send two elements to one place (untracked).
 pub(crate) fn scatter_strided(values: &Tensor, shape: &Shape, strides: &[usize]) -> Result<Tensor> {
-    let mut axes: Vec<(usize, usize)> = strides.iter().copied().zip(values.dims().iter().copied()).filter(|a| a.1 > 1).collect();
+    let mut axes: Vec<(usize, usize)> =
+        strides.iter().copied().zip(values.dims().iter().copied()).filter(|a| a.1 > 1).collect();
     axes.sort();
     let mut reach = 1;
     for &(stride, dim) in &axes {
         if stride < reach {
             return Err(Error::NoBackward {
                 op: "strided view",
-                why: format!("strides {strides:?} over {} overlap, so their gradient would need a sum; use a contiguous copy", values.shape()),
+                why: format!(
+                    "strides {strides:?} over {} overlap, so their gradient would need a sum; use a contiguous copy",
+                    values.shape()
+                ),
             });
         }
         reach = stride * dim;
     }
     let out = Tensor::zeros(values.gpu(), shape.clone(), values.dtype())?;
     let src_strides = values.shape().strides();
-    copy_region(values, &out, Region { dims: values.dims(), src_offset: 0, src_strides: &src_strides, dst_offset: 0, dst_strides: strides })?;
+    copy_region(
+        values,
+        &out,
+        Region { dims: values.dims(), src_offset: 0, src_strides: &src_strides, dst_offset: 0, dst_strides: strides },
+    )?;
     Ok(out)
 }

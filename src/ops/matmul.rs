@@ -150,19 +150,25 @@ pub fn matmul_with(a: &Tensor, b: &Tensor, options: &MatmulOptions<'_>) -> Resul
     }
     let linear_part = MatmulOptions { activation: Activation::Identity, ..*options };
     let (ta, tb, alpha) = (options.transpose_a, options.transpose_b, options.alpha);
-    let product = record("matmul", &inputs, || matmul_kernel(a, b, &linear_part), move |s| {
-        let (g, a, b) = (s.grad, &s.inputs[0], &s.inputs[1]);
-        let with = |transpose_a, transpose_b| MatmulOptions { transpose_a, transpose_b, alpha, ..Default::default() };
-        // C = op(A) op(B): d op(A) = G op(B)^T and d op(B) = op(A)^T G, transposed back for a
-        // transposed operand; broadcast batch axes are summed by the engine.
-        let da = s.needs[0]
-            .then(|| if ta { matmul_kernel(b, g, &with(tb, true)) } else { matmul_kernel(g, b, &with(false, !tb)) })
-            .transpose()?;
-        let db = s.needs[1]
-            .then(|| if tb { matmul_kernel(g, a, &with(true, ta)) } else { matmul_kernel(a, g, &with(!ta, false)) })
-            .transpose()?;
-        Ok(vec![da, db, Some(g.clone())])
-    })?;
+    let product = record(
+        "matmul",
+        &inputs,
+        || matmul_kernel(a, b, &linear_part),
+        move |s| {
+            let (g, a, b) = (s.grad, &s.inputs[0], &s.inputs[1]);
+            let with =
+                |transpose_a, transpose_b| MatmulOptions { transpose_a, transpose_b, alpha, ..Default::default() };
+            // C = op(A) op(B): d op(A) = G op(B)^T and d op(B) = op(A)^T G, transposed back for a
+            // transposed operand; broadcast batch axes are summed by the engine.
+            let da = s.needs[0]
+                .then(|| if ta { matmul_kernel(b, g, &with(tb, true)) } else { matmul_kernel(g, b, &with(false, !tb)) })
+                .transpose()?;
+            let db = s.needs[1]
+                .then(|| if tb { matmul_kernel(g, a, &with(true, ta)) } else { matmul_kernel(a, g, &with(!ta, false)) })
+                .transpose()?;
+            Ok(vec![da, db, Some(g.clone())])
+        },
+    )?;
     match options.activation {
         Activation::Identity => Ok(product),
         activation => product.activate(activation),

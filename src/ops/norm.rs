@@ -46,14 +46,23 @@ fn normalize(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>) -
     if let Some(a) = affine {
         inputs.extend([a.weight, a.bias]);
     }
-    record("normalize", &inputs, || normalize_kernel(x, groups, eps, affine), move |s| {
-        normalize_backward(s.grad, &s.inputs[0], s.inputs.get(1), groups, eps)
-    })
+    record(
+        "normalize",
+        &inputs,
+        || normalize_kernel(x, groups, eps, affine),
+        move |s| normalize_backward(s.grad, &s.inputs[0], s.inputs.get(1), groups, eps),
+    )
 }
 
 /// Gradients of x, gamma and beta, recomputing the normalised input: with x̂ = (x - mean) rstd
 /// and dx̂ = g gamma, dx = rstd (dx̂ - mean(dx̂) - x̂ mean(dx̂ x̂)) over each group.
-fn normalize_backward(g: &Tensor, x: &Tensor, gamma: Option<&Tensor>, groups: Groups, eps: f32) -> Result<Vec<Option<Tensor>>> {
+fn normalize_backward(
+    g: &Tensor,
+    x: &Tensor,
+    gamma: Option<&Tensor>,
+    groups: Groups,
+    eps: f32,
+) -> Result<Vec<Option<Tensor>>> {
     let flat = [groups.count, groups.channels_per_group * groups.spatial];
     let samples = groups.count / groups.groups_per_sample;
     let channels = groups.channels_per_group * groups.groups_per_sample;
@@ -120,10 +129,10 @@ pub fn group_norm(x: &Tensor, groups: usize, eps: f32, affine: Option<Affine<'_>
 /// Layer norm over the last axis (torch.nn.LayerNorm with one normalised dimension).
 pub fn layer_norm(x: &Tensor, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
     x.expect_dtype("layer_norm", DType::F32)?;
-    let width = *x.dims().last().ok_or(Error::InvalidArgument {
-        op: "layer_norm",
-        why: "a scalar has no last axis to normalise".into(),
-    })?;
+    let width = *x
+        .dims()
+        .last()
+        .ok_or(Error::InvalidArgument { op: "layer_norm", why: "a scalar has no last axis to normalise".into() })?;
     check_affine("layer_norm", affine, width)?;
     let rows = x.numel() / width.max(1);
     normalize(x, Groups { count: rows, channels_per_group: width, spatial: 1, groups_per_sample: 1 }, eps, affine)

@@ -44,7 +44,13 @@ fn check_same(op: &'static str, param: &Tensor, others: &[&Tensor]) -> Result<()
 }
 
 /// Updates `param`, `exp_avg` and `exp_avg_sq` in place by one Adam/AdamW step with `grad`.
-pub fn adam_update(param: &Tensor, grad: &Tensor, exp_avg: &Tensor, exp_avg_sq: &Tensor, step: &AdamStep) -> Result<()> {
+pub fn adam_update(
+    param: &Tensor,
+    grad: &Tensor,
+    exp_avg: &Tensor,
+    exp_avg_sq: &Tensor,
+    step: &AdamStep,
+) -> Result<()> {
     check_same("adam_update", param, &[grad, exp_avg, exp_avg_sq])?;
     if step.step == 0 {
         return Err(Error::InvalidArgument { op: "adam_update", why: "steps count from 1".into() });

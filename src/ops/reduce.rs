@@ -45,7 +45,12 @@ impl ReduceOp {
 }
 
 /// The tensor as [outer, len, inner] around `axis`, and the reduced shape.
-fn split_at_axis(x: &Tensor, axis: isize, keep_dim: bool, op: &'static str) -> Result<(usize, usize, usize, Vec<usize>)> {
+fn split_at_axis(
+    x: &Tensor,
+    axis: isize,
+    keep_dim: bool,
+    op: &'static str,
+) -> Result<(usize, usize, usize, Vec<usize>)> {
     let axis = x.shape().axis(op, axis)?;
     let dims = x.dims();
     let outer: usize = dims[..axis].iter().product();
@@ -61,29 +66,34 @@ fn split_at_axis(x: &Tensor, axis: isize, keep_dim: bool, op: &'static str) -> R
 
 /// Reduces `axis` (negative counts from the end); `keep_dim` leaves it as size 1.
 pub fn reduce(x: &Tensor, op: ReduceOp, axis: isize, keep_dim: bool) -> Result<Tensor> {
-    record("reduce", &[x], || reduce_kernel(x, op, axis, keep_dim), move |s| {
-        let x = &s.inputs[0];
-        let axis = x.shape().axis("reduce", axis)?;
-        let mut kept = x.dims().to_vec();
-        kept[axis] = 1;
-        let (g, out) = (s.grad.reshape(kept.clone())?, s.output.reshape(kept)?);
-        let len = x.dims()[axis] as f32;
-        let dx = match op {
-            ReduceOp::Sum => broadcast_to(&g, x.shape().clone())?,
-            ReduceOp::Mean => broadcast_to(&g.scale(1.0 / len)?, x.shape().clone())?,
-            ReduceOp::Max | ReduceOp::Min => {
-                // Ties share the gradient evenly.
-                let hits = compare(x, &out, CompareOp::Eq)?;
-                let count = reduce_kernel(&hits, ReduceOp::Sum, axis as isize, true)?;
-                hits.mul(&g.div(&count)?)?
-            }
-            ReduceOp::Variance { correction } => {
-                let mean = reduce_kernel(x, ReduceOp::Mean, axis as isize, true)?;
-                x.sub(&mean)?.mul(&g.scale(2.0 / (len - correction))?)?
-            }
-        };
-        Ok(vec![Some(dx)])
-    })
+    record(
+        "reduce",
+        &[x],
+        || reduce_kernel(x, op, axis, keep_dim),
+        move |s| {
+            let x = &s.inputs[0];
+            let axis = x.shape().axis("reduce", axis)?;
+            let mut kept = x.dims().to_vec();
+            kept[axis] = 1;
+            let (g, out) = (s.grad.reshape(kept.clone())?, s.output.reshape(kept)?);
+            let len = x.dims()[axis] as f32;
+            let dx = match op {
+                ReduceOp::Sum => broadcast_to(&g, x.shape().clone())?,
+                ReduceOp::Mean => broadcast_to(&g.scale(1.0 / len)?, x.shape().clone())?,
+                ReduceOp::Max | ReduceOp::Min => {
+                    // Ties share the gradient evenly.
+                    let hits = compare(x, &out, CompareOp::Eq)?;
+                    let count = reduce_kernel(&hits, ReduceOp::Sum, axis as isize, true)?;
+                    hits.mul(&g.div(&count)?)?
+                }
+                ReduceOp::Variance { correction } => {
+                    let mean = reduce_kernel(x, ReduceOp::Mean, axis as isize, true)?;
+                    x.sub(&mean)?.mul(&g.scale(2.0 / (len - correction))?)?
+                }
+            };
+            Ok(vec![Some(dx)])
+        },
+    )
 }
 
 /// `x` summed over the axes that `shape` lacks or has as 1: the adjoint of broadcasting `shape` to
@@ -126,7 +136,13 @@ fn reduce_kernel(x: &Tensor, op: ReduceOp, axis: isize, keep_dim: bool) -> Resul
         x.gpu().dispatch(REDUCE_ROWS, &constants, params.words(), &bindings, Grid::Linear(outer as u64))?;
     } else {
         let params = Params::new().counts(&[outer * inner, len, inner])?.float(correction);
-        x.gpu().dispatch(REDUCE_STRIDED, &constants, params.words(), &bindings, Grid::covering((outer * inner) as u64, WG))?;
+        x.gpu().dispatch(
+            REDUCE_STRIDED,
+            &constants,
+            params.words(),
+            &bindings,
+            Grid::covering((outer * inner) as u64, WG),
+        )?;
     }
     Ok(out)
 }
@@ -142,7 +158,13 @@ pub fn argmax(x: &Tensor, axis: isize, keep_dim: bool) -> Result<Tensor> {
         x.gpu().dispatch(ARGMAX_ROWS, &[("OP", 5.0)], params.words(), &bindings, Grid::Linear(outer as u64))?;
     } else {
         let params = Params::new().counts(&[outer * inner, len, inner])?;
-        x.gpu().dispatch(ARGMAX_STRIDED, &[("OP", 5.0)], params.words(), &bindings, Grid::covering((outer * inner) as u64, WG))?;
+        x.gpu().dispatch(
+            ARGMAX_STRIDED,
+            &[("OP", 5.0)],
+            params.words(),
+            &bindings,
+            Grid::covering((outer * inner) as u64, WG),
+        )?;
     }
     Ok(out)
 }

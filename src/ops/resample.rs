@@ -19,11 +19,16 @@ fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
 
 /// Each pixel repeated `factor` x `factor` times (the U-Net's Upsample2D uses 2).
 pub fn upsample_nearest(x: &Tensor, factor: usize) -> Result<Tensor> {
-    record("upsample_nearest", &[x], || upsample_kernel(x, factor), move |s| {
-        // Each input pixel's gradient is the sum over its factor x factor block.
-        let window = Pool2dOptions { kernel: (factor, factor), stride: (factor, factor), padding: (0, 0) };
-        Ok(vec![Some(pool2d_kernel(s.grad, PoolKind::Average, &window)?.scale((factor * factor) as f32)?)])
-    })
+    record(
+        "upsample_nearest",
+        &[x],
+        || upsample_kernel(x, factor),
+        move |s| {
+            // Each input pixel's gradient is the sum over its factor x factor block.
+            let window = Pool2dOptions { kernel: (factor, factor), stride: (factor, factor), padding: (0, 0) };
+            Ok(vec![Some(pool2d_kernel(s.grad, PoolKind::Average, &window)?.scale((factor * factor) as f32)?)])
+        },
+    )
 }
 
 fn upsample_kernel(x: &Tensor, factor: usize) -> Result<Tensor> {
@@ -33,7 +38,13 @@ fn upsample_kernel(x: &Tensor, factor: usize) -> Result<Tensor> {
     }
     let out = Tensor::empty(x.gpu(), [n, c, h * factor, w * factor], DType::F32)?;
     let params = Params::new().counts(&[n * c, h, w, factor])?;
-    x.gpu().dispatch(UPSAMPLE_NEAREST, &[], params.words(), &[(1, out.buffer()), (2, x.buffer())], Grid::covering(out.numel() as u64, 256))?;
+    x.gpu().dispatch(
+        UPSAMPLE_NEAREST,
+        &[],
+        params.words(),
+        &[(1, out.buffer()), (2, x.buffer())],
+        Grid::covering(out.numel() as u64, 256),
+    )?;
     Ok(out)
 }
 
@@ -60,7 +71,12 @@ pub struct Pool2dOptions {
 /// 2-D pooling (torch's avg_pool2d / max_pool2d, floor mode).
 pub fn pool2d(x: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<Tensor> {
     let o = *options;
-    record("pool2d", &[x], || pool2d_kernel(x, kind, options), move |s| Ok(vec![Some(pool2d_backward(&s.inputs[0], s.grad, kind, &o)?)]))
+    record(
+        "pool2d",
+        &[x],
+        || pool2d_kernel(x, kind, options),
+        move |s| Ok(vec![Some(pool2d_backward(&s.inputs[0], s.grad, kind, &o)?)]),
+    )
 }
 
 /// The gradient of [`pool2d`]'s input x from the output gradient `grad` (max pooling routes each
@@ -92,8 +108,14 @@ pub fn pool2d_backward(x: &Tensor, grad: &Tensor, kind: PoolKind, options: &Pool
 fn pool2d_kernel(x: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<Tensor> {
     let [n, c, h, w] = expect_nchw("pool2d", x)?;
     let Pool2dOptions { kernel: k, stride: s, padding: p } = *options;
-    let valid = k.0 > 0 && k.1 > 0 && s.0 > 0 && s.1 > 0 && 2 * p.0 <= k.0 && 2 * p.1 <= k.1
-        && h + 2 * p.0 >= k.0 && w + 2 * p.1 >= k.1;
+    let valid = k.0 > 0
+        && k.1 > 0
+        && s.0 > 0
+        && s.1 > 0
+        && 2 * p.0 <= k.0
+        && 2 * p.1 <= k.1
+        && h + 2 * p.0 >= k.0
+        && w + 2 * p.1 >= k.1;
     if !valid {
         return Err(Error::InvalidArgument {
             op: "pool2d",

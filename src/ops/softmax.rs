@@ -9,10 +9,10 @@ const SOFTMAX_ROWS: Kernel = Kernel::new(Shader::Softmax, "softmax_rows");
 
 fn softmax_kind(x: &Tensor, log: bool) -> Result<Tensor> {
     x.expect_dtype("softmax", DType::F32)?;
-    let len = *x.dims().last().ok_or(Error::InvalidArgument {
-        op: "softmax",
-        why: "a scalar has no last axis to normalise".into(),
-    })?;
+    let len = *x
+        .dims()
+        .last()
+        .ok_or(Error::InvalidArgument { op: "softmax", why: "a scalar has no last axis to normalise".into() })?;
     let rows = x.numel() / len.max(1);
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
     let params = Params::new().counts(&[rows, len])?;
@@ -39,8 +39,13 @@ pub fn softmax_backward(y: &Tensor, g: &Tensor) -> Result<Tensor> {
 
 /// x - max - log(sum(exp(x - max))) along the last axis.
 pub fn log_softmax(x: &Tensor) -> Result<Tensor> {
-    record("log_softmax", &[x], || softmax_kind(x, true), |s| {
-        // dx = g - softmax(x) * sum(g), with softmax(x) = exp(output).
-        Ok(vec![Some(s.grad.sub(&s.output.exp()?.mul(&s.grad.sum(-1, true)?)?)?)])
-    })
+    record(
+        "log_softmax",
+        &[x],
+        || softmax_kind(x, true),
+        |s| {
+            // dx = g - softmax(x) * sum(g), with softmax(x) = exp(output).
+            Ok(vec![Some(s.grad.sub(&s.output.exp()?.mul(&s.grad.sum(-1, true)?)?)?)])
+        },
+    )
 }

@@ -18,7 +18,8 @@ pub fn attention(
         for i in 0..lq {
             let scores: Vec<f64> = (0..lk)
                 .map(|j| {
-                    let dot: f64 = (0..d).map(|c| q[(z * lq + i) * d + c] as f64 * k[(z * lk + j) * d + c] as f64).sum();
+                    let dot: f64 =
+                        (0..d).map(|c| q[(z * lq + i) * d + c] as f64 * k[(z * lk + j) * d + c] as f64).sum();
                     dot * scale as f64 + mask.map_or(0.0, |m| m[(z * lq + i) * lk + j] as f64)
                 })
                 .collect();

@@ -37,7 +37,12 @@ fn taps(y: f64, x: f64) -> [(isize, isize, f64); 4] {
     let (y0, x0) = (y.floor(), x.floor());
     let (fy, fx) = (y - y0, x - x0);
     let (y0, x0) = (y0 as isize, x0 as isize);
-    [(y0, x0, (1.0 - fy) * (1.0 - fx)), (y0, x0 + 1, (1.0 - fy) * fx), (y0 + 1, x0, fy * (1.0 - fx)), (y0 + 1, x0 + 1, fy * fx)]
+    [
+        (y0, x0, (1.0 - fy) * (1.0 - fx)),
+        (y0, x0 + 1, (1.0 - fy) * fx),
+        (y0 + 1, x0, fy * (1.0 - fx)),
+        (y0 + 1, x0 + 1, fy * fx),
+    ]
 }
 
 /// Dims of a translation: input [n, c, h, w], output (ho, wo).

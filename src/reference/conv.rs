@@ -18,7 +18,8 @@ pub fn conv2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDims, o: &Co
     let g = o.groups;
     let cout_g = cout / g;
     let size = |input: usize, k: usize, s: usize, p: usize, d: usize| (input + 2 * p - d * (k - 1) - 1) / s + 1;
-    let (ho, wo) = (size(h, kh, o.stride.0, o.padding.0, o.dilation.0), size(wd, kw, o.stride.1, o.padding.1, o.dilation.1));
+    let (ho, wo) =
+        (size(h, kh, o.stride.0, o.padding.0, o.dilation.0), size(wd, kw, o.stride.1, o.padding.1, o.dilation.1));
     let mut out = vec![0.0; n * cout * ho * wo];
     for b in 0..n {
         for co in 0..cout {
@@ -30,10 +31,14 @@ pub fn conv2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDims, o: &Co
                         let c = group * cin_g + ci;
                         for ky in 0..kh {
                             let iy = (oy * o.stride.0 + ky * o.dilation.0) as isize - o.padding.0 as isize;
-                            if iy < 0 || iy >= h as isize { continue; }
+                            if iy < 0 || iy >= h as isize {
+                                continue;
+                            }
                             for kx in 0..kw {
                                 let ix = (ox * o.stride.1 + kx * o.dilation.1) as isize - o.padding.1 as isize;
-                                if ix < 0 || ix >= wd as isize { continue; }
+                                if ix < 0 || ix >= wd as isize {
+                                    continue;
+                                }
                                 let xv = x[((b * cin + c) * h + iy as usize) * wd + ix as usize] as f64;
                                 let wv = w[((co * cin_g + ci) * kh + ky) * kw + kx] as f64;
                                 acc += xv * wv;
@@ -49,13 +54,21 @@ pub fn conv2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDims, o: &Co
 }
 
 /// conv_transpose2d by scattering each input element; returns the output and its dims.
-pub fn conv_transpose2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDims, o: &Conv2dOptions) -> (Vec<f32>, [usize; 4]) {
+pub fn conv_transpose2d(
+    x: &[f32],
+    w: &[f32],
+    bias: Option<&[f32]>,
+    dims: ConvDims,
+    o: &Conv2dOptions,
+) -> (Vec<f32>, [usize; 4]) {
     let [n, cin, h, wd] = dims.input;
     let [_, cout_g, kh, kw] = dims.weight;
     let g = o.groups;
     let cin_g = cin / g;
     let cout = cout_g * g;
-    let size = |input: usize, k: usize, s: usize, p: usize, d: usize, extra: usize| (input - 1) * s + d * (k - 1) + extra + 1 - 2 * p;
+    let size = |input: usize, k: usize, s: usize, p: usize, d: usize, extra: usize| {
+        (input - 1) * s + d * (k - 1) + extra + 1 - 2 * p
+    };
     let ho = size(h, kh, o.stride.0, o.padding.0, o.dilation.0, o.output_padding.0);
     let wo = size(wd, kw, o.stride.1, o.padding.1, o.dilation.1, o.output_padding.1);
     let mut acc = vec![0.0f64; n * cout * ho * wo];
@@ -68,10 +81,14 @@ pub fn conv_transpose2d(x: &[f32], w: &[f32], bias: Option<&[f32]>, dims: ConvDi
                     for co in 0..cout_g {
                         for ky in 0..kh {
                             let oy = (iy * o.stride.0 + ky * o.dilation.0) as isize - o.padding.0 as isize;
-                            if oy < 0 || oy >= ho as isize { continue; }
+                            if oy < 0 || oy >= ho as isize {
+                                continue;
+                            }
                             for kx in 0..kw {
                                 let ox = (ix * o.stride.1 + kx * o.dilation.1) as isize - o.padding.1 as isize;
-                                if ox < 0 || ox >= wo as isize { continue; }
+                                if ox < 0 || ox >= wo as isize {
+                                    continue;
+                                }
                                 let wv = w[((c * cout_g + co) * kh + ky) * kw + kx] as f64;
                                 let channel = group * cout_g + co;
                                 acc[((b * cout + channel) * ho + oy as usize) * wo + ox as usize] += xv * wv;
@@ -109,10 +126,14 @@ pub fn conv2d_weight_grad(x: &[f32], grad: &[f32], dims: ConvDims, o: &Conv2dOpt
                     for b in 0..n {
                         for oy in 0..ho {
                             let iy = (oy * o.stride.0 + ky * o.dilation.0) as isize - o.padding.0 as isize;
-                            if iy < 0 || iy >= h as isize { continue; }
+                            if iy < 0 || iy >= h as isize {
+                                continue;
+                            }
                             for ox in 0..wo {
                                 let ix = (ox * o.stride.1 + kx * o.dilation.1) as isize - o.padding.1 as isize;
-                                if ix < 0 || ix >= wd as isize { continue; }
+                                if ix < 0 || ix >= wd as isize {
+                                    continue;
+                                }
                                 acc += grad[((b * cout + co) * ho + oy) * wo + ox] as f64
                                     * x[((b * cin + c) * h + iy as usize) * wd + ix as usize] as f64;
                             }

@@ -35,7 +35,9 @@ pub fn activate(activation: Activation, x: f32) -> f32 {
         Activation::Tanh => x.tanh(),
         Activation::Silu => x * sigmoid(x),
         Activation::GeluErf => 0.5 * x * (1.0 + erf(x / std::f64::consts::SQRT_2)),
-        Activation::GeluTanh => 0.5 * x * (1.0 + ((2.0 / std::f64::consts::PI).sqrt() * (x + 0.044715 * x.powi(3))).tanh()),
+        Activation::GeluTanh => {
+            0.5 * x * (1.0 + ((2.0 / std::f64::consts::PI).sqrt() * (x + 0.044715 * x.powi(3))).tanh())
+        }
         Activation::QuickGelu => x * sigmoid(1.702 * x),
     }) as f32
 }
@@ -52,7 +54,13 @@ pub fn unary(op: UnaryOp, x: f32) -> f32 {
         UnaryOp::Abs => x.abs(),
         UnaryOp::Pow(p) => x.powf(p),
         UnaryOp::Clamp { min, max } => x.clamp(min, max),
-        UnaryOp::LeakyRelu(slope) => if x >= 0.0 { x } else { slope * x },
+        UnaryOp::LeakyRelu(slope) => {
+            if x >= 0.0 {
+                x
+            } else {
+                slope * x
+            }
+        }
         UnaryOp::Affine { mul, add } => x * mul + add,
         UnaryOp::Recip => 1.0 / x,
         UnaryOp::Square => x * x,
@@ -84,7 +92,11 @@ pub fn compare_op(op: CompareOp, a: f32, b: f32) -> f32 {
         CompareOp::Gt => a > b,
         CompareOp::Ge => a >= b,
     };
-    if holds { 1.0 } else { 0.0 }
+    if holds {
+        1.0
+    } else {
+        0.0
+    }
 }
 
 /// Applies `f` to the operands broadcast together; returns the values and the broadcast shape.
@@ -119,27 +131,56 @@ pub fn unary_derivative(op: UnaryOp, x: f32) -> f32 {
     let sqrt_2_over_pi = (2.0 / std::f64::consts::PI).sqrt();
     (match op {
         UnaryOp::Activation(Activation::Identity) => 1.0,
-        UnaryOp::Activation(Activation::Relu) => if x > 0.0 { 1.0 } else { 0.0 },
+        UnaryOp::Activation(Activation::Relu) => {
+            if x > 0.0 {
+                1.0
+            } else {
+                0.0
+            }
+        }
         UnaryOp::Activation(Activation::Sigmoid) => sigmoid(x) * (1.0 - sigmoid(x)),
         UnaryOp::Activation(Activation::Tanh) => 1.0 - x.tanh().powi(2),
         UnaryOp::Activation(Activation::Silu) => sigmoid(x) * (1.0 + x * (1.0 - sigmoid(x))),
         UnaryOp::Activation(Activation::GeluErf) => {
-            0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2)) + x * (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt()
+            0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2))
+                + x * (-0.5 * x * x).exp() / (2.0 * std::f64::consts::PI).sqrt()
         }
         UnaryOp::Activation(Activation::GeluTanh) => {
             let t = (sqrt_2_over_pi * (x + 0.044715 * x.powi(3))).tanh();
             0.5 * (1.0 + t) + 0.5 * x * (1.0 - t * t) * sqrt_2_over_pi * (1.0 + 3.0 * 0.044715 * x * x)
         }
-        UnaryOp::Activation(Activation::QuickGelu) => sigmoid(1.702 * x) * (1.0 + 1.702 * x * (1.0 - sigmoid(1.702 * x))),
+        UnaryOp::Activation(Activation::QuickGelu) => {
+            sigmoid(1.702 * x) * (1.0 + 1.702 * x * (1.0 - sigmoid(1.702 * x)))
+        }
         UnaryOp::Neg => -1.0,
         UnaryOp::Exp => x.exp(),
         UnaryOp::Log => 1.0 / x,
         UnaryOp::Sqrt => 0.5 / x.sqrt(),
         UnaryOp::Rsqrt => -0.5 * x.powf(-1.5),
-        UnaryOp::Abs => if x > 0.0 { 1.0 } else if x < 0.0 { -1.0 } else { 0.0 },
+        UnaryOp::Abs => {
+            if x > 0.0 {
+                1.0
+            } else if x < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        }
         UnaryOp::Pow(p) => p as f64 * x.powf(p as f64 - 1.0),
-        UnaryOp::Clamp { min, max } => if x >= min as f64 && x <= max as f64 { 1.0 } else { 0.0 },
-        UnaryOp::LeakyRelu(slope) => if x >= 0.0 { 1.0 } else { slope as f64 },
+        UnaryOp::Clamp { min, max } => {
+            if x >= min as f64 && x <= max as f64 {
+                1.0
+            } else {
+                0.0
+            }
+        }
+        UnaryOp::LeakyRelu(slope) => {
+            if x >= 0.0 {
+                1.0
+            } else {
+                slope as f64
+            }
+        }
         UnaryOp::Affine { mul, .. } => mul as f64,
         UnaryOp::Recip => -1.0 / (x * x),
         UnaryOp::Square => 2.0 * x,

@@ -50,7 +50,15 @@ pub fn softmax(x: &[f32], len: usize, log: bool) -> Vec<f32> {
             let max = row.iter().cloned().fold(f32::MIN, f32::max) as f64;
             let total: f64 = row.iter().map(|&v| (v as f64 - max).exp()).sum();
             row.iter()
-                .map(move |&v| if log { (v as f64 - max - total.ln()) as f32 } else { ((v as f64 - max).exp() / total) as f32 })
+                .map(
+                    move |&v| {
+                        if log {
+                            (v as f64 - max - total.ln()) as f32
+                        } else {
+                            ((v as f64 - max).exp() / total) as f32
+                        }
+                    },
+                )
                 .collect::<Vec<_>>()
         })
         .collect()

@@ -16,7 +16,14 @@ pub fn upsample_nearest(x: &[f32], planes: usize, h: usize, w: usize, f: usize) 
 }
 
 /// Pooling of [planes, h, w]; returns the output and (ho, wo).
-pub fn pool2d(x: &[f32], planes: usize, h: usize, w: usize, kind: PoolKind, o: &Pool2dOptions) -> (Vec<f32>, (usize, usize)) {
+pub fn pool2d(
+    x: &[f32],
+    planes: usize,
+    h: usize,
+    w: usize,
+    kind: PoolKind,
+    o: &Pool2dOptions,
+) -> (Vec<f32>, (usize, usize)) {
     let ho = (h + 2 * o.padding.0 - o.kernel.0) / o.stride.0 + 1;
     let wo = (w + 2 * o.padding.1 - o.kernel.1) / o.stride.1 + 1;
     let mut out = Vec::with_capacity(planes * ho * wo);
@@ -29,7 +36,9 @@ pub fn pool2d(x: &[f32], planes: usize, h: usize, w: usize, kind: PoolKind, o: &
                     for kx in 0..o.kernel.1 {
                         let y = (oy * o.stride.0 + ky) as isize - o.padding.0 as isize;
                         let xx = (ox * o.stride.1 + kx) as isize - o.padding.1 as isize;
-                        if y < 0 || xx < 0 || y >= h as isize || xx >= w as isize { continue; }
+                        if y < 0 || xx < 0 || y >= h as isize || xx >= w as isize {
+                            continue;
+                        }
                         let v = x[(p * h + y as usize) * w + xx as usize];
                         best = best.max(v);
                         sum += v as f64;
@@ -47,7 +56,15 @@ pub fn pool2d(x: &[f32], planes: usize, h: usize, w: usize, kind: PoolKind, o: &
 
 /// The gradient of [`pool2d`]'s input [planes, h, w] from the output gradient; max pooling sends
 /// each window's gradient to its first maximum in row-major order.
-pub fn pool2d_backward(x: &[f32], grad: &[f32], planes: usize, h: usize, w: usize, kind: PoolKind, o: &Pool2dOptions) -> Vec<f32> {
+pub fn pool2d_backward(
+    x: &[f32],
+    grad: &[f32],
+    planes: usize,
+    h: usize,
+    w: usize,
+    kind: PoolKind,
+    o: &Pool2dOptions,
+) -> Vec<f32> {
     let ho = (h + 2 * o.padding.0 - o.kernel.0) / o.stride.0 + 1;
     let wo = (w + 2 * o.padding.1 - o.kernel.1) / o.stride.1 + 1;
     let mut out = vec![0.0f64; planes * h * w];
@@ -60,7 +77,9 @@ pub fn pool2d_backward(x: &[f32], grad: &[f32], planes: usize, h: usize, w: usiz
                     for kx in 0..o.kernel.1 {
                         let y = (oy * o.stride.0 + ky) as isize - o.padding.0 as isize;
                         let xx = (ox * o.stride.1 + kx) as isize - o.padding.1 as isize;
-                        if y < 0 || xx < 0 || y >= h as isize || xx >= w as isize { continue; }
+                        if y < 0 || xx < 0 || y >= h as isize || xx >= w as isize {
+                            continue;
+                        }
                         let at = (p * h + y as usize) * w + xx as usize;
                         match kind {
                             PoolKind::Average => out[at] += g / (o.kernel.0 * o.kernel.1) as f64,

@@ -133,9 +133,12 @@ impl Tensor {
         }
         // The gradient of a view is the output's gradient under the input's shape, which the
         // engine's shape fitting does on its own.
-        record("reshape", &[self], || Ok(Self { shape, dtype: self.dtype, storage: self.storage.clone(), node: None }), |s| {
-            Ok(vec![Some(s.grad.clone())])
-        })
+        record(
+            "reshape",
+            &[self],
+            || Ok(Self { shape, dtype: self.dtype, storage: self.storage.clone(), node: None }),
+            |s| Ok(vec![Some(s.grad.clone())]),
+        )
     }
 
     /// The same tensor as a new leaf of the autograd graph: ops on it record, and a backward

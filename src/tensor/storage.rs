@@ -20,10 +20,11 @@ impl Storage {
         let buffer = gpu.pool().acquire(gpu.device(), data.len() as u64, true, "upload");
         let storage = Self { buffer: Some(buffer), gpu: gpu.clone() };
         {
-            let mut view = storage.buffer().slice(..).get_mapped_range_mut().map_err(|e| Error::Gpu {
-                during: "upload",
-                reason: e.to_string(),
-            })?;
+            let mut view = storage
+                .buffer()
+                .slice(..)
+                .get_mapped_range_mut()
+                .map_err(|e| Error::Gpu { during: "upload", reason: e.to_string() })?;
             view.slice(..data.len()).copy_from_slice(data);
         }
         storage.buffer().unmap();

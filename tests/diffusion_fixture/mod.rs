@@ -91,7 +91,9 @@ impl Golden {
 /// The pipeline of `name`, loaded once per test binary.
 pub fn model(name: &str) -> &'static StableDiffusion {
     static MODELS: OnceLock<Vec<StableDiffusion>> = OnceLock::new();
-    let models = MODELS.get_or_init(|| CONFIGS.iter().map(|c| StableDiffusion::load(gpu(), &fixture_dir(c), &ProgressBar::hidden()).unwrap()).collect());
+    let models = MODELS.get_or_init(|| {
+        CONFIGS.iter().map(|c| StableDiffusion::load(gpu(), &fixture_dir(c), &ProgressBar::hidden()).unwrap()).collect()
+    });
     &models[CONFIGS.iter().position(|c| *c == name).expect("a known config")]
 }
 

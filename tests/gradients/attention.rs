@@ -6,7 +6,13 @@ use lfvoid::Tensor;
 
 use crate::common::{check, tensor, Input, SMOOTH};
 
-fn input<'a>(q: &'a Tensor, k: &'a Tensor, v: &'a Tensor, mask: Option<&'a Tensor>, causal: bool) -> AttentionInput<'a> {
+fn input<'a>(
+    q: &'a Tensor,
+    k: &'a Tensor,
+    v: &'a Tensor,
+    mask: Option<&'a Tensor>,
+    causal: bool,
+) -> AttentionInput<'a> {
     let (heads, dim) = (2, 3);
     let layout = |t: &Tensor| HeadLayout::blhd(heads, t.dims()[1], dim);
     AttentionInput {
@@ -29,7 +35,9 @@ fn fused_and_materialised_paths() {
         for masked in [false, true] {
             let inputs = [Input::new(&[2, 4, 6], 1), Input::new(&[2, 5, 6], 2), Input::new(&[2, 5, 6], 3)];
             let mask = masked.then_some(&mask);
-            check(&format!("fused causal={causal} mask={masked}"), &inputs, SMOOTH, |t| attention_fused(&input(&t[0], &t[1], &t[2], mask, causal)));
+            check(&format!("fused causal={causal} mask={masked}"), &inputs, SMOOTH, |t| {
+                attention_fused(&input(&t[0], &t[1], &t[2], mask, causal))
+            });
             let inputs = [Input::new(&[2, 4, 6], 4), Input::new(&[2, 5, 6], 5), Input::new(&[2, 5, 6], 6)];
             check(&format!("materialised causal={causal} mask={masked}"), &inputs, SMOOTH, |t| {
                 let (out, probabilities) = attention_materialised(&input(&t[0], &t[1], &t[2], mask, causal))?;
@@ -41,5 +49,7 @@ fn fused_and_materialised_paths() {
 
 #[test]
 fn self_attention_on_one_tensor() {
-    check("q = k = v", &[Input::new(&[2, 5, 6], 7)], SMOOTH, |t| attention_fused(&input(&t[0], &t[0], &t[0], None, false)));
+    check("q = k = v", &[Input::new(&[2, 5, 6], 7)], SMOOTH, |t| {
+        attention_fused(&input(&t[0], &t[0], &t[0], None, false))
+    });
 }

@@ -26,7 +26,11 @@ fn attention_block() {
     ];
     check("attention block", &inputs, SMOOTH, |t| {
         let x = layer_norm(&t[0], 1e-5, Some(Affine { weight: &t[5], bias: &t[6] }))?;
-        let (q, k, v) = (linear(&x, &t[1], None, Activation::Identity)?, linear(&x, &t[2], None, Activation::Identity)?, linear(&x, &t[3], None, Activation::Identity)?);
+        let (q, k, v) = (
+            linear(&x, &t[1], None, Activation::Identity)?,
+            linear(&x, &t[2], None, Activation::Identity)?,
+            linear(&x, &t[3], None, Activation::Identity)?,
+        );
         let heads_of = |t| Heads { tensor: t, layout: HeadLayout::blhd(heads, l, dim), len: l };
         let attended = attention_fused(&AttentionInput {
             batch: b,

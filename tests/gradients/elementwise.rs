@@ -8,14 +8,19 @@ use crate::common::{check, Input, SMOOTH};
 /// Values with |x| in [0.1, 1): more than the step away from the kinks at 0.
 fn away_from_zero(dims: &[usize], salt: u64) -> Input {
     let mut input = Input::within(dims, salt, 0.1, 1.0);
-    input.values.iter_mut().enumerate().for_each(|(i, v)| if i % 3 != 1 { *v = -*v });
+    input.values.iter_mut().enumerate().for_each(|(i, v)| {
+        if i % 3 != 1 {
+            *v = -*v
+        }
+    });
     input
 }
 
 #[test]
 fn unary_ops_and_activations() {
     let dims = [3, 7];
-    let mut ops: Vec<(UnaryOp, Input)> = Activation::ALL.iter().map(|&a| (UnaryOp::Activation(a), away_from_zero(&dims, 1))).collect();
+    let mut ops: Vec<(UnaryOp, Input)> =
+        Activation::ALL.iter().map(|&a| (UnaryOp::Activation(a), away_from_zero(&dims, 1))).collect();
     ops.extend([
         (UnaryOp::Neg, Input::new(&dims, 2)),
         (UnaryOp::Exp, Input::new(&dims, 3)),
@@ -43,13 +48,18 @@ fn binary_ops_broadcast() {
         let b = if op == BinaryOp::Div { Input::within(&[3, 1], 2, 0.5, 1.5) } else { Input::new(&[3, 1], 2) };
         check(&format!("{op:?}"), &[Input::new(&[2, 3, 4], 1), b], SMOOTH, |t| binary(&t[0], &t[1], op));
     }
-    check("Pow", &[Input::within(&[4, 5], 3, 0.3, 2.0), Input::new(&[5], 4)], SMOOTH, |t| binary(&t[0], &t[1], BinaryOp::Pow));
+    check("Pow", &[Input::within(&[4, 5], 3, 0.3, 2.0), Input::new(&[5], 4)], SMOOTH, |t| {
+        binary(&t[0], &t[1], BinaryOp::Pow)
+    });
     // b = a +- 0.3, so no pair is within the step of a tie.
     let a = Input::new(&[2, 9], 5);
-    let b_values: Vec<f32> = a.values.iter().enumerate().map(|(i, v)| v + if i % 2 == 0 { 0.3 } else { -0.3 }).collect();
+    let b_values: Vec<f32> =
+        a.values.iter().enumerate().map(|(i, v)| v + if i % 2 == 0 { 0.3 } else { -0.3 }).collect();
     for op in [BinaryOp::Maximum, BinaryOp::Minimum] {
         let b = Input { dims: vec![2, 9], values: b_values.clone() };
-        check(&format!("{op:?}"), &[Input { dims: a.dims.clone(), values: a.values.clone() }, b], SMOOTH, |t| binary(&t[0], &t[1], op));
+        check(&format!("{op:?}"), &[Input { dims: a.dims.clone(), values: a.values.clone() }, b], SMOOTH, |t| {
+            binary(&t[0], &t[1], op)
+        });
     }
 }
 

@@ -21,7 +21,11 @@ fn no_grad_and_detach_stop_tracking() {
     assert!(!no_grad(|| x.exp().unwrap()).tracks_grad());
     assert!(!x.detach().exp().unwrap().tracks_grad());
     let y = x.detach().mul(&x).unwrap().sum_all().unwrap();
-    assert_eq!(y.backward().unwrap().get(&x).unwrap().to_vec_f32().unwrap(), vec![1.0, 2.0], "the detached factor is a constant");
+    assert_eq!(
+        y.backward().unwrap().get(&x).unwrap().to_vec_f32().unwrap(),
+        vec![1.0, 2.0],
+        "the detached factor is a constant"
+    );
 }
 
 #[test]

@@ -12,7 +12,9 @@ fn both_operands_every_transpose() {
         let a = if ta { [2, k, m] } else { [2, m, k] };
         let b = if tb { [n, k] } else { [k, n] };
         let options = MatmulOptions { transpose_a: ta, transpose_b: tb, alpha: 0.7, ..Default::default() };
-        check(&format!("matmul ta={ta} tb={tb}"), &[Input::new(&a, 1), Input::new(&b, 2)], SMOOTH, |t| matmul_with(&t[0], &t[1], &options));
+        check(&format!("matmul ta={ta} tb={tb}"), &[Input::new(&a, 1), Input::new(&b, 2)], SMOOTH, |t| {
+            matmul_with(&t[0], &t[1], &options)
+        });
     }
 }
 
@@ -20,7 +22,11 @@ fn both_operands_every_transpose() {
 fn batched_with_bias_and_activation() {
     let inputs = [Input::new(&[2, 1, 4, 7], 3), Input::new(&[3, 7, 5], 4), Input::new(&[5], 5)];
     check("batched bias tanh", &inputs, SMOOTH, |t| {
-        matmul_with(&t[0], &t[1], &MatmulOptions { bias: Some(&t[2]), activation: Activation::Tanh, ..Default::default() })
+        matmul_with(
+            &t[0],
+            &t[1],
+            &MatmulOptions { bias: Some(&t[2]), activation: Activation::Tanh, ..Default::default() },
+        )
     });
     let inputs = [Input::new(&[9, 13], 6), Input::new(&[4, 13], 7), Input::new(&[4], 8)];
     check("linear silu", &inputs, SMOOTH, |t| linear(&t[0], &t[1], Some(&t[2]), Activation::Silu));

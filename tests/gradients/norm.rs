@@ -8,7 +8,9 @@ use crate::common::{check, Input, SMOOTH};
 #[test]
 fn group_norm_input_gamma_beta() {
     let inputs = [Input::new(&[2, 6, 3, 2], 1), Input::new(&[6], 2), Input::new(&[6], 3)];
-    check("group_norm affine", &inputs, SMOOTH, |t| group_norm(&t[0], 3, 1e-5, Some(Affine { weight: &t[1], bias: &t[2] })));
+    check("group_norm affine", &inputs, SMOOTH, |t| {
+        group_norm(&t[0], 3, 1e-5, Some(Affine { weight: &t[1], bias: &t[2] }))
+    });
     check("group_norm plain", &[Input::new(&[3, 4, 5], 4)], SMOOTH, |t| group_norm(&t[0], 2, 1e-5, None));
 }
 

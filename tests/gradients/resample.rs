@@ -18,7 +18,9 @@ fn pooling_average_and_max() {
         Pool2dOptions { kernel: (3, 2), stride: (1, 2), padding: (0, 1) },
     ];
     for options in windows {
-        check(&format!("avg {options:?}"), &[Input::new(&[2, 3, 7, 6], 3)], SMOOTH, |t| pool2d(&t[0], PoolKind::Average, &options));
+        check(&format!("avg {options:?}"), &[Input::new(&[2, 3, 7, 6], 3)], SMOOTH, |t| {
+            pool2d(&t[0], PoolKind::Average, &options)
+        });
         // A shuffled ramp 6/252 apart: no two elements of a window within the step of each other.
         let n = 2 * 3 * 7 * 6;
         let mut values: Vec<f32> = (0..n).map(|i| -3.0 + 6.0 * ((i * 97) % n) as f32 / n as f32).collect();

@@ -19,11 +19,20 @@ fn distinct(dims: &[usize], salt: u64) -> Input {
 
 #[test]
 fn reductions_over_every_axis() {
-    let ops = [ReduceOp::Sum, ReduceOp::Mean, ReduceOp::Max, ReduceOp::Min, ReduceOp::Variance { correction: 1.0 }, ReduceOp::Variance { correction: 0.0 }];
+    let ops = [
+        ReduceOp::Sum,
+        ReduceOp::Mean,
+        ReduceOp::Max,
+        ReduceOp::Min,
+        ReduceOp::Variance { correction: 1.0 },
+        ReduceOp::Variance { correction: 0.0 },
+    ];
     for op in ops {
         for axis in [0isize, 1, -1] {
             for keep in [false, true] {
-                check(&format!("{op:?} axis {axis} keep {keep}"), &[distinct(&[3, 5, 4], 1)], SMOOTH, |t| reduce(&t[0], op, axis, keep));
+                check(&format!("{op:?} axis {axis} keep {keep}"), &[distinct(&[3, 5, 4], 1)], SMOOTH, |t| {
+                    reduce(&t[0], op, axis, keep)
+                });
             }
         }
     }
@@ -36,7 +45,9 @@ fn layout_changes() {
     check("transpose", &[Input::new(&[2, 3, 4], 2)], SMOOTH, |t| transpose(&t[0], 0, -1));
     check("reshape", &[Input::new(&[2, 6], 3)], SMOOTH, |t| t[0].reshape([3, 4])?.mul(&t[0].reshape([3, 4])?));
     check("narrow", &[Input::new(&[3, 7, 2], 4)], SMOOTH, |t| narrow(&t[0], 1, 2, 4));
-    check("concat", &[Input::new(&[2, 3], 5), Input::new(&[2, 1], 6), Input::new(&[2, 4], 7)], SMOOTH, |t| concat(&[&t[0], &t[1], &t[2]], -1));
+    check("concat", &[Input::new(&[2, 3], 5), Input::new(&[2, 1], 6), Input::new(&[2, 4], 7)], SMOOTH, |t| {
+        concat(&[&t[0], &t[1], &t[2]], -1)
+    });
     check("broadcast_to", &[Input::new(&[3, 1], 8)], SMOOTH, |t| broadcast_to(&t[0], [2, 3, 5]));
 }
 
@@ -53,6 +64,8 @@ fn augmentation() {
     check("pad_replicate", &[Input::new(&[2, 2, 3, 4], 1)], SMOOTH, |t| pad_replicate(&t[0], 2));
     check("pad_replicate 1x1", &[Input::new(&[1, 1, 1, 1], 2)], SMOOTH, |t| pad_replicate(&t[0], 3));
     let offsets = tensor(&[0.25, -1.5, 2.0, 0.75, -0.6, 3.1], &[3, 2]);
-    check("translate_bilinear", &[Input::new(&[3, 2, 5, 6], 3)], SMOOTH, |t| translate_bilinear(&t[0], &offsets, (4, 7)));
+    check("translate_bilinear", &[Input::new(&[3, 2, 5, 6], 3)], SMOOTH, |t| {
+        translate_bilinear(&t[0], &offsets, (4, 7))
+    });
     check("random_shift", &[Input::new(&[3, 2, 6, 5], 4)], SMOOTH, |t| random_shift(&t[0], 2, 7, 1));
 }

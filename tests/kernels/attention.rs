@@ -20,10 +20,12 @@ fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd:
     let (q, k, v) = (data(b * h * lq * d, 1), data(b * h * lk * d, 2), data(b * h * lk * d, 3));
     // Large negative entries mask keys; key 0 stays visible so no row is fully masked (a fully
     // masked row's logits all round to -1e9 in f32, which the f64 reference would not see).
-    let mask: Vec<f32> = data(lq * lk, 4).iter().enumerate().map(|(i, m)| if *m > 0.6 && i % lk != 0 { -1e9 } else { *m }).collect();
+    let mask: Vec<f32> =
+        data(lq * lk, 4).iter().enumerate().map(|(i, m)| if *m > 0.6 && i % lk != 0 { -1e9 } else { *m }).collect();
     let full_mask: Vec<f32> = (0..b * h).flat_map(|_| mask.clone()).collect();
     let scale = 1.0 / (d as f32).sqrt();
-    let (want, want_probs) = reference::attention::attention(&q, &k, &v, b * h, lq, lk, d, scale, masked.then_some(&full_mask[..]));
+    let (want, want_probs) =
+        reference::attention::attention(&q, &k, &v, b * h, lq, lk, d, scale, masked.then_some(&full_mask[..]));
     let upload = |x: &[f32], l: usize| -> (Tensor, HeadLayout) {
         if blhd {
             (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]), HeadLayout::blhd(h, l, d))
@@ -73,7 +75,17 @@ fn causal_masking_matches_an_explicit_mask() {
     let (qt, kt, vt) = (tensor(&q, &[1, h, l, d]), tensor(&k, &[1, h, l, d]), tensor(&v, &[1, h, l, d]));
     let mask = causal_mask(gpu(), l, l).unwrap();
     let heads = |t| Heads { tensor: t, layout, len: l };
-    let mut input = AttentionInput { batch: 1, heads: h, head_dim: d, query: heads(&qt), key: heads(&kt), value: heads(&vt), scale: 0.25, mask: None, causal: true };
+    let mut input = AttentionInput {
+        batch: 1,
+        heads: h,
+        head_dim: d,
+        query: heads(&qt),
+        key: heads(&kt),
+        value: heads(&vt),
+        scale: 0.25,
+        mask: None,
+        causal: true,
+    };
     let causal_fused = attention_fused(&input).unwrap().to_vec_f32().unwrap();
     let (causal_materialised, _) = attention_materialised(&input).unwrap();
     input.causal = false;

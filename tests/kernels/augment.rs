@@ -16,7 +16,13 @@ fn replicate_padding_and_its_adjoint() {
         let grads = padded.backward_with(&tensor(&g, padded.dims())).unwrap();
         let want = reference::pad_replicate_backward(&g, n * c, h, w, pad);
         // Corner pixels sum (pad + 1)^2 gradients in different orders.
-        assert_close(&format!("pad backward {n}x{c}x{h}x{w}"), &grads.get(&xt).unwrap().to_vec_f32().unwrap(), &want, 1e-6, 1e-5);
+        assert_close(
+            &format!("pad backward {n}x{c}x{h}x{w}"),
+            &grads.get(&xt).unwrap().to_vec_f32().unwrap(),
+            &want,
+            1e-6,
+            1e-5,
+        );
     }
 }
 
@@ -28,7 +34,13 @@ fn bilinear_translation_and_its_adjoint() {
     let xt = tensor(&x, &[n, c, h, w]).requires_grad();
     let moved = translate_bilinear(&xt, &tensor(&offsets, &[n, 2]), out).unwrap();
     let dims = TranslateDims { input: [n, c, h, w], out };
-    assert_close("translate", &moved.to_vec_f32().unwrap(), &reference::translate_bilinear(&x, &offsets, dims), 1e-6, 1e-6);
+    assert_close(
+        "translate",
+        &moved.to_vec_f32().unwrap(),
+        &reference::translate_bilinear(&x, &offsets, dims),
+        1e-6,
+        1e-6,
+    );
     let g = data(moved.numel(), 5);
     let grads = moved.backward_with(&tensor(&g, moved.dims())).unwrap();
     let want = reference::translate_bilinear_backward(&g, &offsets, dims);

@@ -22,12 +22,19 @@ fn unary_derivatives() {
     let signed: Vec<f32> = data(1000, 2).iter().map(|v| v * 3.0).collect();
     let g = data(1000, 3);
     let mut ops: Vec<UnaryOp> = Activation::ALL.iter().map(|&a| UnaryOp::Activation(a)).collect();
-    ops.extend([UnaryOp::Neg, UnaryOp::Exp, UnaryOp::Abs, UnaryOp::Clamp { min: -0.5, max: 1.0 }, UnaryOp::LeakyRelu(0.2)]);
+    ops.extend([
+        UnaryOp::Neg,
+        UnaryOp::Exp,
+        UnaryOp::Abs,
+        UnaryOp::Clamp { min: -0.5, max: 1.0 },
+        UnaryOp::LeakyRelu(0.2),
+    ]);
     ops.extend([UnaryOp::Affine { mul: 3.0, add: 1.0 }, UnaryOp::Square, UnaryOp::Sin, UnaryOp::Cos]);
     let positive_only = [UnaryOp::Log, UnaryOp::Sqrt, UnaryOp::Rsqrt, UnaryOp::Pow(1.7), UnaryOp::Recip];
     for (op, input) in ops.iter().map(|&op| (op, &signed)).chain(positive_only.iter().map(|&op| (op, &x))) {
         let got = unary_backward(&tensor(input, &[10, 100]), &tensor(&g, &[10, 100]), op).unwrap();
-        let want: Vec<f32> = input.iter().zip(&g).map(|(&v, &gi)| gi * reference::elementwise::unary_derivative(op, v)).collect();
+        let want: Vec<f32> =
+            input.iter().zip(&g).map(|(&v, &gi)| gi * reference::elementwise::unary_derivative(op, v)).collect();
         // f32 transcendental functions (and the kernel's erf, 1.5e-7 off) against f64.
         assert_close(&format!("{op:?}'"), &got.to_vec_f32().unwrap(), &want, 2e-5, 1e-6);
     }
@@ -44,7 +51,13 @@ fn check_weight_grad(input: [usize; 4], cout: usize, kernel: (usize, usize), opt
     let got = conv2d_weight_grad(&tensor(&x, &input), &tensor(&g, &[n, cout, ho, wo]), kernel, &options).unwrap();
     assert_eq!(got.dims(), weight.as_slice());
     let want = reference::conv::conv2d_weight_grad(&x, &g, ConvDims { input, weight }, &options);
-    assert_close(&format!("weight grad {input:?} -> {cout} {kernel:?} {options:?}"), &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(n * ho * wo));
+    assert_close(
+        &format!("weight grad {input:?} -> {cout} {kernel:?} {options:?}"),
+        &got.to_vec_f32().unwrap(),
+        &want,
+        1e-6,
+        tolerance(n * ho * wo),
+    );
 }
 
 #[test]
@@ -70,7 +83,8 @@ proptest! {
 
 #[test]
 fn pooling_gradient() {
-    let cases = [((1, 1), (1, 1), (0, 0)), ((2, 2), (2, 2), (0, 0)), ((3, 3), (2, 2), (1, 1)), ((3, 2), (1, 2), (1, 0))];
+    let cases =
+        [((1, 1), (1, 1), (0, 0)), ((2, 2), (2, 2), (0, 0)), ((3, 3), (2, 2), (1, 1)), ((3, 2), (1, 2), (1, 0))];
     for (kernel, stride, padding) in cases {
         let (planes, h, w) = (7 * 3, 9, 17);
         let options = Pool2dOptions { kernel, stride, padding };
@@ -80,7 +94,8 @@ fn pooling_gradient() {
         let x: Vec<f32> = data(planes * h * w, 4).iter().map(|v| (v * 4.0).round()).collect();
         let g = data(planes * ho * wo, 5);
         for kind in [PoolKind::Average, PoolKind::Max] {
-            let got = pool2d_backward(&tensor(&x, &[7, 3, h, w]), &tensor(&g, &[7, 3, ho, wo]), kind, &options).unwrap();
+            let got =
+                pool2d_backward(&tensor(&x, &[7, 3, h, w]), &tensor(&g, &[7, 3, ho, wo]), kind, &options).unwrap();
             let want = reference::resample::pool2d_backward(&x, &g, planes, h, w, kind, &options);
             assert_close(&format!("{kind:?} {options:?}"), &got.to_vec_f32().unwrap(), &want, 1e-6, 1e-6);
         }
@@ -92,7 +107,13 @@ fn scatter_add_sums_repeated_ids() {
     let ids = [3u32, 0, 3, 3, 76, 1, 0];
     for (outer, axis_len, inner) in [(1, 77, 1), (3, 77, 5), (2, 4000, 3)] {
         let values = data(outer * ids.len() * inner, inner as u64);
-        let got = index_add(&tensor(&values, &[outer, ids.len(), inner]), 1, &Tensor::from_u32(gpu(), &ids, [ids.len()]).unwrap(), axis_len).unwrap();
+        let got = index_add(
+            &tensor(&values, &[outer, ids.len(), inner]),
+            1,
+            &Tensor::from_u32(gpu(), &ids, [ids.len()]).unwrap(),
+            axis_len,
+        )
+        .unwrap();
         let want = reference::index::index_add(&values, outer, axis_len, inner, &ids);
         assert_close(&format!("index_add {outer}x{axis_len}x{inner}"), &got.to_vec_f32().unwrap(), &want, 1e-6, 1e-6);
     }
@@ -104,7 +125,8 @@ fn optimiser_updates() {
     let (p, g) = (data(n, 6), data(n, 7));
     for decoupled in [false, true] {
         let step = AdamStep { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.05, decoupled, step: 3 };
-        let (mut want_p, mut want_m, mut want_v) = (p.clone(), data(n, 8), data(n, 9).iter().map(|v| v.abs()).collect::<Vec<_>>());
+        let (mut want_p, mut want_m, mut want_v) =
+            (p.clone(), data(n, 8), data(n, 9).iter().map(|v| v.abs()).collect::<Vec<_>>());
         let (param, m, v) = (tensor(&want_p, &[n]), tensor(&want_m, &[n]), tensor(&want_v, &[n]));
         adam_update(&param, &tensor(&g, &[n]), &m, &v, &step).unwrap();
         reference::optim::adam_step(&mut want_p, &g, &mut want_m, &mut want_v, &step);

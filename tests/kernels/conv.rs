@@ -10,7 +10,6 @@ use crate::common::{assert_close, data, tensor};
 // Same accumulation argument as matmul: K = Cin/g * KH * KW terms in [-1, 1].
 use crate::matmul::tolerance;
 
-
 fn check(input: [usize; 4], cout: usize, kernel: (usize, usize), options: Conv2dOptions, with_bias: bool) {
     let [n, cin, h, w] = input;
     let g = options.groups;
@@ -51,14 +50,25 @@ fn check_transpose(input: [usize; 4], cout_g: usize, kernel: (usize, usize), opt
     let got = conv_transpose2d(&tensor(&x, &input), &tensor(&wt, &weight), &options, &epilogue).unwrap();
     let (want, dims) = reference::conv_transpose2d(&x, &wt, Some(&bias), ConvDims { input, weight }, &options);
     assert_eq!(got.dims(), dims.as_slice());
-    assert_close(&format!("conv_transpose2d {input:?} {options:?}"), &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(cin / options.groups * kernel.0 * kernel.1));
+    assert_close(
+        &format!("conv_transpose2d {input:?} {options:?}"),
+        &got.to_vec_f32().unwrap(),
+        &want,
+        1e-6,
+        tolerance(cin / options.groups * kernel.0 * kernel.1),
+    );
 }
 
 #[test]
 fn transposed_awkward_shapes() {
     let o = Conv2dOptions::default();
     check_transpose([1, 1, 1, 1], 1, (1, 1), o);
-    check_transpose([2, 3, 5, 7], 4, (3, 3), Conv2dOptions { stride: (2, 2), padding: (1, 1), output_padding: (1, 0), ..o });
+    check_transpose(
+        [2, 3, 5, 7],
+        4,
+        (3, 3),
+        Conv2dOptions { stride: (2, 2), padding: (1, 1), output_padding: (1, 0), ..o },
+    );
     check_transpose([1, 6, 4, 4], 2, (4, 4), Conv2dOptions { stride: (2, 2), padding: (1, 1), groups: 3, ..o });
     check_transpose([7, 2, 3, 3], 3, (3, 3), Conv2dOptions { dilation: (2, 2), ..o });
 }

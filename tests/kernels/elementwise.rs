@@ -14,15 +14,28 @@ const ERF_ATOL: f32 = 5e-7;
 #[test]
 fn unary_ops_match_reference_on_odd_sizes() {
     let ops = [
-        UnaryOp::Neg, UnaryOp::Exp, UnaryOp::Abs, UnaryOp::Square, UnaryOp::Sin, UnaryOp::Cos,
-        UnaryOp::Clamp { min: -0.3, max: 0.6 }, UnaryOp::LeakyRelu(0.2), UnaryOp::Affine { mul: 3.0, add: -1.0 },
+        UnaryOp::Neg,
+        UnaryOp::Exp,
+        UnaryOp::Abs,
+        UnaryOp::Square,
+        UnaryOp::Sin,
+        UnaryOp::Cos,
+        UnaryOp::Clamp { min: -0.3, max: 0.6 },
+        UnaryOp::LeakyRelu(0.2),
+        UnaryOp::Affine { mul: 3.0, add: -1.0 },
     ];
     for n in [1, 3, 17, 77, 1000, 70_001] {
         let x = data(n, n as u64);
         let t = tensor(&x, &[n]);
         for op in ops.into_iter().chain(Activation::ALL.map(UnaryOp::Activation)) {
             let want: Vec<f32> = x.iter().map(|&v| reference::unary(op, v)).collect();
-            assert_close(&format!("{op:?} n={n}"), &unary(&t, op).unwrap().to_vec_f32().unwrap(), &want, TRANSCENDENTAL_RTOL, ERF_ATOL);
+            assert_close(
+                &format!("{op:?} n={n}"),
+                &unary(&t, op).unwrap().to_vec_f32().unwrap(),
+                &want,
+                TRANSCENDENTAL_RTOL,
+                ERF_ATOL,
+            );
         }
     }
 }
@@ -33,7 +46,13 @@ fn positive_domain_ops_match_reference() {
     let t = tensor(&x, &[10, 100]);
     for op in [UnaryOp::Log, UnaryOp::Sqrt, UnaryOp::Rsqrt, UnaryOp::Recip, UnaryOp::Pow(1.7), UnaryOp::Pow(-0.5)] {
         let want: Vec<f32> = x.iter().map(|&v| reference::unary(op, v)).collect();
-        assert_close(&format!("{op:?}"), &unary(&t, op).unwrap().to_vec_f32().unwrap(), &want, TRANSCENDENTAL_RTOL, 0.0);
+        assert_close(
+            &format!("{op:?}"),
+            &unary(&t, op).unwrap().to_vec_f32().unwrap(),
+            &want,
+            TRANSCENDENTAL_RTOL,
+            0.0,
+        );
     }
 }
 
@@ -64,7 +83,8 @@ fn binary_ops_broadcast_like_numpy() {
         let b: Vec<f32> = data(db.iter().product(), 200 + i as u64).iter().map(|v| v + 2.0).collect();
         let (ta, tb) = (tensor(&a, da), tensor(&b, db));
         for op in [BinaryOp::Add, BinaryOp::Sub, BinaryOp::Mul, BinaryOp::Div, BinaryOp::Maximum, BinaryOp::Minimum] {
-            let (want, dims) = reference::broadcast_map(&[(&a, da), (&b, db)], |v| reference::binary_op(op, v[0], v[1]));
+            let (want, dims) =
+                reference::broadcast_map(&[(&a, da), (&b, db)], |v| reference::binary_op(op, v[0], v[1]));
             let got = binary(&ta, &tb, op).unwrap();
             assert_eq!(got.dims(), dims.as_slice(), "{op:?} {da:?} {db:?}");
             assert_close(&format!("{op:?} {da:?} {db:?}"), &got.to_vec_f32().unwrap(), &want, 1e-6, 0.0);
@@ -82,7 +102,8 @@ fn comparisons_and_where_select_exactly() {
     let b: Vec<f32> = (0..5).map(|i| i as f32 + 1.0).collect();
     let (ta, tb) = (tensor(&a, &[12, 5]), tensor(&b, &[5]));
     for op in [CompareOp::Eq, CompareOp::Ne, CompareOp::Lt, CompareOp::Le, CompareOp::Gt, CompareOp::Ge] {
-        let (want, _) = reference::broadcast_map(&[(&a, &[12, 5]), (&b, &[5])], |v| reference::compare_op(op, v[0], v[1]));
+        let (want, _) =
+            reference::broadcast_map(&[(&a, &[12, 5]), (&b, &[5])], |v| reference::compare_op(op, v[0], v[1]));
         assert_eq!(compare(&ta, &tb, op).unwrap().to_vec_f32().unwrap(), want, "{op:?}");
     }
     let condition = compare(&ta, &tb, CompareOp::Gt).unwrap();

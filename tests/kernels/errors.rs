@@ -31,7 +31,9 @@ fn mismatched_shapes_name_both() {
     let text = concat(&[&zeros(&[2, 3]), &zeros(&[3, 3])], 1).unwrap_err().to_string();
     assert!(text.contains("[2, 3]") && text.contains("[3, 3]"), "{text}");
 
-    let text = conv2d(&zeros(&[1, 4, 8, 8]), &zeros(&[2, 3, 3, 3]), &Conv2dOptions::default(), &Epilogue::default()).unwrap_err().to_string();
+    let text = conv2d(&zeros(&[1, 4, 8, 8]), &zeros(&[2, 3, 3, 3]), &Conv2dOptions::default(), &Epilogue::default())
+        .unwrap_err()
+        .to_string();
     assert!(text.contains("[1, 4, 8, 8]") && text.contains("[2, 3, 3, 3]"), "{text}");
 }
 

@@ -16,7 +16,11 @@ fn gathers_along_every_axis() {
         let got = index_select(&t, axis as isize, &Tensor::from_u32(gpu(), &ids, [9]).unwrap()).unwrap();
         let outer: usize = dims[..axis].iter().product();
         let inner: usize = dims[axis + 1..].iter().product();
-        assert_eq!(got.to_vec_f32().unwrap(), reference::index_select(&x, outer, dims[axis], inner, &ids), "axis {axis}");
+        assert_eq!(
+            got.to_vec_f32().unwrap(),
+            reference::index_select(&x, outer, dims[axis], inner, &ids),
+            "axis {axis}"
+        );
     }
 }
 

@@ -32,7 +32,16 @@ fn check(batch: usize, m: usize, n: usize, k: usize, transpose_a: bool, transpos
 
 #[test]
 fn awkward_shapes_on_every_path() {
-    let shapes = [(1, 1, 1, 1), (1, 3, 17, 5), (7, 17, 3, 77), (1, 77, 77, 64), (2, 65, 67, 1000), (1, 1, 1000, 3), (3, 64, 64, 64), (1, 129, 4, 4096)];
+    let shapes = [
+        (1, 1, 1, 1),
+        (1, 3, 17, 5),
+        (7, 17, 3, 77),
+        (1, 77, 77, 64),
+        (2, 65, 67, 1000),
+        (1, 1, 1000, 3),
+        (3, 64, 64, 64),
+        (1, 129, 4, 4096),
+    ];
     for (batch, m, n, k) in shapes {
         for (ta, tb) in [(false, false), (false, true), (true, false), (true, true)] {
             check(batch, m, n, k, ta, tb);
@@ -48,10 +57,16 @@ fn bias_activation_and_alpha_fuse() {
     let product = reference::matmul::matmul(&x, &wt, 1, m, n, k);
     for activation in Activation::ALL {
         let got = linear(&tensor(&x, &[m, k]), &tensor(&w, &[n, k]), Some(&tensor(&bias, &[n])), activation).unwrap();
-        let want: Vec<f32> = product.iter().enumerate().map(|(i, &v)| reference::elementwise::activate(activation, v + bias[i % n])).collect();
+        let want: Vec<f32> = product
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| reference::elementwise::activate(activation, v + bias[i % n]))
+            .collect();
         assert_close(&format!("linear {activation:?}"), &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(k));
     }
-    let scaled = matmul_with(&tensor(&x, &[m, k]), &tensor(&wt, &[k, n]), &MatmulOptions { alpha: -0.5, ..Default::default() }).unwrap();
+    let scaled =
+        matmul_with(&tensor(&x, &[m, k]), &tensor(&wt, &[k, n]), &MatmulOptions { alpha: -0.5, ..Default::default() })
+            .unwrap();
     let want: Vec<f32> = product.iter().map(|v| -0.5 * v).collect();
     assert_close("alpha", &scaled.to_vec_f32().unwrap(), &want, 0.0, tolerance(k));
 }
@@ -64,11 +79,23 @@ fn batch_axes_broadcast() {
     let got = matmul(&tensor(&a, &[2, 3, m, k]), &tensor(&b, &[k, n])).unwrap();
     assert_eq!(got.dims(), &[2, 3, m, n]);
     let b_repeated: Vec<f32> = (0..6).flat_map(|_| b.clone()).collect();
-    assert_close("weight broadcast", &got.to_vec_f32().unwrap(), &reference::matmul::matmul(&a, &b_repeated, 6, m, n, k), 0.0, tolerance(k));
+    assert_close(
+        "weight broadcast",
+        &got.to_vec_f32().unwrap(),
+        &reference::matmul::matmul(&a, &b_repeated, 6, m, n, k),
+        0.0,
+        tolerance(k),
+    );
     let b2 = data(3 * k * n, 6);
     let got = matmul(&tensor(&a, &[2, 3, m, k]), &tensor(&b2, &[1, 3, k, n])).unwrap();
     let b2_repeated: Vec<f32> = (0..2).flat_map(|_| b2.clone()).collect();
-    assert_close("partial broadcast", &got.to_vec_f32().unwrap(), &reference::matmul::matmul(&a, &b2_repeated, 6, m, n, k), 0.0, tolerance(k));
+    assert_close(
+        "partial broadcast",
+        &got.to_vec_f32().unwrap(),
+        &reference::matmul::matmul(&a, &b2_repeated, 6, m, n, k),
+        0.0,
+        tolerance(k),
+    );
 }
 
 proptest! {

@@ -19,7 +19,13 @@ fn check_group(dims: &[usize], groups: usize, affine: bool) {
     let (g, b) = (tensor(&gamma, &[c]), tensor(&beta, &[c]));
     let got = group_norm(&tensor(&x, dims), groups, 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
     let want = normalize_groups(&x, c / groups, spatial, groups, 1e-5, affine.then_some((&gamma[..], &beta[..])));
-    assert_close(&format!("group_norm {dims:?} g{groups} affine={affine}"), &got.to_vec_f32().unwrap(), &want, RTOL, ATOL);
+    assert_close(
+        &format!("group_norm {dims:?} g{groups} affine={affine}"),
+        &got.to_vec_f32().unwrap(),
+        &want,
+        RTOL,
+        ATOL,
+    );
 }
 
 fn check_layer(dims: &[usize], affine: bool) {

@@ -22,7 +22,8 @@ fn uniform_draws_are_bit_identical_to_the_reference() {
     let got = random(gpu(), [1001], Distribution::Uniform, key).unwrap().to_vec_f32().unwrap();
     let want: Vec<f32> = (0..1001).map(|i| reference::uniform(i, key.seed, key.stream)).collect();
     assert_eq!(got, want);
-    let other = random(gpu(), [1001], Distribution::Uniform, RandomKey { stream: 4, ..key }).unwrap().to_vec_f32().unwrap();
+    let other =
+        random(gpu(), [1001], Distribution::Uniform, RandomKey { stream: 4, ..key }).unwrap().to_vec_f32().unwrap();
     assert_ne!(got, other, "streams differ");
 }
 

@@ -16,7 +16,14 @@ fn tolerance(op: ReduceOp, len: usize) -> f32 {
 
 #[test]
 fn every_axis_of_awkward_shapes() {
-    let ops = [ReduceOp::Sum, ReduceOp::Mean, ReduceOp::Max, ReduceOp::Min, ReduceOp::Variance { correction: 0.0 }, ReduceOp::Variance { correction: 1.0 }];
+    let ops = [
+        ReduceOp::Sum,
+        ReduceOp::Mean,
+        ReduceOp::Max,
+        ReduceOp::Min,
+        ReduceOp::Variance { correction: 0.0 },
+        ReduceOp::Variance { correction: 1.0 },
+    ];
     let shapes: [&[usize]; 6] = [&[1], &[3, 17], &[7, 1, 5], &[2, 77, 3], &[1000, 3], &[4, 100_000]];
     for dims in shapes {
         let x = data(dims.iter().product(), dims.len() as u64 * 13 + dims[0] as u64);
@@ -31,7 +38,13 @@ fn every_axis_of_awkward_shapes() {
                 want_dims.remove(axis);
                 assert_eq!(got.dims(), want_dims.as_slice());
                 let want = reference::reduce(&x, dims, axis, op);
-                assert_close(&format!("{op:?} {dims:?} axis {axis}"), &got.to_vec_f32().unwrap(), &want, 0.0, tolerance(op, dims[axis]));
+                assert_close(
+                    &format!("{op:?} {dims:?} axis {axis}"),
+                    &got.to_vec_f32().unwrap(),
+                    &want,
+                    0.0,
+                    tolerance(op, dims[axis]),
+                );
             }
             let got = argmax(&t, axis as isize, true).unwrap();
             assert_eq!(got.to_vec_u32().unwrap(), reference::argmax(&x, dims, axis), "argmax {dims:?} axis {axis}");

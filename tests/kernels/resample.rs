@@ -17,12 +17,8 @@ fn upsampling_repeats_pixels() {
 
 #[test]
 fn pooling_windows() {
-    let cases = [
-        ((1, 1), (1, 1), (0, 0)),
-        ((2, 2), (2, 2), (0, 0)),
-        ((3, 3), (2, 2), (1, 1)),
-        ((3, 2), (1, 2), (1, 0)),
-    ];
+    let cases =
+        [((1, 1), (1, 1), (0, 0)), ((2, 2), (2, 2), (0, 0)), ((3, 3), (2, 2), (1, 1)), ((3, 2), (1, 2), (1, 0))];
     for (kernel, stride, padding) in cases {
         let (n, c, h, w) = (7, 3, 9, 17);
         let x = data(n * c * h * w, kernel.0 as u64);

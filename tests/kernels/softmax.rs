@@ -12,8 +12,20 @@ fn rows_of_awkward_lengths() {
     for (rows, len) in [(1, 1), (3, 17), (7, 77), (2, 1000), (1, 4096), (77, 4096)] {
         let x: Vec<f32> = data(rows * len, len as u64).iter().map(|v| v * 8.0).collect();
         let t = tensor(&x, &[rows, len]);
-        assert_close(&format!("softmax {rows}x{len}"), &softmax(&t).unwrap().to_vec_f32().unwrap(), &reference(&x, len, false), 0.0, 1e-6);
-        assert_close(&format!("log_softmax {rows}x{len}"), &log_softmax(&t).unwrap().to_vec_f32().unwrap(), &reference(&x, len, true), 0.0, 1e-5);
+        assert_close(
+            &format!("softmax {rows}x{len}"),
+            &softmax(&t).unwrap().to_vec_f32().unwrap(),
+            &reference(&x, len, false),
+            0.0,
+            1e-6,
+        );
+        assert_close(
+            &format!("log_softmax {rows}x{len}"),
+            &log_softmax(&t).unwrap().to_vec_f32().unwrap(),
+            &reference(&x, len, true),
+            0.0,
+            1e-5,
+        );
     }
 }
 

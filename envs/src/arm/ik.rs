@@ -51,10 +51,8 @@ pub fn solve(
             row[i] += DAMPING * DAMPING;
         }
         let y = solve_spd6(&a, &err);
-        let posture: [f64; JOINTS] =
-            std::array::from_fn(|k| POSTURE_GAIN * (panda::HOME[k] - q[k]));
-        let j_posture: [f64; 6] =
-            std::array::from_fn(|i| (0..JOINTS).map(|k| jac[k][i] * posture[k]).sum());
+        let posture: [f64; JOINTS] = std::array::from_fn(|k| POSTURE_GAIN * (panda::HOME[k] - q[k]));
+        let j_posture: [f64; 6] = std::array::from_fn(|i| (0..JOINTS).map(|k| jac[k][i] * posture[k]).sum());
         let v = solve_spd6(&a, &j_posture);
         for k in 0..JOINTS {
             let task: f64 = (0..6).map(|i| jac[k][i] * y[i]).sum();

@@ -35,12 +35,9 @@ mod tests {
     #[test]
     fn solves_a_known_system() {
         // a = mᵀm + I is SPD; check a·x reproduces b to 1e-10 (well above f64 rounding at this size).
-        let m: [[f64; 6]; 6] =
-            std::array::from_fn(|i| std::array::from_fn(|j| ((i * 7 + j * 3) % 5) as f64 - 2.0));
+        let m: [[f64; 6]; 6] = std::array::from_fn(|i| std::array::from_fn(|j| ((i * 7 + j * 3) % 5) as f64 - 2.0));
         let a: [[f64; 6]; 6] = std::array::from_fn(|i| {
-            std::array::from_fn(|j| {
-                (0..6).map(|k| m[k][i] * m[k][j]).sum::<f64>() + if i == j { 1.0 } else { 0.0 }
-            })
+            std::array::from_fn(|j| (0..6).map(|k| m[k][i] * m[k][j]).sum::<f64>() + if i == j { 1.0 } else { 0.0 })
         });
         let b = [1.0, -2.0, 0.5, 3.0, 0.0, -1.0];
         let x = solve_spd6(&a, &b);

@@ -56,13 +56,7 @@ impl Arm {
         let base = DMat4::from_translation(layout::ROBOT_BASE);
         let target = layout::clamp_to_workspace(start, tool);
         let mut q = panda::HOME;
-        let frames = ik::solve(
-            &mut q,
-            base,
-            tool.flange_to_tcp(),
-            &tool_target(target),
-            SETTLE_ITERATIONS,
-        );
+        let frames = ik::solve(&mut q, base, tool.flange_to_tcp(), &tool_target(target), SETTLE_ITERATIONS);
         let mut bodies = Vec::new();
         let mut tool_colliders = Vec::new();
         for (frame, capsules) in LINK_CAPSULES.iter().enumerate() {
@@ -70,47 +64,26 @@ impl Arm {
             if capsules.is_empty() && !is_flange {
                 continue;
             }
-            let body = world
-                .bodies
-                .insert(RigidBodyBuilder::kinematic_position_based().pose(to_pose(frames[frame])));
+            let body = world.bodies.insert(RigidBodyBuilder::kinematic_position_based().pose(to_pose(frames[frame])));
             for &(a, b) in capsules {
                 let collider = ColliderBuilder::capsule_from_endpoints(a, b, LINK_RADIUS).build();
-                world
-                    .colliders
-                    .insert_with_parent(collider, body, &mut world.bodies);
+                world.colliders.insert_with_parent(collider, body, &mut world.bodies);
             }
             if is_flange {
                 for collider in tool.colliders() {
-                    tool_colliders.push(world.colliders.insert_with_parent(
-                        collider,
-                        body,
-                        &mut world.bodies,
-                    ));
+                    tool_colliders.push(world.colliders.insert_with_parent(collider, body, &mut world.bodies));
                 }
             }
             bodies.push((frame, body));
         }
-        Self {
-            q,
-            target,
-            tool,
-            base,
-            frames,
-            bodies,
-            tool_colliders,
-        }
+        Self { q, target, tool, base, frames, bodies, tool_colliders }
     }
 
     /// Moves the joints one IK step towards tool-centre point `goal` and poses the link bodies
     /// for the coming physics step.
     pub fn track(&mut self, goal: DVec3, world: &mut PhysicsWorld) {
-        self.frames = ik::solve(
-            &mut self.q,
-            self.base,
-            self.tool.flange_to_tcp(),
-            &tool_target(goal),
-            TRACK_ITERATIONS,
-        );
+        self.frames =
+            ik::solve(&mut self.q, self.base, self.tool.flange_to_tcp(), &tool_target(goal), TRACK_ITERATIONS);
         for &(frame, body) in &self.bodies {
             world.bodies[body].set_next_kinematic_position(to_pose(self.frames[frame]));
         }
@@ -118,9 +91,7 @@ impl Arm {
 
     /// Where the tool-centre point is now (fingertips for the gripper, pad face for the pad).
     pub fn tcp(&self) -> DVec3 {
-        (self.frames[JOINTS] * self.tool.flange_to_tcp())
-            .w_axis
-            .truncate()
+        (self.frames[JOINTS] * self.tool.flange_to_tcp()).w_axis.truncate()
     }
 
     /// The tool this arm carries.
@@ -159,10 +130,7 @@ impl Arm {
 
 /// The tool target for a tool-centre point: the tool's z axis straight down, its x along world x.
 fn tool_target(position: DVec3) -> ToolTarget {
-    ToolTarget {
-        position,
-        rotation: DMat3::from_rotation_x(std::f64::consts::PI),
-    }
+    ToolTarget { position, rotation: DMat3::from_rotation_x(std::f64::consts::PI) }
 }
 
 /// The capsule segments each chain frame carries, in that frame's coordinates: from its origin
@@ -174,16 +142,8 @@ static LINK_CAPSULES: LazyLock<Vec<Vec<(Vec3, Vec3)>>> = LazyLock::new(|| {
                 return Vec::new();
             };
             let elbow = Vec3::new(next.a as f32, 0.0, 0.0);
-            let end = elbow
-                + Vec3::new(
-                    0.0,
-                    -(next.alpha.sin() * next.d) as f32,
-                    (next.alpha.cos() * next.d) as f32,
-                );
-            [(Vec3::ZERO, elbow), (elbow, end)]
-                .into_iter()
-                .filter(|(a, b)| a.distance(*b) > 1e-6)
-                .collect()
+            let end = elbow + Vec3::new(0.0, -(next.alpha.sin() * next.d) as f32, (next.alpha.cos() * next.d) as f32);
+            [(Vec3::ZERO, elbow), (elbow, end)].into_iter().filter(|(a, b)| a.distance(*b) > 1e-6).collect()
         })
         .collect()
 });
@@ -193,12 +153,7 @@ fn capsule_part(frame: Mat4, a: Vec3, b: Vec3) -> Part {
     let length = a.distance(b);
     let rotation = Quat::from_rotation_arc(Vec3::Z, (b - a) / length);
     let pose = frame * Mat4::from_rotation_translation(rotation, (a + b) * 0.5);
-    Part::new(
-        Shape::Cylinder,
-        pose,
-        Vec3::new(2.0 * LINK_RADIUS, 2.0 * LINK_RADIUS, length),
-        WHITE,
-    )
+    Part::new(Shape::Cylinder, pose, Vec3::new(2.0 * LINK_RADIUS, 2.0 * LINK_RADIUS, length), WHITE)
 }
 
 /// A rigid f64 transform as rapier's f32 pose.
@@ -220,20 +175,14 @@ mod tests {
             for i in 0..=4 {
                 for j in 0..=4 {
                     for z in [lo.z, 0.08, hi.z] {
-                        let t = DVec3::new(
-                            lo.x + (hi.x - lo.x) * i as f64 / 4.0,
-                            lo.y + (hi.y - lo.y) * j as f64 / 4.0,
-                            z,
-                        );
+                        let t =
+                            DVec3::new(lo.x + (hi.x - lo.x) * i as f64 / 4.0, lo.y + (hi.y - lo.y) * j as f64 / 4.0, z);
                         let mut world = PhysicsWorld::default();
                         let arm = Arm::spawn(&mut world, tool, t);
                         let error = arm.tcp().distance(t);
                         assert!(error < 0.005, "{tool:?} misses {t:?} by {error} m");
                         for (k, q) in arm.q.iter().enumerate() {
-                            assert!(
-                                (panda::LOWER[k]..=panda::UPPER[k]).contains(q),
-                                "joint {k} at {q}"
-                            );
+                            assert!((panda::LOWER[k]..=panda::UPPER[k]).contains(q), "joint {k} at {q}");
                         }
                     }
                 }

@@ -9,23 +9,13 @@ use rapier3d::glamx::{DMat4, DVec3};
 pub const JOINTS: usize = 7;
 
 /// Lower joint limits in radians (Franka's datasheet).
-pub const LOWER: [f64; JOINTS] = [
-    -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
-];
+pub const LOWER: [f64; JOINTS] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973];
 
 /// Upper joint limits in radians (Franka's datasheet).
 pub const UPPER: [f64; JOINTS] = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
 
 /// The posture robosuite starts a Panda in; also the rest posture the IK's null space pulls to.
-pub const HOME: [f64; JOINTS] = [
-    0.0,
-    PI / 16.0,
-    0.0,
-    -PI / 2.0 - PI / 3.0,
-    0.0,
-    PI - 0.2,
-    PI / 4.0,
-];
+pub const HOME: [f64; JOINTS] = [0.0, PI / 16.0, 0.0, -PI / 2.0 - PI / 3.0, 0.0, PI - 0.2, PI / 4.0];
 
 /// One link of the chain in Craig's convention: `RotX(alpha) · TransX(a) · RotZ(theta) · TransZ(d)`.
 #[derive(Clone, Copy, Debug)]
@@ -40,46 +30,14 @@ pub struct DhLink {
 
 /// Joints 1..7 followed by the flange (a fixed frame, theta = 0).
 pub const CHAIN: [DhLink; JOINTS + 1] = [
-    DhLink {
-        a: 0.0,
-        d: 0.333,
-        alpha: 0.0,
-    },
-    DhLink {
-        a: 0.0,
-        d: 0.0,
-        alpha: -PI / 2.0,
-    },
-    DhLink {
-        a: 0.0,
-        d: 0.316,
-        alpha: PI / 2.0,
-    },
-    DhLink {
-        a: 0.0825,
-        d: 0.0,
-        alpha: PI / 2.0,
-    },
-    DhLink {
-        a: -0.0825,
-        d: 0.384,
-        alpha: -PI / 2.0,
-    },
-    DhLink {
-        a: 0.0,
-        d: 0.0,
-        alpha: PI / 2.0,
-    },
-    DhLink {
-        a: 0.088,
-        d: 0.0,
-        alpha: PI / 2.0,
-    },
-    DhLink {
-        a: 0.0,
-        d: 0.107,
-        alpha: 0.0,
-    },
+    DhLink { a: 0.0, d: 0.333, alpha: 0.0 },
+    DhLink { a: 0.0, d: 0.0, alpha: -PI / 2.0 },
+    DhLink { a: 0.0, d: 0.316, alpha: PI / 2.0 },
+    DhLink { a: 0.0825, d: 0.0, alpha: PI / 2.0 },
+    DhLink { a: -0.0825, d: 0.384, alpha: -PI / 2.0 },
+    DhLink { a: 0.0, d: 0.0, alpha: PI / 2.0 },
+    DhLink { a: 0.088, d: 0.0, alpha: PI / 2.0 },
+    DhLink { a: 0.0, d: 0.107, alpha: 0.0 },
 ];
 
 impl DhLink {

@@ -57,28 +57,16 @@ impl ToolKind {
         let tcp = self.tcp_depth() as f32;
         match self {
             ToolKind::Gripper => vec![
-                ToolBox {
-                    half: Vec3::new(0.025, 0.09, 0.028),
-                    centre: Vec3::new(0.0, 0.0, 0.028),
-                    colour: GREY,
-                },
+                ToolBox { half: Vec3::new(0.025, 0.09, 0.028), centre: Vec3::new(0.0, 0.0, 0.028), colour: GREY },
                 ToolBox {
                     half: Vec3::new(0.01, 0.01, 0.025),
                     centre: Vec3::new(0.0, -0.01, tcp - 0.025),
                     colour: DARK,
                 },
-                ToolBox {
-                    half: Vec3::new(0.01, 0.01, 0.025),
-                    centre: Vec3::new(0.0, 0.01, tcp - 0.025),
-                    colour: DARK,
-                },
+                ToolBox { half: Vec3::new(0.01, 0.01, 0.025), centre: Vec3::new(0.0, 0.01, tcp - 0.025), colour: DARK },
             ],
             ToolKind::Pad => vec![
-                ToolBox {
-                    half: Vec3::new(0.02, 0.02, 0.02),
-                    centre: Vec3::new(0.0, 0.0, 0.02),
-                    colour: GREY,
-                },
+                ToolBox { half: Vec3::new(0.02, 0.02, 0.02), centre: Vec3::new(0.0, 0.0, 0.02), colour: GREY },
                 ToolBox {
                     half: Vec3::new(PAD_HALF_SIDE, PAD_HALF_SIDE, 0.01),
                     centre: Vec3::new(0.0, 0.0, tcp - 0.01),
@@ -107,12 +95,7 @@ impl ToolKind {
     pub fn draw(self, flange: Mat4, scene: &mut Scene) {
         let hand = flange * self.flange_to_hand().as_mat4();
         for b in self.boxes() {
-            scene.push(Part::new(
-                Shape::Box,
-                hand * Mat4::from_translation(b.centre),
-                b.half * 2.0,
-                b.colour,
-            ));
+            scene.push(Part::new(Shape::Box, hand * Mat4::from_translation(b.centre), b.half * 2.0, b.colour));
         }
     }
 }

@@ -7,10 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::EnvError;
 
 fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> EnvError + '_ {
-    move |source| EnvError::Io {
-        path: path.to_owned(),
-        source,
-    }
+    move |source| EnvError::Io { path: path.to_owned(), source }
 }
 
 /// The temporary name `path` is written under before the rename.
@@ -29,10 +26,7 @@ pub fn write_atomically(
     let file = fs::File::create(&tmp).map_err(io_error(&tmp))?;
     let mut writer = std::io::BufWriter::new(file);
     let written = fill(&mut writer).and_then(|()| {
-        let file = writer.into_inner().map_err(|e| EnvError::Io {
-            path: tmp.clone(),
-            source: e.into_error(),
-        })?;
+        let file = writer.into_inner().map_err(|e| EnvError::Io { path: tmp.clone(), source: e.into_error() })?;
         file.sync_all().map_err(io_error(&tmp))
     });
     match written {
@@ -52,10 +46,8 @@ pub fn create_dir(dir: &Path) -> Result<(), EnvError> {
 /// Writes `value` as pretty JSON to `path`, atomically.
 pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), EnvError> {
     write_atomically(path, |w| {
-        serde_json::to_writer_pretty(&mut *w, value).map_err(|e| EnvError::Encode {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+        serde_json::to_writer_pretty(&mut *w, value)
+            .map_err(|e| EnvError::Encode { path: path.to_owned(), message: e.to_string() })?;
         w.write_all(b"\n").map_err(io_error(path))
     })
 }

@@ -64,24 +64,16 @@ pub fn collect(
         return Err(EnvError::ZeroCount { what: "count" });
     }
     create_dir(&request.out)?;
-    let missing: Vec<usize> = (0..request.count)
-        .filter(|&i| !is_complete(&request.out, request.task, i))
-        .collect();
+    let missing: Vec<usize> = (0..request.count).filter(|&i| !is_complete(&request.out, request.task, i)).collect();
     let kept = request.count - missing.len();
-    let progress = ProgressBar::new(request.count as u64)
-        .with_position(kept as u64)
-        .with_style(
-            ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} images, {eta} left")
-                .expect("a valid template"),
-        );
+    let progress = ProgressBar::new(request.count as u64).with_position(kept as u64).with_style(
+        ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} images, {eta} left").expect("a valid template"),
+    );
     progress.set_message(format!("collect {}", request.task));
     let mut renderer = Renderer::new(device, queue, request.size)?;
     let config = EnvConfig::new(request.task);
     for chunk in missing.chunks(MAX_TILES_PER_PASS as usize) {
-        let envs: Vec<Env> = chunk
-            .par_iter()
-            .map(|&i| Env::new(config, request.first_seed + i as u64))
-            .collect();
+        let envs: Vec<Env> = chunk.par_iter().map(|&i| Env::new(config, request.first_seed + i as u64)).collect();
         let scenes: Vec<_> = envs.iter().map(|e| e.scene(false)).collect();
         let frames = renderer.render(&scenes)?;
         for (k, (&index, env)) in chunk.iter().zip(&envs).enumerate() {
@@ -89,19 +81,12 @@ pub fn collect(
             let image = format!("{stem}.png");
             write_json(
                 &request.out.join(format!("{stem}.json")),
-                &Record {
-                    image: &image,
-                    size: request.size,
-                    state: env.state(),
-                },
+                &Record { image: &image, size: request.size, state: env.state() },
             )?;
             write_png(&request.out.join(&image), &frames, k)?;
             progress.inc(1);
         }
     }
     progress.finish();
-    Ok(CollectSummary {
-        written: missing.len(),
-        kept,
-    })
+    Ok(CollectSummary { written: missing.len(), kept })
 }

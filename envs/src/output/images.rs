@@ -12,10 +12,7 @@ const GIF_DELAY: u16 = 5;
 const GIF_QUANTISER_SPEED: i32 = 10;
 
 fn encode_error(path: &Path) -> impl Fn(String) -> EnvError + '_ {
-    move |message| EnvError::Encode {
-        path: path.to_owned(),
-        message,
-    }
+    move |message| EnvError::Encode { path: path.to_owned(), message }
 }
 
 /// Writes frame `i` of `frames` as an RGB PNG.
@@ -28,35 +25,23 @@ pub fn write_png(path: &Path, frames: &Frames, i: usize) -> Result<(), EnvError>
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
         let mut writer = encoder.write_header().map_err(|e| fail(e.to_string()))?;
-        writer
-            .write_image_data(&rgb)
-            .map_err(|e| fail(e.to_string()))?;
+        writer.write_image_data(&rgb).map_err(|e| fail(e.to_string()))?;
         writer.finish().map_err(|e| fail(e.to_string()))
     })
 }
 
 /// Writes a sequence of channel-planar [3, `size`, `size`] frames as a looping GIF.
-pub fn write_gif<'a>(
-    path: &Path,
-    episode: impl IntoIterator<Item = &'a [u8]>,
-    size: usize,
-) -> Result<(), EnvError> {
+pub fn write_gif<'a>(path: &Path, episode: impl IntoIterator<Item = &'a [u8]>, size: usize) -> Result<(), EnvError> {
     let fail = encode_error(path);
-    let side =
-        u16::try_from(size).map_err(|_| fail(format!("{size} pixels is too large for a GIF")))?;
+    let side = u16::try_from(size).map_err(|_| fail(format!("{size} pixels is too large for a GIF")))?;
     write_atomically(path, |out| {
-        let mut encoder =
-            gif::Encoder::new(out, side, side, &[]).map_err(|e| fail(e.to_string()))?;
-        encoder
-            .set_repeat(gif::Repeat::Infinite)
-            .map_err(|e| fail(e.to_string()))?;
+        let mut encoder = gif::Encoder::new(out, side, side, &[]).map_err(|e| fail(e.to_string()))?;
+        encoder.set_repeat(gif::Repeat::Infinite).map_err(|e| fail(e.to_string()))?;
         for planar in episode {
             let rgb = interleave(planar);
             let mut frame = gif::Frame::from_rgb_speed(side, side, &rgb, GIF_QUANTISER_SPEED);
             frame.delay = GIF_DELAY;
-            encoder
-                .write_frame(&frame)
-                .map_err(|e| fail(e.to_string()))?;
+            encoder.write_frame(&frame).map_err(|e| fail(e.to_string()))?;
         }
         Ok(())
     })

@@ -34,11 +34,7 @@ pub struct RenderRequest {
 }
 
 /// Renders the state `request.seed` resets to and writes it as a PNG.
-pub fn render_image(
-    request: &RenderRequest,
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-) -> Result<(), EnvError> {
+pub fn render_image(request: &RenderRequest, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<(), EnvError> {
     let env = Env::new(EnvConfig::new(request.task), request.seed);
     let mut renderer = Renderer::new(device, queue, request.size)?;
     let frames = renderer.render(&[env.scene(request.goal)])?;

@@ -63,23 +63,17 @@ pub fn rollout(
     create_dir(&request.out)?;
     let mut renderer = Renderer::new(device, queue, request.size)?;
     let config = EnvConfig::new(request.task);
-    let progress = ProgressBar::new(request.episodes as u64).with_style(
-        ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} episodes")
-            .expect("a valid template"),
-    );
+    let progress = ProgressBar::new(request.episodes as u64)
+        .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} episodes").expect("a valid template"));
     progress.set_message(format!("rollout {} {}", request.task, request.policy));
     let mut episodes = Vec::new();
     let all: Vec<usize> = (0..request.episodes).collect();
     for chunk in all.chunks(EPISODES_AT_ONCE) {
-        let seeds: Vec<u64> = chunk
-            .iter()
-            .map(|&k| request.first_seed + k as u64)
-            .collect();
+        let seeds: Vec<u64> = chunk.iter().map(|&k| request.first_seed + k as u64).collect();
         let mut recordings: Vec<Vec<Vec<u8>>> = vec![Vec::new(); chunk.len()];
         let mut was_running = vec![true; chunk.len()];
         let metrics = run_episodes(config, &seeds, request.policy, |envs, running| {
-            let frames =
-                renderer.render(&envs.iter().map(|e| e.scene(false)).collect::<Vec<_>>())?;
+            let frames = renderer.render(&envs.iter().map(|e| e.scene(false)).collect::<Vec<_>>())?;
             for (i, recording) in recordings.iter_mut().enumerate() {
                 if was_running[i] {
                     recording.push(frames.frame(i).to_vec());
@@ -90,11 +84,7 @@ pub fn rollout(
         })?;
         for (&k, recording) in chunk.iter().zip(&recordings) {
             let path = request.out.join(format!("episode_{k:03}.gif"));
-            write_gif(
-                &path,
-                recording.iter().map(Vec::as_slice),
-                request.size as usize,
-            )?;
+            write_gif(&path, recording.iter().map(Vec::as_slice), request.size as usize)?;
             progress.inc(1);
         }
         episodes.extend(metrics);
@@ -106,11 +96,7 @@ pub fn rollout(
         policy: request.policy.to_string(),
         success_rate: episodes.iter().filter(|e| e.success).count() as f64 / n,
         mean_return: episodes.iter().map(|e| e.episode_return).sum::<f64>() / n,
-        mean_markers_wiped: episodes
-            .iter()
-            .map(|e| f64::from(e.markers_wiped))
-            .sum::<f64>()
-            / n,
+        mean_markers_wiped: episodes.iter().map(|e| f64::from(e.markers_wiped)).sum::<f64>() / n,
         episodes,
     };
     write_json(&request.out.join("metrics.json"), &summary)?;

@@ -78,11 +78,7 @@ fn wipe_target(wipe: &Wipe, tcp: DVec3) -> DVec3 {
         .map(|(m, _)| *m)
         .min_by(|a, b| a.distance(here).total_cmp(&b.distance(here)));
     match nearest {
-        Some(m) => m.extend(if m.distance(here) < 0.15 {
-            WIPE_PRESS
-        } else {
-            0.03
-        }),
+        Some(m) => m.extend(if m.distance(here) < 0.15 { WIPE_PRESS } else { 0.03 }),
         None => tcp,
     }
 }

@@ -16,11 +16,8 @@ pub struct Camera {
 }
 
 /// The front camera every task is seen through.
-pub const FRONT: Camera = Camera {
-    eye: Vec3::new(0.9, 0.0, 0.95),
-    target: Vec3::new(-0.12, 0.0, 0.08),
-    fovy_degrees: 45.0,
-};
+pub const FRONT: Camera =
+    Camera { eye: Vec3::new(0.9, 0.0, 0.95), target: Vec3::new(-0.12, 0.0, 0.08), fovy_degrees: 45.0 };
 
 impl Camera {
     /// World to clip space (wgpu's depth range 0..1).

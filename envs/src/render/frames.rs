@@ -12,10 +12,7 @@ pub struct Frames {
 impl Frames {
     /// `count` black frames of `size`×`size`.
     pub fn zeros(count: usize, size: usize) -> Self {
-        Self {
-            pixels: vec![0; count * 3 * size * size],
-            shape: [count, 3, size, size],
-        }
+        Self { pixels: vec![0; count * 3 * size * size], shape: [count, 3, size, size] }
     }
 
     /// Number of frames.
@@ -55,7 +52,5 @@ impl Frames {
 /// A channel-planar [3, H, W] frame as rows of RGB triples.
 pub fn interleave(planar: &[u8]) -> Vec<u8> {
     let plane = planar.len() / 3;
-    (0..plane)
-        .flat_map(|p| [planar[p], planar[plane + p], planar[2 * plane + p]])
-        .collect()
+    (0..plane).flat_map(|p| [planar[p], planar[plane + p], planar[2 * plane + p]]).collect()
 }

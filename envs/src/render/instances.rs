@@ -47,13 +47,7 @@ pub fn batch(scenes: &[Scene]) -> Batch {
         .map(|scene| {
             Shape::ALL.map(|shape| {
                 let start = instances.len() as u32;
-                instances.extend(
-                    scene
-                        .parts
-                        .iter()
-                        .filter(|p| p.shape == shape)
-                        .map(Instance::of),
-                );
+                instances.extend(scene.parts.iter().filter(|p| p.shape == shape).map(Instance::of));
                 start..instances.len() as u32
             })
         })

@@ -34,13 +34,9 @@ impl MeshData {
     fn quad(&mut self, corners: [Vec3; 4], normal: Vec3) {
         let base = self.vertices.len() as u32;
         for c in corners {
-            self.vertices.push(Vertex {
-                position: c.to_array(),
-                normal: normal.to_array(),
-            });
+            self.vertices.push(Vertex { position: c.to_array(), normal: normal.to_array() });
         }
-        self.indices
-            .extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+        self.indices.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
     }
 }
 
@@ -54,10 +50,7 @@ pub fn unit_mesh(shape: Shape) -> MeshData {
 }
 
 fn unit_box() -> MeshData {
-    let mut mesh = MeshData {
-        vertices: Vec::new(),
-        indices: Vec::new(),
-    };
+    let mut mesh = MeshData { vertices: Vec::new(), indices: Vec::new() };
     for axis in 0..3 {
         for sign in [-1.0f32, 1.0] {
             let mut n = Vec3::ZERO;
@@ -75,10 +68,7 @@ fn unit_box() -> MeshData {
 }
 
 fn unit_cylinder() -> MeshData {
-    let mut mesh = MeshData {
-        vertices: Vec::new(),
-        indices: Vec::new(),
-    };
+    let mut mesh = MeshData { vertices: Vec::new(), indices: Vec::new() };
     let ring = |i: usize| {
         let a = i as f32 / ROUND_SEGMENTS as f32 * std::f32::consts::TAU;
         Vec3::new(0.5 * a.cos(), 0.5 * a.sin(), 0.0)
@@ -87,21 +77,14 @@ fn unit_cylinder() -> MeshData {
         let (a, b) = (ring(i), ring(i + 1));
         let base = mesh.vertices.len() as u32;
         for (p, z) in [(a, -0.5), (b, -0.5), (b, 0.5), (a, 0.5)] {
-            mesh.vertices.push(Vertex {
-                position: [p.x, p.y, z],
-                normal: (p * 2.0).to_array(),
-            });
+            mesh.vertices.push(Vertex { position: [p.x, p.y, z], normal: (p * 2.0).to_array() });
         }
-        mesh.indices
-            .extend([base, base + 1, base + 2, base, base + 2, base + 3]);
+        mesh.indices.extend([base, base + 1, base + 2, base, base + 2, base + 3]);
         for (z, n) in [(0.5f32, Vec3::Z), (-0.5, -Vec3::Z)] {
             let base = mesh.vertices.len() as u32;
             let (p, q) = if z > 0.0 { (a, b) } else { (b, a) };
             for c in [Vec3::ZERO, p, q] {
-                mesh.vertices.push(Vertex {
-                    position: [c.x, c.y, z],
-                    normal: n.to_array(),
-                });
+                mesh.vertices.push(Vertex { position: [c.x, c.y, z], normal: n.to_array() });
             }
             mesh.indices.extend([base, base + 1, base + 2]);
         }
@@ -110,16 +93,10 @@ fn unit_cylinder() -> MeshData {
 }
 
 fn unit_disc() -> MeshData {
-    let mut vertices = vec![Vertex {
-        position: [0.0; 3],
-        normal: [0.0, 0.0, 1.0],
-    }];
+    let mut vertices = vec![Vertex { position: [0.0; 3], normal: [0.0, 0.0, 1.0] }];
     for i in 0..DISC_SEGMENTS {
         let a = i as f32 / DISC_SEGMENTS as f32 * std::f32::consts::TAU;
-        vertices.push(Vertex {
-            position: [0.5 * a.cos(), 0.5 * a.sin(), 0.0],
-            normal: [0.0, 0.0, 1.0],
-        });
+        vertices.push(Vertex { position: [0.5 * a.cos(), 0.5 * a.sin(), 0.0], normal: [0.0, 0.0, 1.0] });
     }
     let n = DISC_SEGMENTS as u32;
     let indices = (0..n).flat_map(|i| [0, 1 + i, 1 + (i + 1) % n]).collect();
@@ -137,18 +114,11 @@ mod tests {
         for shape in Shape::ALL {
             let mesh = unit_mesh(shape);
             for tri in mesh.indices.chunks(3) {
-                let [a, b, c] =
-                    [0, 1, 2].map(|k| Vec3::from(mesh.vertices[tri[k] as usize].position));
-                let n: Vec3 = [0, 1, 2]
-                    .map(|k| Vec3::from(mesh.vertices[tri[k] as usize].normal))
-                    .iter()
-                    .sum();
+                let [a, b, c] = [0, 1, 2].map(|k| Vec3::from(mesh.vertices[tri[k] as usize].position));
+                let n: Vec3 = [0, 1, 2].map(|k| Vec3::from(mesh.vertices[tri[k] as usize].normal)).iter().sum();
                 let face = (b - a).cross(c - a);
                 if face.length() > 1e-9 {
-                    assert!(
-                        face.dot(n) > 0.0,
-                        "{shape:?} triangle {tri:?} faces inwards"
-                    );
+                    assert!(face.dot(n) > 0.0, "{shape:?} triangle {tri:?} faces inwards");
                 }
             }
         }

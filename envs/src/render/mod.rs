@@ -26,12 +26,7 @@ pub const RL_SIZE: u32 = 84;
 pub const SOURCE_SIZE: u32 = 512;
 /// Background behind the table, linear RGB. No floor is drawn: every triangle costs on the
 /// software rasteriser.
-const BACKGROUND: wgpu::Color = wgpu::Color {
-    r: 0.55,
-    g: 0.6,
-    b: 0.66,
-    a: 1.0,
-};
+const BACKGROUND: wgpu::Color = wgpu::Color { r: 0.55, g: 0.6, b: 0.66, a: 1.0 };
 
 /// The tiled colour and depth targets for a grid of `cols`×`rows` tiles.
 struct Target {
@@ -63,10 +58,7 @@ impl Renderer {
         if size == 0 || size > max {
             return Err(EnvError::ImageSize { size, max });
         }
-        let ScenePipeline {
-            pipeline,
-            camera_group,
-        } = ScenePipeline::new(device);
+        let ScenePipeline { pipeline, camera_group } = ScenePipeline::new(device);
         let meshes = pipeline::upload_meshes(device);
         Ok(Self {
             device: device.clone(),
@@ -94,9 +86,7 @@ impl Renderer {
             return Ok(frames);
         }
         let max_side = self.device.limits().max_texture_dimension_2d / self.size;
-        let per_pass = (scenes.len() as u32)
-            .min(MAX_TILES_PER_PASS)
-            .min(max_side * max_side);
+        let per_pass = (scenes.len() as u32).min(MAX_TILES_PER_PASS).min(max_side * max_side);
         let cols = (per_pass as f64).sqrt().ceil() as u32;
         let rows = per_pass.div_ceil(cols);
         self.ensure_target(cols, rows);
@@ -109,11 +99,8 @@ impl Renderer {
         let readback = self.ensure_readback(pass_bytes * u64::from(passes));
         let target = self.target.as_ref().expect("ensured above");
 
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("envs render"),
-            });
+        let mut encoder =
+            self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("envs render") });
         for pass_index in 0..passes {
             let first = (pass_index * per_pass) as usize;
             let tiles = &batch.ranges[first..scenes.len().min(first + per_pass as usize)];
@@ -124,10 +111,7 @@ impl Renderer {
                         view: &target.colour_view,
                         depth_slice: None,
                         resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(BACKGROUND),
-                            store: wgpu::StoreOp::Store,
-                        },
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Store },
                     })],
                     depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                         view: &target.depth_view,
@@ -152,18 +136,8 @@ impl Renderer {
                         if range.is_empty() {
                             continue;
                         }
-                        let (x, y) = (
-                            (tile as u32 % cols) * self.size,
-                            (tile as u32 / cols) * self.size,
-                        );
-                        pass.set_viewport(
-                            x as f32,
-                            y as f32,
-                            self.size as f32,
-                            self.size as f32,
-                            0.0,
-                            1.0,
-                        );
+                        let (x, y) = ((tile as u32 % cols) * self.size, (tile as u32 / cols) * self.size);
+                        pass.set_viewport(x as f32, y as f32, self.size as f32, self.size as f32, 0.0, 1.0);
                         pass.set_scissor_rect(x, y, self.size, self.size);
                         pass.draw_indexed(0..mesh.index_count, 0, range);
                     }
@@ -179,11 +153,7 @@ impl Renderer {
                         rows_per_image: Some(rows * self.size),
                     },
                 },
-                wgpu::Extent3d {
-                    width: cols * self.size,
-                    height: rows * self.size,
-                    depth_or_array_layers: 1,
-                },
+                wgpu::Extent3d { width: cols * self.size, height: rows * self.size, depth_or_array_layers: 1 },
             );
         }
         self.queue.submit([encoder.finish()]);
@@ -193,55 +163,39 @@ impl Renderer {
         used.map_async(wgpu::MapMode::Read, move |result| {
             let _ = sender.send(result);
         });
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| EnvError::Readback(e.to_string()))?;
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| EnvError::Readback(e.to_string()))?;
         receiver
             .recv()
             .map_err(|e| EnvError::Readback(e.to_string()))?
             .map_err(|e| EnvError::Readback(e.to_string()))?;
         {
-            let mapped = used
-                .get_mapped_range()
-                .map_err(|e| EnvError::Readback(e.to_string()))?;
+            let mapped = used.get_mapped_range().map_err(|e| EnvError::Readback(e.to_string()))?;
             let plane = size * size;
             let (per_pass, cols) = (per_pass as usize, cols as usize);
-            frames
-                .pixels
-                .par_chunks_mut(3 * plane)
-                .enumerate()
-                .for_each(|(i, out)| {
-                    let tile = i % per_pass;
-                    let origin = (i / per_pass) * pass_bytes as usize
-                        + (tile / cols) * size * row_bytes as usize
-                        + (tile % cols) * size * 4;
-                    for row in 0..size {
-                        let src = &mapped[origin + row * row_bytes as usize..][..size * 4];
-                        for (col, rgba) in src.chunks_exact(4).enumerate() {
-                            for c in 0..3 {
-                                out[c * plane + row * size + col] = rgba[c];
-                            }
+            frames.pixels.par_chunks_mut(3 * plane).enumerate().for_each(|(i, out)| {
+                let tile = i % per_pass;
+                let origin = (i / per_pass) * pass_bytes as usize
+                    + (tile / cols) * size * row_bytes as usize
+                    + (tile % cols) * size * 4;
+                for row in 0..size {
+                    let src = &mapped[origin + row * row_bytes as usize..][..size * 4];
+                    for (col, rgba) in src.chunks_exact(4).enumerate() {
+                        for c in 0..3 {
+                            out[c * plane + row * size + col] = rgba[c];
                         }
                     }
-                });
+                }
+            });
         }
         readback.unmap();
         Ok(frames)
     }
 
     fn ensure_target(&mut self, cols: u32, rows: u32) {
-        if self
-            .target
-            .as_ref()
-            .is_some_and(|t| t.cols == cols && t.rows == rows)
-        {
+        if self.target.as_ref().is_some_and(|t| t.cols == cols && t.rows == rows) {
             return;
         }
-        let extent = wgpu::Extent3d {
-            width: cols * self.size,
-            height: rows * self.size,
-            depth_or_array_layers: 1,
-        };
+        let extent = wgpu::Extent3d { width: cols * self.size, height: rows * self.size, depth_or_array_layers: 1 };
         let texture = |label, format, usage| {
             self.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
@@ -259,11 +213,7 @@ impl Renderer {
             COLOUR_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         );
-        let depth = texture(
-            "envs tiled depth",
-            DEPTH_FORMAT,
-            wgpu::TextureUsages::RENDER_ATTACHMENT,
-        );
+        let depth = texture("envs tiled depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
         self.target = Some(Target {
             cols,
             rows,

@@ -77,10 +77,7 @@ impl ScenePipeline {
         let camera_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("envs camera group"),
             layout: &layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: camera_buffer.as_entire_binding(),
-            }],
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: camera_buffer.as_entire_binding() }],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("envs pipeline layout"),
@@ -112,10 +109,7 @@ impl ScenePipeline {
                     }),
                 ],
             },
-            primitive: wgpu::PrimitiveState {
-                cull_mode: Some(wgpu::Face::Back),
-                ..Default::default()
-            },
+            primitive: wgpu::PrimitiveState { cull_mode: Some(wgpu::Face::Back), ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
                 format: DEPTH_FORMAT,
                 depth_write_enabled: Some(true),
@@ -133,10 +127,7 @@ impl ScenePipeline {
             multiview_mask: None,
             cache: None,
         });
-        Self {
-            pipeline,
-            camera_group,
-        }
+        Self { pipeline, camera_group }
     }
 }
 
@@ -156,11 +147,7 @@ pub fn upload_meshes(device: &wgpu::Device) -> Vec<GpuMesh> {
                 contents: bytemuck::cast_slice(&data.indices),
                 usage: wgpu::BufferUsages::INDEX,
             });
-            GpuMesh {
-                vertices,
-                indices,
-                index_count: data.indices.len() as u32,
-            }
+            GpuMesh { vertices, indices, index_count: data.indices.len() as u32 }
         })
         .collect()
 }

@@ -67,32 +67,21 @@ pub struct LedView {
 }
 
 /// A fixed upright cylinder standing on the table.
-fn fixed_cylinder(
-    world: &mut PhysicsWorld,
-    xy: [f64; 2],
-    radius: f32,
-    height: f32,
-) -> ColliderHandle {
+fn fixed_cylinder(world: &mut PhysicsWorld, xy: [f64; 2], radius: f32, height: f32) -> ColliderHandle {
     let body = world.bodies.insert(
         RigidBodyBuilder::fixed()
             .translation(Vector::new(xy[0] as f32, xy[1] as f32, height / 2.0))
             .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
     );
     let collider = ColliderBuilder::cylinder(height / 2.0, radius);
-    world
-        .colliders
-        .insert_with_parent(collider, body, &mut world.bodies)
+    world.colliders.insert_with_parent(collider, body, &mut world.bodies)
 }
 
 impl Led {
     /// Places the button and the light near their nominal spots.
     pub fn spawn(world: &mut PhysicsWorld, rng: &mut impl Rng) -> Self {
-        let mut jitter = |xy: [f64; 2]| {
-            [
-                xy[0] + rng.random_range(-JITTER..JITTER),
-                xy[1] + rng.random_range(-JITTER..JITTER),
-            ]
-        };
+        let mut jitter =
+            |xy: [f64; 2]| [xy[0] + rng.random_range(-JITTER..JITTER), xy[1] + rng.random_range(-JITTER..JITTER)];
         let button_xy = jitter(BUTTON_XY);
         let light_xy = jitter(LIGHT_XY);
         let button_collider = fixed_cylinder(world, button_xy, BUTTON_RADIUS, BUTTON_HEIGHT);
@@ -127,48 +116,23 @@ impl Led {
         let now = tcp.distance(self.button);
         let before = self.previous.unwrap_or(now);
         self.previous = Some(now);
-        let bonus = if self.on && !self.rewarded {
-            SUCCESS_BONUS
-        } else {
-            0.0
-        };
+        let bonus = if self.on && !self.rewarded { SUCCESS_BONUS } else { 0.0 };
         self.rewarded |= self.on;
-        (
-            LedReward {
-                gripper_to_button: (before - now) as f32,
-                success_bonus: bonus,
-            },
-            self.on,
-        )
+        (LedReward { gripper_to_button: (before - now) as f32, success_bonus: bonus }, self.on)
     }
 
     /// Privileged state.
     pub fn view(&self) -> LedView {
-        LedView {
-            button: self.button.to_array(),
-            light: self.light.to_array(),
-            on: self.on,
-        }
+        LedView { button: self.button.to_array(), light: self.light.to_array(), on: self.on }
     }
 
     /// Draws the button and the light; with `goal`, the light is on.
     pub fn draw(&self, goal: bool, scene: &mut Scene) {
-        let at =
-            |p: DVec3, h: f32| Mat4::from_translation(Vec3::new(p.x as f32, p.y as f32, h / 2.0));
+        let at = |p: DVec3, h: f32| Mat4::from_translation(Vec3::new(p.x as f32, p.y as f32, h / 2.0));
         let button_size = Vec3::new(2.0 * BUTTON_RADIUS, 2.0 * BUTTON_RADIUS, BUTTON_HEIGHT);
-        scene.push(Part::new(
-            Shape::Cylinder,
-            at(self.button, BUTTON_HEIGHT),
-            button_size,
-            BUTTON_COLOUR,
-        ));
+        scene.push(Part::new(Shape::Cylinder, at(self.button, BUTTON_HEIGHT), button_size, BUTTON_COLOUR));
         let colour = if self.on || goal { LIGHT_ON } else { LIGHT_OFF };
         let light_size = Vec3::new(2.0 * LIGHT_RADIUS, 2.0 * LIGHT_RADIUS, LIGHT_HEIGHT);
-        scene.push(Part::new(
-            Shape::Cylinder,
-            at(self.light, LIGHT_HEIGHT),
-            light_size,
-            colour,
-        ));
+        scene.push(Part::new(Shape::Cylinder, at(self.light, LIGHT_HEIGHT), light_size, colour));
     }
 }

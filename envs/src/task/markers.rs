@@ -23,16 +23,10 @@ const TURN_STD: f64 = 0.5;
 
 /// Lays out [`MARKER_COUNT`] marker centres on the table top.
 pub fn random_walk(rng: &mut impl Rng) -> Vec<DVec2> {
-    let bound = DVec2::new(
-        TABLE_HALF[0] * COVERAGE - MARKER_RADIUS,
-        TABLE_HALF[1] * COVERAGE - MARKER_RADIUS,
-    );
+    let bound = DVec2::new(TABLE_HALF[0] * COVERAGE - MARKER_RADIUS, TABLE_HALF[1] * COVERAGE - MARKER_RADIUS);
     let turn = Normal::new(0.0, TURN_STD).expect("a positive standard deviation");
     let inside = |p: DVec2| p.x.abs() < bound.x && p.y.abs() < bound.y;
-    let mut p = DVec2::new(
-        rng.random_range(-bound.x..bound.x),
-        rng.random_range(-bound.y..bound.y),
-    );
+    let mut p = DVec2::new(rng.random_range(-bound.x..bound.x), rng.random_range(-bound.y..bound.y));
     let mut heading: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
     let mut markers = vec![p];
     while markers.len() < MARKER_COUNT {

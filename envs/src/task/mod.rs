@@ -75,10 +75,7 @@ impl FromStr for TaskKind {
     type Err = EnvError;
 
     fn from_str(s: &str) -> Result<Self, EnvError> {
-        TaskKind::ALL
-            .into_iter()
-            .find(|t| t.name() == s)
-            .ok_or_else(|| EnvError::UnknownTask(s.to_owned()))
+        TaskKind::ALL.into_iter().find(|t| t.name() == s).ok_or_else(|| EnvError::UnknownTask(s.to_owned()))
     }
 }
 
@@ -99,9 +96,7 @@ impl RewardTerms {
     pub fn total(&self) -> f32 {
         match self {
             RewardTerms::Push(r) => r.gripper_to_cube + r.cube_to_goal + r.success_bonus,
-            RewardTerms::Wipe(r) => {
-                r.wiped + r.reaching + r.contact + r.force_penalty + r.completion
-            }
+            RewardTerms::Wipe(r) => r.wiped + r.reaching + r.contact + r.force_penalty + r.completion,
             RewardTerms::Led(r) => r.gripper_to_button + r.success_bonus,
         }
     }
@@ -132,12 +127,7 @@ pub enum Task {
 
 impl Task {
     /// Spawns the task's objects into `world`, whose table top is `table`.
-    pub fn spawn(
-        kind: TaskKind,
-        world: &mut PhysicsWorld,
-        table: ColliderHandle,
-        rng: &mut impl Rng,
-    ) -> Self {
+    pub fn spawn(kind: TaskKind, world: &mut PhysicsWorld, table: ColliderHandle, rng: &mut impl Rng) -> Self {
         match kind {
             TaskKind::Push => Task::Push(Push::spawn(world, rng)),
             TaskKind::Wipe => Task::Wipe(Wipe::spawn(table, rng)),

@@ -74,18 +74,9 @@ impl Push {
             .rotation(Vector::new(0.0, 0.0, yaw))
             .build();
         let cube = world.bodies.insert(body);
-        let collider = ColliderBuilder::cuboid(CUBE_HALF, CUBE_HALF, CUBE_HALF)
-            .mass(CUBE_MASS)
-            .friction(CUBE_FRICTION);
-        world
-            .colliders
-            .insert_with_parent(collider, cube, &mut world.bodies);
-        Self {
-            cube,
-            goal,
-            previous: None,
-            succeeded: false,
-        }
+        let collider = ColliderBuilder::cuboid(CUBE_HALF, CUBE_HALF, CUBE_HALF).mass(CUBE_MASS).friction(CUBE_FRICTION);
+        world.colliders.insert_with_parent(collider, cube, &mut world.bodies);
+        Self { cube, goal, previous: None, succeeded: false }
     }
 
     /// The cube's centre.
@@ -120,11 +111,7 @@ impl Push {
         let before = self.previous.unwrap_or(now);
         self.previous = Some(now);
         let success = self.on_goal(world);
-        let bonus = if success && !self.succeeded {
-            SUCCESS_BONUS
-        } else {
-            0.0
-        };
+        let bonus = if success && !self.succeeded { SUCCESS_BONUS } else { 0.0 };
         self.succeeded |= success;
         let reward = PushReward {
             gripper_to_cube: (before.0 - now.0) as f32,
@@ -147,27 +134,14 @@ impl Push {
     /// Draws the dot and the cube; with `goal`, the cube sits on the dot instead.
     pub fn draw(&self, world: &PhysicsWorld, goal: bool, scene: &mut Scene) {
         let dot = Mat4::from_translation(Vec3::new(self.goal.x as f32, self.goal.y as f32, 0.001));
-        scene.push(Part::new(
-            Shape::Disc,
-            dot,
-            Vec3::new(2.0 * DOT_RADIUS, 2.0 * DOT_RADIUS, 1.0),
-            GREEN,
-        ));
+        scene.push(Part::new(Shape::Disc, dot, Vec3::new(2.0 * DOT_RADIUS, 2.0 * DOT_RADIUS, 1.0), GREEN));
         let body = &world.bodies[self.cube];
         let (rotation, position) = if goal {
-            (
-                Quat::IDENTITY,
-                Vec3::new(self.goal.x as f32, self.goal.y as f32, CUBE_HALF),
-            )
+            (Quat::IDENTITY, Vec3::new(self.goal.x as f32, self.goal.y as f32, CUBE_HALF))
         } else {
             (*body.rotation(), body.translation())
         };
         let pose = Mat4::from_rotation_translation(rotation, position);
-        scene.push(Part::new(
-            Shape::Box,
-            pose,
-            Vec3::splat(2.0 * CUBE_HALF),
-            RED,
-        ));
+        scene.push(Part::new(Shape::Box, pose, Vec3::splat(2.0 * CUBE_HALF), RED));
     }
 }

@@ -77,14 +77,7 @@ impl Wipe {
     pub fn spawn(table: ColliderHandle, rng: &mut impl Rng) -> Self {
         let markers = markers::random_walk(rng);
         let wiped = vec![false; markers.len()];
-        Self {
-            markers,
-            wiped,
-            table,
-            newly_wiped: 0,
-            step_force: None,
-            completed: false,
-        }
+        Self { markers, wiped, table, newly_wiped: 0, step_force: None, completed: false }
     }
 
     /// Markers wiped so far.
@@ -118,13 +111,8 @@ impl Wipe {
 
     /// This step's reward terms and whether every marker is gone; resets the per-step tallies.
     pub fn evaluate(&mut self, tcp: DVec3) -> (WipeReward, bool) {
-        let remaining: Vec<DVec2> = self
-            .markers
-            .iter()
-            .zip(&self.wiped)
-            .filter(|(_, w)| !**w)
-            .map(|(m, _)| *m)
-            .collect();
+        let remaining: Vec<DVec2> =
+            self.markers.iter().zip(&self.wiped).filter(|(_, w)| !**w).map(|(m, _)| *m).collect();
         let reaching = if remaining.is_empty() {
             0.0
         } else {
@@ -138,17 +126,9 @@ impl Wipe {
         } else {
             0.0
         };
-        let force_penalty = if force > PRESSURE_MAX {
-            -EXCESS_FORCE_PENALTY * force
-        } else {
-            0.0
-        };
+        let force_penalty = if force > PRESSURE_MAX { -EXCESS_FORCE_PENALTY * force } else { 0.0 };
         let complete = remaining.is_empty();
-        let completion = if complete && !self.completed {
-            COMPLETION_REWARD
-        } else {
-            0.0
-        };
+        let completion = if complete && !self.completed { COMPLETION_REWARD } else { 0.0 };
         self.completed |= complete;
         let reward = WipeReward {
             wiped: WIPED_REWARD * self.newly_wiped as f32,
@@ -164,10 +144,7 @@ impl Wipe {
 
     /// Privileged state.
     pub fn view(&self) -> WipeView {
-        WipeView {
-            markers: self.markers.iter().map(|m| m.to_array()).collect(),
-            wiped: self.wiped.clone(),
-        }
+        WipeView { markers: self.markers.iter().map(|m| m.to_array()).collect(), wiped: self.wiped.clone() }
     }
 
     /// Draws the remaining markers; with `goal`, none.
@@ -175,11 +152,7 @@ impl Wipe {
         if goal {
             return;
         }
-        let size = Vec3::new(
-            2.0 * MARKER_RADIUS as f32,
-            2.0 * MARKER_RADIUS as f32,
-            0.001,
-        );
+        let size = Vec3::new(2.0 * MARKER_RADIUS as f32, 2.0 * MARKER_RADIUS as f32, 0.001);
         for (marker, _) in self.markers.iter().zip(&self.wiped).filter(|(_, w)| !**w) {
             let pose = Mat4::from_translation(Vec3::new(marker.x as f32, marker.y as f32, 0.001));
             scene.push(Part::new(Shape::Disc, pose, size, MARKER_COLOUR));

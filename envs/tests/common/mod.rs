@@ -7,8 +7,7 @@ use rapier3d::glamx::DVec3;
 
 /// The action that moves the end-effector target towards `goal` at up to full speed.
 pub fn action_towards(env: &Env, goal: DVec3) -> [f32; 3] {
-    let a =
-        ((goal - env.arm().target) / MAX_STEP_METRES).clamp(DVec3::splat(-1.0), DVec3::splat(1.0));
+    let a = ((goal - env.arm().target) / MAX_STEP_METRES).clamp(DVec3::splat(-1.0), DVec3::splat(1.0));
     [a.x as f32, a.y as f32, a.z as f32]
 }
 

@@ -33,10 +33,7 @@ pub(crate) fn validated_from_file<T: ConfigJson>(path: &Path) -> Result<T::Valid
 }
 
 /// Parses and validates config text as `T`; `source_name` names it in errors.
-pub(crate) fn validated_from_json<T: ConfigJson>(
-    text: &str,
-    source_name: &str,
-) -> Result<T::Validated> {
+pub(crate) fn validated_from_json<T: ConfigJson>(text: &str, source_name: &str) -> Result<T::Validated> {
     parse_config::<T>(text, source_name)?.validate(source_name)
 }
 
@@ -47,20 +44,12 @@ fn parse_config<T: ConfigJson>(text: &str, source_name: &str) -> Result<T> {
         class: T::CLASS,
         message: e.to_string(),
     })?;
-    let unknown: Vec<String> = raw
-        .other_keys()
-        .keys()
-        .filter(|key| !T::METADATA_KEYS.contains(&key.as_str()))
-        .cloned()
-        .collect();
+    let unknown: Vec<String> =
+        raw.other_keys().keys().filter(|key| !T::METADATA_KEYS.contains(&key.as_str())).cloned().collect();
     if unknown.is_empty() {
         Ok(raw)
     } else {
-        Err(DiffusionError::UnknownConfigKeys {
-            source_name: source_name.to_string(),
-            class: T::CLASS,
-            keys: unknown,
-        })
+        Err(DiffusionError::UnknownConfigKeys { source_name: source_name.to_string(), class: T::CLASS, keys: unknown })
     }
 }
 
@@ -101,12 +90,7 @@ impl<'a> Validator<'a> {
     }
 
     /// Accepts `value` only when it equals `only`, the one value this implementation runs.
-    pub(crate) fn require_eq<T: PartialEq + Serialize>(
-        &self,
-        key: &str,
-        value: &T,
-        only: &T,
-    ) -> Result<()> {
+    pub(crate) fn require_eq<T: PartialEq + Serialize>(&self, key: &str, value: &T, only: &T) -> Result<()> {
         if value == only {
             Ok(())
         } else {
@@ -146,11 +130,9 @@ impl<'a> Validator<'a> {
         match value {
             OneOrPerBlock::One(v) => Ok(vec![v.clone(); blocks]),
             OneOrPerBlock::PerBlock(list) if list.len() == blocks => Ok(list.clone()),
-            OneOrPerBlock::PerBlock(_) => Err(self.unsupported(
-                key,
-                value,
-                format!("one value, or a list of {blocks} (one per down block)"),
-            )),
+            OneOrPerBlock::PerBlock(_) => {
+                Err(self.unsupported(key, value, format!("one value, or a list of {blocks} (one per down block)")))
+            }
         }
     }
 

@@ -45,9 +45,7 @@ impl StableDiffusionConfig {
         let config = Self {
             unet: UNetConfig::from_file(&unet_file)?,
             vae: VaeConfig::from_file(&dir.join("vae").join("config.json"))?,
-            text_encoder: TextEncoderConfig::from_file(
-                &dir.join("text_encoder").join("config.json"),
-            )?,
+            text_encoder: TextEncoderConfig::from_file(&dir.join("text_encoder").join("config.json"))?,
             scheduler: DdimConfig::from_file(&dir.join("scheduler").join("scheduler_config.json"))?,
         };
         config.check_components_fit(&unet_file.display().to_string())?;
@@ -66,16 +64,8 @@ impl StableDiffusionConfig {
             format!("the text encoder's hidden_size ({width})"),
         )?;
         let latents = self.vae.latent_channels;
-        for (key, channels) in [
-            ("in_channels", self.unet.in_channels),
-            ("out_channels", self.unet.out_channels),
-        ] {
-            v.require(
-                channels == latents,
-                key,
-                &channels,
-                format!("the VAE's latent_channels ({latents})"),
-            )?;
+        for (key, channels) in [("in_channels", self.unet.in_channels), ("out_channels", self.unet.out_channels)] {
+            v.require(channels == latents, key, &channels, format!("the VAE's latent_channels ({latents})"))?;
         }
         Ok(())
     }

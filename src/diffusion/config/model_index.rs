@@ -60,24 +60,11 @@ impl ConfigJson for ModelIndexJson {
 
     fn validate(&self, source_name: &str) -> Result<ModelIndex> {
         let v = Validator::new(source_name);
-        v.require_eq(
-            "_class_name",
-            &self.class_name,
-            &"StableDiffusionPipeline".to_string(),
-        )?;
-        let entry =
-            |library: &str, class: &str| (Some(library.to_string()), Some(class.to_string()));
+        v.require_eq("_class_name", &self.class_name, &"StableDiffusionPipeline".to_string())?;
+        let entry = |library: &str, class: &str| (Some(library.to_string()), Some(class.to_string()));
         v.require_eq("vae", &self.vae, &entry("diffusers", "AutoencoderKL"))?;
-        v.require_eq(
-            "text_encoder",
-            &self.text_encoder,
-            &entry("transformers", "CLIPTextModel"),
-        )?;
-        v.require_eq(
-            "unet",
-            &self.unet,
-            &entry("diffusers", "UNet2DConditionModel"),
-        )?;
+        v.require_eq("text_encoder", &self.text_encoder, &entry("transformers", "CLIPTextModel"))?;
+        v.require_eq("unet", &self.unet, &entry("diffusers", "UNet2DConditionModel"))?;
         v.require(
             self.tokenizer == entry("transformers", "CLIPTokenizer")
                 || self.tokenizer == entry("transformers", "CLIPTokenizerFast"),
@@ -92,16 +79,9 @@ impl ConfigJson for ModelIndexJson {
             "[\"diffusers\", \"DDIMScheduler\"]; DDIM reuses any SD 1.x noise schedule, so set this \
              entry and `_class_name` in scheduler/scheduler_config.json to DDIMScheduler",
         )?;
-        let absent = |e: &Option<ComponentEntry>| {
-            e.as_ref()
-                .is_none_or(|(lib, class)| lib.is_none() && class.is_none())
-        };
-        v.require(
-            absent(&self.image_encoder),
-            "image_encoder",
-            &self.image_encoder,
-            "[null, null]",
-        )?;
+        let absent =
+            |e: &Option<ComponentEntry>| e.as_ref().is_none_or(|(lib, class)| lib.is_none() && class.is_none());
+        v.require(absent(&self.image_encoder), "image_encoder", &self.image_encoder, "[null, null]")?;
         Ok(ModelIndex {
             diffusers_version: self.diffusers_version.clone(),
             has_safety_checker: !absent(&self.safety_checker),

@@ -81,8 +81,7 @@ impl ConfigJson for DdimSchedulerJson {
     const CLASS: &'static str = "DDIMScheduler";
     /// Version metadata, and `skip_prk_steps`: SD 1.x ships a PNDMScheduler config, and diffusers
     /// keeps that key when such a config is turned into a DDIM one; DDIM has no use for it.
-    const METADATA_KEYS: &'static [&'static str] =
-        &["_diffusers_version", "_name_or_path", "skip_prk_steps"];
+    const METADATA_KEYS: &'static [&'static str] = &["_diffusers_version", "_name_or_path", "skip_prk_steps"];
     type Validated = DdimConfig;
 
     fn other_keys(&self) -> &BTreeMap<String, Value> {
@@ -100,11 +99,7 @@ impl ConfigJson for DdimSchedulerJson {
              entry of model_index.json to [\"diffusers\", \"DDIMScheduler\"]",
         )?;
         v.require_eq("thresholding", &self.thresholding, &false)?;
-        v.require_eq(
-            "rescale_betas_zero_snr",
-            &self.rescale_betas_zero_snr,
-            &false,
-        )?;
+        v.require_eq("rescale_betas_zero_snr", &self.rescale_betas_zero_snr, &false)?;
         let steps = self.num_train_timesteps;
         v.require(steps >= 2, "num_train_timesteps", &steps, "at least 2")?;
         let betas = match (&self.trained_betas, self.beta_schedule.as_str()) {
@@ -121,36 +116,21 @@ impl ConfigJson for DdimSchedulerJson {
                 let (start, end) = (self.beta_start, self.beta_end);
                 let in_range = |b: f64| b > 0.0 && b < 1.0;
                 v.require(in_range(start), "beta_start", &start, "a value in (0, 1)")?;
-                v.require(
-                    in_range(end) && end >= start,
-                    "beta_end",
-                    &end,
-                    "a value in [beta_start, 1)",
-                )?;
+                v.require(in_range(end) && end >= start, "beta_end", &end, "a value in [beta_start, 1)")?;
                 if schedule == "linear" {
                     BetaSchedule::Linear { start, end }
                 } else {
                     BetaSchedule::ScaledLinear { start, end }
                 }
             }
-            (None, other) => {
-                return Err(v.unsupported(
-                    "beta_schedule",
-                    &other,
-                    "\"linear\" or \"scaled_linear\"",
-                ))
-            }
+            (None, other) => return Err(v.unsupported("beta_schedule", &other, "\"linear\" or \"scaled_linear\"")),
         };
         let prediction_type = match self.prediction_type.as_str() {
             "epsilon" => PredictionType::Epsilon,
             "v_prediction" => PredictionType::VPrediction,
             "sample" => PredictionType::Sample,
             other => {
-                return Err(v.unsupported(
-                    "prediction_type",
-                    &other,
-                    "\"epsilon\", \"v_prediction\" or \"sample\"",
-                ))
+                return Err(v.unsupported("prediction_type", &other, "\"epsilon\", \"v_prediction\" or \"sample\""))
             }
         };
         let timestep_spacing = match self.timestep_spacing.as_str() {
@@ -158,11 +138,7 @@ impl ConfigJson for DdimSchedulerJson {
             "trailing" => TimestepSpacing::Trailing,
             "linspace" => TimestepSpacing::Linspace,
             other => {
-                return Err(v.unsupported(
-                    "timestep_spacing",
-                    &other,
-                    "\"leading\", \"trailing\" or \"linspace\"",
-                ))
+                return Err(v.unsupported("timestep_spacing", &other, "\"leading\", \"trailing\" or \"linspace\""))
             }
         };
         v.require(
@@ -272,10 +248,7 @@ impl DdimConfig {
     pub fn sd_v1_5() -> Self {
         Self {
             num_train_timesteps: 1000,
-            betas: BetaSchedule::ScaledLinear {
-                start: 0.00085,
-                end: 0.012,
-            },
+            betas: BetaSchedule::ScaledLinear { start: 0.00085, end: 0.012 },
             clip_sample: None,
             set_alpha_to_one: false,
             steps_offset: 1,

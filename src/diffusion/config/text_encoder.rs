@@ -154,11 +154,7 @@ impl ConfigJson for ClipTextConfigJson {
 
     fn validate(&self, source_name: &str) -> Result<TextEncoderConfig> {
         let v = Validator::new(source_name);
-        v.require_eq(
-            "model_type",
-            &self.model_type,
-            &"clip_text_model".to_string(),
-        )?;
+        v.require_eq("model_type", &self.model_type, &"clip_text_model".to_string())?;
         if let Some(architectures) = &self.architectures {
             v.require(
                 architectures.iter().all(|a| a == "CLIPTextModel"),

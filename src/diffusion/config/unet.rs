@@ -7,9 +7,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use super::json::{
-    validated_from_file, validated_from_json, ConfigJson, OneOrPerBlock, SampleSize, Validator,
-};
+use super::json::{validated_from_file, validated_from_json, ConfigJson, OneOrPerBlock, SampleSize, Validator};
 use crate::diffusion::error::Result;
 
 /// Every key `UNet2DConditionModel.save_pretrained` writes, as written (the diffusers default in
@@ -139,12 +137,7 @@ impl Default for UNet2DConditionModelJson {
                 "DownBlock2D",
             ]),
             mid_block_type: Some("UNetMidBlock2DCrossAttn".into()),
-            up_block_types: names(&[
-                "UpBlock2D",
-                "CrossAttnUpBlock2D",
-                "CrossAttnUpBlock2D",
-                "CrossAttnUpBlock2D",
-            ]),
+            up_block_types: names(&["UpBlock2D", "CrossAttnUpBlock2D", "CrossAttnUpBlock2D", "CrossAttnUpBlock2D"]),
             only_cross_attention: OneOrPerBlock::One(false),
             block_out_channels: vec![320, 640, 1280, 1280],
             layers_per_block: OneOrPerBlock::One(2),
@@ -200,20 +193,11 @@ impl ConfigJson for UNet2DConditionModelJson {
 
     fn validate(&self, source_name: &str) -> Result<UNetConfig> {
         let v = Validator::new(source_name);
-        v.require_eq(
-            "_class_name",
-            &self.class_name,
-            &"UNet2DConditionModel".to_string(),
-        )?;
+        v.require_eq("_class_name", &self.class_name, &"UNet2DConditionModel".to_string())?;
         self.reject_unsupported_features(&v)?;
 
         let blocks = self.block_out_channels.len();
-        v.require(
-            blocks > 0,
-            "block_out_channels",
-            &self.block_out_channels,
-            "at least one level",
-        )?;
+        v.require(blocks > 0, "block_out_channels", &self.block_out_channels, "at least one level")?;
         for &c in &self.block_out_channels {
             v.positive("block_out_channels", c)?;
         }
@@ -223,11 +207,7 @@ impl ConfigJson for UNet2DConditionModelJson {
             .map(|name| match name.as_str() {
                 "CrossAttnDownBlock2D" => Ok(DownBlockType::CrossAttnDownBlock2D),
                 "DownBlock2D" => Ok(DownBlockType::DownBlock2D),
-                _ => Err(v.unsupported(
-                    "down_block_types",
-                    name,
-                    "\"CrossAttnDownBlock2D\" or \"DownBlock2D\"",
-                )),
+                _ => Err(v.unsupported("down_block_types", name, "\"CrossAttnDownBlock2D\" or \"DownBlock2D\"")),
             })
             .collect::<Result<Vec<_>>>()?;
         let up_block_types = self
@@ -236,48 +216,25 @@ impl ConfigJson for UNet2DConditionModelJson {
             .map(|name| match name.as_str() {
                 "CrossAttnUpBlock2D" => Ok(UpBlockType::CrossAttnUpBlock2D),
                 "UpBlock2D" => Ok(UpBlockType::UpBlock2D),
-                _ => Err(v.unsupported(
-                    "up_block_types",
-                    name,
-                    "\"CrossAttnUpBlock2D\" or \"UpBlock2D\"",
-                )),
+                _ => Err(v.unsupported("up_block_types", name, "\"CrossAttnUpBlock2D\" or \"UpBlock2D\"")),
             })
             .collect::<Result<Vec<_>>>()?;
         let one_per_level = format!("{blocks} entries, one per block_out_channels entry");
-        v.require(
-            down_block_types.len() == blocks,
-            "down_block_types",
-            &self.down_block_types,
-            &one_per_level,
-        )?;
-        v.require(
-            up_block_types.len() == blocks,
-            "up_block_types",
-            &self.up_block_types,
-            &one_per_level,
-        )?;
+        v.require(down_block_types.len() == blocks, "down_block_types", &self.down_block_types, &one_per_level)?;
+        v.require(up_block_types.len() == blocks, "up_block_types", &self.up_block_types, &one_per_level)?;
 
         let layers_per_block = match self.layers_per_block {
             OneOrPerBlock::One(n) => v.positive("layers_per_block", n)?,
-            ref list => {
-                return Err(v.unsupported("layers_per_block", list, "one integer for all blocks"))
-            }
+            ref list => return Err(v.unsupported("layers_per_block", list, "one integer for all blocks")),
         };
         let cross_attention_dim = match self.cross_attention_dim {
             OneOrPerBlock::One(n) => v.positive("cross_attention_dim", n)?,
-            ref list => {
-                return Err(v.unsupported(
-                    "cross_attention_dim",
-                    list,
-                    "one integer for all blocks",
-                ))
-            }
+            ref list => return Err(v.unsupported("cross_attention_dim", list, "one integer for all blocks")),
         };
-        let attention_heads =
-            v.per_block("attention_head_dim", &self.attention_head_dim, blocks)?;
-        let norm_num_groups = self.norm_num_groups.ok_or_else(|| {
-            v.unsupported("norm_num_groups", &self.norm_num_groups, "a group count")
-        })?;
+        let attention_heads = v.per_block("attention_head_dim", &self.attention_head_dim, blocks)?;
+        let norm_num_groups = self
+            .norm_num_groups
+            .ok_or_else(|| v.unsupported("norm_num_groups", &self.norm_num_groups, "a group count"))?;
         v.groups_divide("norm_num_groups", norm_num_groups, &self.block_out_channels)?;
 
         let config = UNetConfig {
@@ -428,10 +385,7 @@ impl UNetConfig {
     /// Attention heads of the mid block. Panics if `attention_heads` is empty, which validation
     /// never returns.
     pub fn mid_block_heads(&self) -> usize {
-        *self
-            .attention_heads
-            .last()
-            .expect("validated: at least one block")
+        *self.attention_heads.last().expect("validated: at least one block")
     }
 
     /// Attention heads of up block `index` (0 = lowest resolution).
@@ -443,22 +397,13 @@ impl UNetConfig {
 impl UNet2DConditionModelJson {
     /// Rejects every diffusers option that changes the network away from SD 1.x.
     fn reject_unsupported_features(&self, v: &Validator) -> Result<()> {
-        v.require_eq(
-            "mid_block_type",
-            &self.mid_block_type,
-            &Some("UNetMidBlock2DCrossAttn".into()),
-        )?;
+        v.require_eq("mid_block_type", &self.mid_block_type, &Some("UNetMidBlock2DCrossAttn".into()))?;
         v.require_eq("center_input_sample", &self.center_input_sample, &false)?;
         let no_only_cross = match &self.only_cross_attention {
             OneOrPerBlock::One(flag) => !flag,
             OneOrPerBlock::PerBlock(flags) => flags.iter().all(|f| !f),
         };
-        v.require(
-            no_only_cross,
-            "only_cross_attention",
-            &self.only_cross_attention,
-            "false",
-        )?;
+        v.require(no_only_cross, "only_cross_attention", &self.only_cross_attention, "false")?;
         v.require_eq("downsample_padding", &self.downsample_padding, &1)?;
         v.require_eq("act_fn", &self.act_fn, &"silu".to_string())?;
         let one = Value::from(1);
@@ -472,60 +417,28 @@ impl UNet2DConditionModelJson {
             &self.transformer_layers_per_block,
             "1 (or a list of 1s)",
         )?;
-        v.require_eq(
-            "reverse_transformer_layers_per_block",
-            &self.reverse_transformer_layers_per_block,
-            &None,
-        )?;
+        v.require_eq("reverse_transformer_layers_per_block", &self.reverse_transformer_layers_per_block, &None)?;
         v.require_eq("encoder_hid_dim", &self.encoder_hid_dim, &None)?;
         v.require_eq("encoder_hid_dim_type", &self.encoder_hid_dim_type, &None)?;
         v.require_eq("num_attention_heads", &self.num_attention_heads, &None)?;
         v.require_eq("dual_cross_attention", &self.dual_cross_attention, &false)?;
         v.require_eq("class_embed_type", &self.class_embed_type, &None)?;
         v.require_eq("addition_embed_type", &self.addition_embed_type, &None)?;
-        v.require_eq(
-            "addition_time_embed_dim",
-            &self.addition_time_embed_dim,
-            &None,
-        )?;
+        v.require_eq("addition_time_embed_dim", &self.addition_time_embed_dim, &None)?;
         v.require_eq("num_class_embeds", &self.num_class_embeds, &None)?;
-        v.require_eq(
-            "resnet_time_scale_shift",
-            &self.resnet_time_scale_shift,
-            &"default".to_string(),
-        )?;
+        v.require_eq("resnet_time_scale_shift", &self.resnet_time_scale_shift, &"default".to_string())?;
         v.require_eq("resnet_skip_time_act", &self.resnet_skip_time_act, &false)?;
-        v.require_eq(
-            "resnet_out_scale_factor",
-            &self.resnet_out_scale_factor,
-            &1.0,
-        )?;
-        v.require_eq(
-            "time_embedding_type",
-            &self.time_embedding_type,
-            &"positional".to_string(),
-        )?;
+        v.require_eq("resnet_out_scale_factor", &self.resnet_out_scale_factor, &1.0)?;
+        v.require_eq("time_embedding_type", &self.time_embedding_type, &"positional".to_string())?;
         v.require_eq("time_embedding_dim", &self.time_embedding_dim, &None)?;
         v.require_eq("time_embedding_act_fn", &self.time_embedding_act_fn, &None)?;
         v.require_eq("timestep_post_act", &self.timestep_post_act, &None)?;
         v.require_eq("time_cond_proj_dim", &self.time_cond_proj_dim, &None)?;
         v.require_eq("conv_in_kernel", &self.conv_in_kernel, &3)?;
         v.require_eq("conv_out_kernel", &self.conv_out_kernel, &3)?;
-        v.require_eq(
-            "projection_class_embeddings_input_dim",
-            &self.projection_class_embeddings_input_dim,
-            &None,
-        )?;
-        v.require_eq(
-            "attention_type",
-            &self.attention_type,
-            &"default".to_string(),
-        )?;
-        v.require_eq(
-            "class_embeddings_concat",
-            &self.class_embeddings_concat,
-            &false,
-        )?;
+        v.require_eq("projection_class_embeddings_input_dim", &self.projection_class_embeddings_input_dim, &None)?;
+        v.require_eq("attention_type", &self.attention_type, &"default".to_string())?;
+        v.require_eq("class_embeddings_concat", &self.class_embeddings_concat, &false)?;
         v.require(
             self.mid_block_only_cross_attention != Some(true),
             "mid_block_only_cross_attention",
@@ -537,11 +450,7 @@ impl UNet2DConditionModelJson {
 }
 
 /// Every attention layer splits its block's channels evenly over its heads.
-fn check_heads_divide_channels(
-    v: &Validator,
-    config: &UNetConfig,
-    raw: &OneOrPerBlock<usize>,
-) -> Result<()> {
+fn check_heads_divide_channels(v: &Validator, config: &UNetConfig, raw: &OneOrPerBlock<usize>) -> Result<()> {
     let channels = &config.block_out_channels;
     let last = channels.len() - 1;
     let mut sites: Vec<(usize, usize)> = Vec::new();

@@ -97,33 +97,18 @@ impl ConfigJson for AutoencoderKLJson {
 
     fn validate(&self, source_name: &str) -> Result<VaeConfig> {
         let v = Validator::new(source_name);
-        v.require_eq(
-            "_class_name",
-            &self.class_name,
-            &"AutoencoderKL".to_string(),
-        )?;
+        v.require_eq("_class_name", &self.class_name, &"AutoencoderKL".to_string())?;
         let levels = self.block_out_channels.len();
+        v.require(levels > 0, "block_out_channels", &self.block_out_channels, "at least one level")?;
+        let one_per_level = |kind: &str| format!("{levels} × \"{kind}\", one per block_out_channels entry");
         v.require(
-            levels > 0,
-            "block_out_channels",
-            &self.block_out_channels,
-            "at least one level",
-        )?;
-        let one_per_level =
-            |kind: &str| format!("{levels} × \"{kind}\", one per block_out_channels entry");
-        v.require(
-            self.down_block_types.len() == levels
-                && self
-                    .down_block_types
-                    .iter()
-                    .all(|t| t == "DownEncoderBlock2D"),
+            self.down_block_types.len() == levels && self.down_block_types.iter().all(|t| t == "DownEncoderBlock2D"),
             "down_block_types",
             &self.down_block_types,
             one_per_level("DownEncoderBlock2D"),
         )?;
         v.require(
-            self.up_block_types.len() == levels
-                && self.up_block_types.iter().all(|t| t == "UpDecoderBlock2D"),
+            self.up_block_types.len() == levels && self.up_block_types.iter().all(|t| t == "UpDecoderBlock2D"),
             "up_block_types",
             &self.up_block_types,
             one_per_level("UpDecoderBlock2D"),
@@ -134,11 +119,7 @@ impl ConfigJson for AutoencoderKLJson {
         v.require_eq("latents_std", &self.latents_std, &None)?;
         v.require_eq("use_quant_conv", &self.use_quant_conv, &true)?;
         v.require_eq("use_post_quant_conv", &self.use_post_quant_conv, &true)?;
-        v.require_eq(
-            "mid_block_add_attention",
-            &self.mid_block_add_attention,
-            &true,
-        )?;
+        v.require_eq("mid_block_add_attention", &self.mid_block_add_attention, &true)?;
         v.require(
             self.scaling_factor.is_finite() && self.scaling_factor > 0.0,
             "scaling_factor",
@@ -148,11 +129,7 @@ impl ConfigJson for AutoencoderKLJson {
         for &c in &self.block_out_channels {
             v.positive("block_out_channels", c)?;
         }
-        v.groups_divide(
-            "norm_num_groups",
-            self.norm_num_groups,
-            &self.block_out_channels,
-        )?;
+        v.groups_divide("norm_num_groups", self.norm_num_groups, &self.block_out_channels)?;
         Ok(VaeConfig {
             in_channels: v.positive("in_channels", self.in_channels)?,
             out_channels: v.positive("out_channels", self.out_channels)?,

@@ -10,7 +10,9 @@ mod store;
 pub use chain::Chain;
 pub use store::{AttentionStore, SiteKey, StoreFilter};
 
-use crate::ops::attention::{attend, attention_fused, attention_probabilities, AttentionInput, HeadLayout, Heads, MAX_HEAD_DIM};
+use crate::ops::attention::{
+    attend, attention_fused, attention_probabilities, AttentionInput, HeadLayout, Heads, MAX_HEAD_DIM,
+};
 use crate::ops::layout::permute;
 use crate::{Result, Tensor};
 
@@ -88,13 +90,28 @@ impl<'a> AttentionHook<'a> {
 
     /// `control` asked at step `step` of `num_steps`, on a batch whose conditional half starts at
     /// `cond_start`.
-    pub fn new(control: Option<&'a mut dyn AttentionControl>, step: usize, num_steps: usize, cond_start: usize) -> Self {
+    pub fn new(
+        control: Option<&'a mut dyn AttentionControl>,
+        step: usize,
+        num_steps: usize,
+        cond_start: usize,
+    ) -> Self {
         Self { control, step, num_steps, cond_start }
     }
 
     /// The site of a call at `at`.
     pub fn site(&self, at: Location, cross: bool, res: (usize, usize), heads: usize) -> Site {
-        Site { step: self.step, num_steps: self.num_steps, place: at.place, block: at.block, layer: at.layer, cross, res, heads, cond_start: self.cond_start }
+        Site {
+            step: self.step,
+            num_steps: self.num_steps,
+            place: at.place,
+            block: at.block,
+            layer: at.layer,
+            cross,
+            res,
+            heads,
+            cond_start: self.cond_start,
+        }
     }
 
     /// Multi-head attention of projections q [B, Lq, H·D], k and v [B, Lk, H·D] at `site`, giving
@@ -141,7 +158,14 @@ struct Projections<'a> {
 impl<'a> Projections<'a> {
     fn new(q: &'a Tensor, k: &'a Tensor, v: &'a Tensor, heads: usize) -> Result<Self> {
         let (qd, kd) = (q.dims(), k.dims());
-        if qd.len() != 3 || kd.len() != 3 || heads == 0 || qd[2] % heads != 0 || kd[2] != qd[2] || v.dims() != kd || kd[0] != qd[0] {
+        if qd.len() != 3
+            || kd.len() != 3
+            || heads == 0
+            || qd[2] % heads != 0
+            || kd[2] != qd[2]
+            || v.dims() != kd
+            || kd[0] != qd[0]
+        {
             return Err(crate::Error::ShapeMismatch {
                 op: "multi-head attention",
                 lhs: q.shape().clone(),
@@ -153,7 +177,11 @@ impl<'a> Projections<'a> {
     }
 
     fn input(&self, causal: bool) -> AttentionInput<'a> {
-        let heads = |tensor: &'a Tensor, len: usize| Heads { tensor, layout: HeadLayout::blhd(self.heads, len, self.head_dim), len };
+        let heads = |tensor: &'a Tensor, len: usize| Heads {
+            tensor,
+            layout: HeadLayout::blhd(self.heads, len, self.head_dim),
+            len,
+        };
         AttentionInput {
             batch: self.batch,
             heads: self.heads,

@@ -53,7 +53,14 @@ impl Attention {
     }
 
     /// x [B, h·w, query_dim] attending to `context` (cross-attention) or to itself, asking `hook`.
-    pub fn forward_hooked(&self, x: &Tensor, context: Option<&Tensor>, hook: &mut AttentionHook<'_>, at: Location, res: (usize, usize)) -> Result<Tensor> {
+    pub fn forward_hooked(
+        &self,
+        x: &Tensor,
+        context: Option<&Tensor>,
+        hook: &mut AttentionHook<'_>,
+        at: Location,
+        res: (usize, usize),
+    ) -> Result<Tensor> {
         let source = context.unwrap_or(x);
         let (q, k, v) = (self.to_q.forward(x)?, self.to_k.forward(source)?, self.to_v.forward(source)?);
         let site = hook.site(at, context.is_some(), res, self.heads);
@@ -71,7 +78,11 @@ struct GegluFeedForward {
 impl GegluFeedForward {
     fn new(w: &mut Weights<'_>, dim: usize) -> Result<Self> {
         let inner = 4 * dim;
-        Ok(Self { proj: Linear::load(&mut w.at("net.0.proj"), dim, 2 * inner, true)?, out: Linear::load(&mut w.at("net.2"), inner, dim, true)?, inner })
+        Ok(Self {
+            proj: Linear::load(&mut w.at("net.0.proj"), dim, 2 * inner, true)?,
+            out: Linear::load(&mut w.at("net.2"), inner, dim, true)?,
+            inner,
+        })
     }
 
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
@@ -99,7 +110,8 @@ const TRANSFORMER_NORM_EPS: f32 = 1e-5;
 impl BasicTransformerBlock {
     /// Loads norm1..3, attn1 (self), attn2 (cross, keys from `context_dim`) and ff.
     pub fn new(w: &mut Weights<'_>, dim: usize, heads: usize, context_dim: usize) -> Result<Self> {
-        let shape = |context_dim| AttentionShape { query_dim: dim, context_dim, heads, head_dim: dim / heads, qkv_bias: false };
+        let shape =
+            |context_dim| AttentionShape { query_dim: dim, context_dim, heads, head_dim: dim / heads, qkv_bias: false };
         Ok(Self {
             norm1: LayerNorm::load(&mut w.at("norm1"), dim, TRANSFORMER_NORM_EPS)?,
             attn1: Attention::new(&mut w.at("attn1"), shape(dim))?,
@@ -111,7 +123,14 @@ impl BasicTransformerBlock {
     }
 
     /// x [B, h·w, dim] with text embeddings `context` [B, 77, context_dim].
-    pub fn forward(&self, x: &Tensor, context: &Tensor, hook: &mut AttentionHook<'_>, at: Location, res: (usize, usize)) -> Result<Tensor> {
+    pub fn forward(
+        &self,
+        x: &Tensor,
+        context: &Tensor,
+        hook: &mut AttentionHook<'_>,
+        at: Location,
+        res: (usize, usize),
+    ) -> Result<Tensor> {
         let x = x.add(&self.attn1.forward_hooked(&self.norm1.forward(x)?, None, hook, at, res)?)?;
         let x = x.add(&self.attn2.forward_hooked(&self.norm2.forward(&x)?, Some(context), hook, at, res)?)?;
         x.add(&self.ff.forward(&self.norm3.forward(&x)?)?)
@@ -126,7 +145,11 @@ enum Projection {
 
 impl Projection {
     fn new(w: &mut Weights<'_>, linear: bool, in_dim: usize, out_dim: usize) -> Result<Self> {
-        Ok(if linear { Self::Linear(Linear::load(w, in_dim, out_dim, true)?) } else { Self::Conv(conv1x1(w, in_dim, out_dim)?) })
+        Ok(if linear {
+            Self::Linear(Linear::load(w, in_dim, out_dim, true)?)
+        } else {
+            Self::Conv(conv1x1(w, in_dim, out_dim)?)
+        })
     }
 }
 

@@ -21,7 +21,14 @@ impl Downsample2D {
     /// Loads `conv` (`channels` → `channels`).
     pub fn new(w: &mut Weights<'_>, channels: usize, padding: usize) -> Result<Self> {
         let options = Conv2dOptions { stride: (2, 2), padding: (padding, padding), ..Default::default() };
-        Ok(Self { conv: Conv2d::load(&mut w.at("conv"), Conv2dShape { in_channels: channels, out_channels: channels, kernel: (3, 3) }, options, true)? })
+        Ok(Self {
+            conv: Conv2d::load(
+                &mut w.at("conv"),
+                Conv2dShape { in_channels: channels, out_channels: channels, kernel: (3, 3) },
+                options,
+                true,
+            )?,
+        })
     }
 
     /// [B, C, H, W] -> [B, C, H/2, W/2].
@@ -64,11 +71,24 @@ pub struct BlockContext {
 
 impl BlockContext {
     fn resnet(&self, in_channels: usize, out_channels: usize, output_scale_factor: f32) -> ResnetShape {
-        ResnetShape { in_channels, out_channels, temb_channels: Some(self.temb_channels), groups: self.groups, eps: self.eps, output_scale_factor }
+        ResnetShape {
+            in_channels,
+            out_channels,
+            temb_channels: Some(self.temb_channels),
+            groups: self.groups,
+            eps: self.eps,
+            output_scale_factor,
+        }
     }
 
     fn transformer(&self, channels: usize, heads: usize) -> TransformerShape {
-        TransformerShape { channels, heads, context_dim: self.context_dim, groups: self.groups, linear_projection: self.linear_projection }
+        TransformerShape {
+            channels,
+            heads,
+            context_dim: self.context_dim,
+            groups: self.groups,
+            linear_projection: self.linear_projection,
+        }
     }
 }
 
@@ -81,16 +101,35 @@ struct Layers {
 
 impl Layers {
     /// `in_channels(j)` gives resnet j's input width.
-    fn new(w: &mut Weights<'_>, ctx: &BlockContext, count: usize, out: usize, heads: Option<usize>, in_channels: impl Fn(usize) -> usize) -> Result<Self> {
-        let resnets = (0..count).map(|j| ResnetBlock2D::new(&mut w.at(format!("resnets.{j}")), ctx.resnet(in_channels(j), out, 1.0))).collect::<Result<Vec<_>>>()?;
+    fn new(
+        w: &mut Weights<'_>,
+        ctx: &BlockContext,
+        count: usize,
+        out: usize,
+        heads: Option<usize>,
+        in_channels: impl Fn(usize) -> usize,
+    ) -> Result<Self> {
+        let resnets = (0..count)
+            .map(|j| ResnetBlock2D::new(&mut w.at(format!("resnets.{j}")), ctx.resnet(in_channels(j), out, 1.0)))
+            .collect::<Result<Vec<_>>>()?;
         let attentions = match heads {
-            Some(heads) => (0..count).map(|j| Transformer2DModel::new(&mut w.at(format!("attentions.{j}")), ctx.transformer(out, heads))).collect::<Result<Vec<_>>>()?,
+            Some(heads) => (0..count)
+                .map(|j| Transformer2DModel::new(&mut w.at(format!("attentions.{j}")), ctx.transformer(out, heads)))
+                .collect::<Result<Vec<_>>>()?,
             None => Vec::new(),
         };
         Ok(Self { resnets, attentions })
     }
 
-    fn layer(&self, j: usize, h: &Tensor, temb: &Tensor, context: &Tensor, hook: &mut AttentionHook<'_>, at: Location) -> Result<Tensor> {
+    fn layer(
+        &self,
+        j: usize,
+        h: &Tensor,
+        temb: &Tensor,
+        context: &Tensor,
+        hook: &mut AttentionHook<'_>,
+        at: Location,
+    ) -> Result<Tensor> {
         let h = self.resnets[j].forward(h, Some(temb))?;
         match self.attentions.get(j) {
             Some(attention) => attention.forward(&h, context, hook, Location { layer: j, ..at }),
@@ -138,8 +177,10 @@ impl DownBlock {
     /// Loads `resnets.*`, `attentions.*` and `downsamplers.0` (stride-2 conv with `padding`).
     pub fn new(w: &mut Weights<'_>, ctx: &BlockContext, shape: BlockShape, padding: usize) -> Result<Self> {
         let out = shape.out_channels;
-        let layers = Layers::new(w, ctx, shape.layers, out, shape.heads, |j| if j == 0 { shape.in_channels } else { out })?;
-        let downsampler = if shape.resample { Some(Downsample2D::new(&mut w.at("downsamplers.0"), out, padding)?) } else { None };
+        let layers =
+            Layers::new(w, ctx, shape.layers, out, shape.heads, |j| if j == 0 { shape.in_channels } else { out })?;
+        let downsampler =
+            if shape.resample { Some(Downsample2D::new(&mut w.at("downsamplers.0"), out, padding)?) } else { None };
         Ok(Self { layers, downsampler, index: shape.index })
     }
 
@@ -170,9 +211,16 @@ pub struct UpBlock {
 impl UpBlock {
     /// Loads `resnets.*`, `attentions.*` and `upsamplers.0`; `skip_channels(j)` is the width of
     /// the skip layer j reads.
-    pub fn new(w: &mut Weights<'_>, ctx: &BlockContext, shape: BlockShape, skip_channels: impl Fn(usize) -> usize) -> Result<Self> {
+    pub fn new(
+        w: &mut Weights<'_>,
+        ctx: &BlockContext,
+        shape: BlockShape,
+        skip_channels: impl Fn(usize) -> usize,
+    ) -> Result<Self> {
         let out = shape.out_channels;
-        let layers = Layers::new(w, ctx, shape.layers, out, shape.heads, |j| (if j == 0 { shape.in_channels } else { out }) + skip_channels(j))?;
+        let layers = Layers::new(w, ctx, shape.layers, out, shape.heads, |j| {
+            (if j == 0 { shape.in_channels } else { out }) + skip_channels(j)
+        })?;
         let upsampler = if shape.resample { Some(Upsample2D::new(&mut w.at("upsamplers.0"), out)?) } else { None };
         Ok(Self { layers, upsampler, index: shape.index })
     }
@@ -182,7 +230,10 @@ impl UpBlock {
         let at = Location { place: Place::Up, block: self.index, layer: 0 };
         let mut h = h.clone();
         for j in 0..self.layers.resnets.len() {
-            let skip = skips.pop().ok_or_else(|| crate::Error::InvalidArgument { op: "U-Net up block", why: "ran out of skip connections; the down and up blocks do not match".into() })?;
+            let skip = skips.pop().ok_or_else(|| crate::Error::InvalidArgument {
+                op: "U-Net up block",
+                why: "ran out of skip connections; the down and up blocks do not match".into(),
+            })?;
             h = concat(&[&h, &skip], 1)?;
             h = self.layers.layer(j, &h, input.temb, input.context, input.hook, at)?;
         }
@@ -202,18 +253,32 @@ pub struct UNetMidBlock2DCrossAttn {
 
 impl UNetMidBlock2DCrossAttn {
     /// Loads `resnets.0`, `attentions.0` and `resnets.1`; the ResNets divide by `output_scale_factor`.
-    pub fn new(w: &mut Weights<'_>, ctx: &BlockContext, channels: usize, heads: usize, output_scale_factor: f32) -> Result<Self> {
+    pub fn new(
+        w: &mut Weights<'_>,
+        ctx: &BlockContext,
+        channels: usize,
+        heads: usize,
+        output_scale_factor: f32,
+    ) -> Result<Self> {
         Ok(Self {
             resnet_in: ResnetBlock2D::new(&mut w.at("resnets.0"), ctx.resnet(channels, channels, output_scale_factor))?,
             attention: Transformer2DModel::new(&mut w.at("attentions.0"), ctx.transformer(channels, heads))?,
-            resnet_out: ResnetBlock2D::new(&mut w.at("resnets.1"), ctx.resnet(channels, channels, output_scale_factor))?,
+            resnet_out: ResnetBlock2D::new(
+                &mut w.at("resnets.1"),
+                ctx.resnet(channels, channels, output_scale_factor),
+            )?,
         })
     }
 
     /// [B, C, h, w] -> [B, C, h, w].
     pub fn forward(&self, h: &Tensor, input: &mut BlockInput<'_, '_, '_>) -> Result<Tensor> {
         let h = self.resnet_in.forward(h, Some(input.temb))?;
-        let h = self.attention.forward(&h, input.context, input.hook, Location { place: Place::Mid, block: 0, layer: 0 })?;
+        let h = self.attention.forward(
+            &h,
+            input.context,
+            input.hook,
+            Location { place: Place::Mid, block: 0, layer: 0 },
+        )?;
         self.resnet_out.forward(&h, Some(input.temb))
     }
 }

@@ -33,7 +33,10 @@ pub struct TimestepEmbedding {
 impl TimestepEmbedding {
     /// Loads `linear_1` (`in_dim` → `dim`) and `linear_2` (`dim` → `dim`).
     pub fn new(w: &mut Weights<'_>, in_dim: usize, dim: usize) -> Result<Self> {
-        Ok(Self { linear_1: Linear::load(&mut w.at("linear_1"), in_dim, dim, true)?, linear_2: Linear::load(&mut w.at("linear_2"), dim, dim, true)? })
+        Ok(Self {
+            linear_1: Linear::load(&mut w.at("linear_1"), in_dim, dim, true)?,
+            linear_2: Linear::load(&mut w.at("linear_2"), dim, dim, true)?,
+        })
     }
 
     /// The sinusoidal table of `timesteps` [B, in_dim] -> [B, dim].
@@ -43,6 +46,12 @@ impl TimestepEmbedding {
 }
 
 /// Uploads the sinusoidal table of `timesteps` as [B, dim].
-pub fn timestep_table(gpu: &Gpu, timesteps: &[f32], dim: usize, flip_sin_to_cos: bool, freq_shift: f32) -> Result<Tensor> {
+pub fn timestep_table(
+    gpu: &Gpu,
+    timesteps: &[f32],
+    dim: usize,
+    flip_sin_to_cos: bool,
+    freq_shift: f32,
+) -> Result<Tensor> {
     Tensor::from_f32(gpu, &sinusoidal_table(timesteps, dim, flip_sin_to_cos, freq_shift), [timesteps.len(), dim])
 }

@@ -57,7 +57,11 @@ impl ResnetBlock2D {
             },
             norm2: GroupNorm::load(&mut w.at("norm2"), groups, out_channels, eps)?,
             conv2: conv3x3(&mut w.at("conv2"), out_channels, out_channels)?,
-            conv_shortcut: if in_channels != out_channels { Some(conv1x1(&mut w.at("conv_shortcut"), in_channels, out_channels)?) } else { None },
+            conv_shortcut: if in_channels != out_channels {
+                Some(conv1x1(&mut w.at("conv_shortcut"), in_channels, out_channels)?)
+            } else {
+                None
+            },
             output_scale_factor: shape.output_scale_factor,
         })
     }

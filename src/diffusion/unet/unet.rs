@@ -36,7 +36,9 @@ impl UNet2DConditionModel {
             if heads == 0 || c % heads != 0 {
                 return Err(Error::InvalidArgument {
                     op: "U-Net config",
-                    why: format!("block {i} has {c} channels, which {heads} attention heads (attention_head_dim) do not divide"),
+                    why: format!(
+                        "block {i} has {c} channels, which {heads} attention heads (attention_head_dim) do not divide"
+                    ),
                 });
             }
         }
@@ -65,7 +67,13 @@ impl UNet2DConditionModel {
             })
             .collect::<Result<Vec<_>>>()?;
         let deepest = channels[levels - 1];
-        let mid_block = UNetMidBlock2DCrossAttn::new(&mut w.at("mid_block"), &ctx, deepest, config.mid_block_heads(), config.mid_block_scale_factor)?;
+        let mid_block = UNetMidBlock2DCrossAttn::new(
+            &mut w.at("mid_block"),
+            &ctx,
+            deepest,
+            config.mid_block_heads(),
+            config.mid_block_scale_factor,
+        )?;
         let reversed: Vec<usize> = channels.iter().rev().copied().collect();
         let up_blocks = config
             .up_block_types
@@ -83,7 +91,13 @@ impl UNet2DConditionModel {
                     heads: heads_if(kind.has_attention(), config.up_block_heads(i)),
                     resample: i + 1 < levels,
                 };
-                UpBlock::new(&mut w.at(format!("up_blocks.{i}")), &ctx, shape, |j| if j + 1 == layers { below } else { out })
+                UpBlock::new(&mut w.at(format!("up_blocks.{i}")), &ctx, shape, |j| {
+                    if j + 1 == layers {
+                        below
+                    } else {
+                        out
+                    }
+                })
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(Self {
@@ -93,7 +107,12 @@ impl UNet2DConditionModel {
             down_blocks,
             mid_block,
             up_blocks,
-            conv_norm_out: GroupNorm::load(&mut w.at("conv_norm_out"), config.norm_num_groups, channels[0], config.norm_eps)?,
+            conv_norm_out: GroupNorm::load(
+                &mut w.at("conv_norm_out"),
+                config.norm_num_groups,
+                channels[0],
+                config.norm_eps,
+            )?,
             conv_out: conv3x3(&mut w.at("conv_out"), channels[0], config.out_channels)?,
         })
     }
@@ -111,7 +130,13 @@ impl UNet2DConditionModel {
     /// The model output (ε for SD 1.x) for `sample` [B, in, h, w] at `timesteps` (one per batch
     /// entry, or one for all) with text embeddings `context` [B, 77, D], asking `hook` at every
     /// attention layer.
-    pub fn forward(&self, sample: &Tensor, timesteps: &[f32], context: &Tensor, hook: &mut AttentionHook<'_>) -> Result<Tensor> {
+    pub fn forward(
+        &self,
+        sample: &Tensor,
+        timesteps: &[f32],
+        context: &Tensor,
+        hook: &mut AttentionHook<'_>,
+    ) -> Result<Tensor> {
         let dims = sample.dims();
         let multiple = self.size_multiple();
         if !is_feature_map(dims, self.config.in_channels, multiple) {
@@ -128,7 +153,12 @@ impl UNet2DConditionModel {
         let timesteps: Vec<f32> = match timesteps.len() {
             1 => vec![timesteps[0]; batch],
             n if n == batch => timesteps.to_vec(),
-            n => return Err(Error::InvalidArgument { op: "U-Net", why: format!("{n} timesteps for a batch of {batch}; give one or one per entry") }),
+            n => {
+                return Err(Error::InvalidArgument {
+                    op: "U-Net",
+                    why: format!("{n} timesteps for a batch of {batch}; give one or one per entry"),
+                })
+            }
         };
         let c0 = self.config.block_out_channels[0];
         let table = timestep_table(sample.gpu(), &timesteps, c0, self.config.flip_sin_to_cos, self.config.freq_shift)?;

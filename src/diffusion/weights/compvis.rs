@@ -27,11 +27,8 @@ const SCHEDULE_BUFFERS: &[&str] = &[
 ];
 
 /// The key prefix of each component in a CompVis checkpoint.
-pub(crate) const COMPONENT_PREFIXES: [(Component, &str); 3] = [
-    (Component::Unet, UNET_PREFIX),
-    (Component::Vae, VAE_PREFIX),
-    (Component::TextEncoder, TEXT_ENCODER_PREFIX),
-];
+pub(crate) const COMPONENT_PREFIXES: [(Component, &str); 3] =
+    [(Component::Unet, UNET_PREFIX), (Component::Vae, VAE_PREFIX), (Component::TextEncoder, TEXT_ENCODER_PREFIX)];
 const UNET_PREFIX: &str = "model.diffusion_model.";
 const VAE_PREFIX: &str = "first_stage_model.";
 const TEXT_ENCODER_PREFIX: &str = "cond_stage_model.transformer.";
@@ -47,19 +44,12 @@ pub(crate) struct CheckpointLayout {
 }
 
 /// Routes one CompVis key to its component and diffusers name.
-pub(crate) fn route(
-    key: &str,
-    shape: &[usize],
-    layout: CheckpointLayout,
-) -> Route<(Component, String)> {
+pub(crate) fn route(key: &str, shape: &[usize], layout: CheckpointLayout) -> Route<(Component, String)> {
     if SCHEDULE_BUFFERS.contains(&key) || key.starts_with("model_ema.") {
         // EMA copies in full checkpoints; the emaonly ones already hold EMA weights in place.
         return Route::Skip;
     }
-    let keep = |component, name: String, shape: Vec<usize>| Route::Keep {
-        to: (component, name),
-        shape,
-    };
+    let keep = |component, name: String, shape: Vec<usize>| Route::Keep { to: (component, name), shape };
     if let Some(rest) = key.strip_prefix(UNET_PREFIX) {
         return match unet_name(rest, layout.unet_layers_per_block) {
             Some(name) => keep(Component::Unet, name, shape.to_vec()),
@@ -101,9 +91,7 @@ fn index(key: &str) -> Option<(usize, &str)> {
 
 /// Replaces the first match of `pairs` at the start of `rest`.
 fn rename_prefix(rest: &str, pairs: &[(&str, &str)]) -> Option<String> {
-    pairs
-        .iter()
-        .find_map(|(from, to)| rest.strip_prefix(from).map(|tail| format!("{to}{tail}")))
+    pairs.iter().find_map(|(from, to)| rest.strip_prefix(from).map(|tail| format!("{to}{tail}")))
 }
 
 /// CompVis `ResBlock` inner names → diffusers `ResnetBlock2D`.
@@ -138,18 +126,10 @@ fn unet_name(key: &str, layers_per_block: usize) -> Option<String> {
     if let Some(rest) = key.strip_prefix("input_blocks.") {
         let (i, rest) = index(rest)?;
         let (j, rest) = index(rest)?;
-        let (block, layer) = (
-            i.checked_sub(1)? / per_level,
-            (i.checked_sub(1)?) % per_level,
-        );
+        let (block, layer) = (i.checked_sub(1)? / per_level, (i.checked_sub(1)?) % per_level);
         return match (j, layer == layers_per_block) {
-            (0, false) => Some(format!(
-                "down_blocks.{block}.resnets.{layer}.{}",
-                unet_resnet(rest)?
-            )),
-            (0, true) => rest
-                .strip_prefix("op.")
-                .map(|p| format!("down_blocks.{block}.downsamplers.0.conv.{p}")),
+            (0, false) => Some(format!("down_blocks.{block}.resnets.{layer}.{}", unet_resnet(rest)?)),
+            (0, true) => rest.strip_prefix("op.").map(|p| format!("down_blocks.{block}.downsamplers.0.conv.{p}")),
             (1, false) => Some(format!("down_blocks.{block}.attentions.{layer}.{rest}")),
             _ => None,
         };
@@ -168,14 +148,9 @@ fn unet_name(key: &str, layers_per_block: usize) -> Option<String> {
         let (j, rest) = index(rest)?;
         let (block, layer) = (i / per_level, i % per_level);
         return match j {
-            0 => Some(format!(
-                "up_blocks.{block}.resnets.{layer}.{}",
-                unet_resnet(rest)?
-            )),
+            0 => Some(format!("up_blocks.{block}.resnets.{layer}.{}", unet_resnet(rest)?)),
             // The upsampler follows the ResNet directly in blocks without attention.
-            1 | 2 if rest.starts_with("conv.") => {
-                Some(format!("up_blocks.{block}.upsamplers.0.{rest}"))
-            }
+            1 | 2 if rest.starts_with("conv.") => Some(format!("up_blocks.{block}.upsamplers.0.{rest}")),
             1 => Some(format!("up_blocks.{block}.attentions.{layer}.{rest}")),
             _ => None,
         };
@@ -200,13 +175,8 @@ fn vae_resnet(rest: &str) -> Option<String> {
 /// A VAE key without the `first_stage_model.` prefix → its diffusers name, and whether it is a
 /// mid-block attention weight stored as a 1×1 convolution.
 fn vae_name(key: &str, levels: usize) -> Option<(String, bool)> {
-    if let Some(name) = rename_prefix(
-        key,
-        &[
-            ("quant_conv.", "quant_conv."),
-            ("post_quant_conv.", "post_quant_conv."),
-        ],
-    ) {
+    if let Some(name) = rename_prefix(key, &[("quant_conv.", "quant_conv."), ("post_quant_conv.", "post_quant_conv.")])
+    {
         return Some((name, false));
     }
     let (side, rest) = key.split_once('.')?;
@@ -214,14 +184,9 @@ fn vae_name(key: &str, levels: usize) -> Option<(String, bool)> {
         return None;
     }
     let plain = |name: String| Some((format!("{side}.{name}"), false));
-    if let Some(name) = rename_prefix(
-        rest,
-        &[
-            ("conv_in.", "conv_in."),
-            ("conv_out.", "conv_out."),
-            ("norm_out.", "conv_norm_out."),
-        ],
-    ) {
+    if let Some(name) =
+        rename_prefix(rest, &[("conv_in.", "conv_in."), ("conv_out.", "conv_out."), ("norm_out.", "conv_norm_out.")])
+    {
         return plain(name);
     }
     if let Some(tail) = rest.strip_prefix("mid.block_1.") {
@@ -233,19 +198,10 @@ fn vae_name(key: &str, levels: usize) -> Option<(String, bool)> {
     if let Some(tail) = rest.strip_prefix("mid.attn_1.") {
         let name = rename_prefix(
             tail,
-            &[
-                ("norm.", "group_norm."),
-                ("q.", "to_q."),
-                ("k.", "to_k."),
-                ("v.", "to_v."),
-                ("proj_out.", "to_out.0."),
-            ],
+            &[("norm.", "group_norm."), ("q.", "to_q."), ("k.", "to_k."), ("v.", "to_v."), ("proj_out.", "to_out.0.")],
         )?;
         let is_projection = !tail.starts_with("norm.") && tail.ends_with(".weight");
-        return Some((
-            format!("{side}.mid_block.attentions.0.{name}"),
-            is_projection,
-        ));
+        return Some((format!("{side}.mid_block.attentions.0.{name}"), is_projection));
     }
     let (level_word, resample, block_word) = if side == "encoder" {
         ("down.", "downsample.conv.", "down_blocks")
@@ -257,22 +213,11 @@ fn vae_name(key: &str, levels: usize) -> Option<(String, bool)> {
         return None;
     }
     // The decoder's CompVis levels count from the highest resolution, diffusers' from the lowest.
-    let block = if side == "encoder" {
-        level
-    } else {
-        levels - 1 - level
-    };
+    let block = if side == "encoder" { level } else { levels - 1 - level };
     if let Some(p) = tail.strip_prefix(resample) {
-        let sampler = if side == "encoder" {
-            "downsamplers"
-        } else {
-            "upsamplers"
-        };
+        let sampler = if side == "encoder" { "downsamplers" } else { "upsamplers" };
         return plain(format!("{block_word}.{block}.{sampler}.0.conv.{p}"));
     }
     let (layer, inner) = index(tail.strip_prefix("block.")?)?;
-    plain(format!(
-        "{block_word}.{block}.resnets.{layer}.{}",
-        vae_resnet(inner)?
-    ))
+    plain(format!("{block_word}.{block}.resnets.{layer}.{}", vae_resnet(inner)?))
 }

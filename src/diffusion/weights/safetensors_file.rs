@@ -45,33 +45,27 @@ pub(crate) fn read_routed<T>(
         Some(_) => progress.inc_length(bytes.len() as u64),
         None => progress.set_length(bytes.len() as u64),
     }
-    let file = SafeTensors::deserialize(&bytes).map_err(|e| DiffusionError::CorruptWeights {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let file = SafeTensors::deserialize(&bytes)
+        .map_err(|e| DiffusionError::CorruptWeights { path: path.to_path_buf(), message: e.to_string() })?;
     let mut names = file.names();
     let data_bytes: u64 = file.iter().map(|(_, view)| view.data().len() as u64).sum();
     names.sort();
     let mut kept = Vec::new();
     let mut unknown = Vec::new();
     for name in names {
-        let view = file
-            .tensor(name)
-            .map_err(|e| DiffusionError::CorruptWeights {
-                path: path.to_path_buf(),
-                message: format!("tensor `{name}`: {e}"),
-            })?;
+        let view = file.tensor(name).map_err(|e| DiffusionError::CorruptWeights {
+            path: path.to_path_buf(),
+            message: format!("tensor `{name}`: {e}"),
+        })?;
         progress.inc(view.data().len() as u64);
         match route(name, view.shape()) {
             Route::Skip => {}
             Route::Unknown => unknown.push(name.to_string()),
             Route::Keep { to, shape } => {
-                let data = to_f32(view.dtype(), view.data()).ok_or_else(|| {
-                    DiffusionError::UnsupportedDtype {
-                        path: path.to_path_buf(),
-                        key: name.to_string(),
-                        dtype: format!("{:?}", view.dtype()),
-                    }
+                let data = to_f32(view.dtype(), view.data()).ok_or_else(|| DiffusionError::UnsupportedDtype {
+                    path: path.to_path_buf(),
+                    key: name.to_string(),
+                    dtype: format!("{:?}", view.dtype()),
                 })?;
                 debug_assert_eq!(shape.iter().product::<usize>(), data.len());
                 kept.push((to, HostTensor { shape, data }));
@@ -86,24 +80,9 @@ pub(crate) fn read_routed<T>(
 /// Little-endian F32/F16/BF16 bytes as float32; None for any other dtype.
 fn to_f32(dtype: Dtype, bytes: &[u8]) -> Option<Vec<f32>> {
     match dtype {
-        Dtype::F32 => Some(
-            bytes
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect(),
-        ),
-        Dtype::F16 => Some(
-            bytes
-                .chunks_exact(2)
-                .map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32())
-                .collect(),
-        ),
-        Dtype::BF16 => Some(
-            bytes
-                .chunks_exact(2)
-                .map(|b| bf16::from_le_bytes([b[0], b[1]]).to_f32())
-                .collect(),
-        ),
+        Dtype::F32 => Some(bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()),
+        Dtype::F16 => Some(bytes.chunks_exact(2).map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32()).collect()),
+        Dtype::BF16 => Some(bytes.chunks_exact(2).map(|b| bf16::from_le_bytes([b[0], b[1]]).to_f32()).collect()),
         _ => None,
     }
 }

@@ -28,22 +28,14 @@ pub struct WeightStore {
 impl WeightStore {
     /// An empty store for `component`, whose weights come from `source` (named in errors).
     pub fn new(component: Component, source: impl Into<PathBuf>) -> Self {
-        Self {
-            component,
-            source: source.into(),
-            tensors: BTreeMap::new(),
-        }
+        Self { component, source: source.into(), tensors: BTreeMap::new() }
     }
 
     /// Adds a tensor; a key already present is an error.
     pub fn insert(&mut self, key: impl Into<String>, tensor: HostTensor) -> Result<()> {
         let key = key.into();
         if self.tensors.contains_key(&key) {
-            return Err(DiffusionError::DuplicateWeight {
-                path: self.source.clone(),
-                component: self.component,
-                key,
-            });
+            return Err(DiffusionError::DuplicateWeight { path: self.source.clone(), component: self.component, key });
         }
         self.tensors.insert(key, tensor);
         Ok(())
@@ -111,10 +103,7 @@ impl WeightStore {
 
     /// A view whose keys are relative to `prefix` (e.g. `"down_blocks.0"`), for building one part.
     pub fn scope(&mut self, prefix: &str) -> WeightScope<'_> {
-        WeightScope {
-            store: self,
-            prefix: prefix.to_string(),
-        }
+        WeightScope { store: self, prefix: prefix.to_string() }
     }
 
     /// Ends loading: an error listing the tensors the model never took, if any.
@@ -161,9 +150,6 @@ impl WeightScope<'_> {
     /// A narrower scope, `prefix.name`.
     pub fn scope(&mut self, name: &str) -> WeightScope<'_> {
         let prefix = self.key(name);
-        WeightScope {
-            store: self.store,
-            prefix,
-        }
+        WeightScope { store: self.store, prefix }
     }
 }
