@@ -63,6 +63,7 @@ fn pad_replicate_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_wo
     dst[i] = acc;
 }
 
+// src at (y, x) of an h x w plane, 0 outside it.
 fn tap(plane: u32, h: u32, w: u32, y: i32, x: i32) -> f32 {
     if (y < 0 || x < 0 || y >= i32(h) || x >= i32(w)) { return 0.0; }
     return src[(plane * h + u32(y)) * w + u32(x)];
@@ -95,11 +96,6 @@ fn translate_bilinear(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgr
         + fy * ((1.0 - fx) * tap(plane, h, w, yi + 1, xi) + fx * tap(plane, h, w, yi + 1, xi + 1));
 }
 
-fn grad_tap(plane: u32, ho: u32, wo: u32, y: i32, x: i32) -> f32 {
-    if (y < 0 || x < 0 || y >= i32(ho) || x >= i32(wo)) { return 0.0; }
-    return src[(plane * ho + u32(y)) * wo + u32(x)];
-}
-
 // params: as `translate_bilinear`; src is the output gradient [N, C, Ho, Wo], dst [N, C, H, W].
 // Input row r receives from output rows r - floor(oy) (weight 1 - fy) and r - floor(oy) - 1 (fy).
 @compute @workgroup_size(256)
@@ -122,6 +118,6 @@ fn translate_bilinear_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(n
     let fx = ox - floor(ox);
     let r = y - i32(floor(oy));
     let q = x - i32(floor(ox));
-    dst[i] = (1.0 - fy) * ((1.0 - fx) * grad_tap(plane, ho, wo, r, q) + fx * grad_tap(plane, ho, wo, r, q - 1))
-        + fy * ((1.0 - fx) * grad_tap(plane, ho, wo, r - 1, q) + fx * grad_tap(plane, ho, wo, r - 1, q - 1));
+    dst[i] = (1.0 - fy) * ((1.0 - fx) * tap(plane, ho, wo, r, q) + fx * tap(plane, ho, wo, r, q - 1))
+        + fy * ((1.0 - fx) * tap(plane, ho, wo, r - 1, q) + fx * tap(plane, ho, wo, r - 1, q - 1));
 }
