@@ -9,12 +9,12 @@ use lfvoid_envs::{EnvConfig, TaskKind, VecEnv};
 /// Env counts measured.
 const SIZES: [usize; 4] = [1, 16, 64, 256];
 
-/// A fixed, varied action sequence (so every run steps through the same states).
-fn actions(n: usize, t: usize) -> Vec<[f32; 3]> {
+/// A fixed, varied action sequence of `dim` components (so every run steps through the same states).
+fn actions(n: usize, t: usize, dim: usize) -> Vec<Vec<f32>> {
     (0..n)
         .map(|i| {
             let phase = (t as f32) * 0.3 + i as f32;
-            [phase.sin(), (phase * 0.7).cos(), (phase * 1.3).sin()]
+            (0..dim).map(|k| (phase * (0.7 + 0.3 * k as f32) + k as f32).sin()).collect()
         })
         .collect()
 }
@@ -34,7 +34,7 @@ fn bench_task(c: &mut Criterion, task: TaskKind, device: &wgpu::Device, queue: &
             group.bench_function(BenchmarkId::new(label, n), |b| {
                 b.iter(|| {
                     t += 1;
-                    envs.step(&actions(n, t)).expect("step")
+                    envs.step(&actions(n, t, envs.config().action_dim())).expect("step")
                 })
             });
         }

@@ -1,39 +1,59 @@
 //! One environment: a rapier world with the table, the arm and one task's objects, stepped at
-//! 20 Hz by end-effector delta-position actions relative to where the tool is (as robosuite's
-//! OSC controller takes them), followed compliantly: the tool stops on what it meets and presses.
+//! 20 Hz by end-effector delta-pose actions relative to where the tool is (as robosuite's
+//! OSC_POSE controller takes them), followed compliantly: the tool stops on what it meets and
+//! presses.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rapier3d::glamx::DVec3;
+use rapier3d::glamx::{DQuat, DVec3};
 use rapier3d::prelude::*;
 use serde::Serialize;
 
+use crate::action::{checked_action, ActionMode};
 use crate::arm::{compliance, Arm, Reach};
 use crate::error::EnvError;
 use crate::layout;
+use crate::render::CameraView;
 use crate::scene::Scene;
 use crate::task::{RewardTerms, Task, TaskKind, TaskView};
 use crate::world;
 
 /// Physics sub-steps per control step (20 Hz control over 5 ms sub-steps).
 pub const SUBSTEPS: u32 = 10;
-/// How far from the tool an action component of ±1 sets the step's goal, metres (robosuite's
-/// OSC_POSE `output_max` 0.05); the servo covers about 1.5 cm of it per step at full action.
-pub const MAX_STEP_METRES: f64 = 0.05;
 
-/// What an env runs and for how long.
+/// What an env runs, how it is driven and seen, and for how long.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct EnvConfig {
     /// The task.
     pub task: TaskKind,
     /// Control steps before an episode is truncated (default: [`TaskKind::default_horizon`]).
     pub horizon: u32,
+    /// The camera observations and images are seen through (default:
+    /// [`TaskKind::default_camera`], the paper's view of the task). Push's dot follows it.
+    pub camera: CameraView,
+    /// The action form (default: [`ActionMode::Pose`], robosuite's 6-D OSC_POSE).
+    pub action: ActionMode,
 }
 
 impl EnvConfig {
-    /// The task with its default horizon.
+    /// The task with its default horizon, camera and action form.
     pub fn new(task: TaskKind) -> Self {
-        Self { task, horizon: task.default_horizon() }
+        Self { task, horizon: task.default_horizon(), camera: task.default_camera(), action: ActionMode::default() }
+    }
+
+    /// This config seen through `camera`, or through the task's own camera for `None`.
+    pub fn seen_through(self, camera: Option<CameraView>) -> Self {
+        Self { camera: camera.unwrap_or(self.task.default_camera()), ..self }
+    }
+
+    /// This config driven by `action`.
+    pub fn driven_by(self, action: ActionMode) -> Self {
+        Self { action, ..self }
+    }
+
+    /// Components of one action (6 for pose, 3 for position).
+    pub fn action_dim(&self) -> usize {
+        self.action.dim()
     }
 }
 
@@ -117,25 +137,16 @@ pub struct Env {
     steps: u32,
 }
 
-/// Checks an action: NaN or infinite components are an error, finite ones are clipped to [-1, 1].
-pub fn checked_action(env: usize, action: [f32; 3]) -> Result<[f32; 3], EnvError> {
-    if action.iter().all(|a| a.is_finite()) {
-        Ok(action.map(|a| a.clamp(-1.0, 1.0)))
-    } else {
-        Err(EnvError::NonFiniteAction { env, action })
-    }
-}
-
 impl Env {
     /// A fresh episode from `seed`: the arm's start pose and the task's objects are drawn from it.
     pub fn new(config: EnvConfig, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let (mut world, table) = world::with_table();
-        let (lo, hi) = layout::START_BOX;
+        let (mut world, table) = world::with_table(config.task.table_half());
+        let (lo, hi) = config.task.start_box();
         let start =
             DVec3::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y), rng.random_range(lo.z..hi.z));
         let arm = Arm::spawn(&mut world, config.task.tool(), start);
-        let mut task = Task::spawn(config.task, &mut world, table, config.horizon, &mut rng);
+        let mut task = Task::spawn(config, &mut world, table, &mut rng);
         task.begin(&world, arm.tcp());
         Self { config, seed, world, table, arm, task, steps: 0 }
     }
@@ -145,21 +156,24 @@ impl Env {
         *self = Env::new(self.config, seed);
     }
 
-    /// Advances one control step: the step's goal is `action · 5 cm` from where the tool is
-    /// (clipped to the workspace); the tool is pulled towards it by the OSC-like servo over the
-    /// physics sub-steps, as far as the table and the objects let it. A NaN or infinite action
-    /// is an error and leaves the env untouched; `env_index` only labels that error.
-    pub fn step(&mut self, action: [f32; 3], env_index: usize) -> Result<Transition, EnvError> {
-        let action = checked_action(env_index, action)?;
-        let delta = DVec3::new(action[0].into(), action[1].into(), action[2].into()) * MAX_STEP_METRES;
-        let goal = layout::clamp_to_workspace(self.arm.servo.position + delta);
+    /// Advances one control step: the step's goal is `action[..3] · 5 cm` from where the tool is
+    /// (clipped to the workspace) and, in pose mode, the hand's orientation turned by
+    /// `action[3..] · 0.5 rad` (axis-angle, world frame); the tool is pulled towards both by the
+    /// OSC-like servo over the physics sub-steps, as far as the table and the objects let it. An
+    /// action of the wrong length or with a NaN or infinite component is an error and leaves the
+    /// env untouched; `env_index` only labels that error.
+    pub fn step(&mut self, action: impl AsRef<[f32]>, env_index: usize) -> Result<Transition, EnvError> {
+        let command = checked_action(env_index, self.config.action, action.as_ref())?;
+        let goal = layout::clamp_to_workspace(self.arm.servo.position + command.translation);
+        let turn = DQuat::from_scaled_axis(command.rotation) * self.arm.servo.orientation;
         let dt = f64::from(world::SUBSTEP_SECONDS);
         let mut reach = Reach { tcp: self.arm.servo.position, touched: None, force: 0.0 };
         for _ in 0..SUBSTEPS {
             let desired = self.arm.servo.desired(goal, dt);
+            self.arm.servo.turn(turn, dt);
             reach = compliance::reach(&self.world, &self.arm, desired, goal);
             self.arm.servo.advance(reach.tcp, dt);
-            self.arm.track(reach.tcp, &mut self.world);
+            self.arm.track(reach.tcp, self.arm.servo.orientation, &mut self.world);
             self.world.step();
             self.task.after_substep(&reach);
         }
@@ -203,7 +217,7 @@ impl Env {
     /// The scene as it is; with `goal`, as it would be with the task solved (the "real goal").
     pub fn scene(&self, goal: bool) -> Scene {
         let mut scene = Scene::default();
-        world::draw_table(&mut scene);
+        world::draw_table(self.config.task.table_half(), &mut scene);
         self.task.draw(&self.world, goal, &mut scene);
         self.arm.draw(&mut scene);
         scene

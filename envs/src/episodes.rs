@@ -40,13 +40,13 @@ pub fn run_episodes(
     let mut running = vec![true; seeds.len()];
     observe(&envs, &running)?;
     while running.iter().any(|r| *r) {
-        let actions: Vec<[f32; 3]> = envs.iter().zip(&mut policies).map(|(env, p)| p.act(env)).collect();
+        let actions: Vec<Vec<f32>> = envs.iter().zip(&mut policies).map(|(env, p)| p.act(env)).collect();
         let outcomes: Vec<_> = envs
             .par_iter_mut()
             .zip(&actions)
             .zip(&running)
             .enumerate()
-            .map(|(i, ((env, action), &run))| if run { env.step(*action, i).map(Some) } else { Ok(None) })
+            .map(|(i, ((env, action), &run))| if run { env.step(action, i).map(Some) } else { Ok(None) })
             .collect::<Result<_, _>>()?;
         for ((outcome, m), run) in outcomes.into_iter().zip(&mut metrics).zip(&mut running) {
             let Some(t) = outcome else { continue };

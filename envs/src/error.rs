@@ -11,13 +11,29 @@ pub enum EnvError {
     /// A policy name that is not scripted or random.
     #[error("unknown policy `{0}`: use scripted or random")]
     UnknownPolicy(String),
+    /// An action mode that is not pose or position.
+    #[error("unknown action mode `{0}`: use pose (robosuite's OSC_POSE, 6 components) or position (3)")]
+    UnknownActionMode(String),
+    /// A camera name that is not one of the named views.
+    #[error("unknown camera `{0}`: use agentview, sideview or front")]
+    UnknownCamera(String),
     /// An action with a NaN or infinite component; nothing was stepped.
     #[error("action for env {env} is {action:?}: every component must be a finite number (values outside [-1, 1] are clipped); no env was stepped")]
     NonFiniteAction {
         /// Index of the env in the batch.
         env: usize,
         /// The offending action.
-        action: [f32; 3],
+        action: Vec<f32>,
+    },
+    /// An action with the wrong number of components for the env's action mode.
+    #[error("action for env {env} has {got} components, but {mode} actions take {}: pass {} per env (or build the env with the other action mode); no env was stepped", mode.dim(), mode.dim())]
+    ActionLength {
+        /// Index of the env in the batch.
+        env: usize,
+        /// Components given.
+        got: usize,
+        /// The env's action mode.
+        mode: crate::action::ActionMode,
     },
     /// A batch call with the wrong number of entries.
     #[error("{what}: got {got} entries for {expected} envs; pass one per env")]

@@ -5,7 +5,8 @@
 
 use rayon::prelude::*;
 
-use crate::env::{checked_action, Env, EnvConfig, StepInfo};
+use crate::action::checked_action;
+use crate::env::{Env, EnvConfig, StepInfo};
 use crate::error::EnvError;
 use crate::render::{Frames, Renderer};
 use crate::scene::Scene;
@@ -46,13 +47,22 @@ pub fn next_episode_seed(seed: u64) -> u64 {
 }
 
 impl VecEnv {
-    /// `num_envs` envs of `config`. With a renderer, observations are its frames; without, they
-    /// are empty ([N, 3, 0, 0]), for physics-only use.
-    pub fn new(config: EnvConfig, num_envs: usize, renderer: Option<Renderer>) -> Result<Self, EnvError> {
+    /// `num_envs` envs of `config`. With a renderer, observations are its frames through
+    /// `config.camera` (the renderer is set to it); without, they are empty ([N, 3, 0, 0]), for
+    /// physics-only use.
+    pub fn new(config: EnvConfig, num_envs: usize, mut renderer: Option<Renderer>) -> Result<Self, EnvError> {
         if num_envs == 0 {
             return Err(EnvError::NoEnvs);
         }
+        if let Some(renderer) = &mut renderer {
+            renderer.set_camera(config.camera);
+        }
         Ok(Self { config, envs: Vec::new(), seeds: vec![0; num_envs], renderer })
+    }
+
+    /// The configuration every env runs (its `action_dim()` is the width each action must have).
+    pub fn config(&self) -> EnvConfig {
+        self.config
     }
 
     /// Number of envs.
@@ -75,22 +85,24 @@ impl VecEnv {
         self.observe(&scenes)
     }
 
-    /// Steps every env with its action (components clipped to [-1, 1]); envs whose episode ends
-    /// are reset at once from the next seed of their sequence. A NaN or infinite action is an
-    /// error and no env is stepped.
-    pub fn step(&mut self, actions: &[[f32; 3]]) -> Result<VecStep, EnvError> {
+    /// Steps every env with its action of `config().action_dim()` components (each clipped to
+    /// [-1, 1]); envs whose episode ends are reset at once from the next seed of their sequence.
+    /// An action of the wrong length or with a NaN or infinite component is an error and no env
+    /// is stepped.
+    pub fn step<A: AsRef<[f32]> + Sync>(&mut self, actions: &[A]) -> Result<VecStep, EnvError> {
         self.check_len("actions", actions.len())?;
         if self.envs.is_empty() {
             return Err(EnvError::NotReset);
         }
-        let actions: Vec<[f32; 3]> =
-            actions.iter().enumerate().map(|(i, a)| checked_action(i, *a)).collect::<Result<_, _>>()?;
+        for (i, a) in actions.iter().enumerate() {
+            checked_action(i, self.config.action, a.as_ref())?;
+        }
         let transitions = self
             .envs
             .par_iter_mut()
-            .zip(&actions)
+            .zip(actions)
             .enumerate()
-            .map(|(i, (env, action))| env.step(*action, i))
+            .map(|(i, (env, action))| env.step(action, i))
             .collect::<Result<Vec<_>, _>>()?;
 
         let mut final_scenes = Vec::new();

@@ -5,7 +5,7 @@ use rapier3d::glamx::{Mat4, Vec3};
 use rapier3d::parry::query;
 use rapier3d::prelude::*;
 
-use crate::layout::{TABLE_FRICTION, TABLE_HALF, TABLE_THICKNESS};
+use crate::layout::{TABLE_FRICTION, TABLE_THICKNESS};
 use crate::scene::{Part, Scene, Shape};
 
 /// Physics sub-step length, seconds (10 sub-steps per 20 Hz control step).
@@ -23,8 +23,9 @@ const FLOOR_COLOUR: [f32; 3] = [0.55, 0.5, 0.45];
 /// The legs' grey.
 const LEG_COLOUR: [f32; 3] = [0.45, 0.45, 0.47];
 
-/// A fresh world holding the table; returns it with the table top's collider.
-pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
+/// A fresh world holding a table of half extents `half` (x, y); returns it with the table top's
+/// collider.
+pub fn with_table(half: [f64; 2]) -> (PhysicsWorld, ColliderHandle) {
     let mut world = PhysicsWorld {
         gravity: Vector::new(0.0, 0.0, -9.81),
         integration_parameters: IntegrationParameters {
@@ -42,16 +43,16 @@ pub fn with_table() -> (PhysicsWorld, ColliderHandle) {
         0.0,
         -(TABLE_THICKNESS as f32) / 2.0,
     )));
-    let collider = ColliderBuilder::cuboid(TABLE_HALF[0] as f32, TABLE_HALF[1] as f32, TABLE_THICKNESS as f32 / 2.0)
+    let collider = ColliderBuilder::cuboid(half[0] as f32, half[1] as f32, TABLE_THICKNESS as f32 / 2.0)
         .friction(TABLE_FRICTION)
         .build();
     let table = world.colliders.insert_with_parent(collider, body, &mut world.bodies);
     (world, table)
 }
 
-/// Draws the floor, the table's legs and its top (only the top is a collider: nothing reaches
-/// the floor but a fallen cube, which ends Push).
-pub fn draw_table(scene: &mut Scene) {
+/// Draws the floor, the legs and the top of a table of half extents `half` (only the top is a
+/// collider: nothing reaches the floor but a fallen cube, which ends Push).
+pub fn draw_table(half: [f64; 2], scene: &mut Scene) {
     let floor = Vec3::new(FLOOR_SIDE, FLOOR_SIDE, 0.02);
     scene.push(Part::new(
         Shape::Box,
@@ -61,8 +62,8 @@ pub fn draw_table(scene: &mut Scene) {
     ));
     let leg_length = TABLE_HEIGHT - TABLE_THICKNESS as f32;
     for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
-        let x = sx * (TABLE_HALF[0] as f32 - LEG_INSET);
-        let y = sy * (TABLE_HALF[1] as f32 - LEG_INSET);
+        let x = sx * (half[0] as f32 - LEG_INSET);
+        let y = sy * (half[1] as f32 - LEG_INSET);
         let pose = Mat4::from_translation(Vec3::new(x, y, -TABLE_HEIGHT + leg_length / 2.0));
         scene.push(Part::new(
             Shape::Cylinder,
@@ -71,7 +72,7 @@ pub fn draw_table(scene: &mut Scene) {
             LEG_COLOUR,
         ));
     }
-    let size = Vec3::new(2.0 * TABLE_HALF[0] as f32, 2.0 * TABLE_HALF[1] as f32, TABLE_THICKNESS as f32);
+    let size = Vec3::new(2.0 * half[0] as f32, 2.0 * half[1] as f32, TABLE_THICKNESS as f32);
     scene.push(Part::new(Shape::Box, Mat4::from_translation(Vec3::new(0.0, 0.0, -size.z / 2.0)), size, TABLE_WHITE));
 }
 

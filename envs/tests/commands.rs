@@ -6,7 +6,7 @@ use common::scratch_dir;
 use lfvoid_envs::gpu::headless_device;
 use lfvoid_envs::output::{collect, render_image, rollout, CollectRequest, RenderRequest, RolloutRequest};
 use lfvoid_envs::policy::PolicyKind;
-use lfvoid_envs::TaskKind;
+use lfvoid_envs::{ActionMode, TaskKind};
 
 fn png_size(path: &std::path::Path) -> (u32, u32) {
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
@@ -22,11 +22,19 @@ fn render_writes_a_png_of_the_requested_size_for_every_task() {
     for task in TaskKind::ALL {
         for goal in [false, true] {
             let out = dir.join(format!("{task}-{goal}.png"));
-            render_image(&RenderRequest { task, seed: 1, size: 48, goal, out: out.clone() }, &device, &queue).unwrap();
+            let request = RenderRequest { task, seed: 1, size: 48, goal, camera: None, out: out.clone() };
+            render_image(&request, &device, &queue).unwrap();
             assert_eq!(png_size(&out), (48, 48));
         }
     }
-    let too_big = RenderRequest { task: TaskKind::Push, seed: 0, size: 1 << 20, goal: false, out: dir.join("x.png") };
+    let too_big = RenderRequest {
+        task: TaskKind::Push,
+        seed: 0,
+        size: 1 << 20,
+        goal: false,
+        camera: None,
+        out: dir.join("x.png"),
+    };
     assert!(render_image(&too_big, &device, &queue).is_err());
     assert!(!dir.join("x.png").exists());
 }
@@ -35,7 +43,8 @@ fn render_writes_a_png_of_the_requested_size_for_every_task() {
 fn collect_writes_an_image_and_a_state_per_index_and_resumes() {
     let (device, queue) = headless_device().unwrap();
     let dir = scratch_dir("collect");
-    let request = CollectRequest { task: TaskKind::Wipe, count: 3, size: 32, out: dir.clone(), first_seed: 10 };
+    let request =
+        CollectRequest { task: TaskKind::Wipe, count: 3, size: 32, out: dir.clone(), first_seed: 10, camera: None };
     let first = collect(&request, &device, &queue).unwrap();
     assert_eq!((first.written, first.kept), (3, 0));
     let state: serde_json::Value =
@@ -68,6 +77,8 @@ fn rollout_writes_a_gif_per_episode_and_metrics() {
         out: dir.clone(),
         size: 32,
         first_seed: 0,
+        camera: None,
+        action: ActionMode::default(),
     };
     let summary = rollout(&request, &device, &queue).unwrap();
     assert_eq!(summary.success_rate, 1.0);

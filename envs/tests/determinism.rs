@@ -17,7 +17,7 @@ fn run(task: TaskKind, seeds: &[u64], device: &wgpu::Device, queue: &wgpu::Queue
     let mut frames = vec![envs.reset(seeds).unwrap().pixels];
     let mut rewards = Vec::new();
     for _ in 0..STEPS {
-        let actions: Vec<[f32; 3]> = envs.envs().iter().map(scripted_action).collect();
+        let actions: Vec<Vec<f32>> = envs.envs().iter().map(scripted_action).collect();
         let step = envs.step(&actions).unwrap();
         frames.push(step.obs.pixels);
         rewards.push(step.reward);
@@ -60,12 +60,12 @@ fn reset_reproduces_the_episode_of_a_fresh_env() {
     let config = EnvConfig::new(TaskKind::Push);
     let mut reused = Env::new(config, 11);
     for _ in 0..5 {
-        reused.step([1.0, 0.0, -1.0], 0).unwrap();
+        reused.step([1.0, 0.0, -1.0, 0.3, -0.5, 1.0], 0).unwrap();
     }
     reused.reset(7);
     let mut fresh = Env::new(config, 7);
     for _ in 0..10 {
         let a = scripted_action(&fresh);
-        assert_eq!(reused.step(a, 0).unwrap(), fresh.step(a, 0).unwrap());
+        assert_eq!(reused.step(&a, 0).unwrap(), fresh.step(&a, 0).unwrap());
     }
 }

@@ -4,7 +4,7 @@
 mod common;
 
 use common::drive;
-use lfvoid_envs::render::{FRONT, RL_SIZE};
+use lfvoid_envs::render::RL_SIZE;
 use lfvoid_envs::task::{Task, CUBE_HALF, DOT_RADIUS, EDIT_BOX};
 use lfvoid_envs::{Env, EnvConfig, TaskKind};
 use rapier3d::glamx::{DVec3, Vec3};
@@ -20,7 +20,7 @@ fn the_dot_projects_inside_the_edit_box_and_the_cube_starts_away_from_it() {
             let a = k as f32 / 16.0 * std::f32::consts::TAU;
             let rim =
                 Vec3::new(push.goal.x as f32 + DOT_RADIUS * a.cos(), push.goal.y as f32 + DOT_RADIUS * a.sin(), 0.0);
-            let (col, row) = FRONT.project(rim, size).expect("the dot is in view");
+            let (col, row) = env.config().camera.camera().project(rim, size).expect("the dot is in view");
             let (u, v) = (col as f32 / size as f32, row as f32 / size as f32);
             assert!((x0..=x1).contains(&u) && (y0..=y1).contains(&v), "seed {seed}: dot rim at ({u}, {v})");
         }
@@ -39,7 +39,7 @@ fn pressing_down_on_the_cube_never_moves_it_more_than_a_centimetre_in_a_step() {
         for step in 0..20 {
             let Task::Push(push) = env.task() else { unreachable!() };
             let before = push.cube_position(env.world());
-            let t = env.step([0.0, 0.0, -1.0], 0).unwrap();
+            let t = env.step(common::full_down(&env), 0).unwrap();
             let Task::Push(push) = env.task() else { unreachable!() };
             let after = push.cube_position(env.world());
             let moved = after.distance(before);

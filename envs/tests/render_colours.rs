@@ -1,22 +1,25 @@
 //! Rendered frames show the right colours where the objects are: the cube is red, the dot
-//! green, markers dark, the light red until the task is solved and green after; goal renders show
+//! green, markers dirt brown, the light red until the task is solved and green after; goal renders show
 //! the solved scene.
 
 use lfvoid_envs::gpu::headless_device;
 use lfvoid_envs::policy::scripted_action;
-use lfvoid_envs::render::{Frames, Renderer, FRONT};
+use lfvoid_envs::render::{Frames, Renderer};
 use lfvoid_envs::task::{Task, CUBE_HALF};
 use lfvoid_envs::{Env, EnvConfig, TaskKind};
 use rapier3d::glamx::DVec3;
 
 const SIZE: u32 = 84;
 
+/// `env`'s scene (solved with `goal`) through `env`'s camera.
 fn render(renderer: &mut Renderer, env: &Env, goal: bool) -> Frames {
+    renderer.set_camera(env.config().camera);
     renderer.render(&[env.scene(goal)]).unwrap()
 }
 
-fn pixel_at(frames: &Frames, p: DVec3) -> [u8; 3] {
-    let (col, row) = FRONT.project(p.as_vec3(), SIZE).expect("point in view");
+/// The pixel of `frames`' first image where `env`'s camera sees `p`.
+fn pixel_at(frames: &Frames, env: &Env, p: DVec3) -> [u8; 3] {
+    let (col, row) = env.config().camera.camera().project(p.as_vec3(), SIZE).expect("point in view");
     frames.pixel(0, col as usize, row as usize)
 }
 
@@ -31,8 +34,10 @@ fn is_green([r, g, b]: [u8; 3]) -> bool {
     g > 100 && u16::from(g) > 2 * u16::from(r.max(b))
 }
 
-fn is_dark(p: [u8; 3]) -> bool {
-    p.iter().all(|&c| c < 70)
+/// robosuite's dirt brown: red over green over blue, darker than the white table (a lit marker
+/// reads about (92, 56, 23)).
+fn is_dirt([r, g, b]: [u8; 3]) -> bool {
+    r > g && g > b && r < 150 && b < 60
 }
 
 fn is_white(p: [u8; 3]) -> bool {
@@ -43,37 +48,30 @@ fn is_white(p: [u8; 3]) -> bool {
 fn push_cube_is_red_dot_green_table_white_and_goal_puts_the_cube_on_the_dot() {
     let (device, queue) = headless_device().unwrap();
     let mut renderer = Renderer::new(&device, &queue, SIZE).unwrap();
-    let mut checked = 0;
+    // The fingertips start above and behind the cube, farther from the camera than its top.
     for seed in 0..8 {
         let env = Env::new(EnvConfig::new(TaskKind::Push), seed);
         let Task::Push(push) = env.task() else { unreachable!() };
         let cube = push.cube_position(env.world());
         let goal = push.goal.extend(0.0);
-        // Skip starts where the hand hangs between the camera and the cube or the dot.
-        let tcp = env.arm().tcp();
-        if tcp.truncate().distance(cube.truncate()) < 0.12 || tcp.truncate().distance(push.goal) < 0.12 {
-            continue;
-        }
-        checked += 1;
         let frame = render(&mut renderer, &env, false);
         let top = cube + DVec3::new(0.0, 0.0, f64::from(CUBE_HALF));
-        assert!(is_red(pixel_at(&frame, top)), "seed {seed}: cube top is {:?}", pixel_at(&frame, top));
-        assert!(is_green(pixel_at(&frame, goal)), "seed {seed}: dot is {:?}", pixel_at(&frame, goal));
-        let bare = DVec3::new(0.0, if cube.y > 0.0 { -0.33 } else { 0.33 }, 0.0);
-        assert!(is_white(pixel_at(&frame, bare)), "seed {seed}: table is {:?}", pixel_at(&frame, bare));
+        assert!(is_red(pixel_at(&frame, &env, top)), "seed {seed}: cube top is {:?}", pixel_at(&frame, &env, top));
+        assert!(is_green(pixel_at(&frame, &env, goal)), "seed {seed}: dot is {:?}", pixel_at(&frame, &env, goal));
+        let bare = DVec3::new(0.0, if cube.y > 0.0 { -0.15 } else { 0.15 }, 0.0);
+        assert!(is_white(pixel_at(&frame, &env, bare)), "seed {seed}: table is {:?}", pixel_at(&frame, &env, bare));
         let solved = render(&mut renderer, &env, true);
         let on_dot = goal + DVec3::new(0.0, 0.0, 2.0 * f64::from(CUBE_HALF));
         assert!(
-            is_red(pixel_at(&solved, on_dot)),
+            is_red(pixel_at(&solved, &env, on_dot)),
             "seed {seed}: goal render shows {:?} on the dot",
-            pixel_at(&solved, on_dot)
+            pixel_at(&solved, &env, on_dot)
         );
         assert!(
-            !is_red(pixel_at(&solved, top)) || top.truncate().distance(push.goal) < 0.05,
+            !is_red(pixel_at(&solved, &env, top)) || top.truncate().distance(push.goal) < 0.05,
             "seed {seed}: cube still drawn where it was"
         );
     }
-    assert!(checked >= 3, "only {checked} seeds had an unobstructed view");
 }
 
 /// The cube is large enough to see in an RL frame: in the goal render it sits on the dot (near the
@@ -101,8 +99,8 @@ fn led_light_is_red_and_turns_green_when_the_button_is_pressed() {
     let mut env = Env::new(EnvConfig::new(TaskKind::Led), 3);
     let Task::Led(led) = env.task() else { unreachable!() };
     let light = led.light + DVec3::new(0.0, 0.0, 0.05);
-    assert!(is_red(pixel_at(&render(&mut renderer, &env, false), light)));
-    assert!(is_green(pixel_at(&render(&mut renderer, &env, true), light)), "goal render keeps the light red");
+    assert!(is_red(pixel_at(&render(&mut renderer, &env, false), &env, light)));
+    assert!(is_green(pixel_at(&render(&mut renderer, &env, true), &env, light)), "goal render keeps the light red");
     let mut solved = false;
     for _ in 0..env.config().horizon {
         let t = env.step(scripted_action(&env), 0).unwrap();
@@ -113,22 +111,22 @@ fn led_light_is_red_and_turns_green_when_the_button_is_pressed() {
     }
     assert!(solved, "scripted policy did not press the button");
     let after = render(&mut renderer, &env, false);
-    assert!(is_green(pixel_at(&after, light)), "light is {:?} after success", pixel_at(&after, light));
+    assert!(is_green(pixel_at(&after, &env, light)), "light is {:?} after success", pixel_at(&after, &env, light));
 }
 
 #[test]
-fn wipe_markers_are_dark_and_gone_in_the_goal_render() {
+fn wipe_markers_are_brown_and_gone_in_the_goal_render() {
     let (device, queue) = headless_device().unwrap();
     let mut renderer = Renderer::new(&device, &queue, SIZE).unwrap();
     let env = Env::new(EnvConfig::new(TaskKind::Wipe), 1);
     let Task::Wipe(wipe) = env.task() else { unreachable!() };
     let now = render(&mut renderer, &env, false);
     let goal = render(&mut renderer, &env, true);
-    let at = |f: &Frames| wipe.markers.iter().map(|m| pixel_at(f, m.extend(0.0))).collect::<Vec<_>>();
-    let dark = at(&now).into_iter().filter(|p| is_dark(*p)).count();
+    let at = |f: &Frames| wipe.markers.iter().map(|m| pixel_at(f, &env, m.extend(0.0))).collect::<Vec<_>>();
+    let dark = at(&now).into_iter().filter(|p| is_dirt(*p)).count();
     let white = at(&goal).into_iter().filter(|p| is_white(*p)).count();
     // The arm starts at least 12 cm above the table and may hide a few markers from the camera.
-    assert!(dark >= 90, "only {dark} of 100 marker centres render dark");
+    assert!(dark >= 90, "only {dark} of 100 marker centres render dirt brown");
     assert!(white >= 90, "only {white} of 100 marker centres render as bare table in the goal image");
 }
 

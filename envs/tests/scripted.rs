@@ -1,16 +1,18 @@
-//! The scripted policies solve each task on at least 90% of 20 seeds within the default horizon,
-//! and wipe at least 90 of the 100 markers on average.
+//! The scripted policies, acting in the default 6-D pose actions, solve each task on at least 90%
+//! of seeds 0–19 and of seeds 1000–1019 within the default horizon, and wipe at least 90 of the 100
+//! markers on average; while it presses, the scripted wiper stays mostly inside robosuite's
+//! rewarded force band (1, 60] N.
 
-use lfvoid_envs::policy::PolicyKind;
-use lfvoid_envs::{run_episodes, EnvConfig, EpisodeMetrics, TaskKind};
+use lfvoid_envs::policy::{Policy, PolicyKind};
+use lfvoid_envs::{run_episodes, Env, EnvConfig, EpisodeMetrics, TaskKind};
 
-/// Seeds per task, as the task's definition of done asks.
-const SEEDS: u64 = 20;
+/// The two seed ranges.
+const RANGES: [std::ops::Range<u64>; 2] = [0..20, 1000..1020];
 /// Required success rate.
 const REQUIRED: f64 = 0.9;
 
-fn scripted_episodes(task: TaskKind) -> Vec<EpisodeMetrics> {
-    let seeds: Vec<u64> = (0..SEEDS).collect();
+fn scripted_episodes(task: TaskKind, range: std::ops::Range<u64>) -> Vec<EpisodeMetrics> {
+    let seeds: Vec<u64> = range.collect();
     let metrics = run_episodes(EnvConfig::new(task), &seeds, PolicyKind::Scripted, |_, _| Ok(())).unwrap();
     for m in &metrics {
         eprintln!(
@@ -21,28 +23,62 @@ fn scripted_episodes(task: TaskKind) -> Vec<EpisodeMetrics> {
     metrics
 }
 
-fn success_rate(task: TaskKind) -> f64 {
-    let metrics = scripted_episodes(task);
+fn success_rate(metrics: &[EpisodeMetrics]) -> f64 {
     metrics.iter().filter(|m| m.success).count() as f64 / metrics.len() as f64
 }
 
 #[test]
 fn scripted_push_succeeds() {
-    let rate = success_rate(TaskKind::Push);
-    assert!(rate >= REQUIRED, "push success rate {rate}");
+    for range in RANGES {
+        let rate = success_rate(&scripted_episodes(TaskKind::Push, range.clone()));
+        assert!(rate >= REQUIRED, "seeds {range:?}: push success rate {rate}");
+    }
 }
 
 #[test]
 fn scripted_wipe_succeeds_and_wipes_ninety_markers() {
-    let metrics = scripted_episodes(TaskKind::Wipe);
-    let rate = metrics.iter().filter(|m| m.success).count() as f64 / metrics.len() as f64;
-    let wiped = metrics.iter().map(|m| f64::from(m.markers_wiped)).sum::<f64>() / metrics.len() as f64;
-    assert!(rate >= REQUIRED, "wipe success rate {rate}");
-    assert!(wiped >= 90.0, "scripted wiping leaves {} markers on average", 100.0 - wiped);
+    for range in RANGES {
+        let metrics = scripted_episodes(TaskKind::Wipe, range.clone());
+        let rate = success_rate(&metrics);
+        let wiped = metrics.iter().map(|m| f64::from(m.markers_wiped)).sum::<f64>() / metrics.len() as f64;
+        assert!(rate >= REQUIRED, "seeds {range:?}: wipe success rate {rate}");
+        assert!(wiped >= 90.0, "seeds {range:?}: scripted wiping leaves {} markers on average", 100.0 - wiped);
+    }
+}
+
+/// Histogram of the scripted wiper's pressing force over the steps it presses (force > 0) on four
+/// seeds: at least 80% of them inside (1, 60] N, where robosuite wipes and pays its pressure reward.
+#[test]
+fn scripted_wiping_presses_mostly_within_robosuites_force_band() {
+    let edges = [0.0, 1.0, 10.0, 20.0, 30.0, 40.0, 60.0, f32::INFINITY];
+    let mut counts = [0usize; 7];
+    for seed in [0, 1, 1000, 1001] {
+        let mut env = Env::new(EnvConfig::new(TaskKind::Wipe), seed);
+        let mut policy = Policy::new(PolicyKind::Scripted, seed);
+        for _ in 0..env.config().horizon {
+            let t = env.step(policy.act(&env), 0).unwrap();
+            let f = t.info.contact_force;
+            if f > 0.0 {
+                counts[edges.windows(2).position(|w| f > w[0] && f <= w[1]).expect("a bin")] += 1;
+            }
+            if t.terminated || t.truncated {
+                break;
+            }
+        }
+    }
+    let total: usize = counts.iter().sum();
+    let inside: usize = counts[1..6].iter().sum();
+    eprintln!(
+        "scripted Wipe pressing force, steps per bin (0,1] (1,10] (10,20] (20,30] (30,40] (40,60] >60 N: {counts:?}"
+    );
+    assert!(total > 100, "the scripted wiper pressed on only {total} steps");
+    assert!(inside * 5 >= total * 4, "only {inside} of {total} pressing steps inside (1, 60] N: {counts:?}");
 }
 
 #[test]
 fn scripted_led_succeeds() {
-    let rate = success_rate(TaskKind::Led);
-    assert!(rate >= REQUIRED, "led success rate {rate}");
+    for range in RANGES {
+        let rate = success_rate(&scripted_episodes(TaskKind::Led, range.clone()));
+        assert!(rate >= REQUIRED, "seeds {range:?}: led success rate {rate}");
+    }
 }

@@ -9,7 +9,7 @@ use lfvoid_envs::{next_episode_seed, Env, EnvConfig, TaskKind, VecEnv};
 #[test]
 fn ended_episodes_reset_at_once_and_keep_their_final_observation() {
     let (device, queue) = headless_device().unwrap();
-    let config = EnvConfig { task: TaskKind::Led, horizon: 60 };
+    let config = EnvConfig { horizon: 60, ..EnvConfig::new(TaskKind::Led) };
     let renderer = Renderer::new(&device, &queue, 24).unwrap();
     let mut envs = VecEnv::new(config, 2, Some(renderer)).unwrap();
     let obs = envs.reset(&[8, 9]).unwrap();
@@ -17,7 +17,7 @@ fn ended_episodes_reset_at_once_and_keep_their_final_observation() {
     // Env 0 presses the button (terminates); env 1 idles until the 60-step horizon (truncates).
     let mut ended = [None, None];
     for step in 1..=60 {
-        let actions = [scripted_action(&envs.envs()[0]), [0.0; 3]];
+        let actions = [scripted_action(&envs.envs()[0]), vec![0.0; config.action_dim()]];
         let out = envs.step(&actions).unwrap();
         for (i, first_end) in ended.iter_mut().enumerate() {
             assert_eq!(out.final_observations[i].is_some(), out.terminated[i] || out.truncated[i]);

@@ -66,7 +66,7 @@ fn a_hovering_pad_wipes_nothing_and_a_pressing_pad_wipes_what_is_under_it() {
 fn pressing_past_sixty_newtons_is_penalised() {
     let mut env = Env::new(EnvConfig::new(TaskKind::Wipe), 5);
     drive(&mut env, DVec3::new(0.0, 0.0, 0.0), 40);
-    let t = env.step([0.0, 0.0, -1.0], 0).unwrap();
+    let t = env.step(common::full_down(&env), 0).unwrap();
     let r = terms(&t);
     let force = f64::from(t.info.contact_force);
     assert!(force > PRESSURE_THRESHOLD_MAX, "a full downward command reads only {force} N");

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use lfvoid_envs::output::{self, CollectRequest, RenderRequest, RolloutRequest};
 use lfvoid_envs::policy::PolicyKind;
-use lfvoid_envs::TaskKind;
+use lfvoid_envs::{ActionMode, CameraView, TaskKind};
 
 use super::stdout::outln;
 
@@ -26,6 +26,10 @@ pub enum EnvCommand {
         /// Show the task solved: markers gone, light green, cube on the dot.
         #[arg(long)]
         goal: bool,
+        /// Camera: agentview, sideview or front (default: the paper's view of the task,
+        /// agentview for push and led, sideview for wipe).
+        #[arg(long)]
+        camera: Option<CameraView>,
         /// PNG to write.
         #[arg(long)]
         out: PathBuf,
@@ -45,6 +49,10 @@ pub enum EnvCommand {
         /// Image i is seed first_seed + i.
         #[arg(long, default_value_t = 0)]
         first_seed: u64,
+        /// Camera: agentview, sideview or front (default: the paper's view of the task,
+        /// agentview for push and led, sideview for wipe).
+        #[arg(long)]
+        camera: Option<CameraView>,
         /// Folder to write into.
         #[arg(long)]
         out: PathBuf,
@@ -66,6 +74,13 @@ pub enum EnvCommand {
         /// Episode k is seed first_seed + k.
         #[arg(long, default_value_t = 0)]
         first_seed: u64,
+        /// Camera: agentview, sideview or front (default: the paper's view of the task,
+        /// agentview for push and led, sideview for wipe).
+        #[arg(long)]
+        camera: Option<CameraView>,
+        /// Action form: pose (robosuite's OSC_POSE, 6 components) or position (3).
+        #[arg(long, default_value_t = ActionMode::default())]
+        action: ActionMode,
         /// Folder to write into.
         #[arg(long)]
         out: PathBuf,
@@ -75,17 +90,17 @@ pub enum EnvCommand {
 /// Runs an `env` subcommand on the given device.
 pub fn run(command: EnvCommand, device: &wgpu::Device, queue: &wgpu::Queue) -> anyhow::Result<()> {
     match command {
-        EnvCommand::Render { task, seed, size, goal, out } => {
-            output::render_image(&RenderRequest { task, seed, size, goal, out: out.clone() }, device, queue)?;
+        EnvCommand::Render { task, seed, size, goal, camera, out } => {
+            output::render_image(&RenderRequest { task, seed, size, goal, camera, out: out.clone() }, device, queue)?;
             outln!("wrote {}", out.display())?;
         }
-        EnvCommand::Collect { task, count, size, first_seed, out } => {
-            let summary =
-                output::collect(&CollectRequest { task, count, size, out: out.clone(), first_seed }, device, queue)?;
+        EnvCommand::Collect { task, count, size, first_seed, camera, out } => {
+            let request = CollectRequest { task, count, size, out: out.clone(), first_seed, camera };
+            let summary = output::collect(&request, device, queue)?;
             outln!("{}: {} written, {} kept", out.display(), summary.written, summary.kept)?;
         }
-        EnvCommand::Rollout { task, policy, episodes, size, first_seed, out } => {
-            let request = RolloutRequest { task, policy, episodes, out: out.clone(), size, first_seed };
+        EnvCommand::Rollout { task, policy, episodes, size, first_seed, camera, action, out } => {
+            let request = RolloutRequest { task, policy, episodes, out: out.clone(), size, first_seed, camera, action };
             let summary = output::rollout(&request, device, queue)?;
             outln!(
                 "{}: success rate {:.2}, mean return {:.1}, mean markers wiped {:.1}",

@@ -3,6 +3,8 @@
 
 use rapier3d::glamx::{DMat3, DMat4, DQuat, DVec3};
 
+use super::servo::rotation_between;
+
 use super::linalg::solve_spd6;
 use super::panda::{self, JOINTS};
 
@@ -78,10 +80,5 @@ fn jacobian(frames: &[DMat4; JOINTS + 1], p: DVec3) -> [[f64; 6]; JOINTS] {
 
 /// The rotation vector (axis × angle, world frame) that turns `current` into `target`.
 fn rotation_error(target: DMat3, current: DMat3) -> DVec3 {
-    let mut q = DQuat::from_mat3(&(target * current.transpose()));
-    if q.w < 0.0 {
-        q = -q;
-    }
-    let (axis, angle) = q.to_axis_angle();
-    axis * angle
+    rotation_between(DQuat::from_mat3(&current), DQuat::from_mat3(&target))
 }

@@ -14,7 +14,7 @@ pub use tool::ToolKind;
 
 use std::sync::LazyLock;
 
-use rapier3d::glamx::{DMat3, DMat4, DVec3, Mat4, Quat, Vec3};
+use rapier3d::glamx::{DMat3, DMat4, DQuat, DVec3, Mat4, Quat, Vec3};
 use rapier3d::prelude::*;
 
 use crate::layout;
@@ -80,7 +80,7 @@ impl Arm {
         let base = DMat4::from_translation(layout::ROBOT_BASE);
         let target = layout::clamp_to_workspace(start);
         let mut q = panda::HOME;
-        let frames = ik::solve(&mut q, base, tool.flange_to_tcp(), &tool_target(target), SETTLE_ITERATIONS);
+        let frames = ik::solve(&mut q, base, tool.flange_to_tcp(), &tool_target(target, DOWN), SETTLE_ITERATIONS);
         let mut bodies = Vec::new();
         let mut tool_colliders = Vec::new();
         let mut link_colliders = Vec::new();
@@ -101,7 +101,7 @@ impl Arm {
             }
             bodies.push((frame, body));
         }
-        let servo = Servo::at_rest((frames[JOINTS] * tool.flange_to_tcp()).w_axis.truncate());
+        let servo = Servo::at_rest((frames[JOINTS] * tool.flange_to_tcp()).w_axis.truncate(), DOWN);
         Self { q, target, servo, tool, base, frames, bodies, tool_colliders, link_colliders }
     }
 
@@ -120,11 +120,11 @@ impl Arm {
         panda::near_limits(&self.q)
     }
 
-    /// Moves the joints one IK step towards tool-centre point `goal` and poses the link bodies
-    /// for the coming physics step.
-    pub fn track(&mut self, goal: DVec3, world: &mut PhysicsWorld) {
-        self.frames =
-            ik::solve(&mut self.q, self.base, self.tool.flange_to_tcp(), &tool_target(goal), TRACK_ITERATIONS);
+    /// Moves the joints one IK step towards tool-centre point `goal` with the tool frame at
+    /// `orientation`, and poses the link bodies for the coming physics step.
+    pub fn track(&mut self, goal: DVec3, orientation: DQuat, world: &mut PhysicsWorld) {
+        let target = tool_target(goal, orientation);
+        self.frames = ik::solve(&mut self.q, self.base, self.tool.flange_to_tcp(), &target, TRACK_ITERATIONS);
         for &(frame, body) in &self.bodies {
             world.bodies[body].set_next_kinematic_position(to_pose(self.frames[frame]));
         }
@@ -179,9 +179,13 @@ impl Arm {
     }
 }
 
-/// The tool target for a tool-centre point: the tool's z axis straight down, its x along world x.
-fn tool_target(position: DVec3) -> ToolTarget {
-    ToolTarget { position, rotation: DMat3::from_rotation_x(std::f64::consts::PI) }
+/// The tool frame's orientation every episode starts in: its z axis straight down, its x along
+/// world x (position actions keep it).
+pub const DOWN: DQuat = DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0);
+
+/// The tool target for a tool-centre point and a tool-frame orientation.
+fn tool_target(position: DVec3, orientation: DQuat) -> ToolTarget {
+    ToolTarget { position, rotation: DMat3::from_quat(orientation) }
 }
 
 /// The capsule segments each chain frame carries, in that frame's coordinates: from its origin

@@ -12,7 +12,7 @@ use super::consecutive_seeds;
 use super::images::write_png;
 use crate::env::{Env, EnvConfig, EnvState};
 use crate::error::EnvError;
-use crate::render::{Renderer, MAX_TILES_PER_PASS};
+use crate::render::{CameraView, Renderer, MAX_TILES_PER_PASS};
 use crate::task::TaskKind;
 
 /// What to collect.
@@ -28,6 +28,8 @@ pub struct CollectRequest {
     pub out: PathBuf,
     /// Image `i` shows the env reset with seed `first_seed + i`.
     pub first_seed: u64,
+    /// The camera; `None` for the task's own ([`TaskKind::default_camera`]).
+    pub camera: Option<CameraView>,
 }
 
 /// What a collection did.
@@ -73,7 +75,8 @@ pub fn collect(
     );
     progress.set_message(format!("collect {}", request.task));
     let mut renderer = Renderer::new(device, queue, request.size)?;
-    let config = EnvConfig::new(request.task);
+    let config = EnvConfig::new(request.task).seen_through(request.camera);
+    renderer.set_camera(config.camera);
     for chunk in missing.chunks(MAX_TILES_PER_PASS as usize) {
         let envs: Vec<Env> = chunk.par_iter().map(|&i| Env::new(config, seeds[i])).collect();
         let scenes: Vec<_> = envs.iter().map(|e| e.scene(false)).collect();

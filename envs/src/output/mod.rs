@@ -17,7 +17,7 @@ use std::path::PathBuf;
 
 use crate::env::{Env, EnvConfig};
 use crate::error::EnvError;
-use crate::render::Renderer;
+use crate::render::{CameraView, Renderer};
 use crate::task::TaskKind;
 
 /// One image of one task's initial state.
@@ -31,14 +31,18 @@ pub struct RenderRequest {
     pub size: u32,
     /// Render the scene with the task solved (the "real goal") instead.
     pub goal: bool,
+    /// The camera; `None` for the task's own ([`TaskKind::default_camera`]).
+    pub camera: Option<CameraView>,
     /// PNG to write.
     pub out: PathBuf,
 }
 
 /// Renders the state `request.seed` resets to and writes it as a PNG, creating its folder.
 pub fn render_image(request: &RenderRequest, device: &wgpu::Device, queue: &wgpu::Queue) -> Result<(), EnvError> {
-    let env = Env::new(EnvConfig::new(request.task), request.seed);
+    let config = EnvConfig::new(request.task).seen_through(request.camera);
+    let env = Env::new(config, request.seed);
     let mut renderer = Renderer::new(device, queue, request.size)?;
+    renderer.set_camera(config.camera);
     create_parent(&request.out)?;
     let frames = renderer.render(&[env.scene(request.goal)])?;
     write_png(&request.out, &frames, 0)

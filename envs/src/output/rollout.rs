@@ -8,11 +8,12 @@ use serde::Serialize;
 use super::atomic::{create_dir, write_json};
 use super::consecutive_seeds;
 use super::images::write_gif;
+use crate::action::ActionMode;
 use crate::env::EnvConfig;
 use crate::episodes::{run_episodes, EpisodeMetrics};
 use crate::error::EnvError;
 use crate::policy::PolicyKind;
-use crate::render::Renderer;
+use crate::render::{CameraView, Renderer};
 use crate::task::TaskKind;
 
 /// Episodes run side by side (bounds the frames held in memory before their GIFs are written).
@@ -33,6 +34,10 @@ pub struct RolloutRequest {
     pub size: u32,
     /// Episode `k` is reset with seed `first_seed + k`.
     pub first_seed: u64,
+    /// The camera the GIFs are seen through; `None` for the task's own ([`TaskKind::default_camera`]).
+    pub camera: Option<CameraView>,
+    /// The action form the policy acts in.
+    pub action: ActionMode,
 }
 
 /// The metrics JSON: every episode and the means over them.
@@ -42,6 +47,10 @@ pub struct RolloutSummary {
     pub task: TaskKind,
     /// The policy's name.
     pub policy: String,
+    /// The camera the GIFs were seen through.
+    pub camera: CameraView,
+    /// The action form the policy acted in.
+    pub action: ActionMode,
     /// Fraction of episodes that solved the task.
     pub success_rate: f64,
     /// Mean sum of true rewards.
@@ -64,7 +73,8 @@ pub fn rollout(
     let all_seeds = consecutive_seeds(request.first_seed, request.episodes)?;
     create_dir(&request.out)?;
     let mut renderer = Renderer::new(device, queue, request.size)?;
-    let config = EnvConfig::new(request.task);
+    let config = EnvConfig::new(request.task).seen_through(request.camera).driven_by(request.action);
+    renderer.set_camera(config.camera);
     let progress = ProgressBar::new(request.episodes as u64)
         .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} episodes").expect("a valid template"));
     progress.set_message(format!("rollout {} {}", request.task, request.policy));
@@ -96,6 +106,8 @@ pub fn rollout(
     let summary = RolloutSummary {
         task: request.task,
         policy: request.policy.to_string(),
+        camera: config.camera,
+        action: config.action,
         success_rate: episodes.iter().filter(|e| e.success).count() as f64 / n,
         mean_return: episodes.iter().map(|e| e.episode_return).sum::<f64>() / n,
         mean_markers_wiped: episodes.iter().map(|e| f64::from(e.markers_wiped)).sum::<f64>() / n,

@@ -19,7 +19,7 @@ use crate::error::EnvError;
 pub enum PolicyKind {
     /// [`scripted_action`]: solves the task from privileged state.
     Scripted,
-    /// Uniform actions in [-1, 1]³ from a seeded generator.
+    /// Uniform actions in [-1, 1]ⁿ (n the env's action dimension) from a seeded generator.
     Random,
 }
 
@@ -61,11 +61,11 @@ impl Policy {
         }
     }
 
-    /// The action for `env`'s current state.
-    pub fn act(&mut self, env: &Env) -> [f32; 3] {
+    /// The action for `env`'s current state, in `env`'s action form.
+    pub fn act(&mut self, env: &Env) -> Vec<f32> {
         match self {
             Policy::Scripted => scripted_action(env),
-            Policy::Random(rng) => std::array::from_fn(|_| rng.random_range(-1.0..=1.0)),
+            Policy::Random(rng) => (0..env.config().action_dim()).map(|_| rng.random_range(-1.0..=1.0)).collect(),
         }
     }
 }

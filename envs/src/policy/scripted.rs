@@ -1,9 +1,12 @@
 //! Scripted policies: each reads the task's privileged state and sets each step's goal for the tool
-//! with a few geometric rules. Stateless, so any state can be handed to them.
+//! with a few geometric rules, keeping the hand pointing straight down (in pose mode, its rotation
+//! part turns the hand back whenever it drifts). Stateless, so any state can be handed to them.
 
 use rapier3d::glamx::{DVec2, DVec3};
 
-use crate::env::{Env, MAX_STEP_METRES};
+use crate::action::action_for;
+use crate::arm::{servo::rotation_between, DOWN};
+use crate::env::Env;
 use crate::task::{Led, Push, Task, Wipe, CUBE_HALF};
 
 /// Push: distance behind the cube's centre at which the fingers line up, metres (the finger pair
@@ -23,17 +26,16 @@ const PUSH_ADVANCE: f64 = 0.05;
 /// robosuite's rewarded band (0.5, 60] N).
 const WIPE_PRESS: f64 = -0.015;
 
-/// The scripted action for `env`'s current state.
-pub fn scripted_action(env: &Env) -> [f32; 3] {
+/// The scripted action for `env`'s current state, in `env`'s action form.
+pub fn scripted_action(env: &Env) -> Vec<f32> {
     let tcp = env.arm().tcp();
     let (desired, speed) = match env.task() {
         Task::Push(push) => push_target(push, env, tcp),
         Task::Wipe(wipe) => (wipe_target(wipe, tcp), 0.6),
         Task::Led(led) => (led_target(led, tcp), 0.8),
     };
-    let command = (desired - env.arm().servo.position) / MAX_STEP_METRES;
-    let command = command.clamp(DVec3::splat(-speed), DVec3::splat(speed));
-    [command.x as f32, command.y as f32, command.z as f32]
+    let servo = &env.arm().servo;
+    action_for(env.config().action, desired - servo.position, rotation_between(servo.orientation, DOWN), speed)
 }
 
 /// Line up behind the cube on the cube–dot line, lower, push along it; back off, lift and go

@@ -4,9 +4,10 @@
 use rapier3d::glamx::glam::camera::rh::{proj::directx::orthographic, view::look_at_mat4};
 use rapier3d::glamx::{Mat4, Vec3};
 
-/// Unit vector towards the light: from the camera's left, in front of the table and high above,
-/// so shadows fall back and to the right on the table, where the camera sees them.
-pub const DIRECTION: [f32; 3] = [0.3, -0.35, 0.887];
+/// Unit vector towards the light: high above the table, a little in front of it and to the left,
+/// so shadows fall just behind and under what casts them (the arm's away from the table, a
+/// hovering hand's right beneath it), never as a patch detached from its caster.
+pub const DIRECTION: [f32; 3] = [0.35, -0.2, 0.915];
 /// Ambient strength (the light every surface gets, shadowed or not).
 pub const AMBIENT: f32 = 0.4;
 /// Diffuse (Lambert) strength of the key light.

@@ -6,11 +6,26 @@ use rapier3d::glamx::Vec3;
 
 use crate::scene::Shape;
 
-/// Segments around a cylinder: few, since the software rasteriser's cost grows with triangles,
-/// and smooth normals hide the facets.
-const ROUND_SEGMENTS: usize = 12;
-/// Segments around a disc (markers and dots, a few pixels wide in RL frames).
-const DISC_SEGMENTS: usize = 8;
+/// How finely round shapes are cut: few segments for RL frames, where the software rasteriser's
+/// cost grows with triangles and a disc is a few pixels wide, many for source images, where a
+/// 512 px silhouette would show the facets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Detail {
+    /// 12 segments around a cylinder (smooth normals hide the facets), 8 around a disc.
+    Coarse,
+    /// 48 around either.
+    Fine,
+}
+
+impl Detail {
+    /// Segments around a cylinder and around a disc.
+    fn segments(self) -> (usize, usize) {
+        match self {
+            Detail::Coarse => (12, 8),
+            Detail::Fine => (48, 48),
+        }
+    }
+}
 
 /// One mesh vertex.
 #[repr(C)]
@@ -40,12 +55,13 @@ impl MeshData {
     }
 }
 
-/// The unit mesh of `shape`.
-pub fn unit_mesh(shape: Shape) -> MeshData {
+/// The unit mesh of `shape`, round shapes cut at `detail`.
+pub fn unit_mesh(shape: Shape, detail: Detail) -> MeshData {
+    let (round, disc) = detail.segments();
     match shape {
         Shape::Box => unit_box(),
-        Shape::Cylinder => unit_cylinder(),
-        Shape::Disc => unit_disc(),
+        Shape::Cylinder => unit_cylinder(round),
+        Shape::Disc => unit_disc(disc),
     }
 }
 
@@ -67,13 +83,13 @@ fn unit_box() -> MeshData {
     mesh
 }
 
-fn unit_cylinder() -> MeshData {
+fn unit_cylinder(segments: usize) -> MeshData {
     let mut mesh = MeshData { vertices: Vec::new(), indices: Vec::new() };
     let ring = |i: usize| {
-        let a = i as f32 / ROUND_SEGMENTS as f32 * std::f32::consts::TAU;
+        let a = i as f32 / segments as f32 * std::f32::consts::TAU;
         Vec3::new(0.5 * a.cos(), 0.5 * a.sin(), 0.0)
     };
-    for i in 0..ROUND_SEGMENTS {
+    for i in 0..segments {
         let (a, b) = (ring(i), ring(i + 1));
         let base = mesh.vertices.len() as u32;
         for (p, z) in [(a, -0.5), (b, -0.5), (b, 0.5), (a, 0.5)] {
@@ -92,13 +108,13 @@ fn unit_cylinder() -> MeshData {
     mesh
 }
 
-fn unit_disc() -> MeshData {
+fn unit_disc(segments: usize) -> MeshData {
     let mut vertices = vec![Vertex { position: [0.0; 3], normal: [0.0, 0.0, 1.0] }];
-    for i in 0..DISC_SEGMENTS {
-        let a = i as f32 / DISC_SEGMENTS as f32 * std::f32::consts::TAU;
+    for i in 0..segments {
+        let a = i as f32 / segments as f32 * std::f32::consts::TAU;
         vertices.push(Vertex { position: [0.5 * a.cos(), 0.5 * a.sin(), 0.0], normal: [0.0, 0.0, 1.0] });
     }
-    let n = DISC_SEGMENTS as u32;
+    let n = segments as u32;
     let indices = (0..n).flat_map(|i| [0, 1 + i, 1 + (i + 1) % n]).collect();
     MeshData { vertices, indices }
 }
@@ -111,8 +127,8 @@ mod tests {
     /// way of the vertex normals (a wrong winding would be culled and leave holes).
     #[test]
     fn triangles_face_outwards() {
-        for shape in Shape::ALL {
-            let mesh = unit_mesh(shape);
+        for (shape, detail) in Shape::ALL.into_iter().flat_map(|s| [(s, Detail::Coarse), (s, Detail::Fine)]) {
+            let mesh = unit_mesh(shape, detail);
             for tri in mesh.indices.chunks(3) {
                 let [a, b, c] = [0, 1, 2].map(|k| Vec3::from(mesh.vertices[tri[k] as usize].position));
                 let n: Vec3 = [0, 1, 2].map(|k| Vec3::from(mesh.vertices[tri[k] as usize].normal)).iter().sum();

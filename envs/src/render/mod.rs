@@ -1,7 +1,7 @@
 //! The batched off-screen rasteriser: many envs' scenes drawn into one tiled target per pass, one
 //! viewport each, read back as u8 [N, 3, H, W]. A shadow pass from the key light fills one tile of
 //! a shadow atlas per env; the colour pass shades with Lambert plus ambient and the shadow map
-//! (2×2 filtered, soft edges); 4× MSAA for source images.
+//! (2×2 filtered, soft edges); 4× MSAA and finely cut round shapes for source images.
 
 pub mod camera;
 mod frames;
@@ -10,7 +10,7 @@ pub mod light;
 mod mesh;
 mod pipeline;
 
-pub use camera::{Camera, FRONT};
+pub use camera::{Camera, CameraView, AGENTVIEW, FRONT, SIDEVIEW};
 pub use frames::{interleave, Frames};
 
 use std::ops::Range;
@@ -20,6 +20,7 @@ use rayon::prelude::*;
 use crate::error::EnvError;
 use crate::scene::{Scene, Shape};
 use instances::Instance;
+use mesh::Detail;
 use pipeline::{GpuMesh, ScenePipeline, COLOUR_FORMAT, DEPTH_FORMAT};
 
 /// Most viewports drawn in one pass: a pass and its readback have a fixed cost on the software
@@ -100,10 +101,12 @@ fn draw_tiles(
     }
 }
 
-/// Renders scenes of `size`×`size` pixels through the front camera.
+/// Renders scenes of `size`×`size` pixels through one camera (Push's and LED's `agentview` until
+/// [`Renderer::set_camera`] names another; a [`crate::VecEnv`] sets its task's).
 pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
+    camera: CameraView,
     size: u32,
     samples: u32,
     pipelines: ScenePipeline,
@@ -122,11 +125,15 @@ impl Renderer {
         if size == 0 || size > max {
             return Err(EnvError::ImageSize { size, max });
         }
-        let pipelines = ScenePipeline::new(device, size, size * light::SHADOW_TEXELS_PER_PIXEL, samples);
-        let meshes = pipeline::upload_meshes(device);
+        let camera = CameraView::Agentview;
+        let pipelines =
+            ScenePipeline::new(device, &camera.camera(), size, size * light::SHADOW_TEXELS_PER_PIXEL, samples);
+        let detail = if size >= SOURCE_SIZE { Detail::Fine } else { Detail::Coarse };
+        let meshes = pipeline::upload_meshes(device, detail);
         Ok(Self {
             device: device.clone(),
             queue: queue.clone(),
+            camera,
             size,
             samples,
             pipelines,
@@ -140,6 +147,19 @@ impl Renderer {
     /// Side of the rendered images, pixels.
     pub fn size(&self) -> u32 {
         self.size
+    }
+
+    /// The camera the next renders are seen through.
+    pub fn camera(&self) -> CameraView {
+        self.camera
+    }
+
+    /// Sees the next renders through `camera`.
+    pub fn set_camera(&mut self, camera: CameraView) {
+        if camera != self.camera {
+            self.pipelines.set_camera(&self.queue, &camera.camera());
+            self.camera = camera;
+        }
     }
 
     fn shadow_side(&self) -> u32 {

@@ -1,13 +1,14 @@
 //! The render pipelines (the shadow pass from the key light, then Lambert shading of instanced
-//! unit meshes through the front camera) and the unit meshes' GPU buffers: what a renderer
+//! unit meshes through the renderer's camera) and the unit meshes' GPU buffers: what a renderer
 //! creates once.
 
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
+use super::camera::Camera;
 use super::instances::Instance;
-use super::mesh::{self, Vertex};
-use super::{camera, light};
+use super::light;
+use super::mesh::{self, Detail, Vertex};
 use crate::scene::Shape;
 
 /// Colour target format: plain 8-bit RGBA, so shaded colours are the bytes read back.
@@ -39,12 +40,16 @@ pub struct GpuMesh {
 
 /// The shadow and scene pipelines, the camera bind group and the layout of the shadow map's.
 pub struct ScenePipeline {
-    /// Draws colour through the front camera, reading the shadow map.
+    /// Draws colour through the camera, reading the shadow map.
     pub pipeline: wgpu::RenderPipeline,
     /// Draws depth from the key light into the shadow map.
     pub shadow_pipeline: wgpu::RenderPipeline,
     /// Group 0: the camera and light uniform.
     pub camera_group: wgpu::BindGroup,
+    /// The buffer behind group 0, rewritten when the camera changes.
+    camera_buffer: wgpu::Buffer,
+    /// Image and shadow-tile sides the uniform carries, pixels.
+    sides: [u32; 2],
     /// Layout of group 1: the shadow map and its comparison sampler.
     pub shadow_layout: wgpu::BindGroupLayout,
     /// The comparison sampler (linear filtering, so each tap is itself a 2×2 filter).
@@ -85,22 +90,27 @@ fn shadow_entries() -> [wgpu::BindGroupLayoutEntry; 2] {
     ]
 }
 
+/// The uniform for `camera`, tiles of `size` pixels and shadow tiles of `shadow_side` texels.
+fn camera_uniform(camera: &Camera, [size, shadow_side]: [u32; 2]) -> CameraUniform {
+    let [lx, ly, lz] = light::DIRECTION;
+    CameraUniform {
+        view_projection: camera.view_projection().to_cols_array_2d(),
+        light_view_projection: light::view_projection().to_cols_array_2d(),
+        light_direction: [lx, ly, lz, 0.0],
+        light_strength: [light::AMBIENT, light::DIFFUSE, size as f32, shadow_side as f32],
+    }
+}
+
 impl ScenePipeline {
-    /// Builds the pipelines for `size`-pixel tiles (and shadow tiles of `shadow_side` texels),
-    /// drawing colour into targets of `samples` samples per pixel.
-    pub fn new(device: &wgpu::Device, size: u32, shadow_side: u32, samples: u32) -> Self {
+    /// Builds the pipelines for `size`-pixel tiles (and shadow tiles of `shadow_side` texels) seen
+    /// through `camera`, drawing colour into targets of `samples` samples per pixel.
+    pub fn new(device: &wgpu::Device, camera: &Camera, size: u32, shadow_side: u32, samples: u32) -> Self {
         let shader = device.create_shader_module(wgpu::include_wgsl!("scene.wgsl"));
-        let [lx, ly, lz] = light::DIRECTION;
-        let uniform = CameraUniform {
-            view_projection: camera::FRONT.view_projection().to_cols_array_2d(),
-            light_view_projection: light::view_projection().to_cols_array_2d(),
-            light_direction: [lx, ly, lz, 0.0],
-            light_strength: [light::AMBIENT, light::DIFFUSE, size as f32, shadow_side as f32],
-        };
+        let sides = [size, shadow_side];
         let camera_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("envs camera"),
-            contents: bytemuck::bytes_of(&uniform),
-            usage: wgpu::BufferUsages::UNIFORM,
+            contents: bytemuck::bytes_of(&camera_uniform(camera, sides)),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         let camera_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("envs camera layout"),
@@ -196,16 +206,21 @@ impl ScenePipeline {
             compare: Some(wgpu::CompareFunction::LessEqual),
             ..Default::default()
         });
-        Self { pipeline, shadow_pipeline, camera_group, shadow_layout, shadow_sampler }
+        Self { pipeline, shadow_pipeline, camera_group, camera_buffer, sides, shadow_layout, shadow_sampler }
+    }
+
+    /// Sees the next passes through `camera`.
+    pub fn set_camera(&self, queue: &wgpu::Queue, camera: &Camera) {
+        queue.write_buffer(&self.camera_buffer, 0, bytemuck::bytes_of(&camera_uniform(camera, self.sides)));
     }
 }
 
-/// Uploads every unit mesh, in [`Shape::ALL`] order.
-pub fn upload_meshes(device: &wgpu::Device) -> Vec<GpuMesh> {
+/// Uploads every unit mesh at `detail`, in [`Shape::ALL`] order.
+pub fn upload_meshes(device: &wgpu::Device, detail: Detail) -> Vec<GpuMesh> {
     Shape::ALL
         .iter()
         .map(|&shape| {
-            let data = mesh::unit_mesh(shape);
+            let data = mesh::unit_mesh(shape, detail);
             let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("envs mesh vertices"),
                 contents: bytemuck::cast_slice(&data.vertices),

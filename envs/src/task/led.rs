@@ -1,7 +1,8 @@
-//! LED: a cylinder light at the table's front right (the image's bottom right) and a button at
-//! its front left. Touching either (the gripper stopped by it, pressing down or moving sideways)
-//! turns the light from red to green and ends the episode. Reward: decrease of the gripper–button
-//! distance (metres per step), +10 on completion.
+//! LED: a red cylinder light at the table's front right (`agentview`'s bottom right) and a button,
+//! a wooden box with a black push button on top, at its front left, where the paper's images show
+//! them. Touching either (the gripper stopped by it, pressing down or moving sideways) turns the
+//! light from red to green and ends the episode. Reward: decrease of the gripper–button distance
+//! (metres per step), +10 on completion.
 
 use rand::Rng;
 use rapier3d::glamx::{DVec3, Mat4, Vec3};
@@ -11,16 +12,19 @@ use serde::Serialize;
 use crate::arm::Reach;
 use crate::scene::{Part, Scene, Shape};
 
-/// Radius and height of the button, metres.
-const BUTTON_RADIUS: f32 = 0.03;
-const BUTTON_HEIGHT: f32 = 0.02;
+/// Half extents of the button's wooden box, metres.
+const BOX_HALF: [f32; 3] = [0.045, 0.045, 0.02];
+/// Radius and height of the black push button on the box, metres.
+const BUTTON_RADIUS: f32 = 0.02;
+const BUTTON_HEIGHT: f32 = 0.01;
 /// Radius and height of the light, metres.
-const LIGHT_RADIUS: f32 = 0.03;
+const LIGHT_RADIUS: f32 = 0.035;
 const LIGHT_HEIGHT: f32 = 0.1;
-/// Nominal centres (table plane) of the button and the light; each episode moves them by up to
-/// ±`JITTER` along x and y.
-const BUTTON_XY: [f64; 2] = [0.15, -0.27];
-const LIGHT_XY: [f64; 2] = [0.15, 0.27];
+/// Nominal centres (table plane) of the button and the light: the table points `agentview` sees
+/// at (0.21, 0.76) and (0.8, 0.76) of its image, where the paper's images show them; each
+/// episode moves them by up to ±`JITTER` along x and y.
+const BUTTON_XY: [f64; 2] = [0.144, -0.154];
+const LIGHT_XY: [f64; 2] = [0.144, 0.159];
 const JITTER: f64 = 0.02;
 /// Bonus on completion.
 const SUCCESS_BONUS: f32 = 10.0;
@@ -28,7 +32,9 @@ const SUCCESS_BONUS: f32 = 10.0;
 pub const LIGHT_OFF: [f32; 3] = [0.85, 0.08, 0.08];
 /// The light's colour once on.
 pub const LIGHT_ON: [f32; 3] = [0.1, 0.8, 0.15];
-const BUTTON_COLOUR: [f32; 3] = [0.15, 0.3, 0.8];
+/// Light wood of the box and near-black of its button.
+const WOOD: [f32; 3] = [0.62, 0.45, 0.27];
+const BUTTON_BLACK: [f32; 3] = [0.06, 0.06, 0.06];
 
 /// LED's per-episode state.
 #[derive(Clone, Debug)]
@@ -37,7 +43,8 @@ pub struct Led {
     pub button: DVec3,
     /// Centre of the light's base.
     pub light: DVec3,
-    button_collider: ColliderHandle,
+    /// The box and its push button: touching either presses it.
+    button_colliders: [ColliderHandle; 2],
     light_collider: ColliderHandle,
     /// Whether the light has been switched on.
     pub on: bool,
@@ -65,15 +72,22 @@ pub struct LedView {
     pub on: bool,
 }
 
-/// A fixed upright cylinder standing on the table.
-fn fixed_cylinder(world: &mut PhysicsWorld, xy: [f64; 2], radius: f32, height: f32) -> ColliderHandle {
+/// A fixed upright cylinder whose base stands at `z` on the table.
+fn fixed_cylinder(world: &mut PhysicsWorld, xy: [f64; 2], z: f32, radius: f32, height: f32) -> ColliderHandle {
     let body = world.bodies.insert(
         RigidBodyBuilder::fixed()
-            .translation(Vector::new(xy[0] as f32, xy[1] as f32, height / 2.0))
+            .translation(Vector::new(xy[0] as f32, xy[1] as f32, z + height / 2.0))
             .rotation(Vector::new(std::f32::consts::FRAC_PI_2, 0.0, 0.0)),
     );
     let collider = ColliderBuilder::cylinder(height / 2.0, radius);
     world.colliders.insert_with_parent(collider, body, &mut world.bodies)
+}
+
+/// The button's fixed wooden box standing on the table.
+fn fixed_box(world: &mut PhysicsWorld, xy: [f64; 2]) -> ColliderHandle {
+    let [hx, hy, hz] = BOX_HALF;
+    let body = world.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(xy[0] as f32, xy[1] as f32, hz)));
+    world.colliders.insert_with_parent(ColliderBuilder::cuboid(hx, hy, hz), body, &mut world.bodies)
 }
 
 impl Led {
@@ -83,12 +97,14 @@ impl Led {
             |xy: [f64; 2]| [xy[0] + rng.random_range(-JITTER..JITTER), xy[1] + rng.random_range(-JITTER..JITTER)];
         let button_xy = jitter(BUTTON_XY);
         let light_xy = jitter(LIGHT_XY);
-        let button_collider = fixed_cylinder(world, button_xy, BUTTON_RADIUS, BUTTON_HEIGHT);
-        let light_collider = fixed_cylinder(world, light_xy, LIGHT_RADIUS, LIGHT_HEIGHT);
+        let box_top = 2.0 * BOX_HALF[2];
+        let button_colliders =
+            [fixed_box(world, button_xy), fixed_cylinder(world, button_xy, box_top, BUTTON_RADIUS, BUTTON_HEIGHT)];
+        let light_collider = fixed_cylinder(world, light_xy, 0.0, LIGHT_RADIUS, LIGHT_HEIGHT);
         Self {
-            button: DVec3::new(button_xy[0], button_xy[1], f64::from(BUTTON_HEIGHT)),
+            button: DVec3::new(button_xy[0], button_xy[1], f64::from(box_top + BUTTON_HEIGHT)),
             light: DVec3::new(light_xy[0], light_xy[1], 0.0),
-            button_collider,
+            button_colliders,
             light_collider,
             on: false,
             previous: None,
@@ -99,7 +115,7 @@ impl Led {
     /// After a physics sub-step: switches the light on if the gripper was stopped by the button
     /// or the light.
     pub fn after_substep(&mut self, reach: &Reach) {
-        self.on |= reach.touched.is_some_and(|c| c == self.button_collider || c == self.light_collider);
+        self.on |= reach.touched.is_some_and(|c| self.button_colliders.contains(&c) || c == self.light_collider);
     }
 
     /// Starts the distance bookkeeping for a new episode.
@@ -122,11 +138,14 @@ impl Led {
         LedView { button: self.button.to_array(), light: self.light.to_array(), on: self.on }
     }
 
-    /// Draws the button and the light; with `goal`, the light is on.
+    /// Draws the button's box and push button and the light; with `goal`, the light is on.
     pub fn draw(&self, goal: bool, scene: &mut Scene) {
         let at = |p: DVec3, h: f32| Mat4::from_translation(Vec3::new(p.x as f32, p.y as f32, h / 2.0));
+        let box_size = Vec3::from(BOX_HALF) * 2.0;
+        scene.push(Part::new(Shape::Box, at(self.button, box_size.z), box_size, WOOD));
         let button_size = Vec3::new(2.0 * BUTTON_RADIUS, 2.0 * BUTTON_RADIUS, BUTTON_HEIGHT);
-        scene.push(Part::new(Shape::Cylinder, at(self.button, BUTTON_HEIGHT), button_size, BUTTON_COLOUR));
+        let button = Mat4::from_translation(Vec3::new(0.0, 0.0, box_size.z)) * at(self.button, BUTTON_HEIGHT);
+        scene.push(Part::new(Shape::Cylinder, button, button_size, BUTTON_BLACK));
         let colour = if self.on || goal { LIGHT_ON } else { LIGHT_OFF };
         let light_size = Vec3::new(2.0 * LIGHT_RADIUS, 2.0 * LIGHT_RADIUS, LIGHT_HEIGHT);
         scene.push(Part::new(Shape::Cylinder, at(self.light, LIGHT_HEIGHT), light_size, colour));

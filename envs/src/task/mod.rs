@@ -9,7 +9,8 @@ pub use led::{Led, LedReward, LedView, LIGHT_OFF, LIGHT_ON};
 pub use markers::{MARKER_COUNT, MARKER_RADIUS};
 pub use push::{Push, PushReward, PushView, CUBE_HALF, DOT_RADIUS, EDIT_BOX, RED, SUCCESS_RADIUS};
 pub use wipe::{
-    reward_normalisation, Wipe, WipeReward, WipeView, CONTACT_THRESHOLD, MANY_CONTACTS, PRESSURE_THRESHOLD_MAX,
+    reward_normalisation, Wipe, WipeReward, WipeView, CONTACT_THRESHOLD, MANY_CONTACTS, MARKER_COLOUR,
+    PRESSURE_THRESHOLD_MAX,
 };
 
 use std::fmt;
@@ -21,7 +22,10 @@ use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::arm::{Arm, Reach, ToolKind};
+use crate::env::EnvConfig;
 use crate::error::EnvError;
+use crate::layout;
+use crate::render::CameraView;
 use crate::scene::Scene;
 
 /// Which task an env runs.
@@ -55,6 +59,33 @@ impl TaskKind {
             TaskKind::Push => 200,
             TaskKind::Wipe => 500,
             TaskKind::Led => 100,
+        }
+    }
+
+    /// The camera the paper shows the task through: Push and LED from robosuite's `agentview`,
+    /// Wipe from its `sideview`.
+    pub fn default_camera(self) -> CameraView {
+        match self {
+            TaskKind::Wipe => CameraView::Sideview,
+            TaskKind::Push | TaskKind::Led => CameraView::Agentview,
+        }
+    }
+
+    /// Half the table's extent along x and y, metres: robosuite's Wipe table for Wipe
+    /// ([`layout::TABLE_HALF`]), its Lift table for Push and LED ([`layout::WIDE_TABLE_HALF`]).
+    pub fn table_half(self) -> [f64; 2] {
+        match self {
+            TaskKind::Wipe => layout::TABLE_HALF,
+            TaskKind::Push | TaskKind::Led => layout::WIDE_TABLE_HALF,
+        }
+    }
+
+    /// The box the tool-centre point starts in (lower, upper corner), metres:
+    /// [`layout::START_BOX`] for Wipe, [`layout::GRIPPER_START_BOX`] for Push and LED.
+    pub fn start_box(self) -> (DVec3, DVec3) {
+        match self {
+            TaskKind::Wipe => layout::START_BOX,
+            TaskKind::Push | TaskKind::Led => layout::GRIPPER_START_BOX,
         }
     }
 
@@ -128,18 +159,12 @@ pub enum Task {
 }
 
 impl Task {
-    /// Spawns the task's objects into `world`, whose table top is `table`, for episodes of
-    /// `horizon` steps.
-    pub fn spawn(
-        kind: TaskKind,
-        world: &mut PhysicsWorld,
-        table: ColliderHandle,
-        horizon: u32,
-        rng: &mut impl Rng,
-    ) -> Self {
-        match kind {
-            TaskKind::Push => Task::Push(Push::spawn(world, rng)),
-            TaskKind::Wipe => Task::Wipe(Wipe::spawn(table, horizon, rng)),
+    /// Spawns `config`'s task objects into `world`, whose table top is `table`, for episodes of
+    /// `config.horizon` steps seen through `config.camera`.
+    pub fn spawn(config: EnvConfig, world: &mut PhysicsWorld, table: ColliderHandle, rng: &mut impl Rng) -> Self {
+        match config.task {
+            TaskKind::Push => Task::Push(Push::spawn(world, config.camera, rng)),
+            TaskKind::Wipe => Task::Wipe(Wipe::spawn(table, config.horizon, rng)),
             TaskKind::Led => Task::Led(Led::spawn(world, rng)),
         }
     }

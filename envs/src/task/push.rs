@@ -1,16 +1,17 @@
 //! Push: a red 5 cm cube to a green dot. The dot is fixed where the paper's edit box for Push
-//! goals, [0.5, 0.7] × [0.7, 0.9] of the image, sees the table, so that edited goal images show
-//! the true target; the cube starts anywhere on the table at least 15 cm from it. Reward: decrease
-//! of the gripper–cube distance plus decrease of the cube–dot distance (metres per step), and +10
-//! once on success.
+//! goals, [0.5, 0.7] × [0.7, 0.9] of the image, sees the table through the env's camera, so that
+//! edited goal images show the true target; the cube starts near the middle of the table under
+//! the gripper, as in the paper's images, a few centimetres off at random and at least 15 cm from
+//! the dot. Reward: decrease of the gripper–cube distance plus decrease of the cube–dot distance
+//! (metres per step), and +10 once on success.
 
 use rand::Rng;
 use rapier3d::glamx::{DVec2, DVec3, Mat4, Quat, Vec3};
 use rapier3d::prelude::*;
 use serde::Serialize;
 
-use crate::layout::TABLE_HALF;
-use crate::render::FRONT;
+use crate::layout::WIDE_TABLE_HALF;
+use crate::render::CameraView;
 use crate::scene::{Part, Scene, Shape};
 
 /// The paper's edit box for Push goals, (x0, x1, y0, y1) as fractions of the image (x right, y
@@ -19,8 +20,12 @@ pub const EDIT_BOX: [f32; 4] = [0.5, 0.7, 0.7, 0.9];
 /// Least distance between the cube's start and the dot, metres (three cube sides: the gripper
 /// must push, not nudge).
 const CUBE_CLEARANCE: f64 = 0.15;
-/// The cube starts this far inside the table's edges, metres.
-const CUBE_EDGE_MARGIN: f64 = 0.06;
+/// Where the cube starts on average (under the gripper's start, near the middle of `agentview`'s
+/// image) and how far off it may start along x and y, metres.
+const CUBE_START: DVec2 = DVec2::new(-0.06, 0.0);
+const CUBE_JITTER: [f64; 2] = [0.03, 0.04];
+/// The dot stays this far inside the table's edges, whatever the camera, metres.
+const DOT_EDGE_MARGIN: f64 = 0.05;
 
 /// Half the cube's side, metres.
 pub const CUBE_HALF: f32 = 0.025;
@@ -72,23 +77,24 @@ pub struct PushView {
 }
 
 impl Push {
-    /// Where the dot lies: the table point the centre of [`EDIT_BOX`] sees through the front camera.
-    pub fn dot() -> DVec2 {
+    /// Where the dot lies: the table point the centre of [`EDIT_BOX`] sees through `camera`, kept
+    /// 5 cm inside the table's edges (the named cameras see it well inside them).
+    pub fn dot(camera: CameraView) -> DVec2 {
         let [x0, x1, y0, y1] = EDIT_BOX;
-        let point = FRONT.table_point((x0 + x1) / 2.0, (y0 + y1) / 2.0).expect("the edit box sees the table");
-        point.truncate().as_dvec2()
+        let seen = camera.camera().table_point((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+        let point = seen.map_or(DVec2::ZERO, |p| p.truncate().as_dvec2());
+        let half = DVec2::new(WIDE_TABLE_HALF[0], WIDE_TABLE_HALF[1]) - DOT_EDGE_MARGIN;
+        point.clamp(-half, half)
     }
 
-    /// Places the dot and, at random, the cube: anywhere on the table at least 15 cm from the dot.
-    pub fn spawn(world: &mut PhysicsWorld, rng: &mut impl Rng) -> Self {
-        let goal = Self::dot();
-        let half = DVec2::new(TABLE_HALF[0] - CUBE_EDGE_MARGIN, TABLE_HALF[1] - CUBE_EDGE_MARGIN);
-        let cube_xy = loop {
-            let c = DVec2::new(rng.random_range(-half.x..half.x), rng.random_range(-half.y..half.y));
-            if c.distance(goal) >= CUBE_CLEARANCE {
-                break c;
-            }
-        };
+    /// Places the dot where `camera` sees the edit box and, at random, the cube near
+    /// [`CUBE_START`]; a cube drawn within 15 cm of the dot is moved straight away from it to 15 cm.
+    pub fn spawn(world: &mut PhysicsWorld, camera: CameraView, rng: &mut impl Rng) -> Self {
+        let goal = Self::dot(camera);
+        let [jx, jy] = CUBE_JITTER;
+        let drawn = CUBE_START + DVec2::new(rng.random_range(-jx..jx), rng.random_range(-jy..jy));
+        let away = (drawn - goal).try_normalize().unwrap_or(DVec2::NEG_X);
+        let cube_xy = if drawn.distance(goal) < CUBE_CLEARANCE { goal + away * CUBE_CLEARANCE } else { drawn };
         let yaw = rng.random_range(-0.5..0.5f32);
         let body = RigidBodyBuilder::dynamic()
             .translation(Vector::new(cube_xy.x as f32, cube_xy.y as f32, CUBE_HALF))

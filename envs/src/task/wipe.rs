@@ -1,4 +1,4 @@
-//! Wipe: 100 dark markers on the table, scored as robosuite 1.5.2's Wipe scores them. At the end
+//! Wipe: 100 brown markers (robosuite's dirt) on the table, scored as robosuite 1.5.2's Wipe scores them. At the end
 //! of each control step a marker is wiped when it lies under the pad while the pad presses on the
 //! table with more than robosuite's contact threshold (1 N); hovering, however close, wipes
 //! nothing. An arm–table contact (any link but the pad) or a joint at its limit pays −10 instead
@@ -56,8 +56,8 @@ const COMPLETION_REACH_SHARE: f64 = 0.5;
 const TASK_COMPLETE_REWARD: f64 = UNIT_WIPED_REWARD * (WIPE_CONTACT_REWARD + COMPLETION_REACH_SHARE);
 /// robosuite's `reward_scale` default.
 const REWARD_SCALE: f64 = 1.0;
-/// Near-black of the markers.
-const MARKER_COLOUR: [f32; 3] = [0.12, 0.1, 0.1];
+/// Dirt brown of the markers, as the paper's Wipe images show them.
+pub const MARKER_COLOUR: [f32; 3] = [0.36, 0.22, 0.09];
 
 /// robosuite's reward normalisation for an episode of `horizon` steps: the best episode return
 /// (every marker wiped, contact and completion on every step) maps to `REWARD_SCALE · horizon`.

@@ -2,13 +2,19 @@
 
 #![allow(dead_code)]
 
-use lfvoid_envs::{Env, MAX_STEP_METRES};
+use lfvoid_envs::action::action_for;
+use lfvoid_envs::Env;
 use rapier3d::glamx::DVec3;
 
-/// The action that sets the step's goal at `goal`, or as far towards it as a full action goes.
-pub fn action_towards(env: &Env, goal: DVec3) -> [f32; 3] {
-    let a = ((goal - env.arm().servo.position) / MAX_STEP_METRES).clamp(DVec3::splat(-1.0), DVec3::splat(1.0));
-    [a.x as f32, a.y as f32, a.z as f32]
+/// The action (in `env`'s action form, without turning the hand) that sets the step's goal at
+/// `goal`, or as far towards it as a full action goes.
+pub fn action_towards(env: &Env, goal: DVec3) -> Vec<f32> {
+    action_for(env.config().action, goal - env.arm().servo.position, DVec3::ZERO, 1.0)
+}
+
+/// A full downward action in `env`'s action form.
+pub fn full_down(env: &Env) -> Vec<f32> {
+    action_for(env.config().action, DVec3::NEG_Z, DVec3::ZERO, 1.0)
 }
 
 /// Steps `env` towards `goal` for `steps` control steps.
