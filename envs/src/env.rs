@@ -216,7 +216,7 @@ impl Env {
 
     /// The scene as it is; with `goal`, as it would be with the task solved (the "real goal").
     pub fn scene(&self, goal: bool) -> Scene {
-        let mut scene = Scene::default();
+        let mut scene = Scene::new(self.config.camera);
         world::draw_table(self.config.task.table_half(), &mut scene);
         self.task.draw(&self.world, goal, &mut scene);
         self.arm.draw(&mut scene);

@@ -14,6 +14,14 @@ pub enum EnvError {
     /// An action mode that is not pose or position.
     #[error("unknown action mode `{0}`: use pose (robosuite's OSC_POSE, 6 components) or position (3)")]
     UnknownActionMode(String),
+    /// One render call given scenes seen through different cameras.
+    #[error("one render call holds scenes seen through {first} and through {other}: render each camera's scenes in a call of their own")]
+    MixedCameras {
+        /// The first scene's camera.
+        first: crate::render::CameraView,
+        /// Another scene's camera.
+        other: crate::render::CameraView,
+    },
     /// A camera name that is not one of the named views.
     #[error("unknown camera `{0}`: use agentview, sideview or front")]
     UnknownCamera(String),

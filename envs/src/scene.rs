@@ -1,7 +1,9 @@
-//! What the renderer draws: a flat list of coloured, posed and scaled unit shapes per env. Tasks
-//! and the arm fill it; the renderer never sees physics.
+//! What the renderer draws: a flat list of coloured, posed and scaled unit shapes per env and the
+//! camera they are seen through. Tasks and the arm fill it; the renderer never sees physics.
 
 use rapier3d::glamx::{Mat4, Vec3};
+
+use crate::render::CameraView;
 
 /// The unit meshes the renderer knows, each centred on the origin with extent 1 along each of
 /// its axes (the disc is flat).
@@ -41,13 +43,20 @@ impl Part {
 }
 
 /// Everything one env shows in one frame.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct Scene {
     /// The parts, in no particular order.
     pub parts: Vec<Part>,
+    /// The camera the scene is seen through (its env's [`crate::EnvConfig::camera`]).
+    pub camera: CameraView,
 }
 
 impl Scene {
+    /// An empty scene seen through `camera`.
+    pub fn new(camera: CameraView) -> Self {
+        Self { parts: Vec::new(), camera }
+    }
+
     /// Adds a part.
     pub fn push(&mut self, part: Part) {
         self.parts.push(part);

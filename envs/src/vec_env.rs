@@ -48,14 +48,10 @@ pub fn next_episode_seed(seed: u64) -> u64 {
 
 impl VecEnv {
     /// `num_envs` envs of `config`. With a renderer, observations are its frames through
-    /// `config.camera` (the renderer is set to it); without, they are empty ([N, 3, 0, 0]), for
-    /// physics-only use.
-    pub fn new(config: EnvConfig, num_envs: usize, mut renderer: Option<Renderer>) -> Result<Self, EnvError> {
+    /// `config.camera`; without, they are empty ([N, 3, 0, 0]), for physics-only use.
+    pub fn new(config: EnvConfig, num_envs: usize, renderer: Option<Renderer>) -> Result<Self, EnvError> {
         if num_envs == 0 {
             return Err(EnvError::NoEnvs);
-        }
-        if let Some(renderer) = &mut renderer {
-            renderer.set_camera(config.camera);
         }
         Ok(Self { config, envs: Vec::new(), seeds: vec![0; num_envs], renderer })
     }

@@ -4,16 +4,15 @@
 
 use lfvoid_envs::gpu::headless_device;
 use lfvoid_envs::policy::scripted_action;
-use lfvoid_envs::render::{Frames, Renderer};
+use lfvoid_envs::render::{CameraView, Frames, Renderer};
 use lfvoid_envs::task::{Task, CUBE_HALF};
-use lfvoid_envs::{Env, EnvConfig, TaskKind};
+use lfvoid_envs::{Env, EnvConfig, EnvError, TaskKind};
 use rapier3d::glamx::DVec3;
 
 const SIZE: u32 = 84;
 
 /// `env`'s scene (solved with `goal`) through `env`'s camera.
 fn render(renderer: &mut Renderer, env: &Env, goal: bool) -> Frames {
-    renderer.set_camera(env.config().camera);
     renderer.render(&[env.scene(goal)]).unwrap()
 }
 
@@ -144,4 +143,20 @@ fn frames_are_laid_out_frame_channel_row_column() {
         let differing = batch.frame(i).iter().zip(alone.frame(0)).filter(|(a, b)| a != b).count();
         assert!(differing * 100 <= alone.frame_len(), "frame {i}: {differing} values differ");
     }
+}
+
+/// A scene is drawn through its own env's camera, and one call cannot mix cameras.
+#[test]
+fn scenes_are_seen_through_their_cameras_and_one_call_holds_one_camera() {
+    let (device, queue) = headless_device().unwrap();
+    let mut renderer = Renderer::new(&device, &queue, SIZE).unwrap();
+    let paper = Env::new(EnvConfig::new(TaskKind::Push), 2);
+    let front = Env::new(EnvConfig::new(TaskKind::Push).seen_through(Some(CameraView::Front)), 2);
+    let (a, b) = (render(&mut renderer, &paper, false), render(&mut renderer, &front, false));
+    let differing = a.pixels.iter().zip(&b.pixels).filter(|(x, y)| x != y).count();
+    assert!(differing * 2 > a.pixels.len(), "agentview and front renders share {differing} values");
+    // Rendering agentview again after front gives agentview's frame back.
+    assert_eq!(render(&mut renderer, &paper, false).pixels, a.pixels);
+    let err = renderer.render(&[paper.scene(false), front.scene(false)]).unwrap_err();
+    assert!(matches!(err, EnvError::MixedCameras { .. }), "{err}");
 }

@@ -76,7 +76,6 @@ pub fn collect(
     progress.set_message(format!("collect {}", request.task));
     let mut renderer = Renderer::new(device, queue, request.size)?;
     let config = EnvConfig::new(request.task).seen_through(request.camera);
-    renderer.set_camera(config.camera);
     for chunk in missing.chunks(MAX_TILES_PER_PASS as usize) {
         let envs: Vec<Env> = chunk.par_iter().map(|&i| Env::new(config, seeds[i])).collect();
         let scenes: Vec<_> = envs.iter().map(|e| e.scene(false)).collect();

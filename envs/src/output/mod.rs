@@ -42,7 +42,6 @@ pub fn render_image(request: &RenderRequest, device: &wgpu::Device, queue: &wgpu
     let config = EnvConfig::new(request.task).seen_through(request.camera);
     let env = Env::new(config, request.seed);
     let mut renderer = Renderer::new(device, queue, request.size)?;
-    renderer.set_camera(config.camera);
     create_parent(&request.out)?;
     let frames = renderer.render(&[env.scene(request.goal)])?;
     write_png(&request.out, &frames, 0)

@@ -74,7 +74,6 @@ pub fn rollout(
     create_dir(&request.out)?;
     let mut renderer = Renderer::new(device, queue, request.size)?;
     let config = EnvConfig::new(request.task).seen_through(request.camera).driven_by(request.action);
-    renderer.set_camera(config.camera);
     let progress = ProgressBar::new(request.episodes as u64)
         .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} episodes").expect("a valid template"));
     progress.set_message(format!("rollout {} {}", request.task, request.policy));

@@ -101,8 +101,7 @@ fn draw_tiles(
     }
 }
 
-/// Renders scenes of `size`×`size` pixels through one camera (Push's and LED's `agentview` until
-/// [`Renderer::set_camera`] names another; a [`crate::VecEnv`] sets its task's).
+/// Renders scenes of `size`×`size` pixels, each call's scenes through their camera.
 pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
@@ -149,13 +148,8 @@ impl Renderer {
         self.size
     }
 
-    /// The camera the next renders are seen through.
-    pub fn camera(&self) -> CameraView {
-        self.camera
-    }
-
-    /// Sees the next renders through `camera`.
-    pub fn set_camera(&mut self, camera: CameraView) {
+    /// Sees the coming passes through `camera`.
+    fn use_camera(&mut self, camera: CameraView) {
         if camera != self.camera {
             self.pipelines.set_camera(&self.queue, &camera.camera());
             self.camera = camera;
@@ -166,13 +160,18 @@ impl Renderer {
         self.size * light::SHADOW_TEXELS_PER_PIXEL
     }
 
-    /// Draws every scene and reads the frames back, in order.
+    /// Draws every scene through its camera and reads the frames back, in order; one call's
+    /// scenes must share their camera.
     pub fn render(&mut self, scenes: &[Scene]) -> Result<Frames, EnvError> {
         let size = self.size as usize;
         let mut frames = Frames::zeros(scenes.len(), size);
-        if scenes.is_empty() {
+        let Some(first) = scenes.first() else {
             return Ok(frames);
+        };
+        if let Some(other) = scenes.iter().find(|s| s.camera != first.camera) {
+            return Err(EnvError::MixedCameras { first: first.camera, other: other.camera });
         }
+        self.use_camera(first.camera);
         let max_side = self.device.limits().max_texture_dimension_2d / self.shadow_side();
         let per_pass = (scenes.len() as u32).min(MAX_TILES_PER_PASS).min(max_side * max_side);
         let cols = (per_pass as f64).sqrt().ceil() as u32;

@@ -17,7 +17,7 @@ pub const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Depth bias of the shadow pass (constant, in depth units, and per unit of slope): keeps lit
 /// surfaces from shadowing themselves.
-const SHADOW_DEPTH_BIAS: wgpu::DepthBiasState = wgpu::DepthBiasState { constant: 2, slope_scale: 2.0, clamp: 0.0 };
+const SHADOW_DEPTH_BIAS: wgpu::DepthBiasState = wgpu::DepthBiasState { constant: 4, slope_scale: 4.0, clamp: 0.0 };
 
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
