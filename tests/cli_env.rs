@@ -69,3 +69,28 @@ fn info_into_a_closed_pipe_exits_quietly() {
     assert!(output.status.success(), "exit {:?}: {stderr}", output.status);
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn camera_and_action_flags_are_taken_and_bad_names_refused_with_the_choices() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rollout");
+    let output = lfvoid()
+        .args(["env", "rollout", "--task", "led", "--episodes", "1", "--size", "16", "--camera", "front"])
+        .args(["--action", "position", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run lfvoid");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!((metrics["camera"].as_str(), metrics["action"].as_str()), (Some("front"), Some("position")));
+    let bad = |args: &[&str]| {
+        let output = lfvoid().args(args).arg("--out").arg(dir.path().join("bad")).output().expect("run lfvoid");
+        assert!(!output.status.success());
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let camera = bad(&["env", "render", "--task", "push", "--size", "16", "--camera", "top"]);
+    assert!(camera.contains("use agentview, sideview or front"), "{camera}");
+    let action = bad(&["env", "rollout", "--task", "push", "--size", "16", "--action", "joint"]);
+    assert!(action.contains("use pose"), "{action}");
+}
