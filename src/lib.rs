@@ -6,6 +6,7 @@
 //! implementations of every kernel, the ground truth the kernels are tested against).
 
 pub mod autograd;
+pub mod demo;
 pub mod diagnostics;
 pub mod diffusion;
 pub mod error;

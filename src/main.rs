@@ -1,6 +1,7 @@
 //! The `lfvoid` command line: each subcommand calls one library function.
 
 mod cli {
+    pub mod demo;
     pub mod dreambooth;
     pub mod env;
     pub mod generate;
@@ -31,6 +32,9 @@ enum Command {
     /// Print the adapter, features and limits in use, then check a few kernels against their
     /// CPU references. LFVOID_ADAPTER=software forces the CPU adapter.
     Info,
+    /// The method end to end on one task: start observations and real goals, goal images through
+    /// inversion and editing, one edit's attention maps, a reward curve, and a summary sheet.
+    Demo(Box<lfvoid::demo::DemoOptions>),
     /// Text to image with a Stable Diffusion 1.x diffusers folder (DDIM, classifier-free guidance).
     Generate(cli::generate::GenerateArgs),
     /// Invert source images: the starting noise and per-step null embeddings that regenerate
@@ -101,6 +105,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info => info(),
+        Command::Demo(options) => cli::demo::run_demo_command(*options),
         Command::Generate(args) => cli::generate::run_generate(args),
         Command::Invert(args) => cli::goals::run_invert(args),
         Command::Edit(args) => cli::goals::run_edit(args),
