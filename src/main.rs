@@ -6,6 +6,7 @@ mod cli {
     pub mod generate;
     pub mod goals;
     pub mod plot;
+    pub mod reward_curve;
     pub mod stdout;
     pub mod train;
 }
@@ -58,6 +59,9 @@ enum Command {
     Train(Box<cli::train::TrainArgs>),
     /// Draw an evaluation metric of training runs against frames as a PNG.
     Plot(cli::plot::PlotArgs),
+    /// Train a classifier on goal images against observations and draw its reward along
+    /// successful episodes (the paper's reward-curve check).
+    RewardCurve(cli::reward_curve::RewardCurveArgs),
 }
 
 fn info() -> Result<()> {
@@ -114,5 +118,6 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Train(args) => cli::train::run_train(*args),
         Command::Plot(args) => cli::plot::run_plot(args),
+        Command::RewardCurve(args) => cli::reward_curve::run_reward_curve(args),
     }
 }

@@ -69,6 +69,10 @@ pub enum EnvCommand {
         /// Folder to write into.
         #[arg(long)]
         out: PathBuf,
+        /// Also write each episode's frames as PNGs (episode_K/frame_T.png), for
+        /// `lfvoid reward-curve --episodes`; --size 84 gives the agent's frames.
+        #[arg(long)]
+        save_frames: bool,
     },
 }
 
@@ -84,9 +88,9 @@ pub fn run(command: EnvCommand, device: &wgpu::Device, queue: &wgpu::Queue) -> a
                 output::collect(&CollectRequest { task, count, size, out: out.clone(), first_seed }, device, queue)?;
             outln!("{}: {} written, {} kept", out.display(), summary.written, summary.kept)?;
         }
-        EnvCommand::Rollout { task, policy, episodes, size, first_seed, out } => {
+        EnvCommand::Rollout { task, policy, episodes, size, first_seed, out, save_frames } => {
             let request = RolloutRequest { task, policy, episodes, out: out.clone(), size, first_seed };
-            let summary = output::rollout(&request, device, queue)?;
+            let summary = output::rollout_saving_frames(&request, save_frames, device, queue)?;
             outln!(
                 "{}: success rate {:.2}, mean return {:.1}, mean markers wiped {:.1}",
                 out.display(),

@@ -23,7 +23,7 @@ pub struct PlotArgs {
 /// Runs `lfvoid plot`.
 pub fn run_plot(args: PlotArgs) -> Result<()> {
     let curves = curves(&args.runs, args.metric)?;
-    draw(&curves, args.metric, &args.out, (960, 600))?;
+    draw(&curves, &args.metric.axes(), &args.out, (960, 600))?;
     println!("wrote {} ({} configurations)", args.out.display(), curves.len());
     Ok(())
 }

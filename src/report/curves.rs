@@ -1,6 +1,6 @@
 //! Learning curves: one evaluation metric against frames for several runs, runs of one
 //! configuration (differing only in seed) drawn as their mean with a 95% confidence band, one
-//! colour per configuration. Drawn with plotters into an RGB buffer and written as a PNG.
+//! colour per configuration (and any other mean-and-band curves, such as reward curves). Drawn with plotters into an RGB buffer and written as a PNG.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -23,6 +23,12 @@ pub enum Metric {
 }
 
 impl Metric {
+    /// The axes of its plot: frames against the metric, success rates on [0, 1].
+    pub fn axes(self) -> Axes<'static> {
+        let y_range = (self == Metric::SuccessRate).then_some((0.0, 1.0));
+        Axes { x: "frames", y: self.key(), y_range }
+    }
+
     /// The key in eval.jsonl.
     pub fn key(self) -> &'static str {
         match self {
@@ -57,15 +63,62 @@ pub enum PlotError {
     },
 }
 
-/// One configuration's curve: frames, mean and the 95% interval's half-width, and its run count.
+/// One curve: x, mean and the 95% interval's half-width, and how many series it averages.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
-    /// The configuration's label (its settings but the seed).
+    /// The label (for runs: the configuration's settings but the seed).
     pub label: String,
-    /// (frames, mean, half-width of the 95% interval).
+    /// (x, mean, half-width of the 95% interval).
     pub points: Vec<(u64, f64, f64)>,
-    /// Runs averaged.
-    pub runs: usize,
+    /// Series averaged, and what one and several of them are called ("run", "runs").
+    pub members: (usize, &'static str, &'static str),
+}
+
+impl Curve {
+    /// The legend entry: the label and the count, "1 run" or "3 runs".
+    pub fn legend(&self) -> String {
+        let (n, one, many) = self.members;
+        format!("{} ({n} {})", self.label, if n == 1 { one } else { many })
+    }
+}
+
+/// What a figure's axes say and span.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Axes<'a> {
+    /// The x axis's description.
+    pub x: &'a str,
+    /// The y axis's description.
+    pub y: &'a str,
+    /// A fixed y range (success rates on [0, 1]); None fits the data.
+    pub y_range: Option<(f64, f64)>,
+}
+
+/// The mean of `values` and the half-width of its 95% interval (Student's t; 0 for one value).
+pub fn mean_band(values: &[f64]) -> (f64, f64) {
+    let n = values.len().max(1) as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    (mean, t95(values.len().saturating_sub(1)) * (var / n).sqrt())
+}
+
+/// The y range of data spanning [lo, hi]: widened to 1 around a flat series (whose ticks would
+/// all round to one label), else padded by 5%.
+fn fitted_range(lo: f64, hi: f64) -> (f64, f64) {
+    if !lo.is_finite() || !hi.is_finite() {
+        return (0.0, 1.0);
+    }
+    let span = hi - lo;
+    if span < 1e-9 * hi.abs().max(1.0) {
+        (lo - 0.5, hi + 0.5)
+    } else {
+        (lo - 0.05 * span, hi + 0.05 * span)
+    }
+}
+
+/// A tick label with as many decimals as ticks a tenth of `span` apart need.
+fn tick_label(value: f64, span: f64) -> String {
+    let decimals = (-(span / 10.0).log10().floor()).clamp(0.0, 9.0) as usize;
+    format!("{value:.decimals$}")
 }
 
 /// Student's t quantile for a two-sided 95% interval with `dof` degrees of freedom.
@@ -143,19 +196,17 @@ pub fn curves(runs: &[PathBuf], metric: Metric) -> Result<Vec<Curve>, PlotError>
                 .into_iter()
                 .filter(|(_, values)| values.len() == members.len())
                 .map(|(f, values)| {
-                    let n = values.len() as f64;
-                    let mean = values.iter().sum::<f64>() / n;
-                    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
-                    (f, mean, t95(values.len() - 1) * (var / n).sqrt())
+                    let (mean, half) = mean_band(&values);
+                    (f, mean, half)
                 })
                 .collect();
-            Curve { label, points, runs: members.len() }
+            Curve { label, points, members: (members.len(), "run", "runs") }
         })
         .collect())
 }
 
-/// Draws `curves` of `metric` into the PNG `out` (width x height pixels).
-pub fn draw(curves: &[Curve], metric: Metric, out: &Path, size: (u32, u32)) -> Result<(), PlotError> {
+/// Draws `curves` on `axes` into the PNG `out` (width x height pixels).
+pub fn draw(curves: &[Curve], axes: &Axes<'_>, out: &Path, size: (u32, u32)) -> Result<(), PlotError> {
     register_font().map_err(PlotError::NoFont)?;
     let draw_error = |e: &dyn std::fmt::Display| PlotError::Draw { path: out.to_owned(), why: e.to_string() };
     let mut rgb = vec![255u8; (size.0 * size.1 * 3) as usize];
@@ -164,15 +215,23 @@ pub fn draw(curves: &[Curve], metric: Metric, out: &Path, size: (u32, u32)) -> R
         root.fill(&WHITE).map_err(|e| draw_error(&e))?;
         let points = curves.iter().flat_map(|c| c.points.iter());
         let max_frames = points.clone().map(|p| p.0).max().unwrap_or(1).max(1);
-        let lo = points.clone().map(|p| p.1 - p.2).fold(f64::INFINITY, f64::min).min(0.0);
-        let hi = points.map(|p| p.1 + p.2).fold(f64::NEG_INFINITY, f64::max).max(lo + 1e-6);
+        let (lo, hi) = axes.y_range.unwrap_or_else(|| {
+            let lo = points.clone().map(|p| p.1 - p.2).fold(f64::INFINITY, f64::min);
+            fitted_range(lo, points.map(|p| p.1 + p.2).fold(f64::NEG_INFINITY, f64::max))
+        });
         let mut chart = ChartBuilder::on(&root)
             .margin(20)
             .x_label_area_size(40)
-            .y_label_area_size(60)
+            .y_label_area_size(70)
             .build_cartesian_2d(0u64..max_frames, lo..hi)
             .map_err(|e| draw_error(&e))?;
-        chart.configure_mesh().x_desc("frames").y_desc(metric.key()).draw().map_err(|e| draw_error(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc(axes.x)
+            .y_desc(axes.y)
+            .y_label_formatter(&|v| tick_label(*v, hi - lo))
+            .draw()
+            .map_err(|e| draw_error(&e))?;
         for (i, curve) in curves.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
             let band: Vec<(u64, f64)> = curve
@@ -185,7 +244,7 @@ pub fn draw(curves: &[Curve], metric: Metric, out: &Path, size: (u32, u32)) -> R
             chart
                 .draw_series(LineSeries::new(curve.points.iter().map(|p| (p.0, p.1)), colour.stroke_width(2)))
                 .map_err(|e| draw_error(&e))?
-                .label(format!("{} ({} runs)", curve.label, curve.runs))
+                .label(curve.legend())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         }
         chart
@@ -209,4 +268,27 @@ pub fn draw(curves: &[Curve], metric: Metric, out: &Path, size: (u32, u32)) -> R
             .map_err(|e| lfvoid_envs::EnvError::Encode { path: path.clone(), message: e.to_string() })
     })
     .map_err(|e| draw_error(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flat_series_get_a_range_whose_ticks_differ() {
+        let (lo, hi) = fitted_range(0.0, 0.0);
+        assert_eq!((lo, hi), (-0.5, 0.5));
+        let labels: Vec<String> = [-0.5, -0.4, 0.0, 0.1].iter().map(|&v| tick_label(v, hi - lo)).collect();
+        assert_eq!(labels, ["-0.5", "-0.4", "0.0", "0.1"]);
+        assert_eq!(tick_label(0.0126, 0.02), "0.013");
+        assert_eq!(tick_label(1500.0, 2000.0), "1500");
+    }
+
+    #[test]
+    fn legends_count_one_run_in_the_singular() {
+        let curve = |n| Curve { label: "led true".into(), points: vec![], members: (n, "run", "runs") };
+        assert_eq!(curve(1).legend(), "led true (1 run)");
+        assert_eq!(curve(3).legend(), "led true (3 runs)");
+        assert_eq!(Metric::SuccessRate.axes().y_range, Some((0.0, 1.0)));
+    }
 }

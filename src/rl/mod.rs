@@ -5,6 +5,7 @@
 //! - [`schedule`]: the exploration noise's standard deviation by frames.
 //! - [`networks`]: DrQ-v2's encoder, actor and critic.
 //! - [`agent`]: acting, the critic and actor updates, the target critic.
+//! - [`reward_curve`]: the paper's check that a learned reward rises along solved episodes.
 
 pub mod agent;
 pub mod batch;
@@ -19,6 +20,7 @@ pub mod goals;
 pub mod networks;
 pub mod replay;
 pub mod reward;
+pub mod reward_curve;
 pub mod run;
 pub mod schedule;
 pub mod trainer;

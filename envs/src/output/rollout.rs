@@ -7,12 +7,12 @@ use serde::Serialize;
 
 use super::atomic::{create_dir, write_json};
 use super::consecutive_seeds;
-use super::images::write_gif;
+use super::images::{write_gif, write_png};
 use crate::env::EnvConfig;
 use crate::episodes::{run_episodes, EpisodeMetrics};
 use crate::error::EnvError;
 use crate::policy::PolicyKind;
-use crate::render::Renderer;
+use crate::render::{Frames, Renderer};
 use crate::task::TaskKind;
 
 /// Episodes run side by side (bounds the frames held in memory before their GIFs are written).
@@ -58,6 +58,18 @@ pub fn rollout(
     device: &wgpu::Device,
     queue: &wgpu::Queue,
 ) -> Result<RolloutSummary, EnvError> {
+    rollout_saving_frames(request, false, device, queue)
+}
+
+/// [`rollout`], and with `save_frames` each episode's frames as PNGs too:
+/// `episode_{k:03}/frame_{t:04}.png`, the reset frame first (what `lfvoid reward-curve
+/// --episodes` reads).
+pub fn rollout_saving_frames(
+    request: &RolloutRequest,
+    save_frames: bool,
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+) -> Result<RolloutSummary, EnvError> {
     if request.episodes == 0 {
         return Err(EnvError::ZeroCount { what: "episodes" });
     }
@@ -87,6 +99,15 @@ pub fn rollout(
         for (&k, recording) in chunk.iter().zip(&recordings) {
             let path = request.out.join(format!("episode_{k:03}.gif"));
             write_gif(&path, recording.iter().map(Vec::as_slice), request.size as usize)?;
+            if save_frames {
+                let folder = request.out.join(format!("episode_{k:03}"));
+                create_dir(&folder)?;
+                let side = request.size as usize;
+                for (t, frame) in recording.iter().enumerate() {
+                    let frames = Frames { pixels: frame.clone(), shape: [1, 3, side, side] };
+                    write_png(&folder.join(format!("frame_{t:04}.png")), &frames, 0)?;
+                }
+            }
             progress.inc(1);
         }
         episodes.extend(metrics);
