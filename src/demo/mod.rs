@@ -26,6 +26,7 @@ use crate::diffusion::inversion_file::inversion_path;
 use crate::goals::attn_maps::{attn_maps, AttnMapsOptions};
 use crate::goals::batch::{make_goals, GoalsOptions, GoalsReport};
 use crate::goals::presets::Preset;
+use crate::rl::reward_curve::{reward_curve, ClassifierTraining, Negatives, RewardCurveRequest};
 use crate::Gpu;
 
 /// Side of the rendered start observations and real goals (the paper's source size).
@@ -155,6 +156,14 @@ fn checked(options: &DemoOptions) -> DemoResult<()> {
     }
     if options.steps < 2 {
         return request("--steps", format!("{} DDIM steps; give 2 or more", options.steps));
+    }
+    if let Some(model) = &options.model {
+        if !model.join("model_index.json").is_file() {
+            return request(
+                "--model",
+                format!("{} holds no model_index.json; give a diffusers Stable Diffusion 1.x folder", model.display()),
+            );
+        }
     }
     if options.trajectories == 0 || options.epochs == 0 {
         return request("--trajectories/--epochs", "give 1 or more of each".into());
@@ -292,6 +301,40 @@ pub struct RewardCurveSummary {
     pub auc: f64,
 }
 
-fn reward_curve_stage(_gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout) -> DemoResult<RewardCurveSummary> {
-    Ok(RewardCurveSummary { plot: layout.attention_maps.clone(), trajectories: options.trajectories, auc: 0.0 })
+/// Side of the observations the reward classifier sees: smaller than the agent's 84 so the
+/// demo's classifier trains in about a minute on two CPU cores.
+const REWARD_SIZE: u32 = 48;
+/// Random-policy frames per source, the classifier's negatives.
+const NEGATIVES_PER_SOURCE: usize = 4;
+/// Hidden width of the demo's classifier head (the paper's 1024 is for 84 px).
+const REWARD_HIDDEN: usize = 256;
+
+/// Trains a classifier on the real goals against random-policy frames and scores scripted
+/// trajectories, as `lfvoid reward-curve` does.
+fn reward_curve_stage(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout) -> DemoResult<RewardCurveSummary> {
+    let request = RewardCurveRequest {
+        task: options.task,
+        positives: layout.real_goals.clone(),
+        negatives: Negatives::Random(NEGATIVES_PER_SOURCE * options.sources),
+        trajectories: options.trajectories,
+        episodes: None,
+        size: REWARD_SIZE,
+        training: ClassifierTraining {
+            epochs: options.epochs,
+            batch: options.sources.min(32),
+            lr: 1e-4,
+            hidden_dim: REWARD_HIDDEN,
+            seed: 1,
+        },
+        out: layout.reward_curve.clone(),
+    };
+    let bar = ProgressBar::new_spinner().with_message("reward curve: training the classifier, scoring trajectories");
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    let curves = reward_curve(&request, gpu)?;
+    bar.finish_with_message(format!("reward curve: AUC {:.2}", curves.auc));
+    Ok(RewardCurveSummary {
+        plot: layout.reward_curve.join("curve.png"),
+        trajectories: curves.trajectories.len(),
+        auc: curves.auc,
+    })
 }

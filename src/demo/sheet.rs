@@ -15,6 +15,8 @@ const THUMB: usize = 128;
 const GAP: usize = 8;
 /// Height of a label line.
 const LABEL: usize = 24;
+/// Height the two figures are fitted into.
+const FIGURE_HEIGHT: usize = 520;
 /// Narrowest sheet, so the figures stay readable with few sources.
 const MIN_WIDTH: usize = 960;
 
@@ -82,24 +84,32 @@ pub fn write_summary(options: &DemoOptions, layout: &DemoLayout, curve: &RewardC
     };
     let model =
         if options.model.is_none() { "the built-in random model: noise by construction" } else { "the given model" };
-    let figure_width = (stems.len() * (THUMB + GAP)).max(MIN_WIDTH) - 2 * GAP;
+    let figure_width = (stems.len() * (THUMB + GAP)).max(MIN_WIDTH) - 3 * GAP;
     let blocks = [
-        Block { label: format!("start observations ({} px, seeds 0-{})", super::SOURCE_SIZE, stems.len() - 1), images: row(&layout.sources)? },
+        Block {
+            label: format!("start observations ({} px, seeds 0-{})", super::SOURCE_SIZE, stems.len() - 1),
+            images: row(&layout.sources)?,
+        },
         Block { label: "real goals: the same states solved".into(), images: row(&layout.real_goals)? },
         Block {
-            label: format!("generated goals ({} px, preset {}, {})", options.model_size, super::preset_of(options.task), model),
+            label: format!(
+                "generated goals ({} px, preset {}, {})",
+                options.model_size,
+                super::preset_of(options.task),
+                model
+            ),
             images: row(&layout.goals)?,
         },
         Block {
-            label: format!("cross-attention maps of {}'s edit by step and word", stems[0]),
-            images: vec![fit(&read(&layout.attention_maps)?, figure_width, 480)],
-        },
-        Block {
             label: format!(
-                "reward curve: classifier trained on real goals vs random-policy frames, scored on {} scripted trajectories (AUC {:.2})",
-                curve.trajectories, curve.auc
+                "left: {}'s cross-attention maps by step and word; right: the learned reward of {} scripted \
+                 trajectories (real goals vs random-policy frames, AUC {:.2})",
+                stems[0], curve.trajectories, curve.auc
             ),
-            images: vec![fit(&read(&curve.plot)?, figure_width, 420)],
+            images: vec![
+                fit(&read(&layout.attention_maps)?, figure_width / 2, FIGURE_HEIGHT),
+                fit(&read(&curve.plot)?, figure_width / 2, FIGURE_HEIGHT),
+            ],
         },
     ];
     let title = format!("lfvoid demo: {} task", options.task);
