@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use diffusion_fixture::{gpu, relative_max_error, Golden};
-use lfvoid::diffusion::control::align::align;
+use lfvoid::diffusion::control::align::{align, refine_map};
 use lfvoid::diffusion::control::directed::{box_cells, gaussian, strength, token_mask};
 use lfvoid::diffusion::control::replace::replace_map;
 use lfvoid::diffusion::control::steps::fraction_of;
@@ -292,6 +292,34 @@ fn alignment_pairs_equal_tokens_and_breaks_ties_towards_the_earliest() {
     let refine =
         EditController::new(&appearance(&["a red franka cube on a white table", SOURCE]), tokenizer(), gpu()).unwrap();
     assert_eq!(refine.mappers(), [MapperKind::Refine, MapperKind::Replace]);
+}
+
+/// The (source, target) links of a Refine map, in target order.
+fn links(map: &lfvoid::diffusion::control::TokenMap) -> Vec<(usize, usize)> {
+    (0..77).flat_map(|t| (0..77).filter(move |&s| map.weights[s * 77 + t] != 0.0).map(move |s| (s, t))).collect()
+}
+
+#[test]
+fn refine_aligns_the_unpadded_sequences_with_multi_token_words() {
+    // Source: <s> a red cube on a white table </s> (end token at 8). Target: <s> a blue ish red
+    // cube on a white table . </s> (end token at 11): "blueish" and "table." are two tokens each.
+    let target = tokens("a blueish red cube on a white table.");
+    assert_eq!((tokens(SOURCE).eos, target.eos), (8, 11));
+    let map = refine_map(&tokens(SOURCE), &target);
+    let mut want = vec![(0, 0), (1, 1), (2, 4), (3, 5), (4, 6), (5, 7), (6, 8), (7, 9), (8, 11)];
+    want.extend((12..77).map(|t| (t, t)));
+    assert_eq!(links(&map), want, "the end token reads the source's end token; padding reads its own position");
+    let unmatched: Vec<usize> = (0..77).filter(|&t| map.alpha[t] == 0.0).collect();
+    assert_eq!(unmatched, [2, 3, 10], "\"blueish\" and \".\" keep their own maps");
+    assert!(map.weights.iter().all(|&w| w == 0.0 || w == 1.0));
+
+    // Words removed, one of them two tokens: <s> a blue ish cube on a white table . </s> onto
+    // <s> a cube on a table </s>: the second "a" pairs with the source's second.
+    let map = refine_map(&tokens("a blueish cube on a white table."), &tokens("a cube on a table"));
+    let mut want = vec![(0, 0), (1, 1), (4, 2), (5, 3), (6, 4), (8, 5), (10, 6)];
+    want.extend((7..77).map(|t| (t, t)));
+    assert_eq!(links(&map), want);
+    assert!(map.alpha.iter().all(|&a| a == 1.0), "every target token is matched");
 }
 
 #[test]

@@ -93,7 +93,13 @@ pub fn run_invert(args: InvertArgs) -> Result<()> {
 /// the base edit's value (the defaults for `edit`, the preset's for `goals`).
 #[derive(Args)]
 pub struct EditFlags {
-    /// The target prompt [default: the source prompt, as structure edits use].
+    /// The target prompt [default: the source prompt, as structure edits use]. With as many
+    /// words as the source, Replace maps word k to word k (a word of another token count weighted
+    /// 1/len) and pairs every later token with its own counterpart; prompt-to-prompt's
+    /// `get_replacement_mapper` instead writes `mapper[j, j]` after such a word, and so pairs
+    /// source "a" with target "cylinder" in "a red cylinder …" → "a chartreuse cylinder …".
+    /// With another word count, Refine aligns the unpadded token sequences as prompt-to-prompt's
+    /// `get_refinement_mapper` does.
     #[arg(long)]
     target_prompt: Option<String>,
     /// Cross-attention replacement for steps i < int(s·(steps+1)) [default: 0.8].

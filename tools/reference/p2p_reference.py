@@ -108,12 +108,17 @@ def align(source_ids, target_ids, gap=0, match=1, mismatch=-1):
 
 
 def refine_mapper(source, target):
-    """Refine: the 77 ids aligned; aligned target tokens read their source token (alpha 1), the
-    others keep their own maps (alpha 0)."""
+    """Refine as prompt-to-prompt's refinement mapper builds it: the unpadded id sequences (start
+    token to the first end token) aligned; aligned target tokens read their source token (alpha
+    1), the sequence's other tokens keep their own maps (alpha 0), and every position after the
+    target's end token reads the source's same position (alpha 1)."""
+    (source_ids, _, source_eos), (target_ids, _, target_eos) = source, target
     weights, alpha = torch.zeros(CONTEXT, CONTEXT), torch.zeros(CONTEXT)
-    for t, s in enumerate(align(source[0], target[0])):
+    for t, s in enumerate(align(source_ids[: source_eos + 1], target_ids[: target_eos + 1])):
         if s is not None:
             weights[s, t], alpha[t] = 1.0, 1.0
+    for t in range(target_eos + 1, CONTEXT):
+        weights[t, t], alpha[t] = 1.0, 1.0
     return weights, alpha
 
 

@@ -1,10 +1,13 @@
-//! Prompt-to-prompt's Refine mapper: the two prompts' 77 tokens aligned by global sequence
-//! alignment (Needleman–Wunsch with gap 0, match 1, mismatch −1). A target token aligned to an
-//! equal source token reads that token's maps; every other target token keeps its own (alpha 0).
-//! With a gap costing nothing a mismatch is never worth aligning, so only equal tokens pair up.
-
+//! Prompt-to-prompt's Refine mapper, as its `seq_aligner.get_refinement_mapper` builds it: the two
+//! prompts' token sequences as the tokenizer writes them, unpadded (start token, the words'
+//! tokens, end token), aligned by global sequence alignment (Needleman–Wunsch with gap 0, match 1,
+//! mismatch −1). A target token aligned to an equal source token reads that token's maps; every
+//! other token of the target's sequence keeps its own (alpha 0). The padding after the target's
+//! end token reads the source's maps at the same position (alpha 1). With a gap costing nothing
+//! a mismatch is never worth aligning, so only equal tokens pair up.
 use super::mapper::{MapperKind, TokenMap};
 use super::words::PromptTokens;
+use crate::diffusion::tokenizer::CONTEXT_LENGTH;
 
 const GAP: i32 = 0;
 const MATCH: i32 = 1;
@@ -47,10 +50,14 @@ pub fn align(source: &[u32], target: &[u32]) -> Vec<Option<usize>> {
 /// The Refine mapping of `target` onto `source`.
 pub fn refine_map(source: &PromptTokens, target: &PromptTokens) -> TokenMap {
     let mut map = TokenMap::empty(MapperKind::Refine);
-    for (t, s) in align(&source.ids, &target.ids).into_iter().enumerate() {
+    let (source_ids, target_ids) = (&source.ids[..=source.eos], &target.ids[..=target.eos]);
+    for (t, s) in align(source_ids, target_ids).into_iter().enumerate() {
         if let Some(s) = s {
             map.link(s, t, 1.0);
         }
+    }
+    for t in target_ids.len()..CONTEXT_LENGTH {
+        map.link(t, t, 1.0);
     }
     map
 }
