@@ -116,6 +116,32 @@ fn invert_then_edit_on_a_folder_as_downloaded() {
     assert!(stderr(&output).contains("made for 3 steps, not 4"), "{}", stderr(&output));
     assert!(!dir.path().join("other.png").exists(), "nothing written on error");
 
+    // The same inversion as another implementation writes it: the tensors, no metadata.
+    let foreign = dir.path().join("foreign.safetensors");
+    let bytes = std::fs::read(&inversion).unwrap();
+    let file = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let tensors: Vec<(String, safetensors::tensor::TensorView)> =
+        file.tensors().into_iter().filter(|(name, _)| name != "ddim_latents").collect();
+    std::fs::write(&foreign, safetensors::tensor::serialize(tensors, None).unwrap()).unwrap();
+    let output = lfvoid(&[
+        "edit",
+        "--model",
+        model,
+        "--inversion",
+        foreign.to_str().unwrap(),
+        "--prompt",
+        "A red cylinder on a white table",
+        "--steps",
+        "3",
+        "--out",
+        dir.path().join("foreign.png").to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "edit of a foreign inversion failed: {}", stderr(&output));
+    let warnings: Vec<String> =
+        stderr(&output).lines().filter(|l| l.starts_with("warning:")).map(String::from).collect();
+    assert_eq!(warnings.len(), 1, "one warning line: {}", stderr(&output));
+    assert!(warnings[0].contains("model check is skipped"), "{}", warnings[0]);
+
     let figure = dir.path().join("attn.png");
     let output = lfvoid(&[
         "attn-maps",
@@ -215,6 +241,13 @@ fn goals_make_a_goal_set_and_a_rerun_skips_it() {
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["preset"], "push-sim");
     assert_eq!(manifest["parameters"]["edit"]["directed"]["tokens"], serde_json::json!([6, 7]));
+    let effective = &manifest["parameters"]["effective_edit"];
+    assert_eq!((&effective["kind"], &effective["weaken"]), (&serde_json::json!("structure"), &serde_json::json!(1.0)));
+    let strengthened: Vec<u64> =
+        effective["strengthened"][0].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert_eq!(strengthened[..2], [6, 7], "the chosen tokens, then the trailing ones");
+    assert_eq!(strengthened.len(), 2 + 20);
+    assert_eq!(manifest["parameters"]["timesteps"].as_array().unwrap().len(), 3);
     assert_eq!(manifest["images"]["source1.png"]["goal"], "source1.png");
 
     let before = std::fs::metadata(out.join("source0.png")).unwrap().modified().unwrap();

@@ -9,9 +9,11 @@ use std::path::PathBuf;
 
 use diffusion_fixture::{gpu, model, relative_max_error, Golden};
 use indicatif::ProgressBar;
+use lfvoid::diffusion::control::AttentionHook;
+use lfvoid::diffusion::ddim_step::ddim_step;
 use lfvoid::diffusion::edit::EditRequest;
 use lfvoid::diffusion::image::RgbImage;
-use lfvoid::diffusion::inversion::{Inversion, InversionMethod, InversionSettings};
+use lfvoid::diffusion::inversion::{null_text_early_stop, Inversion, InversionMethod, InversionSettings};
 use lfvoid::diffusion::inversion_file::{InversionMeta, InversionRecord};
 use lfvoid::diffusion::RunError;
 use lfvoid::ops::layout::concat;
@@ -142,7 +144,7 @@ fn inversion_files_round_trip_and_refuse_another_model_or_step_count() {
     assert_eq!(read.meta, meta);
     assert_eq!(read.inversion.latent_t.to_vec_f32().unwrap(), inversion.latent_t.to_vec_f32().unwrap());
     assert_eq!(stacked(&read.inversion.null_embeddings), stacked(&inversion.null_embeddings));
-    read.meta.check_fits(&path, sd, "tiny-a", settings.steps).unwrap();
+    assert_eq!(read.meta.check_fits(&path, sd, "tiny-a", settings.steps).unwrap(), None, "no warning");
 
     let error = read.meta.check_fits(&path, sd, "tiny-a", settings.steps + 1).unwrap_err();
     assert!(matches!(error, RunError::InversionFile { .. }), "{error:?}");
@@ -153,6 +155,96 @@ fn inversion_files_round_trip_and_refuse_another_model_or_step_count() {
 
     std::fs::write(&path, b"not safetensors").unwrap();
     assert!(matches!(InversionRecord::read(gpu(), &path).unwrap_err(), RunError::InversionFile { .. }));
+}
+
+#[test]
+fn null_text_early_stop_keeps_the_update_of_the_iteration_that_meets_it() {
+    let sd = model("tiny-a");
+    let golden = Golden::read_files(&inversion_dir("tiny-a"), "inversion");
+    let settings = InversionSettings { steps: 1, ..settings(&golden) };
+    let (shape, latents) = golden.values("source0.png.ddim_latents");
+    let x_t =
+        Tensor::from_f32(gpu(), &latents[latents.len() - shape[2..].iter().product::<usize>()..], shape[1..].to_vec())
+            .unwrap();
+    let embed = |prompt: &str| sd.encode_prompts(&[prompt.to_string()]).unwrap().hidden_states;
+    let (cond, empty) = (embed(&settings.prompt), embed(""));
+    // A one-step trajectory whose target is the guided step from the empty embedding plus
+    // `offset` everywhere: the first inner loss is offset², and its gradient is not zero.
+    let t = sd.scheduler().timesteps(1).unwrap()[0];
+    let eps = sd.predict_noise(&x_t, t, Some(&empty), &cond, settings.guidance, &mut AttentionHook::none()).unwrap();
+    let guided = ddim_step(&sd.scheduler().coefficients(t, 1, 0.0).unwrap(), &eps, &x_t, None).unwrap();
+    let fit = |offset: f32, inner_steps: usize| {
+        let target =
+            guided.add(&Tensor::from_f32(gpu(), &vec![offset; x_t.numel()], x_t.dims().to_vec()).unwrap()).unwrap();
+        let settings = InversionSettings { inner_steps, ..settings.clone() };
+        let (nulls, losses) =
+            sd.null_text_inversion(&[target, x_t.clone()], &cond, &empty, &settings, &ProgressBar::hidden()).unwrap();
+        (nulls[0].to_vec_f32().unwrap(), losses[0][0])
+    };
+    let ((three, loss), (one, _)) = (fit(1e-3, 3), fit(1e-3, 1));
+    assert!(loss < null_text_early_stop(0), "loss {loss:.3e} is under the threshold");
+    assert_eq!(three, one, "the loop stopped after its first update");
+    let moved = relative_max_error(&three, &empty.to_vec_f32().unwrap());
+    assert!(moved > 1e-4, "the update of the iteration that met the threshold is kept (moved {moved:.1e})");
+    // Far from the target the loss stays above the threshold and three updates differ from one.
+    let ((three, loss), (one, _)) = (fit(1.0, 3), fit(1.0, 1));
+    assert!(loss >= null_text_early_stop(0), "loss {loss:.3e}");
+    assert_ne!(three, one);
+}
+
+/// Writes `tensors` (name, shape, values) as a safetensors file with no metadata, as another
+/// implementation of null-text inversion would.
+fn write_foreign(path: &std::path::Path, tensors: &[(&str, Vec<usize>, Vec<f32>)]) {
+    let views = tensors.iter().map(|(name, shape, values)| {
+        let view = safetensors::tensor::TensorView::new(
+            safetensors::tensor::Dtype::F32,
+            shape.clone(),
+            bytemuck::cast_slice(values),
+        );
+        (*name, view.unwrap())
+    });
+    std::fs::write(path, safetensors::tensor::serialize(views, None).unwrap()).unwrap();
+}
+
+#[test]
+fn an_inversion_from_another_implementation_is_read_with_one_warning() {
+    let sd = model("tiny-a");
+    let (settings, inversion) = quick_inversion("tiny-a", InversionMethod::NegativePrompt);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("foreign.safetensors");
+    let nulls = stacked(&inversion.null_embeddings);
+    let width = nulls.len() / (settings.steps * 77);
+    let latent = inversion.latent_t.to_vec_f32().unwrap();
+    // null_embeddings as a stack of [1, 77, D] tensors: [S, 1, 77, D].
+    write_foreign(
+        &path,
+        &[
+            ("latent_T", inversion.latent_t.dims().to_vec(), latent.clone()),
+            ("null_embeddings", vec![settings.steps, 1, 77, width], nulls.clone()),
+        ],
+    );
+    let read = InversionRecord::read(gpu(), &path).unwrap();
+    assert_eq!(
+        (read.meta.steps, read.meta.method, &read.meta.made),
+        (settings.steps, InversionMethod::NullText, &None)
+    );
+    assert_eq!(stacked(&read.inversion.null_embeddings), nulls);
+    assert_eq!(read.inversion.latent_t.to_vec_f32().unwrap(), latent);
+    let warning = read.meta.check_fits(&path, sd, "tiny-a", settings.steps).unwrap().expect("a warning");
+    assert!(warning.starts_with("warning: ") && !warning.contains('\n'), "one line: {warning}");
+    assert!(warning.contains(&format!("{} steps from `null_embeddings`", settings.steps)), "{warning}");
+    assert!(warning.contains("model check is skipped"), "{warning}");
+    let other = read.meta.check_fits(&path, model("tiny-b"), "tiny-b", settings.steps).unwrap();
+    assert!(other.is_some_and(|w| w.contains("`tiny-b`")), "nothing says which model made it");
+    let error = read.meta.check_fits(&path, sd, "tiny-a", settings.steps + 1).unwrap_err();
+    assert!(error.to_string().contains(&format!("--steps {}", settings.steps)), "{error}");
+
+    write_foreign(
+        &path,
+        &[("latent_T", inversion.latent_t.dims().to_vec(), latent), ("null_embeddings", vec![nulls.len()], nulls)],
+    );
+    let error = InversionRecord::read(gpu(), &path).unwrap_err().to_string();
+    assert!(error.contains("expected [S, 77, D] or [S, 1, 77, D]"), "{error}");
 }
 
 #[test]

@@ -111,7 +111,9 @@ pub struct EditFlags {
     /// WORD=W: multiply the target's maps of WORD by W while cross replacement runs (repeatable).
     #[arg(long = "reweight", value_parser = parse_reweight)]
     reweight: Vec<(String, f32)>,
-    /// Words whose maps make LocalBlend's mask (blending from 20% of the steps on).
+    /// Words whose maps make LocalBlend's mask (blending from 20% of the steps on) [default: none;
+    /// the appearance presets': markings nothing (wipe), red green (led-sim), yellow dark
+    /// (led-real)].
     #[arg(long = "blend", num_args = 1..)]
     blend: Vec<String>,
     /// x0,x1,y0,y1 in [0, 1] (x right, y down): a structure edit moving --tokens into this box.
@@ -126,8 +128,10 @@ pub struct EditFlags {
     /// Steps at the start edited by Directed Diffusion [default: 10].
     #[arg(long)]
     dd_steps: Option<usize>,
-    /// Factor on every map entry outside the box or of other tokens [default: 0.01]; 1 is what
-    /// the authors' code does by accident (its weakening mask is boolean, so 0.01 becomes 1).
+    /// Factor on every map entry outside the box or of other tokens [default: 0.01; the push
+    /// presets: 1]. 0.01 is Directed Diffusion's own weakening; the presets weaken by 1, as the
+    /// released LfVoid scripts do (their weakening mask is boolean, so the 0.01 written there
+    /// becomes 1 and nothing is weakened). Give `--dd-weaken 0.01` for Directed Diffusion's own.
     #[arg(long)]
     dd_weaken: Option<f32>,
     /// p2p-dd: Directed Diffusion on the source's injected maps (the paper's); dd: on the
@@ -286,11 +290,11 @@ pub fn run_edit(args: EditArgs) -> Result<()> {
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
     let (loading, progress) = (loading_bar()?, bar("editing", "steps")?);
-    let (edited, note) = edit(&gpu, &options, &loading, &progress)
+    let (edited, notes) = edit(&gpu, &options, &loading, &progress)
         .with_context(|| format!("editing {}", options.inversion.display()))?;
     loading.finish_and_clear();
     progress.finish();
-    if let Some(note) = note {
+    for note in notes {
         eprintln!("{note}");
     }
     if options.spec.directed.is_none() {
@@ -424,10 +428,13 @@ pub fn run_attn_maps(args: AttnMapsArgs) -> Result<()> {
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
     let (loading, progress) = (loading_bar()?, bar("editing", "steps")?);
-    attn_maps(&gpu, &options, &loading, &progress)
+    let warning = attn_maps(&gpu, &options, &loading, &progress)
         .with_context(|| format!("drawing the attention maps of {}", options.inversion.display()))?;
     loading.finish_and_clear();
     progress.finish();
+    if let Some(warning) = warning {
+        eprintln!("{warning}");
+    }
     eprintln!("wrote {}", options.out.display());
     Ok(())
 }

@@ -210,8 +210,9 @@ impl StableDiffusion {
     /// to `inner_steps` updates of that image's null embedding (starting from the previous
     /// step's), minimising the MSE between the guided DDIM step and x'_{S−i−1}; an image stops
     /// once its loss is below [`null_text_early_stop`] (the update of that iteration is kept).
-    /// Returns the embeddings [B, 77, D] per step and the last loss per step and image.
-    fn null_text_inversion(
+    /// Returns the embeddings [B, 77, D] per step and the last loss per step and image. `cond`
+    /// and `empty` are the prompt's and the empty prompt's embeddings [B, 77, D].
+    pub fn null_text_inversion(
         &self,
         trajectory: &[Tensor],
         cond: &Tensor,

@@ -2,6 +2,9 @@
 //! (float32 tensors `latent_T` [1, C, h, w], `null_embeddings` [S, 77, D] in sampling order, and
 //! `ddim_latents` [S+1, 1, C, h, w] when the method needs them), with the settings and the model
 //! it was made with in the metadata, so that it is never used with another model or step count.
+//! A file another implementation wrote (the same tensors, `null_embeddings` also as
+//! [S, 1, 77, D], no lfvoid metadata) is read too: its steps come from `null_embeddings`, and
+//! since nothing says which model made it, the model check is skipped with a warning.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -12,6 +15,7 @@ use crate::diffusion::generate::write_atomically;
 use crate::diffusion::inversion::{Inversion, InversionMethod};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::tokenizer::CONTEXT_LENGTH;
 use crate::diffusion::weights::read_float_tensors;
 use crate::ops::layout::{concat, narrow};
 use crate::{Gpu, Tensor};
@@ -26,14 +30,22 @@ const DDIM_LATENTS: &str = "ddim_latents";
 /// How an inversion was made, stored as the file's metadata.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InversionMeta {
-    /// The source prompt.
-    pub prompt: String,
     /// DDIM steps S.
     pub steps: usize,
+    /// How the null embeddings were found (null-text for another implementation's file).
+    pub method: InversionMethod,
+    /// The prompt, guidance, schedule and model, as lfvoid records them; None for a file that
+    /// another implementation wrote.
+    pub made: Option<Provenance>,
+}
+
+/// What lfvoid records about the making of an inversion, beyond its steps and method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Provenance {
+    /// The source prompt.
+    pub prompt: String,
     /// The guidance scale the null embeddings were fitted for.
     pub guidance: f32,
-    /// How the null embeddings were found.
-    pub method: InversionMethod,
     /// The sampling timesteps, noisiest first.
     pub timesteps: Vec<usize>,
     /// The model folder's name.
@@ -53,38 +65,56 @@ impl InversionMeta {
         guidance: f32,
         method: InversionMethod,
     ) -> RunResult<Self> {
-        Ok(Self {
+        let made = Provenance {
             prompt: prompt.to_string(),
-            steps,
             guidance,
-            method,
             timesteps: sd.scheduler().timesteps(steps)?,
             model: model.to_string(),
             unet_fingerprint: sd.unet_fingerprint().to_string(),
-        })
+        };
+        Ok(Self { steps, method, made: Some(made) })
     }
 
     /// An error unless this inversion was made with `sd`'s U-Net and the schedule of `steps`
-    /// steps; `path` names the file.
-    pub fn check_fits(&self, path: &Path, sd: &StableDiffusion, model: &str, steps: usize) -> RunResult<()> {
+    /// steps; `path` names the file. For another implementation's file only the step count can
+    /// be checked: the result is then the one-line warning saying so.
+    pub fn check_fits(
+        &self,
+        path: &Path,
+        sd: &StableDiffusion,
+        model: &str,
+        steps: usize,
+    ) -> RunResult<Option<String>> {
         let mismatch = |message: String| Err(RunError::InversionFile { path: path.to_path_buf(), message });
-        if self.unet_fingerprint != sd.unet_fingerprint() {
+        let wrong_steps = || {
+            mismatch(format!(
+                "it was made for {} steps, not {steps}; pass --steps {} or invert again with --steps {steps}",
+                self.steps, self.steps
+            ))
+        };
+        let Some(made) = &self.made else {
+            if self.steps != steps {
+                return wrong_steps();
+            }
+            return Ok(Some(format!(
+                "warning: {} has no lfvoid metadata (another implementation's file?): {} steps from `{NULL_EMBEDDINGS}`,                  null-text assumed, and the model check is skipped, so it must come from `{model}`",
+                path.display(),
+                self.steps
+            )));
+        };
+        if made.unet_fingerprint != sd.unet_fingerprint() {
             return mismatch(format!(
                 "it was made with model `{}` (U-Net {}), not with `{model}` (U-Net {}); invert the image again \
                  with this model",
-                self.model,
-                self.unet_fingerprint,
+                made.model,
+                made.unet_fingerprint,
                 sd.unet_fingerprint()
             ));
         }
-        let timesteps = sd.scheduler().timesteps(steps)?;
-        if self.steps != steps || self.timesteps != timesteps {
-            return mismatch(format!(
-                "it was made for {} steps, not {steps}; pass --steps {} or invert again with --steps {steps}",
-                self.steps, self.steps
-            ));
+        if self.steps != steps || made.timesteps != sd.scheduler().timesteps(steps)? {
+            return wrong_steps();
         }
-        Ok(())
+        Ok(None)
     }
 }
 
@@ -124,54 +154,32 @@ impl InversionRecord {
                     .map_err(|e| write_error(e.to_string()))
             })
             .collect::<RunResult<Vec<_>>>()?;
-        let m = &self.meta;
-        let metadata: HashMap<String, String> = [
-            ("format", INVERSION_FORMAT.to_string()),
-            ("prompt", m.prompt.clone()),
-            ("steps", m.steps.to_string()),
-            ("guidance", m.guidance.to_string()),
-            ("method", m.method.name().to_string()),
-            ("timesteps", serde_json::to_string(&m.timesteps).expect("integers serialise")),
-            ("model", m.model.clone()),
-            ("unet_fingerprint", m.unet_fingerprint.clone()),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect();
-        let bytes = safetensors::tensor::serialize(views, Some(metadata)).map_err(|e| write_error(e.to_string()))?;
+        let metadata = self.meta.made.as_ref().map(|made| -> HashMap<String, String> {
+            [
+                ("format", INVERSION_FORMAT.to_string()),
+                ("prompt", made.prompt.clone()),
+                ("steps", self.meta.steps.to_string()),
+                ("guidance", made.guidance.to_string()),
+                ("method", self.meta.method.name().to_string()),
+                ("timesteps", serde_json::to_string(&made.timesteps).expect("integers serialise")),
+                ("model", made.model.clone()),
+                ("unet_fingerprint", made.unet_fingerprint.clone()),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect()
+        });
+        let bytes = safetensors::tensor::serialize(views, metadata).map_err(|e| write_error(e.to_string()))?;
         write_atomically(path, &bytes)
     }
 
-    /// Reads a record written by [`InversionRecord::write`] (or any program writing the same
-    /// names) onto `gpu`.
+    /// Reads a record written by [`InversionRecord::write`], or the tensors alone as another
+    /// implementation writes them (see the module's doc), onto `gpu`.
     pub fn read(gpu: &Gpu, path: &Path) -> RunResult<Self> {
         let bad = |message: String| RunError::InversionFile { path: path.to_path_buf(), message };
         let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
         let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
         let metadata = header.metadata().clone().unwrap_or_default();
-        let field = |key: &str| {
-            metadata
-                .get(key)
-                .cloned()
-                .ok_or_else(|| bad(format!("no `{key}` in the metadata; is it an inversion file?")))
-        };
-        let number = |key: &str| -> RunResult<f64> {
-            field(key)?.parse::<f64>().map_err(|e| bad(format!("metadata `{key}`: {e}")))
-        };
-        let method_name = field("method")?;
-        let method = InversionMethod::from_name(&method_name).ok_or_else(|| {
-            bad(format!("unknown method `{method_name}` in the metadata; known: null-text, negative-prompt, direct"))
-        })?;
-        let meta = InversionMeta {
-            prompt: field("prompt")?,
-            steps: number("steps")? as usize,
-            guidance: number("guidance")? as f32,
-            method,
-            timesteps: serde_json::from_str(&field("timesteps")?)
-                .map_err(|e| bad(format!("metadata `timesteps`: {e}")))?,
-            model: field("model")?,
-            unet_fingerprint: field("unet_fingerprint")?,
-        };
         let tensors = read_float_tensors(path, |_| true).map_err(|e| bad(e.to_string()))?;
         let take = |name: &str| {
             tensors
@@ -180,17 +188,28 @@ impl InversionRecord {
         };
         let latent = take(LATENT_T)?;
         let nulls = take(NULL_EMBEDDINGS)?;
-        let s = meta.steps;
+        let null_dims = match nulls.shape[..] {
+            [s, CONTEXT_LENGTH, d] | [s, 1, CONTEXT_LENGTH, d] => [s, CONTEXT_LENGTH, d],
+            _ => {
+                return Err(bad(format!(
+                    "`{NULL_EMBEDDINGS}` has shape {:?}; expected [S, 77, D] or [S, 1, 77, D]",
+                    nulls.shape
+                )))
+            }
+        };
+        let meta = if metadata.contains_key("format") {
+            read_meta(&metadata, &bad)?
+        } else {
+            InversionMeta { steps: null_dims[0], method: InversionMethod::NullText, made: None }
+        };
+        let (s, method) = (meta.steps, meta.method);
         if latent.shape.len() != 4 || latent.shape[0] != 1 {
             return Err(bad(format!("`{LATENT_T}` has shape {:?}; expected [1, C, h, w]", latent.shape)));
         }
-        if nulls.shape.len() != 3
-            || nulls.shape[0] != s
-            || nulls.shape[1] != crate::diffusion::tokenizer::CONTEXT_LENGTH
-        {
+        if null_dims[0] != s {
             return Err(bad(format!("`{NULL_EMBEDDINGS}` has shape {:?}; expected [{s}, 77, D]", nulls.shape)));
         }
-        let null_all = Tensor::from_f32(gpu, &nulls.data, nulls.shape.clone())?;
+        let null_all = Tensor::from_f32(gpu, &nulls.data, null_dims)?;
         let null_embeddings = (0..s).map(|i| narrow(&null_all, 0, i, 1)).collect::<crate::Result<_>>()?;
         let ddim_latents = match tensors.get(DDIM_LATENTS) {
             None if method.keeps_trajectory() => {
@@ -218,6 +237,27 @@ impl InversionRecord {
             meta,
         })
     }
+}
+
+/// The metadata of a file lfvoid wrote; `bad` makes the error naming the file.
+fn read_meta(metadata: &HashMap<String, String>, bad: &dyn Fn(String) -> RunError) -> RunResult<InversionMeta> {
+    let field = |key: &str| {
+        metadata.get(key).cloned().ok_or_else(|| bad(format!("no `{key}` in the metadata; is it an inversion file?")))
+    };
+    let number =
+        |key: &str| -> RunResult<f64> { field(key)?.parse::<f64>().map_err(|e| bad(format!("metadata `{key}`: {e}"))) };
+    let method_name = field("method")?;
+    let method = InversionMethod::from_name(&method_name).ok_or_else(|| {
+        bad(format!("unknown method `{method_name}` in the metadata; known: null-text, negative-prompt, direct"))
+    })?;
+    let made = Provenance {
+        prompt: field("prompt")?,
+        guidance: number("guidance")? as f32,
+        timesteps: serde_json::from_str(&field("timesteps")?).map_err(|e| bad(format!("metadata `timesteps`: {e}")))?,
+        model: field("model")?,
+        unet_fingerprint: field("unet_fingerprint")?,
+    };
+    Ok(InversionMeta { steps: number("steps")? as usize, method, made: Some(made) })
 }
 
 /// The name of a model folder as inversion files record it: its last path component.

@@ -81,17 +81,18 @@ pub fn shown_steps(steps: usize) -> Vec<usize> {
     (0..MAX_ROWS).map(|i| (i * (steps - 1) + (MAX_ROWS - 1) / 2) / (MAX_ROWS - 1)).collect()
 }
 
-/// Runs the edit with the recorder and writes the figure; `progress` counts steps.
+/// Runs the edit with the recorder and writes the figure; `progress` counts steps. Gives the
+/// warning to print when the inversion has no lfvoid metadata.
 pub fn attn_maps(
     gpu: &Gpu,
     options: &AttnMapsOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> RunResult<()> {
+) -> RunResult<Option<String>> {
     let record = InversionRecord::read(gpu, &options.inversion)?;
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
     let spec = &options.spec;
-    record.meta.check_fits(&options.inversion, &sd, &model_name(&options.model), spec.num_steps)?;
+    let warning = record.meta.check_fits(&options.inversion, &sd, &model_name(&options.model), spec.num_steps)?;
     let mut controller = EditController::new(spec, sd.tokenizer(), sd.gpu())?;
     let mut recorder = StepMaps { side: options.res, sum: None, calls: 0, res: (0, 0), steps: Vec::new() };
     let prompts: Vec<String> = std::iter::once(&spec.source_prompt).chain(&spec.target_prompts).cloned().collect();
@@ -130,5 +131,6 @@ pub fn attn_maps(
         })
         .collect();
     let grid = AttentionGrid { words: words.into_iter().map(|(w, _)| w).collect(), steps, res: (h, w), maps };
-    write(&grid, &options.out).map_err(|message| RunError::Write { path: options.out.clone(), message })
+    write(&grid, &options.out).map_err(|message| RunError::Write { path: options.out.clone(), message })?;
+    Ok(warning)
 }

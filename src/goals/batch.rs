@@ -10,9 +10,9 @@ use std::time::Instant;
 use indicatif::ProgressBar;
 use serde_json::json;
 
-use crate::diffusion::control::EditSpec;
+use crate::diffusion::control::{EditController, EditSpec};
 use crate::diffusion::image::RgbImage;
-use crate::diffusion::inversion::InversionSettings;
+use crate::diffusion::inversion::{null_text_early_stop, null_text_learning_rate, InversionSettings};
 use crate::diffusion::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
@@ -85,17 +85,24 @@ pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> RunResult<Vec<PathBuf
     Ok(sources.into_iter().enumerate().filter(|(i, _)| i % n == k).map(|(_, p)| p).collect())
 }
 
-/// Every setting of a run, as the manifest records it.
-fn parameters(options: &GoalsOptions) -> serde_json::Value {
+/// Every setting of a run, as the manifest records it: the settings asked for, and what they
+/// come to on this model (the DDIM timesteps, the edit's step windows, mappers and token
+/// positions), checked before any image is inverted.
+fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> RunResult<serde_json::Value> {
     let s = &options.inversion;
-    json!({
+    let controller = EditController::new(&options.spec, sd.tokenizer(), sd.gpu())?;
+    Ok(json!({
         "inversion": {
             "prompt": s.prompt, "steps": s.steps, "guidance": s.guidance,
             "inner_steps": s.inner_steps, "method": s.method.name(),
+            "learning_rate": [null_text_learning_rate(0), null_text_learning_rate(s.steps.saturating_sub(1))],
+            "early_stop": [null_text_early_stop(0), null_text_early_stop(s.steps.saturating_sub(1))],
         },
+        "timesteps": sd.scheduler().timesteps(s.steps)?,
         "edit": options.spec,
+        "effective_edit": controller.effective(),
         "agent_size": AGENT_SIZE,
-    })
+    }))
 }
 
 fn file_name(path: &Path) -> String {
@@ -120,14 +127,18 @@ pub fn make_goals(
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
     let mut manifest = Manifest {
         preset: options.preset.name().to_string(),
-        parameters: parameters(options),
+        parameters: parameters(&sd, options)?,
         model: model_name(&options.model),
         unet_fingerprint: sd.unet_fingerprint().to_string(),
         images: Default::default(),
     };
+    // The parameters as a manifest file gives them back: serde_json parses a number to within
+    // an ulp of the f64 it wrote, so an earlier manifest is compared with this text read back.
+    let written: serde_json::Value = serde_json::from_str(&manifest.parameters.to_string())
+        .map_err(|e| RunError::Request { what: "--out", message: format!("the run's settings as JSON: {e}") })?;
     for (path, earlier) in Manifest::read_all(&options.out)? {
         if (&earlier.preset, &earlier.parameters, &earlier.unet_fingerprint)
-            != (&manifest.preset, &manifest.parameters, &manifest.unet_fingerprint)
+            != (&manifest.preset, &written, &manifest.unet_fingerprint)
         {
             return Err(RunError::Request {
                 what: "--out",
@@ -189,7 +200,8 @@ fn goals_of_chunk(sd: &StableDiffusion, options: &GoalsOptions, chunk: &[PathBuf
         let path = inversion_file(source);
         let record = InversionRecord::read(sd.gpu(), &path).ok()?;
         let m = &record.meta;
-        let same = m.prompt == s.prompt && m.guidance == s.guidance && m.method == s.method;
+        let same = m.method == s.method
+            && m.made.as_ref().is_some_and(|made| made.prompt == s.prompt && made.guidance == s.guidance);
         (same && m.check_fits(&path, sd, &model_name(&options.model), s.steps).is_ok()).then_some(record)
     };
     let mut records: Vec<RunResult<InversionRecord>> = Vec::with_capacity(chunk.len());

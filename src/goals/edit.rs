@@ -71,16 +71,19 @@ pub fn write_png(path: &Path, image: &RgbImage) -> RunResult<()> {
     write_atomically(path, &png)
 }
 
-/// Loads the model and the inversion (checked to fit), edits, and writes the outputs.
+/// Loads the model and the inversion (checked to fit), edits, and writes the outputs. Also
+/// gives the notes to print: the warning for an inversion without lfvoid metadata and the note
+/// on a scheduler config run as DDIM.
 pub fn edit(
     gpu: &Gpu,
     options: &EditOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> RunResult<(EditedImages, Option<String>)> {
+) -> RunResult<(EditedImages, Vec<String>)> {
     let record = InversionRecord::read(gpu, &options.inversion)?;
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
-    record.meta.check_fits(&options.inversion, &sd, &model_name(&options.model), options.spec.num_steps)?;
+    let warning =
+        record.meta.check_fits(&options.inversion, &sd, &model_name(&options.model), options.spec.num_steps)?;
     let edited = edit_inversion(&sd, &record, &options.spec, options.guidance, progress)?;
     if let Some(path) = &options.save_latents {
         write_latents(path, &edited.target_latents)?;
@@ -89,5 +92,5 @@ pub fn edit(
         write_png(path, &edited.source)?;
     }
     write_png(&options.out, &edited.target)?;
-    Ok((edited, sd.config().scheduler_origin.note()))
+    Ok((edited, warning.into_iter().chain(sd.config().scheduler_origin.note()).collect()))
 }

@@ -1,6 +1,8 @@
-//! The paper's goal-generation settings per task (its appearance and structure tables, with the
-//! reference code's choices where the text is silent or differs: shared/PAPER.md §1 and §5).
-//! Step counts are fractions of the run's steps, so a shorter run keeps their proportions.
+//! The paper's goal-generation settings per task, as the authors' released scripts ran them
+//! (`scripts/run_*.sh` of gaojl19/LfVoid; shared/PAPER.md §1 and §5): the appearance edits with
+//! their LocalBlend words, the push edits with the scripts' prompts, tokens and trailing counts and
+//! their weakening of 1. Step counts are fractions of the run's steps, so a shorter run keeps their
+//! proportions.
 
 use crate::diffusion::control::{BoundingBox, DirectedSpec, EditSpec, StructureMode};
 
@@ -21,12 +23,19 @@ pub enum Preset {
     PushReal,
 }
 
-/// The push prompt of the reference code, with `sks` the DreamBooth token of the cube.
-const PUSH_PROMPT: &str = "A photo of a red sks cube and a gripper on a white table";
-/// "sks" and "cube" in [`PUSH_PROMPT`], counting the start token as 0.
-const PUSH_TOKENS: [usize; 2] = [6, 7];
+/// Push (simulation)'s prompt in the released script, with `sks` the DreamBooth token of the cube.
+const PUSH_SIM_PROMPT: &str = "A photo of a red sks cube and a gripper on a white table";
+/// "sks" and "cube" in [`PUSH_SIM_PROMPT`], counting the start token as 0.
+const PUSH_SIM_TOKENS: &[usize] = &[6, 7];
+/// Push (real robot)'s prompt in the released script: "sks" before "red".
+const PUSH_REAL_PROMPT: &str = "A photo of a sks red cube and a gripper on a white table";
+/// "sks", "red" and "cube" in [`PUSH_REAL_PROMPT`].
+const PUSH_REAL_TOKENS: &[usize] = &[5, 6, 7];
 /// Directed Diffusion edits the first 10 of 50 steps.
 const PUSH_DD_FRACTION: f32 = 0.2;
+/// The released scripts' weakening: their mask is a boolean tensor, so the 0.01 written there
+/// becomes 1 and nothing is weakened (Directed Diffusion's own code weakens by 0.01).
+pub const RELEASED_WEAKEN: f32 = 1.0;
 
 impl Preset {
     /// Every preset, in the order the command line lists them.
@@ -65,43 +74,51 @@ impl Preset {
 
     /// The preset's edit for a run of `steps` steps.
     pub fn spec(self, steps: usize) -> EditSpec {
-        let appearance = |source: &str, target: &str, self_steps: f32, word: &str, weight: f32| EditSpec {
-            self_steps,
-            reweight: vec![(word.to_string(), weight)],
-            ..EditSpec::new(source, target, steps)
-        };
-        let push = |bbox: BoundingBox, trailing: usize| EditSpec {
+        let appearance =
+            |[source, target]: [&str; 2], self_steps: f32, (word, weight): (&str, f32), blend: [&str; 2]| EditSpec {
+                self_steps,
+                reweight: vec![(word.to_string(), weight)],
+                blend_words: blend.map(str::to_string).to_vec(),
+                ..EditSpec::new(source, target, steps)
+            };
+        let push = |prompt: &str, tokens: &[usize], trailing: usize, bbox: BoundingBox| EditSpec {
             directed: Some(DirectedSpec {
                 trailing,
                 steps: (PUSH_DD_FRACTION * steps as f32).round() as usize,
+                weaken: RELEASED_WEAKEN,
                 mode: StructureMode::P2pDd,
-                ..DirectedSpec::new(bbox, PUSH_TOKENS.to_vec())
+                ..DirectedSpec::new(bbox, tokens.to_vec())
             }),
-            ..EditSpec::new(PUSH_PROMPT, PUSH_PROMPT, steps)
+            ..EditSpec::new(prompt, prompt, steps)
         };
         let wipe = || {
             appearance(
-                "A robot white table with markings on it",
-                "A robot white table with nothing on it",
+                ["A robot white table with markings on it", "A robot white table with nothing on it"],
                 0.0,
-                "nothing",
-                3.0,
+                ("nothing", 3.0),
+                ["markings", "nothing"],
             )
         };
         match self {
             Self::WipeSim | Self::WipeReal => wipe(),
-            Self::LedSim => {
-                appearance("A red cylinder on a white table", "A green cylinder on a white table", 1.0, "green", 3.0)
-            }
-            Self::LedReal => appearance(
-                "A white table with a yellow duck light",
-                "A white table with a dark duck light",
-                0.1,
-                "dark",
-                2.0,
+            Self::LedSim => appearance(
+                ["A red cylinder on a white table", "A green cylinder on a white table"],
+                1.0,
+                ("green", 3.0),
+                ["red", "green"],
             ),
-            Self::PushSim => push(BoundingBox { x0: 0.5, x1: 0.7, y0: 0.7, y1: 0.9 }, 20),
-            Self::PushReal => push(BoundingBox { x0: 0.1, x1: 0.3, y0: 0.7, y1: 0.9 }, 30),
+            Self::LedReal => appearance(
+                ["A white table with a yellow duck light", "A white table with a dark duck light"],
+                0.1,
+                ("dark", 2.0),
+                ["yellow", "dark"],
+            ),
+            Self::PushSim => {
+                push(PUSH_SIM_PROMPT, PUSH_SIM_TOKENS, 20, BoundingBox { x0: 0.5, x1: 0.7, y0: 0.7, y1: 0.9 })
+            }
+            Self::PushReal => {
+                push(PUSH_REAL_PROMPT, PUSH_REAL_TOKENS, 30, BoundingBox { x0: 0.1, x1: 0.3, y0: 0.7, y1: 0.9 })
+            }
         }
     }
 }
@@ -128,17 +145,27 @@ mod tests {
     use super::*;
 
     #[test]
-    fn presets_follow_the_paper_and_scale_with_the_steps() {
+    fn presets_follow_the_released_scripts_and_scale_with_the_steps() {
         let led = Preset::LedSim.spec(50);
         assert_eq!(led.cross_steps, 0.8);
         assert_eq!(led.self_steps, 1.0);
         assert_eq!(led.reweight, vec![("green".to_string(), 3.0)]);
-        assert_eq!(Preset::LedReal.spec(50).self_steps, 0.1);
-        let push = Preset::PushSim.spec(50).directed.unwrap();
-        assert_eq!((push.steps, push.trailing, push.tokens.clone()), (10, 20, vec![6, 7]));
+        assert_eq!(led.blend_words, ["red", "green"]);
+        let led_real = Preset::LedReal.spec(50);
+        assert_eq!((led_real.self_steps, led_real.blend_words.clone()), (0.1, vec!["yellow".into(), "dark".into()]));
+        for wipe in [Preset::WipeSim, Preset::WipeReal] {
+            assert_eq!(wipe.spec(50).blend_words, ["markings", "nothing"], "{wipe}");
+        }
+        let sim = Preset::PushSim.spec(50);
+        assert_eq!(sim.source_prompt, "A photo of a red sks cube and a gripper on a white table");
+        let push = sim.directed.unwrap();
+        assert_eq!((push.steps, push.trailing, push.tokens.clone(), push.weaken), (10, 20, vec![6, 7], 1.0));
         assert_eq!(Preset::PushSim.spec(10).directed.unwrap().steps, 2, "DD steps are a fraction of the run");
-        assert_eq!(Preset::PushReal.spec(50).directed.unwrap().trailing, 30);
-        assert_eq!(Preset::PushReal.spec(50).directed.unwrap().bbox.x0, 0.1);
+        let real = Preset::PushReal.spec(50);
+        assert_eq!(real.source_prompt, "A photo of a sks red cube and a gripper on a white table");
+        assert_eq!(real.target_prompts, [real.source_prompt.clone()]);
+        let push = real.directed.unwrap();
+        assert_eq!((push.trailing, push.tokens.clone(), push.weaken, push.bbox.x0), (30, vec![5, 6, 7], 1.0, 0.1));
         assert!(Preset::WipeSim.wants_dreambooth() && !Preset::LedSim.wants_dreambooth());
         assert_eq!((Preset::PushSim.inner_steps(), Preset::WipeSim.inner_steps()), (10, 5));
         for preset in Preset::ALL {

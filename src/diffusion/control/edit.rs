@@ -6,8 +6,9 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 
 use super::directed::{box_cells, gaussian, strength, token_mask, validate};
+use super::effective::{EffectiveAppearance, EffectiveBlend, EffectiveEdit, EffectiveStructure};
 use super::error::EditError;
-use super::local_blend::LocalBlend;
+use super::local_blend::{LocalBlend, THRESHOLD};
 use super::mapper::{MapperKind, TokenMap};
 use super::reweight::token_weights;
 use super::steps::fraction_of;
@@ -42,6 +43,7 @@ pub const MAX_SELF_PIXELS: usize = 32 * 32;
 /// block, every step).
 pub struct EditController {
     mappers: Vec<MapperKind>,
+    effective: EffectiveEdit,
     num_steps: usize,
     targets: usize,
     mode: Mode,
@@ -84,22 +86,38 @@ impl EditController {
             &maps.iter().flat_map(|m| m.weights.iter().copied()).collect::<Vec<_>>(),
             [maps.len(), CONTEXT_LENGTH, CONTEXT_LENGTH],
         )?;
-        let mode = match &spec.directed {
-            None => Mode::Appearance(Appearance::new(spec, gpu, &source, &targets, &maps, mapper)?),
-            Some(directed) => Mode::Structure(Structure::new(spec, directed, gpu, &targets, &maps, mapper)?),
+        let mappers: Vec<MapperKind> = maps.iter().map(|m| m.kind).collect();
+        let (mode, effective) = match &spec.directed {
+            None => {
+                let (appearance, reweight) = Appearance::new(spec, gpu, &source, &targets, &maps, mapper)?;
+                let effective = EffectiveEdit::Appearance(appearance.effective(spec, &mappers, reweight));
+                (Mode::Appearance(appearance), effective)
+            }
+            Some(directed) => {
+                let structure = Structure::new(spec, directed, gpu, &targets, &maps, mapper)?;
+                let effective = EffectiveEdit::Structure(EffectiveStructure {
+                    mode: directed.mode,
+                    mappers: mappers.clone(),
+                    steps: directed.steps,
+                    strengthened: targets.iter().map(|t| positions(&token_mask(t, directed))).collect(),
+                    strength: (0..directed.steps).map(|i| strength(i, directed.steps)).collect(),
+                    weaken: directed.weaken,
+                });
+                (Mode::Structure(structure), effective)
+            }
         };
-        Ok(Self {
-            mappers: maps.iter().map(|m| m.kind).collect(),
-            num_steps: spec.num_steps,
-            targets: targets.len(),
-            mode,
-        })
+        Ok(Self { mappers, effective, num_steps: spec.num_steps, targets: targets.len(), mode })
     }
 
     /// The mapper chosen for each target prompt, in batch order: Replace when its word count
     /// equals the source's, Refine otherwise.
     pub fn mappers(&self) -> &[MapperKind] {
         &self.mappers
+    }
+
+    /// What the controller does over the run, resolved against the prompts and the step count.
+    pub fn effective(&self) -> &EffectiveEdit {
+        &self.effective
     }
 
     /// Errors unless `site` belongs to the run and batch this controller was built for.
@@ -129,6 +147,11 @@ fn step_fraction(name: &'static str, value: f32) -> Result<f32, EditError> {
     Ok(value)
 }
 
+/// The token positions where `mask` is not 0.
+fn positions(mask: &[f32]) -> Vec<usize> {
+    mask.iter().enumerate().filter(|(_, &v)| v != 0.0).map(|(i, _)| i).collect()
+}
+
 /// The [T, 3, 77] token table: per target, alpha, weight and the strengthened mask.
 fn token_table(gpu: &Gpu, rows: impl Iterator<Item = [Vec<f32>; 3]>) -> Result<Tensor, EditError> {
     let values: Vec<f32> = rows.flat_map(|row| row.into_iter().flatten()).collect();
@@ -144,12 +167,15 @@ impl Appearance {
         targets: &[PromptTokens],
         maps: &[TokenMap],
         mapper: Tensor,
-    ) -> Result<Self, EditError> {
+    ) -> Result<(Self, Vec<Vec<(usize, f32)>>), EditError> {
         let cross = step_fraction("cross_steps", spec.cross_steps)?;
         let self_fraction = step_fraction("self_steps", spec.self_steps)?;
         let mut rows = Vec::with_capacity(targets.len());
+        let mut reweighted = Vec::with_capacity(targets.len());
         for (target, map) in targets.iter().zip(maps) {
-            rows.push([map.alpha.clone(), token_weights(target, &spec.reweight)?, vec![0.0; CONTEXT_LENGTH]]);
+            let weights = token_weights(target, &spec.reweight)?;
+            reweighted.push(weights.iter().enumerate().filter(|(_, &w)| w != 1.0).map(|(i, &w)| (i, w)).collect());
+            rows.push([map.alpha.clone(), weights, vec![0.0; CONTEXT_LENGTH]]);
         }
         let blend = if spec.blend_words.is_empty() {
             None
@@ -157,13 +183,36 @@ impl Appearance {
             let prompts: Vec<PromptTokens> = std::iter::once(source.clone()).chain(targets.iter().cloned()).collect();
             Some(LocalBlend::new(gpu, &spec.blend_words, &prompts, spec.num_steps)?)
         };
-        Ok(Self {
+        let appearance = Self {
             cross_until: fraction_of(cross, spec.num_steps + 1),
             self_steps: fraction_of(0.0, spec.num_steps)..fraction_of(self_fraction, spec.num_steps),
             mapper,
             tokens: token_table(gpu, rows.into_iter())?,
             blend,
-        })
+        };
+        Ok((appearance, reweighted))
+    }
+
+    /// The record of this edit's windows and tables.
+    fn effective(
+        &self,
+        spec: &EditSpec,
+        mappers: &[MapperKind],
+        reweight: Vec<Vec<(usize, f32)>>,
+    ) -> EffectiveAppearance {
+        EffectiveAppearance {
+            mappers: mappers.to_vec(),
+            cross_replace_until: self.cross_until,
+            self_inject: [self.self_steps.start, self.self_steps.end],
+            max_self_pixels: MAX_SELF_PIXELS,
+            reweight,
+            blend: self.blend.as_ref().map(|blend| EffectiveBlend {
+                words: spec.blend_words.clone(),
+                positions: blend.positions().to_vec(),
+                start_step: blend.start_step(),
+                threshold: THRESHOLD,
+            }),
+        }
     }
 
     fn wants(&self, site: &Site) -> bool {

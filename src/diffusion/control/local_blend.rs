@@ -28,6 +28,8 @@ const MAX_PIXELS: usize = 32 * 32;
 pub struct LocalBlend {
     /// [P, 77]: 1 at the blend words' tokens of each prompt (source first).
     weights: Tensor,
+    /// Per prompt (source first), the blend words' token positions.
+    positions: Vec<Vec<usize>>,
     /// Running sums [P, h·w] per map resolution (h, w).
     sums: BTreeMap<(usize, usize), Tensor>,
     /// First step that blends.
@@ -38,7 +40,7 @@ impl LocalBlend {
     /// Blending by `words` over `prompts` (source first) in a run of `num_steps`. Each word must
     /// occur in at least one prompt; a prompt with none of them adds nothing to the mask.
     pub fn new(gpu: &Gpu, words: &[String], prompts: &[PromptTokens], num_steps: usize) -> Result<Self, EditError> {
-        let mut weights = vec![0.0f32; prompts.len() * CONTEXT_LENGTH];
+        let mut positions = vec![Vec::new(); prompts.len()];
         for word in words {
             let found: Vec<Vec<usize>> =
                 prompts.iter().map(|p| p.positions_of(word, "blend").unwrap_or_default()).collect();
@@ -50,14 +52,30 @@ impl LocalBlend {
                     words: prompts.iter().flat_map(|p| p.words.iter().map(|w| w.text.clone())).collect(),
                 });
             }
-            for (p, positions) in found.into_iter().enumerate() {
-                for position in positions {
-                    weights[p * CONTEXT_LENGTH + position] = 1.0;
-                }
+            for (prompt, found) in positions.iter_mut().zip(found) {
+                prompt.extend(found);
             }
         }
+        for prompt in &mut positions {
+            prompt.sort_unstable();
+            prompt.dedup();
+        }
+        let mut weights = vec![0.0f32; prompts.len() * CONTEXT_LENGTH];
+        for (p, prompt) in positions.iter().enumerate() {
+            prompt.iter().for_each(|&position| weights[p * CONTEXT_LENGTH + position] = 1.0);
+        }
         let weights = Tensor::from_f32(gpu, &weights, [prompts.len(), CONTEXT_LENGTH])?;
-        Ok(Self { weights, sums: BTreeMap::new(), start: fraction_of(START, num_steps) })
+        Ok(Self { weights, positions, sums: BTreeMap::new(), start: fraction_of(START, num_steps) })
+    }
+
+    /// Per prompt (source first), the token positions whose maps make the mask.
+    pub fn positions(&self) -> &[Vec<usize>] {
+        &self.positions
+    }
+
+    /// The first step after which latents are blended.
+    pub fn start_step(&self) -> usize {
+        self.start
     }
 
     /// Cross-attention maps outside the middle block, of at most 32×32 queries.

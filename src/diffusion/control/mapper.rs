@@ -9,7 +9,8 @@ use super::words::PromptTokens;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
 
 /// Which mapper an edit uses for a target prompt.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum MapperKind {
     /// Word-to-word replacement (the prompts have the same number of words).
     Replace,

@@ -14,6 +14,7 @@ pub mod align;
 mod chain;
 pub mod directed;
 mod edit;
+pub mod effective;
 mod error;
 pub mod local_blend;
 pub mod mapper;
@@ -26,6 +27,7 @@ pub mod words;
 
 pub use chain::Chain;
 pub use edit::{EditController, MAX_SELF_PIXELS};
+pub use effective::EffectiveEdit;
 pub use error::EditError;
 pub use mapper::{MapperKind, TokenMap};
 pub use spec::{BoundingBox, DirectedSpec, EditSpec, StructureMode};
