@@ -1,6 +1,7 @@
 //! The `lfvoid` command line: each subcommand calls one library function.
 
 mod cli {
+    pub mod clip_score;
     pub mod dreambooth;
     pub mod env;
     pub mod generate;
@@ -58,6 +59,8 @@ enum Command {
     Train(Box<cli::train::TrainArgs>),
     /// Draw an evaluation metric of training runs against frames as a PNG.
     Plot(cli::plot::PlotArgs),
+    /// Score images against prompts with a CLIP model folder (transformers CLIPModel), as JSON.
+    ClipScore(cli::clip_score::ClipScoreArgs),
 }
 
 fn info() -> Result<()> {
@@ -114,5 +117,6 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Train(args) => cli::train::run_train(*args),
         Command::Plot(args) => cli::plot::run_plot(args),
+        Command::ClipScore(args) => cli::clip_score::run_clip_score(args),
     }
 }

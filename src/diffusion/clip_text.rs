@@ -1,5 +1,6 @@
 //! The CLIP text encoder of Stable Diffusion 1.x: token ids [N, 77] to the last hidden states
-//! [N, 77, D] the U-Net's cross-attention reads.
+//! [N, 77, D] the U-Net's cross-attention reads; its transformer layer also makes CLIP's vision
+//! tower ([`super::clip_vision`]).
 
 use crate::diffusion::config::TextEncoderConfig;
 use crate::diffusion::multi_head::multi_head_attention;
@@ -7,57 +8,98 @@ use crate::nn::{Embedding, LayerNorm, Linear, Weights};
 use crate::ops::Activation;
 use crate::{Error, Result, Tensor};
 
-/// transformers `CLIPAttention`: causal multi-head self-attention with biased projections.
+/// The sizes of a CLIP transformer layer, shared by the text tower (causal) and the vision tower.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LayerShape {
+    /// Width.
+    pub hidden: usize,
+    /// MLP width.
+    pub intermediate: usize,
+    /// Attention heads.
+    pub heads: usize,
+    /// LayerNorm epsilon.
+    pub eps: f32,
+    /// The MLP's activation.
+    pub activation: Activation,
+    /// Whether each position attends only to itself and earlier ones (the text tower).
+    pub causal: bool,
+}
+
+impl LayerShape {
+    /// The layers of the text tower `cfg` describes.
+    pub(crate) fn text(cfg: &TextEncoderConfig) -> Self {
+        Self {
+            hidden: cfg.hidden_size,
+            intermediate: cfg.intermediate_size,
+            heads: cfg.num_attention_heads,
+            eps: cfg.layer_norm_eps,
+            activation: cfg.activation,
+            causal: true,
+        }
+    }
+}
+
+/// transformers `CLIPAttention`: multi-head self-attention with biased projections.
 struct ClipAttention {
     q_proj: Linear,
     k_proj: Linear,
     v_proj: Linear,
     out_proj: Linear,
     heads: usize,
+    causal: bool,
 }
 
 impl ClipAttention {
-    fn new(w: &mut Weights<'_>, cfg: &TextEncoderConfig) -> Result<Self> {
-        let d = cfg.hidden_size;
+    fn new(w: &mut Weights<'_>, shape: &LayerShape) -> Result<Self> {
+        let d = shape.hidden;
         Ok(Self {
             q_proj: Linear::load(&mut w.at("q_proj"), d, d, true)?,
             k_proj: Linear::load(&mut w.at("k_proj"), d, d, true)?,
             v_proj: Linear::load(&mut w.at("v_proj"), d, d, true)?,
             out_proj: Linear::load(&mut w.at("out_proj"), d, d, true)?,
-            heads: cfg.num_attention_heads,
+            heads: shape.heads,
+            causal: shape.causal,
         })
     }
 
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let (q, k, v) = (self.q_proj.forward(x)?, self.k_proj.forward(x)?, self.v_proj.forward(x)?);
-        self.out_proj.forward(&multi_head_attention(&q, &k, &v, self.heads, true)?)
+        self.out_proj.forward(&multi_head_attention(&q, &k, &v, self.heads, self.causal)?)
     }
 }
 
-/// transformers `CLIPEncoderLayer`: pre-norm attention and a quick_gelu MLP, each residual.
-struct ClipEncoderLayer {
+/// transformers `CLIPEncoderLayer`: pre-norm attention and an MLP, each residual.
+pub(crate) struct ClipEncoderLayer {
     layer_norm1: LayerNorm,
     self_attn: ClipAttention,
     layer_norm2: LayerNorm,
     fc1: Linear,
     fc2: Linear,
+    activation: Activation,
 }
 
 impl ClipEncoderLayer {
-    fn new(w: &mut Weights<'_>, cfg: &TextEncoderConfig) -> Result<Self> {
-        let (d, eps) = (cfg.hidden_size, cfg.layer_norm_eps);
+    /// The `count` layers under `encoder.layers.*` of `w`.
+    pub(crate) fn stack(w: &mut Weights<'_>, shape: &LayerShape, count: usize) -> Result<Vec<Self>> {
+        (0..count).map(|i| Self::new(&mut w.at(format!("encoder.layers.{i}")), shape)).collect()
+    }
+
+    fn new(w: &mut Weights<'_>, shape: &LayerShape) -> Result<Self> {
+        let (d, eps) = (shape.hidden, shape.eps);
         Ok(Self {
             layer_norm1: LayerNorm::load(&mut w.at("layer_norm1"), d, eps)?,
-            self_attn: ClipAttention::new(&mut w.at("self_attn"), cfg)?,
+            self_attn: ClipAttention::new(&mut w.at("self_attn"), shape)?,
             layer_norm2: LayerNorm::load(&mut w.at("layer_norm2"), d, eps)?,
-            fc1: Linear::load(&mut w.at("mlp.fc1"), d, cfg.intermediate_size, true)?,
-            fc2: Linear::load(&mut w.at("mlp.fc2"), cfg.intermediate_size, d, true)?,
+            fc1: Linear::load(&mut w.at("mlp.fc1"), d, shape.intermediate, true)?,
+            fc2: Linear::load(&mut w.at("mlp.fc2"), shape.intermediate, d, true)?,
+            activation: shape.activation,
         })
     }
 
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+    /// x [N, L, D] -> [N, L, D].
+    pub(crate) fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let x = x.add(&self.self_attn.forward(&self.layer_norm1.forward(x)?)?)?;
-        let mlp = self.fc2.forward(&self.fc1.forward_with(&self.layer_norm2.forward(&x)?, Activation::QuickGelu)?)?;
+        let mlp = self.fc2.forward(&self.fc1.forward_with(&self.layer_norm2.forward(&x)?, self.activation)?)?;
         x.add(&mlp)
     }
 }
@@ -78,9 +120,7 @@ impl ClipTextModel {
         let d = cfg.hidden_size;
         let token_embedding = Embedding::load(&mut w.at("embeddings.token_embedding"), cfg.vocab_size, d)?;
         let position_embedding = w.get("embeddings.position_embedding.weight", &[cfg.max_position_embeddings, d])?;
-        let layers = (0..cfg.num_hidden_layers)
-            .map(|i| ClipEncoderLayer::new(&mut w.at(format!("encoder.layers.{i}")), cfg))
-            .collect::<Result<Vec<_>>>()?;
+        let layers = ClipEncoderLayer::stack(w, &LayerShape::text(cfg), cfg.num_hidden_layers)?;
         let final_layer_norm = LayerNorm::load(&mut w.at("final_layer_norm"), d, cfg.layer_norm_eps)?;
         Ok(Self {
             token_embedding,

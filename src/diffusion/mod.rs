@@ -1,9 +1,14 @@
 #![warn(missing_docs)]
 //! Stable Diffusion 1.x: configs, tokenizer, weight loading and the DDIM schedule on the CPU
 //! side; the text encoder, U-Net and VAE on the engine; the attention-control hook; the
-//! text-to-image pipeline and the `generate` command built on them.
+//! text-to-image pipeline and the `generate` command built on them; beside them a whole CLIP
+//! model (both towers) for the CLIP-score reward.
 
+pub mod clip;
+pub mod clip_preprocess;
+pub mod clip_score;
 pub mod clip_text;
+pub mod clip_vision;
 pub mod component;
 pub mod config;
 pub mod control;

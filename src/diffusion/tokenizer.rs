@@ -58,7 +58,8 @@ impl std::fmt::Display for Truncation {
     }
 }
 
-/// CLIP's BPE tokenizer, built from a tokenizer folder's vocab.json and merges.txt.
+/// CLIP's BPE tokenizer, built from a tokenizer folder's vocab.json and merges.txt, or from its
+/// tokenizer.json alone (as transformers 5 saves a tokenizer).
 #[derive(Debug, Clone)]
 pub struct ClipTokenizer {
     inner: Tokenizer,
@@ -67,12 +68,59 @@ pub struct ClipTokenizer {
 }
 
 impl ClipTokenizer {
-    /// Loads `dir/vocab.json` and `dir/merges.txt` (a diffusers folder's tokenizer/ subfolder).
-    /// A tokenizer_config.json there, if any, must pad with EOS as SD 1.x does (SD 2.x pads with
-    /// `!`, which this tokenizer does not do).
+    /// Loads `dir/vocab.json` and `dir/merges.txt` (a diffusers folder's tokenizer/ subfolder, a
+    /// hub CLIP folder), or where those are missing `dir/tokenizer.json` (a folder saved by
+    /// transformers 5). A tokenizer_config.json there, if any, must pad with EOS as SD 1.x does
+    /// (SD 2.x pads with `!`, which this tokenizer does not do).
     pub fn from_dir(dir: &Path) -> Result<Self> {
         check_pad_token(&dir.join("tokenizer_config.json"))?;
-        Self::from_files(&dir.join("vocab.json"), &dir.join("merges.txt"))
+        let (vocab, merges, json) = (dir.join("vocab.json"), dir.join("merges.txt"), dir.join("tokenizer.json"));
+        if !(vocab.is_file() && merges.is_file()) && json.is_file() {
+            return Self::from_tokenizer_json(&json);
+        }
+        if !vocab.is_file() && !json.is_file() {
+            return Err(tokenizer_error(
+                &vocab,
+                "the file does not exist, nor does tokenizer.json beside it; give a tokenizer folder",
+            ));
+        }
+        Self::from_files(&vocab, &merges)
+    }
+
+    /// Loads the BPE vocabulary and merges of a `tokenizer.json` (the tokenizers library's file);
+    /// its normaliser and pre-tokeniser must be CLIP's, which this tokenizer applies itself.
+    pub fn from_tokenizer_json(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| DiffusionError::io(path, e))?;
+        let json: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| tokenizer_error(path, &format!("not valid JSON: {e}")))?;
+        let model = &json["model"];
+        if model["type"] != "BPE" || model["end_of_word_suffix"] != "</w>" {
+            return Err(tokenizer_error(
+                path,
+                &format!(
+                    "its model is {} with end-of-word suffix {}, not CLIP's BPE with `</w>`",
+                    model["type"], model["end_of_word_suffix"]
+                ),
+            ));
+        }
+        let vocab: std::collections::HashMap<String, u32> = serde_json::from_value(model["vocab"].clone())
+            .map_err(|e| tokenizer_error(path, &format!("`model.vocab` is not a token → id map: {e}")))?;
+        let merges = model["merges"]
+            .as_array()
+            .ok_or_else(|| tokenizer_error(path, "`model.merges` is not a list"))?
+            .iter()
+            .map(|merge| match merge {
+                serde_json::Value::String(pair) => pair.split_once(' ').map(|(a, b)| (a.to_string(), b.to_string())),
+                serde_json::Value::Array(pair) => match &pair[..] {
+                    [serde_json::Value::String(a), serde_json::Value::String(b)] => Some((a.clone(), b.clone())),
+                    _ => None,
+                },
+                _ => None,
+            })
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| tokenizer_error(path, "a `model.merges` entry is neither \"a b\" nor [\"a\", \"b\"]"))?;
+        let vocab: tokenizers::models::bpe::Vocab = vocab.into_iter().collect();
+        Self::from_bpe(BPE::builder().vocab_and_merges(vocab, merges), path)
     }
 
     /// Loads the vocabulary (token → id JSON) and the merge list (one "a b" pair per line, an
@@ -84,7 +132,12 @@ impl ClipTokenizer {
             }
         }
         let (vocab_str, merges_str) = (utf8_path(vocab)?, utf8_path(merges)?);
-        let model = BPE::from_file(vocab_str, merges_str)
+        Self::from_bpe(BPE::from_file(vocab_str, merges_str), vocab)
+    }
+
+    /// CLIP's tokenizer around the BPE model `builder` makes; `vocab` names the source in errors.
+    fn from_bpe(builder: tokenizers::models::bpe::BpeBuilder, vocab: &Path) -> Result<Self> {
+        let model = builder
             .end_of_word_suffix("</w>".into())
             .unk_token(EOS_TOKEN.into())
             .build()

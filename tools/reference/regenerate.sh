@@ -22,5 +22,8 @@ done
 run make_control_golden.py "$fixtures/tokenizer" "$fixtures/control"
 run make_dreambooth_golden.py "$fixtures/sd/tiny-a" "$fixtures/dreambooth"
 run make_agent_golden.py "$fixtures/agent"
+for name in clip-a clip-b; do
+    run make_tiny_clip.py "$name" "$fixtures/clip/$name"
+done
 
 echo "tests/fixtures: $(du -sh "$fixtures" | cut -f1) in total"

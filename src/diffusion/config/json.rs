@@ -37,6 +37,13 @@ pub(crate) fn validated_from_json<T: ConfigJson>(text: &str, source_name: &str) 
     parse_config::<T>(text, source_name)?.validate(source_name)
 }
 
+/// Parses and validates config text as `T`, keeping the raw keys beside the typed config.
+pub(crate) fn parse_validated<T: ConfigJson>(text: &str, source_name: &str) -> Result<(T, T::Validated)> {
+    let raw = parse_config::<T>(text, source_name)?;
+    let validated = raw.validate(source_name)?;
+    Ok((raw, validated))
+}
+
 /// Parses `text` as `T`, naming `source_name` in every error.
 fn parse_config<T: ConfigJson>(text: &str, source_name: &str) -> Result<T> {
     let raw: T = serde_json::from_str(text).map_err(|e| DiffusionError::ConfigSyntax {

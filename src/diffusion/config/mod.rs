@@ -2,8 +2,10 @@
 //! with serde into a raw type that knows every key diffusers/transformers write (any other key is
 //! an error naming it and the file), then validated into a typed config in which every value is
 //! one the model code runs (anything else is an error naming the key, the value and what is
-//! supported). Each typed config has an `sd_v1_5()` preset.
+//! supported). Each typed config of an SD folder has an `sd_v1_5()` preset; [`clip`] reads a
+//! transformers `CLIPModel` folder the same way.
 
+pub mod clip;
 mod json;
 pub mod model_index;
 pub mod scheduler;
@@ -13,6 +15,7 @@ pub mod vae;
 
 use std::path::Path;
 
+pub use clip::{ClipConfig, Preprocess, TextPooling, VisionConfig};
 pub use json::{OneOrPerBlock, SampleSize};
 pub use model_index::{ComponentEntry, ModelIndex, ModelIndexJson};
 pub use scheduler::{

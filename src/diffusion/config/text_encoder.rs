@@ -1,5 +1,5 @@
 //! text_encoder/config.json: transformers' `CLIPTextConfig`, read strictly and validated into the
-//! CLIP text transformer of SD 1.x.
+//! CLIP text transformer of SD 1.x (also the text tower of a `CLIPModel`, see [`super::clip`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -9,6 +9,7 @@ use serde_json::Value;
 
 use super::json::{validated_from_file, validated_from_json, ConfigJson, Validator};
 use crate::diffusion::error::Result;
+use crate::ops::Activation;
 
 /// Every key of `CLIPTextConfig` (the transformers default in brackets applies when a key is
 /// absent); the generic `PretrainedConfig` keys are accepted as metadata. Values are validated by
@@ -34,7 +35,7 @@ pub struct ClipTextConfigJson {
     pub num_attention_heads: usize,
     /// Position embedding rows, at least the 77-token context (77).
     pub max_position_embeddings: usize,
-    /// MLP activation (quick_gelu; only quick_gelu is run).
+    /// MLP activation (quick_gelu; quick_gelu or gelu).
     pub hidden_act: String,
     /// LayerNorm epsilon (1e-5).
     pub layer_norm_eps: f64,
@@ -163,7 +164,7 @@ impl ConfigJson for ClipTextConfigJson {
                 "[\"CLIPTextModel\"]",
             )?;
         }
-        v.require_eq("hidden_act", &self.hidden_act, &"quick_gelu".to_string())?;
+        let activation = clip_activation(&v, &self.hidden_act)?;
         let hidden_size = v.positive("hidden_size", self.hidden_size)?;
         let heads = v.positive("num_attention_heads", self.num_attention_heads)?;
         v.require(
@@ -192,7 +193,18 @@ impl ConfigJson for ClipTextConfigJson {
             num_attention_heads: heads,
             max_position_embeddings: self.max_position_embeddings,
             layer_norm_eps: self.layer_norm_eps as f32,
+            activation,
         })
+    }
+}
+
+/// CLIP's MLP activation named by `hidden_act`: quick_gelu (OpenAI's models) or gelu (the exact
+/// erf form, as LAION's models use).
+pub(crate) fn clip_activation(v: &Validator<'_>, hidden_act: &str) -> Result<Activation> {
+    match hidden_act {
+        "quick_gelu" => Ok(Activation::QuickGelu),
+        "gelu" => Ok(Activation::GeluErf),
+        other => Err(v.unsupported("hidden_act", &other, "quick_gelu or gelu")),
     }
 }
 
@@ -214,6 +226,8 @@ pub struct TextEncoderConfig {
     pub max_position_embeddings: usize,
     /// LayerNorm epsilon (default 1e-5).
     pub layer_norm_eps: f32,
+    /// The MLP's activation (default quick_gelu; SD 1.x: quick_gelu).
+    pub activation: Activation,
 }
 
 impl TextEncoderConfig {
@@ -237,6 +251,7 @@ impl TextEncoderConfig {
             num_attention_heads: 12,
             max_position_embeddings: 77,
             layer_norm_eps: 1e-5,
+            activation: Activation::QuickGelu,
         }
     }
 }
