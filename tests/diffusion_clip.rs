@@ -116,9 +116,9 @@ fn the_gpu_scorer_gives_each_frame_its_cosine_with_the_prompt() {
         let cosines = scorer.cosines(&frames).unwrap().to_vec_f32().unwrap();
         let error = (cosines[0] - reference[0][p]).abs();
         println!("{prompt:?}: GPU cosine {:.4}, from the PNG {:.4}", cosines[0], reference[0][p]);
-        // PIL rounds to u8 after each resampling pass, the scorer does not: about one grey level
-        // of the 0..255 range per pixel, which moves a cosine of these tiny models by ~1e-3.
-        assert!(error <= 1e-2, "{prompt:?}: cosine {} vs {}", cosines[0], reference[0][p]);
+        // PIL rounds to u8 after each resampling pass, the scorer does not: under one grey level
+        // per pixel, which moves these cosines by about 2e-4; 2e-3 leaves room for that.
+        assert!(error <= 2e-3, "{prompt:?}: cosine {} vs {}", cosines[0], reference[0][p]);
         assert_eq!(cosines[0], cosines[1], "the same frame scores the same in a batch");
     }
 }

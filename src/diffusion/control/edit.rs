@@ -147,6 +147,9 @@ fn step_fraction(name: &'static str, value: f32) -> Result<f32, EditError> {
     Ok(value)
 }
 
+/// Per target prompt, the (token position, factor) pairs of the reweighting.
+type Reweighted = Vec<Vec<(usize, f32)>>;
+
 /// The token positions where `mask` is not 0.
 fn positions(mask: &[f32]) -> Vec<usize> {
     mask.iter().enumerate().filter(|(_, &v)| v != 0.0).map(|(i, _)| i).collect()
@@ -167,7 +170,7 @@ impl Appearance {
         targets: &[PromptTokens],
         maps: &[TokenMap],
         mapper: Tensor,
-    ) -> Result<(Self, Vec<Vec<(usize, f32)>>), EditError> {
+    ) -> Result<(Self, Reweighted), EditError> {
         let cross = step_fraction("cross_steps", spec.cross_steps)?;
         let self_fraction = step_fraction("self_steps", spec.self_steps)?;
         let mut rows = Vec::with_capacity(targets.len());
@@ -194,12 +197,7 @@ impl Appearance {
     }
 
     /// The record of this edit's windows and tables.
-    fn effective(
-        &self,
-        spec: &EditSpec,
-        mappers: &[MapperKind],
-        reweight: Vec<Vec<(usize, f32)>>,
-    ) -> EffectiveAppearance {
+    fn effective(&self, spec: &EditSpec, mappers: &[MapperKind], reweight: Reweighted) -> EffectiveAppearance {
         EffectiveAppearance {
             mappers: mappers.to_vec(),
             cross_replace_until: self.cross_until,
