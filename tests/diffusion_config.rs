@@ -172,7 +172,7 @@ fn unsupported_values_name_key_value_and_what_is_supported() {
         ("vae/config.json", "use_quant_conv", json!(false)),
         ("vae/config.json", "down_block_types", json!(["DownEncoderBlock2D"])),
         ("vae/config.json", "act_fn", json!("relu")),
-        ("text_encoder/config.json", "hidden_act", json!("gelu")),
+        ("text_encoder/config.json", "hidden_act", json!("relu")),
         ("text_encoder/config.json", "model_type", json!("clip_vision_model")),
         ("text_encoder/config.json", "num_attention_heads", json!(7)),
         ("text_encoder/config.json", "max_position_embeddings", json!(64)),
