@@ -1,6 +1,7 @@
 //! The `lfvoid` command line: each subcommand calls one library function.
 
 mod cli {
+    pub mod clip_score;
     pub mod demo;
     pub mod dreambooth;
     pub mod env;
@@ -66,6 +67,8 @@ enum Command {
     /// Train a classifier on goal images against observations and draw its reward along
     /// successful episodes (the paper's reward-curve check).
     RewardCurve(cli::reward_curve::RewardCurveArgs),
+    /// Score images against prompts with a CLIP model folder (transformers CLIPModel), as JSON.
+    ClipScore(cli::clip_score::ClipScoreArgs),
 }
 
 fn info() -> Result<()> {
@@ -124,5 +127,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Train(args) => cli::train::run_train(*args),
         Command::Plot(args) => cli::plot::run_plot(args),
         Command::RewardCurve(args) => cli::reward_curve::run_reward_curve(args),
+        Command::ClipScore(args) => cli::clip_score::run_clip_score(args),
     }
 }
