@@ -103,6 +103,16 @@ fn train_writes_its_run_folder_resumes_exactly_and_plots() {
     assert!(!other.status.success() && stderr.contains("batch_size"), "{stderr}");
     let again = train(&split, "60", &[]);
     assert!(!again.status.success(), "an existing run is not overwritten without --resume");
+    let fresh = dir.path().join("fresh");
+    let nothing = train(&fresh, "20", &["--resume"]);
+    let stderr = String::from_utf8_lossy(&nothing.stderr);
+    assert!(!nothing.status.success() && stderr.contains("no checkpoint"), "{stderr}");
+    assert!(!fresh.join("config.json").exists(), "a refused resume writes nothing");
+    // 50 frames with a checkpoint every 20: the last one is at 50, where the run ended.
+    ok(&train(&split, "50", &["--resume"]));
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(split.join("checkpoint/state.json")).unwrap()).unwrap();
+    assert_eq!(state["counters"]["frames"].as_u64(), Some(50), "a run checkpoints when it reaches --frames");
 
     let png = dir.path().join("curve.png");
     ok(&lfvoid(&[

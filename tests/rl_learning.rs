@@ -12,9 +12,9 @@ use std::time::Instant;
 use lfvoid::rl::agent::AgentConfig;
 use lfvoid::rl::discriminator::EnsembleConfig;
 use lfvoid::rl::error::RlError;
-use lfvoid::rl::eval::evaluate;
+use lfvoid::rl::eval::{evaluate, evaluation_seeds};
 use lfvoid::rl::networks::NetworkConfig;
-use lfvoid::rl::replay::ReplayBuffer;
+use lfvoid::rl::replay::{ReplayBuffer, ReplayConfig, ReplaySampling};
 use lfvoid::rl::reward::RewardLabels;
 use lfvoid::rl::schedule::StdSchedule;
 use lfvoid::rl::trainer::{ClassifierSettings, LoopSettings, Trainer};
@@ -33,7 +33,7 @@ fn agent(seed: u64) -> AgentConfig {
     // A 24x24 image shifted by 1 pixel is DrQ-v2's 4 pixels at 84x84.
     AgentConfig {
         lr: 1e-3,
-        stddev: StdSchedule::Linear { start: 1.0, end: 0.1, frames: 1500 },
+        stddev: StdSchedule::Linear { start: 1.0, end: 0.1, steps: 1500 },
         shift_pad: 1,
         ..AgentConfig::drq_v2(networks, seed)
     }
@@ -43,7 +43,13 @@ fn agent(seed: u64) -> AgentConfig {
 fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>) -> f32 {
     let start = Instant::now();
     let s = settings(1);
-    let replay = ReplayBuffer::in_memory(Trainer::<PointEnvs>::replay_config(&s, [3, SIZE, SIZE], 1, 20_000), NUM_ENVS);
+    // Uniform transitions: with DrQ-v2's episode-then-step draw the short solved episodes of this
+    // task outweigh the long failures, and 300 true-reward updates reach 0.40 instead of 1.00.
+    let config = ReplayConfig {
+        sampling: ReplaySampling::Transitions,
+        ..Trainer::<PointEnvs>::replay_config(&s, [3, SIZE, SIZE], 1, 20_000)
+    };
+    let replay = ReplayBuffer::in_memory(config, NUM_ENVS);
     let disc = discriminator.map(|labels| {
         let ensemble = EnsembleConfig { heads: 4, in_dim: 0, hidden_dim: 64, lr: 1e-3, seed: 1 };
         let classifier = ClassifierSettings { every_steps: 200, steps: 10, batch: 32, labels, ..Default::default() };
@@ -54,8 +60,8 @@ fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>) -> f32 {
         trainer.step().unwrap();
     }
     let mut eval_envs = PointEnvs::new(NUM_ENVS);
-    let reward = trainer.discriminator.as_ref().map(|d| (&d.ensemble, d.settings.output));
-    let result = evaluate(&trainer.agent, reward, &mut eval_envs, 20, s.frame_stack, 12345).unwrap();
+    let reward = trainer.discriminator.as_ref().map(|d| (&d.ensemble, trainer.reward_view(d)));
+    let result = evaluate(&trainer.agent, reward, &mut eval_envs, &evaluation_seeds(12345, 20), s.frame_stack).unwrap();
     println!(
         "{discriminator:?}: {} updates in {:.1} s, success {:.2}, mean return {:.2}, learned reward {:?}",
         trainer.counters.updates,

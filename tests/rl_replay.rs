@@ -7,11 +7,19 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use lfvoid::philox::PhiloxStream;
-use lfvoid::rl::replay::{EpisodeEnd, ReplayBuffer, ReplayConfig, ReplayState};
+use lfvoid::rl::replay::{EpisodeEnd, ReplayBuffer, ReplayConfig, ReplaySampling, ReplayState};
 
 /// One-byte frames, so a frame's value names its slot; stack 3, 3-step returns, discount 0.5.
 fn config(capacity: usize) -> ReplayConfig {
-    ReplayConfig { capacity, frame: [1, 1, 1], frame_stack: 3, action_dim: 1, n_step: 3, discount: 0.5 }
+    ReplayConfig {
+        capacity,
+        frame: [1, 1, 1],
+        frame_stack: 3,
+        action_dim: 1,
+        n_step: 3,
+        discount: 0.5,
+        sampling: ReplaySampling::Episodes,
+    }
 }
 
 /// Plays an episode into `env`: frames `first..=first + rewards.len()`, action k = frame k.
@@ -199,4 +207,24 @@ fn resume_after_the_ring_wraps_reads_the_checkpoints_frames() {
     let mut again = ReplayBuffer::mapped(config(12), 1, &file("replay.frames")).unwrap();
     again.restore(ReplayState::read(&file("replay.bin")).unwrap(), &file("replay.undo")).unwrap();
     assert_eq!(again.sample(64, true, &mut rng.clone()).unwrap(), at_checkpoint);
+}
+
+#[test]
+fn episode_sampling_weighs_episodes_equally_and_transition_sampling_weighs_steps() {
+    // A 1-step episode (frames 10, 11) and a 9-step one (frames 20..=29).
+    let fraction_short = |sampling: ReplaySampling| {
+        let mut buffer = ReplayBuffer::in_memory(ReplayConfig { sampling, ..config(64) }, 1);
+        play(&mut buffer, 0, 10, &[1.0], EpisodeEnd::Truncated);
+        play(&mut buffer, 0, 20, &[1.0; 9], EpisodeEnd::Truncated);
+        let batch = buffer.sample(4000, false, &mut PhiloxStream::new(4, 0)).unwrap();
+        let steps_of_long: BTreeSet<u32> = batch.action.iter().filter(|&&a| a >= 20.0).map(|&a| a as u32).collect();
+        assert_eq!(steps_of_long, (20..29).collect(), "{sampling:?}: every step of the long episode is drawn");
+        batch.action.iter().filter(|&&a| a == 10.0).count() as f64 / 4000.0
+    };
+    // Binomial standard errors over 4000 draws are 0.008 (p = 0.5) and 0.005 (p = 0.1): the
+    // tolerance is four of them; the two laws are 0.4 apart.
+    let episodes = fraction_short(ReplaySampling::Episodes);
+    assert!((episodes - 0.5).abs() < 0.032, "episodes: the short episode drawn {episodes}");
+    let transitions = fraction_short(ReplaySampling::Transitions);
+    assert!((transitions - 0.1).abs() < 0.02, "transitions: the short episode drawn {transitions}");
 }

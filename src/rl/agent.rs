@@ -25,7 +25,7 @@ pub struct AgentConfig {
     pub lr: f32,
     /// Target critic's soft-update rate (0.01).
     pub critic_tau: f32,
-    /// Exploration standard deviation by frames (linear(1.0, 0.1, 500000)).
+    /// Exploration standard deviation by agent steps (linear(1.0, 0.1, 500000)).
     pub stddev: StdSchedule,
     /// Bound of the exploration noise in the updates (0.3).
     pub stddev_clip: f32,
@@ -171,21 +171,22 @@ impl Agent {
     }
 
     /// Actions for observations [N, C, H, W] (0..=255): the actor's mean in evaluation, plus
-    /// Gaussian noise of the scheduled std (clamped to [-1, 1]) otherwise, drawn from `noise`.
-    pub fn act(&self, obs: &Tensor, frames: u64, eval: bool, noise: &mut PhiloxStream) -> Result<Vec<f32>> {
+    /// Gaussian noise of the std scheduled at agent step `step` (clamped to [-1, 1]) otherwise,
+    /// drawn from `noise`.
+    pub fn act(&self, obs: &Tensor, step: u64, eval: bool, noise: &mut PhiloxStream) -> Result<Vec<f32>> {
         let mean = no_grad(|| self.actor.forward(&self.encoder.forward(obs)?))?.to_vec_f32()?;
         if eval {
             return Ok(mean);
         }
-        let std = self.config.stddev.at(frames);
+        let std = self.config.stddev.at(step);
         Ok(mean.iter().map(|m| (m + std * noise.normal()).clamp(-1.0, 1.0)).collect())
     }
 
-    /// One DrQ-v2 update after `frames` frames: the critic (and encoder) on the TD error, then the
+    /// One DrQ-v2 update at agent step `step`: the critic (and encoder) on the TD error, then the
     /// actor on detached features, then the target critic.
-    pub fn update(&mut self, batch: &GpuBatch, noise: &UpdateNoise, frames: u64) -> Result<UpdateMetrics> {
+    pub fn update(&mut self, batch: &GpuBatch, noise: &UpdateNoise, step: u64) -> Result<UpdateMetrics> {
         let pad = self.config.shift_pad;
-        let std = self.config.stddev.at(frames);
+        let std = self.config.stddev.at(step);
         let clip = self.config.stddev_clip;
         let obs = shift(&batch.obs, &noise.obs_shift, pad)?;
         let features = self.encoder.forward(&obs)?;

@@ -9,9 +9,10 @@ use serde::{Deserialize, Serialize};
 use super::agent::AgentConfig;
 use super::discriminator::{EnsembleConfig, RewardOutput};
 use super::networks::NetworkConfig;
-use super::reward::{RewardKind, RewardLabels};
+use super::replay::ReplaySampling;
+use super::reward::{ClassifierInput, RewardKind, RewardLabels};
 use super::schedule::StdSchedule;
-use super::trainer::{ClassifierSettings, LoopSettings};
+use super::trainer::{ClassifierSettings, FailureEnds, LoopSettings};
 
 /// Every setting of `lfvoid train`; frames count env steps (agent steps times the action repeat).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
@@ -53,16 +54,33 @@ pub struct RunConfig {
     /// Frames the replay buffer holds (one byte per pixel and channel each, in a mapped file).
     #[arg(long, default_value_t = 1_000_000)]
     pub replay_capacity: usize,
-    /// When learned rewards are computed: sample (each batch, current ensemble) or collect.
-    #[arg(long, value_enum, default_value_t = RewardLabels::Sample)]
+    /// How replay draws a transition: episodes (an episode, then a step, as DrQ-v2) or
+    /// transitions (uniformly over all).
+    #[arg(long, value_enum, default_value_t = ReplaySampling::default())]
+    #[serde(default = "ReplaySampling::transitions")]
+    pub replay_sampling: ReplaySampling,
+    /// When learned rewards are computed: collect (once per transition, the paper's pseudo-code)
+    /// or sample (each batch, current ensemble).
+    #[arg(long, value_enum, default_value_t = RewardLabels::default())]
     pub reward_labels: RewardLabels,
+    /// What the classifiers see of an observation, for goals, buffer negatives and rewards alike:
+    /// last-frame (the newest frame repeated over the stack) or stack.
+    #[arg(long, value_enum, default_value_t = ClassifierInput::default())]
+    #[serde(default = "ClassifierInput::stack")]
+    pub classifier_input: ClassifierInput,
+    /// Under a learned reward, what a failure end (arm-table contact, joint limit, cube off the
+    /// table) is: truncation (bootstrapped through) or terminal (as the env says).
+    #[arg(long, value_enum, default_value_t = FailureEnds::default())]
+    #[serde(default = "FailureEnds::terminal")]
+    pub failure_ends: FailureEnds,
     /// The reward of an observation: logit (l_pos - l_neg) or prob.
     #[arg(long, value_enum, default_value_t = RewardOutput::Logit)]
     pub reward_output: RewardOutput,
     /// Let the classifiers' loss train the shared encoder too.
     #[arg(long)]
     pub classifier_trains_encoder: bool,
-    /// Exploration std by frames: a constant or linear(START,END,FRAMES).
+    /// Exploration std by agent steps (DrQ-v2 counts steps, not frames): a constant or
+    /// linear(START,END,STEPS).
     #[arg(long, default_value = "linear(1,0.1,500000)")]
     pub stddev_schedule: StdSchedule,
     /// Observation side in pixels.
@@ -124,6 +142,8 @@ impl RunConfig {
             trains_encoder: self.classifier_trains_encoder,
             output: self.reward_output,
             labels: self.reward_labels,
+            input: self.classifier_input,
+            failure_ends: self.failure_ends,
             ..ClassifierSettings::default()
         };
         (ensemble, classifier)

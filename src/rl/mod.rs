@@ -2,9 +2,10 @@
 //! are goal images (the paper's second half).
 //!
 //! - [`replay`]: u8 frames stored once, stacks and n-step returns assembled at sample time.
-//! - [`schedule`]: the exploration noise's standard deviation by frames.
+//! - [`schedule`]: the exploration noise's standard deviation by agent steps.
 //! - [`networks`]: DrQ-v2's encoder, actor and critic.
 //! - [`agent`]: acting, the critic and actor updates, the target critic.
+//! - [`eval`]: whole evaluation episodes from a fixed seed list.
 //! - [`reward_curve`]: the paper's check that a learned reward rises along solved episodes.
 
 pub mod agent;

@@ -1,6 +1,8 @@
 //! Where rewards come from: the env's true reward, or the discriminator ensemble on the agent's
 //! encoder with goal images as positives; and when learned rewards are computed.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
 use super::discriminator::{Ensemble, RewardOutput};
@@ -33,25 +35,70 @@ impl RewardKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum RewardLabels {
-    /// For each sampled batch, with the current ensemble (default).
-    #[default]
+    /// For each sampled batch, with the current ensemble.
     Sample,
-    /// Once, when a transition is collected, as in the paper's pseudo-code.
+    /// Once, when a transition is collected, as in the paper's pseudo-code (default: on the
+    /// point task it learns faster than `sample`, see tests/rl_learning.rs).
+    #[default]
     Collect,
 }
 
+/// What the classifiers see of an observation (`--classifier-input`), the same for goals,
+/// buffer negatives and the rewards given to the critic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClassifierInput {
+    /// The newest frame repeated over the stack, as a goal image is (default): no motion to tell
+    /// goals from observations by.
+    #[default]
+    LastFrame,
+    /// The stack as it is (goals still a repeated frame, so a still stack looks like a goal).
+    Stack,
+}
+
+impl ClassifierInput {
+    /// `Stack`: what runs configured before the choice existed used.
+    pub fn stack() -> Self {
+        ClassifierInput::Stack
+    }
+
+    /// Stacks of `depth` frames (each `stack_len` bytes) as the classifiers see them.
+    pub fn view(self, stacks: &[u8], stack_len: usize, depth: usize) -> Cow<'_, [u8]> {
+        match self {
+            ClassifierInput::Stack => Cow::Borrowed(stacks),
+            ClassifierInput::LastFrame => {
+                let frame_len = stack_len / depth.max(1);
+                Cow::Owned(stacks.chunks(stack_len).flat_map(|s| s[stack_len - frame_len..].repeat(depth)).collect())
+            }
+        }
+    }
+}
+
+/// How observations become learned rewards: the ensemble's output and input form, and the
+/// frames per observation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RewardView {
+    /// Logit or probability.
+    pub output: RewardOutput,
+    /// Last frame or stack.
+    pub input: ClassifierInput,
+    /// Frames per observation.
+    pub frame_stack: usize,
+}
+
 /// Learned rewards of observations [N, C, H, W] given as u8 bytes: the ensemble on the encoder's
-/// (untracked) features, [N, 1].
+/// (untracked) features of the observations in `view`'s input form, [N, 1].
 pub fn learned_reward(
     encoder: &Encoder,
     ensemble: &Ensemble,
     obs: &[u8],
     dims: [usize; 4],
-    output: RewardOutput,
+    view: RewardView,
 ) -> Result<Tensor> {
+    let seen = view.input.view(obs, dims[1] * dims[2] * dims[3], view.frame_stack);
     no_grad(|| {
-        let pixels = unpack_u8(ensemble.store.gpu(), obs, dims)?;
-        ensemble.reward(&encoder.forward(&pixels)?, output)
+        let pixels = unpack_u8(ensemble.store.gpu(), &seen, dims)?;
+        ensemble.reward(&encoder.forward(&pixels)?, view.output)
     })
 }
 

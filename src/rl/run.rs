@@ -12,9 +12,9 @@ use serde::{Deserialize, Serialize};
 use super::config::RunConfig;
 use super::env::{ActionRepeat, PixelEnvs, TaskEnvs};
 use super::error::{RlError, RlResult};
-use super::eval::{evaluate, Evaluation};
+use super::eval::{evaluate, evaluation_seeds, Evaluation};
 use super::goals::{load_goals, real_goals};
-use super::replay::ReplayBuffer;
+use super::replay::{ReplayBuffer, ReplayConfig};
 use super::reward::RewardKind;
 use super::trainer::{TrainMetrics, Trainer};
 use crate::Gpu;
@@ -23,7 +23,8 @@ use crate::Gpu;
 const REAL_GOALS: usize = 1024;
 /// Real goals come from initial states far from the training envs' seeds.
 const REAL_GOAL_SEEDS: u64 = 1 << 32;
-/// Evaluation envs start from seeds far from the training envs'.
+/// The evaluation episodes' seeds start here, far from the training envs' seeds (which start at
+/// `seed * 1_000_003` and grow by one per episode) and the real goals'.
 const EVAL_SEEDS: u64 = 1 << 33;
 /// Every tenth goal image is held out for the classifier accuracy.
 const HELD_OUT_EVERY: usize = 10;
@@ -117,6 +118,12 @@ fn crossed(before: u64, after: u64, every: u64) -> bool {
 /// Trains as `config` says into the folder `out`, or continues the run there with `resume`.
 pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResult<()> {
     let files = RunFiles::new(out);
+    if resume && !files.checkpoint.exists() {
+        return Err(run_error(
+            out,
+            "holds no checkpoint to resume from (nothing was changed); run without --resume into a new --out to start over",
+        ));
+    }
     std::fs::create_dir_all(out).map_err(|e| run_error(out, format!("cannot create the run folder: {e}")))?;
     match (files.config.exists(), resume) {
         (true, false) => {
@@ -153,7 +160,10 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
         (RewardKind::RealGoals, _) => Some(real_goals(config.task, REAL_GOALS, REAL_GOAL_SEEDS, size, device, queue)?),
     };
     let settings = config.loop_settings();
-    let replay_config = Trainer::<TaskEnvs>::replay_config(&settings, frame, envs.action_dim(), config.replay_capacity);
+    let replay_config = ReplayConfig {
+        sampling: config.replay_sampling,
+        ..Trainer::<TaskEnvs>::replay_config(&settings, frame, envs.action_dim(), config.replay_capacity)
+    };
     let replay = ReplayBuffer::mapped(replay_config, config.num_envs, &files.replay)?;
     let discriminator = goals.map(|g| {
         let (train, held_out) = g.split(HELD_OUT_EVERY, frame_len);
@@ -161,12 +171,11 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
         (ensemble, train, held_out, classifier)
     });
     let mut trainer = Trainer::new(gpu, settings, config.agent(envs.action_dim()), discriminator, replay, envs)?;
-    let resumed = resume && files.checkpoint.exists();
-    if resumed {
+    if resume {
         trainer.load(&files.checkpoint)?;
     }
     for path in [&files.eval, &files.train] {
-        if resumed {
+        if resume {
             keep_lines_until(path, trainer.counters.frames)?;
         } else if path.exists() {
             std::fs::remove_file(path).map_err(|e| run_error(path, e))?;
@@ -181,10 +190,10 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
     progress.set_position(trainer.counters.frames);
     let start = Instant::now();
     let mut last_log = (start, trainer.counters.frames, trainer.counters.updates);
+    let eval_seeds = evaluation_seeds(EVAL_SEEDS, config.eval_episodes);
     let mut evaluate_now = |trainer: &mut Trainer<ActionRepeat<TaskEnvs>>, progress: &ProgressBar| -> RlResult<()> {
-        let reward = trainer.discriminator.as_ref().map(|d| (&d.ensemble, d.settings.output));
-        let mut result: Evaluation =
-            evaluate(&trainer.agent, reward, &mut eval_envs, config.eval_episodes, config.frame_stack, EVAL_SEEDS)?;
+        let reward = trainer.discriminator.as_ref().map(|d| (&d.ensemble, trainer.reward_view(d)));
+        let mut result: Evaluation = evaluate(&trainer.agent, reward, &mut eval_envs, &eval_seeds, config.frame_stack)?;
         result.frames = trainer.counters.frames;
         result.wall_seconds = start.elapsed().as_secs_f64();
         progress
@@ -225,7 +234,8 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
         if crossed(before, now, config.eval_every) {
             evaluate_now(&mut trainer, &progress)?;
         }
-        if crossed(before, now, config.checkpoint_every) {
+        // The run's end is checkpointed too, so that extending it with --resume loses nothing.
+        if crossed(before, now, config.checkpoint_every) || now >= config.frames {
             trainer.save(&files.checkpoint)?;
         }
     }

@@ -10,8 +10,8 @@ use super::batch::GpuBatch;
 use super::discriminator::{ClassifierBatch, Ensemble, EnsembleConfig, Mixup, RewardOutput};
 use super::env::{FrameStacks, PixelEnvs};
 use super::error::{RlError, RlResult};
-use super::replay::{EpisodeEnd, ReplayBuffer, ReplayConfig};
-use super::reward::{learned_reward, n_step_return, RewardLabels};
+use super::replay::{EpisodeEnd, ReplayBuffer, ReplayConfig, ReplaySampling};
+use super::reward::{learned_reward, n_step_return, ClassifierInput, RewardLabels, RewardView};
 use crate::autograd::no_grad;
 use crate::nn::Optimizer;
 use crate::ops::augment::random_shift_offsets;
@@ -20,6 +20,45 @@ use crate::ops::random::RandomKey;
 use crate::philox::PhiloxStream;
 use crate::rl::agent::shift;
 use crate::{Gpu, Result, Tensor};
+
+/// What a failure end (arm-table contact, joint limit, cube off the table) is under a learned
+/// reward (`--failure-ends`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum FailureEnds {
+    /// A truncation the critic bootstraps through (default): learned rewards are mostly
+    /// negative, and a terminal failure would stop them, so failing early would pay.
+    #[default]
+    Truncation,
+    /// A terminal state, as the env says.
+    Terminal,
+}
+
+impl FailureEnds {
+    /// `Terminal`: what runs configured before the choice existed used.
+    pub fn terminal() -> Self {
+        FailureEnds::Terminal
+    }
+}
+
+/// How a step ends its episode in the buffer: success ends and time limits as the env says; a
+/// failure end (terminated, not solved) as `failure_ends` says under a learned reward (Some),
+/// and as the env says under the true reward (None).
+pub fn episode_end(
+    terminated: bool,
+    truncated: bool,
+    success: bool,
+    failure_ends: Option<FailureEnds>,
+) -> Option<EpisodeEnd> {
+    let failure_truncates = failure_ends == Some(FailureEnds::Truncation);
+    if terminated && (success || !failure_truncates) {
+        Some(EpisodeEnd::Terminated)
+    } else if terminated || truncated {
+        Some(EpisodeEnd::Truncated)
+    } else {
+        None
+    }
+}
 
 /// The discriminator's schedule and inputs (the paper's values in brackets).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -36,8 +75,12 @@ pub struct ClassifierSettings {
     pub trains_encoder: bool,
     /// What an observation's reward is (logit).
     pub output: RewardOutput,
-    /// When rewards are computed (sample).
+    /// When rewards are computed (collect).
     pub labels: RewardLabels,
+    /// What the classifiers see of an observation (last frame).
+    pub input: ClassifierInput,
+    /// What a failure end is under this learned reward (truncation).
+    pub failure_ends: FailureEnds,
 }
 
 impl Default for ClassifierSettings {
@@ -49,7 +92,9 @@ impl Default for ClassifierSettings {
             negative_fraction: 0.05,
             trains_encoder: false,
             output: RewardOutput::Logit,
-            labels: RewardLabels::Sample,
+            labels: RewardLabels::default(),
+            input: ClassifierInput::default(),
+            failure_ends: FailureEnds::default(),
         }
     }
 }
@@ -166,6 +211,8 @@ pub struct Trainer<E> {
 
 /// Stream of the classifier rounds' random shifts, above the agent's update streams.
 const CLASSIFIER_SHIFT_STREAMS: u64 = 1 << 41;
+/// Streams of the logged accuracy's negatives (one per agent step), above the shifts'.
+const ACCURACY_STREAMS: u64 = 1 << 42;
 
 impl<E: PixelEnvs> Trainer<E> {
     /// A fresh run: the agent from `agent`, the discriminator (when given) with `ensemble` sizes
@@ -256,7 +303,7 @@ impl<E: PixelEnvs> Trainer<E> {
         let obs = self.stacks.all();
         let actions: Vec<f32> = if self.learning() {
             let pixels = unpack_u8(&self.gpu, &obs, [n, c, h, w])?;
-            self.agent.act(&pixels, self.counters.frames, false, &mut self.streams.act)?
+            self.agent.act(&pixels, self.counters.steps, false, &mut self.streams.act)?
         } else {
             (0..n * a).map(|_| self.streams.act.uniform() * 2.0 - 1.0).collect()
         };
@@ -274,13 +321,8 @@ impl<E: PixelEnvs> Trainer<E> {
         }
         let rewards = self.collected_rewards(&step.reward, &next_stacks.concat())?;
         for i in 0..n {
-            let end = if step.terminated[i] {
-                Some(EpisodeEnd::Terminated)
-            } else if step.truncated[i] {
-                Some(EpisodeEnd::Truncated)
-            } else {
-                None
-            };
+            let failure_ends = self.discriminator.as_ref().map(|d| d.settings.failure_ends);
+            let end = episode_end(step.terminated[i], step.truncated[i], step.success[i], failure_ends);
             let next_frame = &next_stacks[i][(self.settings.frame_stack - 1) * frame_len..];
             self.replay.push(i, &actions[i * a..(i + 1) * a], rewards[i], next_frame, end)?;
             if end.is_some() {
@@ -295,10 +337,12 @@ impl<E: PixelEnvs> Trainer<E> {
         self.counters.frames += (n * self.settings.action_repeat) as u64;
         if self.learning() && !self.replay.is_empty() {
             self.classifier_rounds_due(before)?;
-            let due = self.counters.steps / self.settings.update_every_steps.max(1);
+            // The updates that fell due in this step; those of steps taken while nothing could be
+            // sampled are not owed (no burst once the first episode ends).
+            let every = self.settings.update_every_steps.max(1);
             let started = self.settings.seed_frames / self.settings.action_repeat.max(1) as u64;
-            let owed = due.saturating_sub(started / self.settings.update_every_steps.max(1));
-            while self.counters.updates < owed {
+            let owed = |steps: u64| (steps / every).saturating_sub(started / every);
+            for _ in 0..owed(self.counters.steps) - owed(before) {
                 self.last_update = Some(self.update()?);
             }
         }
@@ -312,7 +356,7 @@ impl<E: PixelEnvs> Trainer<E> {
             Some(d) if d.settings.labels == RewardLabels::Collect => {
                 let [c, h, w] = self.obs_dims();
                 let dims = [true_reward.len(), c, h, w];
-                learned_reward(&self.agent.encoder, &d.ensemble, next_obs, dims, d.settings.output)?
+                learned_reward(&self.agent.encoder, &d.ensemble, next_obs, dims, self.reward_view(d))?
                     .to_vec_f32()
                     .map_err(RlError::from)
             }
@@ -327,6 +371,17 @@ impl<E: PixelEnvs> Trainer<E> {
             self.classifier_round()?;
         }
         Ok(())
+    }
+
+    /// How this run turns observations into learned rewards.
+    pub fn reward_view(&self, d: &Discriminator) -> RewardView {
+        RewardView { output: d.settings.output, input: d.settings.input, frame_stack: self.settings.frame_stack }
+    }
+
+    /// Buffer stacks as the classifiers see them.
+    fn classifier_view(&self, stacks: &[u8]) -> Vec<u8> {
+        let input = self.discriminator.as_ref().map_or(ClassifierInput::Stack, |d| d.settings.input);
+        input.view(stacks, self.frame_len() * self.settings.frame_stack, self.settings.frame_stack).into_owned()
     }
 
     /// Stacked positives: goal frames repeated over the stack.
@@ -346,14 +401,16 @@ impl<E: PixelEnvs> Trainer<E> {
         let goals = d.positives.len() / frame_len;
         let [c, h, w] = self.obs_dims();
         let rows = settings.batch;
-        for _ in 0..settings.steps {
+        for step in 0..settings.steps as u64 {
             let picks: Vec<usize> = (0..rows).map(|_| self.streams.classifier.below(goals)).collect();
             let positives = self.goal_stacks(&self.discriminator.as_ref().expect("checked").positives, &picks);
-            let negatives =
-                self.replay.sample_recent(rows, settings.negative_fraction, &mut self.streams.classifier)?;
+            let recent = self.replay.sample_recent(rows, settings.negative_fraction, &mut self.streams.classifier)?;
+            let negatives = self.classifier_view(&recent);
             let key = |k: u64| RandomKey {
                 seed: self.settings.seed,
-                stream: CLASSIFIER_SHIFT_STREAMS + 2 * self.counters.classifier_rounds * settings.steps as u64 + k,
+                stream: CLASSIFIER_SHIFT_STREAMS
+                    + 2 * (self.counters.classifier_rounds * settings.steps as u64 + step)
+                    + k,
             };
             let pad = self.agent.config.shift_pad;
             let features = |bytes: &[u8], k: u64| -> Result<Tensor> {
@@ -378,14 +435,17 @@ impl<E: PixelEnvs> Trainer<E> {
 
     /// The ensemble's accuracy on the held-out goal images (called positive) and on as many
     /// recent observations (called negative); None without a discriminator or before any episode.
-    pub fn classifier_accuracy(&mut self) -> RlResult<Option<(f32, f32)>> {
+    pub fn classifier_accuracy(&self) -> RlResult<Option<(f32, f32)>> {
         let Some(d) = self.discriminator.as_ref() else { return Ok(None) };
         if self.replay.is_empty() {
             return Ok(None);
         }
         let count = (d.held_out.len() / self.frame_len()).min(256);
         let positives = self.goal_stacks(&d.held_out, &(0..count).collect::<Vec<_>>());
-        let negatives = self.replay.sample_recent(count, d.settings.negative_fraction, &mut self.streams.classifier)?;
+        // Its own stream, keyed by the step: logging draws nothing from the training streams.
+        let mut draws = PhiloxStream::new(self.settings.seed, ACCURACY_STREAMS + self.counters.steps);
+        let recent = self.replay.sample_recent(count, d.settings.negative_fraction, &mut draws)?;
+        let negatives = self.classifier_view(&recent);
         let [c, h, w] = self.obs_dims();
         let features = |bytes: &[u8]| -> Result<Tensor> {
             no_grad(|| self.agent.encoder.forward(&unpack_u8(&self.gpu, bytes, [count, c, h, w])?))
@@ -406,7 +466,7 @@ impl<E: PixelEnvs> Trainer<E> {
             (Some(d), Some(step_obs)) => {
                 let count = step_obs.len() / (c * h * w);
                 let step_rewards =
-                    learned_reward(&self.agent.encoder, &d.ensemble, step_obs, [count, c, h, w], d.settings.output)?;
+                    learned_reward(&self.agent.encoder, &d.ensemble, step_obs, [count, c, h, w], self.reward_view(d))?;
                 Some(n_step_return(&step_rewards, &batch.step_weights, batch.size)?)
             }
             _ => None,
@@ -420,7 +480,7 @@ impl<E: PixelEnvs> Trainer<E> {
             self.settings.seed,
             self.counters.updates,
         )?;
-        let metrics = self.agent.update(&gpu_batch, &noise, self.counters.frames)?;
+        let metrics = self.agent.update(&gpu_batch, &noise, self.counters.steps)?;
         self.counters.updates += 1;
         self.metrics.batch_reward = no_grad(|| gpu_batch.reward.mean(0, false)?.mean(0, false))?.to_scalar()?;
         Ok(metrics)
@@ -447,13 +507,40 @@ impl<E: PixelEnvs> Trainer<E> {
         Err(RlError::NonFinite { what, value, step: self.counters.steps, checkpoint })
     }
 
-    /// The replay configuration a run of these settings needs.
+    /// The replay configuration a run of these settings needs (DrQ-v2's episode sampling).
     pub fn replay_config(
         settings: &LoopSettings,
         frame: [usize; 3],
         action_dim: usize,
         capacity: usize,
     ) -> ReplayConfig {
-        ReplayConfig { capacity, frame, frame_stack: settings.frame_stack, action_dim, n_step: 3, discount: 0.99 }
+        ReplayConfig {
+            capacity,
+            frame,
+            frame_stack: settings.frame_stack,
+            action_dim,
+            n_step: 3,
+            discount: 0.99,
+            sampling: ReplaySampling::default(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failures_truncate_under_learned_rewards_unless_asked_to_terminate() {
+        let (learned, terminal) = (Some(FailureEnds::Truncation), Some(FailureEnds::Terminal));
+        for failure_ends in [None, learned, terminal] {
+            // Success ends, time limits and running steps are the env's, whatever the reward.
+            assert_eq!(episode_end(true, false, true, failure_ends), Some(EpisodeEnd::Terminated));
+            assert_eq!(episode_end(false, true, false, failure_ends), Some(EpisodeEnd::Truncated));
+            assert_eq!(episode_end(false, false, false, failure_ends), None);
+        }
+        assert_eq!(episode_end(true, false, false, learned), Some(EpisodeEnd::Truncated));
+        assert_eq!(episode_end(true, false, false, terminal), Some(EpisodeEnd::Terminated));
+        assert_eq!(episode_end(true, false, false, None), Some(EpisodeEnd::Terminated), "the true reward's semantics");
     }
 }

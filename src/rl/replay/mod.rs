@@ -84,6 +84,28 @@ pub struct ReplayConfig {
     pub n_step: usize,
     /// Per-step discount (DrQ-v2: 0.99).
     pub discount: f32,
+    /// How a transition is drawn (DrQ-v2: an episode, then a step in it).
+    #[serde(default = "ReplaySampling::transitions")]
+    pub sampling: ReplaySampling,
+}
+
+/// How [`ReplayBuffer::sample`] draws a transition (`--replay-sampling`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ReplaySampling {
+    /// An episode uniformly, then a step of it uniformly, as DrQ-v2's replay buffer does
+    /// (default): each episode weighs the same, short ones as much as long ones.
+    #[default]
+    Episodes,
+    /// A transition uniformly over all stored ones: long episodes weigh more.
+    Transitions,
+}
+
+impl ReplaySampling {
+    /// `Transitions`: what runs configured before the choice existed used.
+    pub fn transitions() -> Self {
+        ReplaySampling::Transitions
+    }
 }
 
 impl ReplayConfig {

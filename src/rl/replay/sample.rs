@@ -1,7 +1,7 @@
-//! Sampling: uniform transitions with their frame stacks and n-step returns, and observations
+//! Sampling: transitions (by episode or uniformly) with their frame stacks and n-step returns, and observations
 //! from the most recent part of the buffer (the discriminator's negatives).
 
-use super::{EpisodeEnd, ReplayBuffer, ReplayError};
+use super::{EpisodeEnd, ReplayBuffer, ReplayError, ReplaySampling};
 use crate::philox::PhiloxStream;
 
 /// A sampled batch, host side: u8 observations [B, stack * C, H, W] and the n-step pieces.
@@ -39,15 +39,24 @@ impl ReplayBuffer {
         }
     }
 
-    /// A transition drawn uniformly: (episode, offset of its first slot within the episode).
+    /// A transition drawn as the config's sampling says: (episode, offset of its first slot
+    /// within the episode).
     fn draw_transition(&self, rng: &mut PhiloxStream) -> (usize, usize) {
-        let pick = rng.below(self.len());
-        let episode = self.cumulative.partition_point(|&c| c <= pick);
-        let before = if episode == 0 { 0 } else { self.cumulative[episode - 1] };
-        (episode, pick - before)
+        match self.config.sampling {
+            ReplaySampling::Episodes => {
+                let episode = rng.below(self.episodes.len());
+                (episode, rng.below(self.episodes[episode].transitions()))
+            }
+            ReplaySampling::Transitions => {
+                let pick = rng.below(self.len());
+                let episode = self.cumulative.partition_point(|&c| c <= pick);
+                let before = if episode == 0 { 0 } else { self.cumulative[episode - 1] };
+                (episode, pick - before)
+            }
+        }
     }
 
-    /// `size` transitions drawn uniformly from the finished episodes; `with_step_obs` adds the
+    /// `size` transitions drawn from the finished episodes (see [`ReplaySampling`]); `with_step_obs` adds the
     /// observation after each step for rewards labelled at sample time.
     pub fn sample(&self, size: usize, with_step_obs: bool, rng: &mut PhiloxStream) -> Result<Batch, ReplayError> {
         if self.is_empty() {
