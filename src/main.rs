@@ -6,6 +6,7 @@ mod cli {
     pub mod env;
     pub mod generate;
     pub mod goals;
+    pub mod ip2p;
     pub mod plot;
     pub mod stdout;
     pub mod train;
@@ -34,6 +35,9 @@ enum Command {
     Info,
     /// Text to image with a Stable Diffusion 1.x diffusers folder (DDIM, classifier-free guidance).
     Generate(cli::generate::GenerateArgs),
+    /// Edit an image as an instruction says with an InstructPix2Pix diffusers folder (DDIM, text
+    /// and image guidance).
+    Ip2p(cli::ip2p::Ip2pArgs),
     /// Invert source images: the starting noise and per-step null embeddings that regenerate
     /// each (DDIM + null-text inversion by default).
     Invert(cli::goals::InvertArgs),
@@ -105,6 +109,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info => info(),
         Command::Generate(args) => cli::generate::run_generate(args),
+        Command::Ip2p(args) => cli::ip2p::run_ip2p(args),
         Command::Invert(args) => cli::goals::run_invert(args),
         Command::Edit(args) => cli::goals::run_edit(args),
         Command::Goals(args) => cli::goals::run_goals(args),

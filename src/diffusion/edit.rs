@@ -66,6 +66,7 @@ impl StableDiffusion {
                 guidance: request.guidance,
                 eta: 0.0,
                 seed: 0,
+                image: None,
             };
             match &inversion.ddim_latents {
                 Some(trajectory) => {

@@ -19,6 +19,8 @@ pub mod edit;
 pub mod error;
 pub mod generate;
 pub mod image;
+pub mod instruct;
+pub mod instruct_command;
 pub mod inversion;
 pub mod inversion_file;
 pub mod multi_head;

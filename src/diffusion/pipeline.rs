@@ -114,6 +114,19 @@ pub struct DenoiseRequest<'a> {
     pub eta: f32,
     /// Seed of the η noise; step i draws stream i + 1.
     pub seed: u64,
+    /// The source image an InstructPix2Pix U-Net reads beside the noisy latents; None for a
+    /// text-to-image U-Net.
+    pub image: Option<ImageCondition<'a>>,
+}
+
+/// The source image of an InstructPix2Pix run ([`StableDiffusion::predict_instruct_noise`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ImageCondition<'a> {
+    /// The image's latents [B, C, h, w]: the VAE posterior's mode, unscaled.
+    pub latents: &'a Tensor,
+    /// Image guidance scale: the weight of the image-only branch against neither (diffusers'
+    /// `image_guidance_scale`); below 1 turns the three-branch guidance off.
+    pub guidance: f32,
 }
 
 /// Prompts as the U-Net reads them.
@@ -274,7 +287,25 @@ impl StableDiffusion {
     /// The latents' shape [B, C, h, w] for `batch` images of `size` (height, width) pixels.
     pub fn latents_shape(&self, batch: usize, size: (usize, usize)) -> RunResult<[usize; 4]> {
         let (h, w) = self.latent_size(size)?;
-        Ok([batch, self.config.unet.in_channels, h, w])
+        Ok([batch, self.config.vae.latent_channels, h, w])
+    }
+
+    /// x_T of `shape` [B, C, h, w]: `given` [1 or B, C, h, w] broadcast, or drawn from `seed`.
+    pub fn initial_latents(&self, given: Option<&Tensor>, shape: [usize; 4], seed: u64) -> RunResult<Tensor> {
+        match given {
+            Some(given) => {
+                if !latents_fit(given.dims(), &shape) {
+                    return Err(RunError::LatentsShape {
+                        found: given.shape().clone(),
+                        expected: format!("[1 or {}, {}, {}, {}]", shape[0], shape[1], shape[2], shape[3]),
+                    });
+                }
+                Ok(broadcast_to(given, shape)?)
+            }
+            None => {
+                Ok(random(&self.gpu, shape, Distribution::Normal, RandomKey { seed, stream: INIT_LATENTS_STREAM })?)
+            }
+        }
     }
 
     /// Runs DDIM sampling for `request`, asking `control` at every attention layer of every step
@@ -297,23 +328,7 @@ impl StableDiffusion {
             None
         };
         let shape = self.latents_shape(batch, request.size)?;
-        let latents = match &request.init_latents {
-            Some(given) => {
-                if !latents_fit(given.dims(), &shape) {
-                    return Err(RunError::LatentsShape {
-                        found: given.shape().clone(),
-                        expected: format!("[1 or {batch}, {}, {}, {}]", shape[1], shape[2], shape[3]),
-                    });
-                }
-                broadcast_to(given, shape)?
-            }
-            None => random(
-                &self.gpu,
-                shape,
-                Distribution::Normal,
-                RandomKey { seed: request.seed, stream: INIT_LATENTS_STREAM },
-            )?,
-        };
+        let latents = self.initial_latents(request.init_latents.as_ref(), shape, request.seed)?;
         let run = DenoiseRequest {
             latents,
             cond: &cond.hidden_states,
@@ -322,6 +337,7 @@ impl StableDiffusion {
             guidance: request.guidance,
             eta: request.eta,
             seed: request.seed,
+            image: None,
         };
         Ok(Sample { latents: self.denoise(run, control, progress)? })
     }
@@ -362,6 +378,7 @@ impl StableDiffusion {
         mut control: Option<&mut dyn AttentionControl>,
         progress: &ProgressBar,
     ) -> RunResult<Tensor> {
+        self.check_image_condition(run.image.as_ref())?;
         let timesteps = self.scheduler.timesteps(run.steps)?;
         let batch = run.latents.dims()[0];
         let guided = run.uncond.is_some() && run.guidance > 1.0;
@@ -375,7 +392,12 @@ impl StableDiffusion {
                 timesteps.len(),
                 if guided { batch } else { 0 },
             );
-            let prediction = self.predict_noise(&latents, t, uncond, run.cond, run.guidance, &mut hook)?;
+            let prediction = match run.image {
+                Some(image) => {
+                    self.predict_instruct_noise(&latents, t, uncond, run.cond, run.guidance, image, &mut hook)?
+                }
+                None => self.predict_noise(&latents, t, uncond, run.cond, run.guidance, &mut hook)?,
+            };
             let coefficients = self.scheduler.coefficients(t, run.steps, run.eta)?;
             let noise = if coefficients.noise_std > 0.0 {
                 Some(random(
@@ -394,6 +416,28 @@ impl StableDiffusion {
             progress.inc(1);
         }
         Ok(latents)
+    }
+
+    /// The U-Net reads a source image's latents exactly when it is an InstructPix2Pix U-Net.
+    fn check_image_condition(&self, image: Option<&ImageCondition<'_>>) -> RunResult<()> {
+        let needed = self.config.image_channels();
+        if image.map_or(0, |i| i.latents.dims().get(1).copied().unwrap_or(0)) == needed {
+            return Ok(());
+        }
+        let message = if needed == 0 {
+            format!(
+                "this U-Net reads no source image (unet in_channels {} equals the VAE's latent channels); give an \
+                 InstructPix2Pix folder, whose U-Net reads twice the latent channels",
+                self.config.unet.in_channels
+            )
+        } else {
+            format!(
+                "this InstructPix2Pix U-Net (unet in_channels {}) reads a source image beside the noise; run it \
+                 with `lfvoid ip2p --image X`",
+                self.config.unet.in_channels
+            )
+        };
+        Err(RunError::Request { what: "--model", message })
     }
 
     /// Decodes latents [B, 4, h, w] (as sampled, i.e. scaled) to images [B, 3, H, W] in about [-1, 1].

@@ -22,6 +22,7 @@ done
 run make_control_golden.py "$fixtures/tokenizer" "$fixtures/control"
 run make_dreambooth_golden.py "$fixtures/sd/tiny-a" "$fixtures/dreambooth"
 run make_agent_golden.py "$fixtures/agent"
+run make_ip2p_golden.py "$fixtures/sd/tiny-a" "$fixtures/ip2p"
 for name in clip-a clip-b; do
     run make_tiny_clip.py "$name" "$fixtures/clip/$name"
 done

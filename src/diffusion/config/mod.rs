@@ -75,10 +75,27 @@ impl StableDiffusionConfig {
             format!("the text encoder's hidden_size ({width})"),
         )?;
         let latents = self.vae.latent_channels;
-        for (key, channels) in [("in_channels", self.unet.in_channels), ("out_channels", self.unet.out_channels)] {
-            v.require(channels == latents, key, &channels, format!("the VAE's latent_channels ({latents})"))?;
-        }
+        v.require(
+            self.unet.in_channels == latents || self.unet.in_channels == 2 * latents,
+            "in_channels",
+            &self.unet.in_channels,
+            format!(
+                "the VAE's latent_channels ({latents}), or twice that for an InstructPix2Pix U-Net that also reads the source image's latents"
+            ),
+        )?;
+        v.require(
+            self.unet.out_channels == latents,
+            "out_channels",
+            &self.unet.out_channels,
+            format!("the VAE's latent_channels ({latents})"),
+        )?;
         Ok(())
+    }
+
+    /// The channels of the image latents the U-Net reads beside the noisy latents: 0 for text to
+    /// image, the VAE's latent channels for InstructPix2Pix.
+    pub fn image_channels(&self) -> usize {
+        self.unet.in_channels - self.vae.latent_channels
     }
 
     /// Stable Diffusion v1.4/v1.5 with the DDIM sampler; the configs for a single-file checkpoint.

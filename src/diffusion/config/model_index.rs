@@ -17,7 +17,7 @@ pub type ComponentEntry = (Option<String>, Option<String>);
 /// Every key `StableDiffusionPipeline.save_pretrained` writes to model_index.json.
 #[derive(Debug, Clone, Deserialize)]
 pub struct ModelIndexJson {
-    /// `_class_name` (only "StableDiffusionPipeline" is run).
+    /// `_class_name`, one of [`PIPELINE_CLASSES`].
     #[serde(rename = "_class_name")]
     pub class_name: String,
     /// `_diffusers_version`: the diffusers release that wrote the folder.
@@ -50,6 +50,10 @@ pub struct ModelIndexJson {
     pub other: BTreeMap<String, Value>,
 }
 
+/// The pipeline classes whose folders load: text to image, and InstructPix2Pix (the same parts,
+/// its U-Net reading the source image's latents beside the noisy ones).
+pub const PIPELINE_CLASSES: [&str; 2] = ["StableDiffusionPipeline", "StableDiffusionInstructPix2PixPipeline"];
+
 impl ConfigJson for ModelIndexJson {
     const CLASS: &'static str = "StableDiffusionPipeline";
     const METADATA_KEYS: &'static [&'static str] = &["_name_or_path"];
@@ -61,7 +65,12 @@ impl ConfigJson for ModelIndexJson {
 
     fn validate(&self, source_name: &str) -> Result<ModelIndex> {
         let v = Validator::new(source_name);
-        v.require_eq("_class_name", &self.class_name, &"StableDiffusionPipeline".to_string())?;
+        v.require(
+            PIPELINE_CLASSES.contains(&self.class_name.as_str()),
+            "_class_name",
+            &self.class_name,
+            PIPELINE_CLASSES.join(" or "),
+        )?;
         let entry = |library: &str, class: &str| (Some(library.to_string()), Some(class.to_string()));
         v.require_eq("vae", &self.vae, &entry("diffusers", "AutoencoderKL"))?;
         v.require_eq("text_encoder", &self.text_encoder, &entry("transformers", "CLIPTextModel"))?;

@@ -1,0 +1,87 @@
+//! `lfvoid ip2p` as a library function: a source PNG and an instruction in, the edited PNG (and
+//! optionally its final latents) out, each written whole or not at all.
+
+use std::path::PathBuf;
+
+use indicatif::ProgressBar;
+
+use crate::diffusion::generate::{read_init_latents, write_atomically, write_latents, GenerateReport};
+use crate::diffusion::image::RgbImage;
+use crate::diffusion::instruct::InstructRequest;
+use crate::diffusion::pipeline::StableDiffusion;
+use crate::diffusion::run_error::{RunError, RunResult};
+use crate::Gpu;
+
+/// Everything `lfvoid ip2p` is asked to do.
+#[derive(Debug, Clone)]
+pub struct InstructOptions {
+    /// The diffusers InstructPix2Pix folder (its U-Net reads 8 channels).
+    pub model: PathBuf,
+    /// The source PNG; the output has its size.
+    pub image: PathBuf,
+    /// What to change.
+    pub instruction: String,
+    /// DDIM steps (default 50).
+    pub steps: usize,
+    /// Text guidance scale (default 7.5).
+    pub guidance: f32,
+    /// Image guidance scale (default 1.5).
+    pub image_guidance: f32,
+    /// Seed of the initial latents (default 0).
+    pub seed: u64,
+    /// A safetensors file whose tensor `latents` [1, 4, h/8, w/8] is the initial noise.
+    pub init_latents: Option<PathBuf>,
+    /// Where to write the final latents (before decoding) as a safetensors file.
+    pub save_latents: Option<PathBuf>,
+    /// The PNG to write.
+    pub out: PathBuf,
+}
+
+/// Loads the model and the source, edits, decodes and writes `options.out` (and the latents
+/// when asked); `load_progress` counts weight bytes, `step_progress` sampling steps.
+pub fn instruct_pix2pix(
+    gpu: &Gpu,
+    options: &InstructOptions,
+    load_progress: &ProgressBar,
+    step_progress: &ProgressBar,
+) -> RunResult<GenerateReport> {
+    let image = RgbImage::read_png(&options.image).map_err(|message| RunError::Request {
+        what: "--image",
+        message: format!("{}: {message}; give an 8-bit PNG", options.image.display()),
+    })?;
+    let init_latents = match &options.init_latents {
+        Some(path) => Some(read_init_latents(gpu, path)?),
+        None => None,
+    };
+    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let request = InstructRequest {
+        image,
+        instruction: options.instruction.clone(),
+        steps: options.steps,
+        guidance: options.guidance,
+        image_guidance: options.image_guidance,
+        seed: options.seed,
+        init_latents,
+    };
+    let sample = sd.instruct(&request, step_progress).map_err(|error| match (error, &options.init_latents) {
+        (RunError::LatentsShape { found, expected }, Some(path)) => RunError::InitLatents {
+            path: path.clone(),
+            message: format!(
+                "shape {found} does not fit the {}×{} source image: expected {expected}",
+                request.image.width, request.image.height
+            ),
+        },
+        (error, _) => error,
+    })?;
+    if let Some(path) = &options.save_latents {
+        write_latents(path, &sample.latents)?;
+    }
+    let images = RgbImage::from_decoded(&sd.decode(&sample.latents)?)?;
+    let png = images[0].to_png().map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;
+    write_atomically(&options.out, &png)?;
+    Ok(GenerateReport {
+        scheduler_note: sd.config().scheduler_origin.note(),
+        peak_bytes: gpu.memory().peak_bytes,
+        out: options.out.clone(),
+    })
+}
