@@ -20,6 +20,15 @@ pub struct RunConfig {
     /// push, wipe or led.
     #[arg(long)]
     pub task: TaskKind,
+    /// The camera the agent sees through: agentview, sideview or front [default: the task's own,
+    /// as the paper shows it].
+    #[arg(long)]
+    #[serde(default)]
+    pub camera: Option<lfvoid_envs::CameraView>,
+    /// The action form: pose (6-D, robosuite's OSC_POSE benchmark) or position (3-D).
+    #[arg(long, default_value_t = lfvoid_envs::ActionMode::default())]
+    #[serde(default)]
+    pub action: lfvoid_envs::ActionMode,
     /// true (the env's reward), goals (the ensemble on --goals) or real-goals (the ensemble on
     /// rendered solved states).
     #[arg(long, value_enum)]
@@ -114,6 +123,11 @@ impl RunConfig {
             frame_stack: self.frame_stack,
             seed: self.seed,
         }
+    }
+
+    /// The envs' configuration: the task seen through the run's camera, driven by its actions.
+    pub fn env_config(&self) -> lfvoid_envs::EnvConfig {
+        lfvoid_envs::EnvConfig::new(self.task).seen_through(self.camera).driven_by(self.action)
     }
 
     /// DrQ-v2 with this run's sizes and schedule.

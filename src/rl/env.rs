@@ -2,7 +2,7 @@
 //! tabletop tasks behind that shape, action repeat over any of them, and frame stacks.
 
 use lfvoid_envs::render::Renderer;
-use lfvoid_envs::{EnvConfig, EnvError, TaskKind, VecEnv};
+use lfvoid_envs::{EnvConfig, EnvError, VecEnv};
 
 /// One step of every env; for an env whose episode ended, `obs` is the next episode's first
 /// observation and `final_obs` the last one of the episode that ended.
@@ -45,16 +45,16 @@ pub struct TaskEnvs {
 }
 
 impl TaskEnvs {
-    /// `num_envs` envs of `task` rendered at `size` x `size` on the given device.
+    /// `num_envs` envs of `config` rendered at `size` x `size` on the given device.
     pub fn new(
-        task: TaskKind,
+        config: EnvConfig,
         num_envs: usize,
         size: u32,
         device: &wgpu::Device,
         queue: &wgpu::Queue,
     ) -> Result<Self, EnvError> {
         let renderer = Renderer::new(device, queue, size)?;
-        Ok(Self { envs: VecEnv::new(EnvConfig::new(task), num_envs, Some(renderer))?, size: size as usize })
+        Ok(Self { envs: VecEnv::new(config, num_envs, Some(renderer))?, size: size as usize })
     }
 }
 
@@ -68,7 +68,7 @@ impl PixelEnvs for TaskEnvs {
     }
 
     fn action_dim(&self) -> usize {
-        3
+        self.envs.config().action_dim()
     }
 
     fn reset(&mut self, seeds: &[u64]) -> Result<Vec<u8>, EnvError> {
@@ -76,7 +76,7 @@ impl PixelEnvs for TaskEnvs {
     }
 
     fn step(&mut self, actions: &[f32]) -> Result<EnvStep, EnvError> {
-        let actions: Vec<[f32; 3]> = actions.chunks(3).map(|a| [a[0], a[1], a[2]]).collect();
+        let actions: Vec<&[f32]> = actions.chunks(self.action_dim()).collect();
         let step = self.envs.step(&actions)?;
         Ok(EnvStep {
             obs: step.obs.pixels,

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use lfvoid_envs::render::Renderer;
-use lfvoid_envs::{Env, EnvConfig, TaskKind};
+use lfvoid_envs::{Env, EnvConfig};
 
 use super::error::{RlError, RlResult};
 use crate::goals::manifest::Manifest;
@@ -134,10 +134,10 @@ fn read_png_resized(path: &Path, size: usize) -> RlResult<Vec<u8>> {
     Ok(out)
 }
 
-/// The real goals: `count` random initial states of `task` (seeds from `first_seed`) drawn with
-/// the task solved, at `size` x `size`.
+/// The real goals: `count` random initial states of `config`'s task (seeds from `first_seed`)
+/// drawn with the task solved, at `size` x `size`, through its camera.
 pub fn real_goals(
-    task: TaskKind,
+    config: EnvConfig,
     count: usize,
     first_seed: u64,
     size: u32,
@@ -148,7 +148,7 @@ pub fn real_goals(
     let mut frames = Vec::new();
     let seeds: Vec<u64> = (0..count as u64).map(|i| first_seed + i).collect();
     for chunk in seeds.chunks(64) {
-        let scenes: Vec<_> = chunk.iter().map(|&s| Env::new(EnvConfig::new(task), s).scene(true)).collect();
+        let scenes: Vec<_> = chunk.iter().map(|&s| Env::new(config, s).scene(true)).collect();
         frames.extend(renderer.render(&scenes)?.pixels);
     }
     Ok(GoalImages { frames, count })

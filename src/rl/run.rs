@@ -144,9 +144,10 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
     let (device, queue) = (gpu.device(), gpu.queue());
     let size = config.size;
     let repeat = config.action_repeat;
-    let envs = ActionRepeat { inner: TaskEnvs::new(config.task, config.num_envs, size, device, queue)?, repeat };
+    let envs =
+        ActionRepeat { inner: TaskEnvs::new(config.env_config(), config.num_envs, size, device, queue)?, repeat };
     let mut eval_envs = ActionRepeat {
-        inner: TaskEnvs::new(config.task, config.eval_episodes.clamp(1, 16), size, device, queue)?,
+        inner: TaskEnvs::new(config.env_config(), config.eval_episodes.clamp(1, 16), size, device, queue)?,
         repeat,
     };
     let frame = envs.frame();
@@ -157,7 +158,9 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
         (RewardKind::Goals, None) => {
             return Err(RlError::Goals { path: PathBuf::new(), why: "--reward goals needs --goals DIR".into() })
         }
-        (RewardKind::RealGoals, _) => Some(real_goals(config.task, REAL_GOALS, REAL_GOAL_SEEDS, size, device, queue)?),
+        (RewardKind::RealGoals, _) => {
+            Some(real_goals(config.env_config(), REAL_GOALS, REAL_GOAL_SEEDS, size, device, queue)?)
+        }
     };
     let settings = config.loop_settings();
     let replay_config = ReplayConfig {
