@@ -19,7 +19,7 @@ use lfvoid::rl::networks::NetworkConfig;
 use lfvoid::rl::replay::{Batch, ReplayBuffer};
 use lfvoid::rl::trainer::{LoopSettings, Trainer};
 use lfvoid::Gpu;
-use lfvoid_envs::TaskKind;
+use lfvoid_envs::{EnvConfig, TaskKind};
 
 const BATCH: usize = 256;
 const SIZE: usize = 84;
@@ -100,7 +100,7 @@ fn agent_update(c: &mut Criterion) {
 fn loop_frames(c: &mut Criterion) {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
     let envs = ActionRepeat {
-        inner: TaskEnvs::new(TaskKind::Led, 8, SIZE as u32, gpu.device(), gpu.queue()).unwrap(),
+        inner: TaskEnvs::new(EnvConfig::new(TaskKind::Led), 8, SIZE as u32, gpu.device(), gpu.queue()).unwrap(),
         repeat: 2,
     };
     let settings = LoopSettings {
