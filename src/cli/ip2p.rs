@@ -5,9 +5,10 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid::diffusion::instruct_command::{instruct_pix2pix, InstructOptions};
 use lfvoid::gpu::Gpu;
+
+use super::goals::{bar, loading_bar};
 
 /// Arguments of `lfvoid ip2p`.
 #[derive(Args)]
@@ -59,11 +60,8 @@ pub fn run_ip2p(args: Ip2pArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let loading =
-        ProgressBar::new(0).with_style(ProgressStyle::with_template("loading {bytes}").context("progress style")?);
-    let steps = ProgressBar::new(options.steps as u64).with_style(
-        ProgressStyle::with_template("editing {bar:30} {pos}/{len} steps {elapsed}").context("progress style")?,
-    );
+    let (loading, steps) = (loading_bar()?, bar("editing", "steps")?);
+    steps.set_length(options.steps as u64);
     let report = instruct_pix2pix(&gpu, &options, &loading, &steps)
         .with_context(|| format!("editing {} with {}", options.image.display(), options.model.display()))?;
     loading.finish_and_clear();

@@ -81,8 +81,6 @@ pub fn preset_of(task: TaskKind) -> Preset {
 pub struct DemoReport {
     /// The model folder the goals were made with.
     pub model: PathBuf,
-    /// Whether it is the built-in random model.
-    pub embedded_model: bool,
     /// What the goal-set job did.
     pub goals: GoalsReport,
     /// The one-page summary.
@@ -282,13 +280,7 @@ pub fn run_demo(gpu: &Gpu, options: &DemoOptions) -> DemoResult<DemoReport> {
     let curve = reward_curve_stage(gpu, options, &layout)?;
     sheet::write_summary(options, &layout, &curve)?;
     readme::write_readme(options, &layout, &model, &curve)?;
-    Ok(DemoReport {
-        model,
-        embedded_model: options.model.is_none(),
-        goals,
-        summary: layout.summary.clone(),
-        readme: layout.readme.clone(),
-    })
+    Ok(DemoReport { model, goals, summary: layout.summary.clone(), readme: layout.readme.clone() })
 }
 
 /// What the reward-curve stage measured, for the sheet and the README.
