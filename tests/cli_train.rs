@@ -159,3 +159,32 @@ fn train_takes_a_goal_manifest_and_refuses_missing_goals() {
     let nowhere = dir.path().join("nowhere");
     refused(&["--reward", "goals", "--goals", nowhere.to_str().unwrap()], "no such folder");
 }
+
+#[test]
+fn train_rewards_the_clip_score_of_a_prompt() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/clip/clip-b/model");
+    let run = dir.path().join("run");
+    let clip = ["--reward", "clip", "--clip-model", model, "--prompt", "a green light on a table"];
+    ok(&train_with(&run, "40", "8", &clip, &[]));
+    // A cosine per step: the evaluations' mean lies in [-1, 1], and the agent updated on it.
+    let evals = evaluations(&run);
+    assert!(evals.iter().all(|e| e["mean_learned_reward"].as_f64().is_some_and(|r| r.abs() <= 1.0)), "{evals:?}");
+    let last: serde_json::Value =
+        serde_json::from_str(std::fs::read_to_string(run.join("train.jsonl")).unwrap().lines().last().unwrap())
+            .unwrap();
+    assert!(last["updates"].as_u64().is_some_and(|u| u > 0), "the agent updated: {last}");
+    // A 3-step return of cosines, each in [-1, 1].
+    let batch_reward = last["batch_reward"].as_f64().unwrap();
+    assert!(batch_reward.abs() <= 3.0 && batch_reward != 0.0, "{last}");
+    assert!(last["classifier_accuracy_goals"].is_null(), "no classifier is trained: {last}");
+
+    let refused = |reward: &[&str], says: &str| {
+        let output = train_with(&dir.path().join(says.replace(' ', "-")), "40", "8", reward, &[]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(says), "{reward:?}: {stderr}");
+    };
+    refused(&["--reward", "clip", "--clip-model", model], "needs --clip-model DIR");
+    let nowhere = dir.path().join("nowhere");
+    refused(&["--reward", "clip", "--clip-model", nowhere.to_str().unwrap(), "--prompt", "a"], "CLIP model");
+}

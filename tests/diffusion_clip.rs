@@ -21,6 +21,8 @@ use lfvoid::diffusion::clip::ClipModel;
 use lfvoid::diffusion::clip_score::ClipScorer;
 use lfvoid::diffusion::image::RgbImage;
 use lfvoid::diffusion::tokenizer::ClipTokenizer;
+use lfvoid::rl::clip_reward::ClipReward;
+use lfvoid::rl::reward::ObservationReward;
 use lfvoid::Tensor;
 
 const PIXEL_TOLERANCE: f32 = 1e-6;
@@ -100,7 +102,7 @@ fn a_tokenizer_json_alone_tokenizes_as_vocab_and_merges_do() {
 fn the_gpu_scorer_gives_each_frame_its_cosine_with_the_prompt() {
     let name = "clip-b";
     let golden = Golden::read_files(&fixture(name), "reference");
-    let model = ClipModel::load(gpu(), &fixture(name).join("model")).unwrap();
+    let model = std::sync::Arc::new(ClipModel::load(gpu(), &fixture(name).join("model")).unwrap());
     let prompts = strings(&golden, "prompts");
     let images = images(name, &golden);
     let reference = model.score(&images, &prompts).unwrap().cosine;
@@ -112,7 +114,7 @@ fn the_gpu_scorer_gives_each_frame_its_cosine_with_the_prompt() {
     let frames =
         Tensor::from_f32(gpu(), &[frame(first), frame(first)].concat(), [2, 3, first.height, first.width]).unwrap();
     for (p, prompt) in prompts.iter().enumerate() {
-        let mut scorer = ClipScorer::new(&model, prompt).unwrap();
+        let scorer = ClipScorer::new(model.clone(), prompt).unwrap();
         let cosines = scorer.cosines(&frames).unwrap().to_vec_f32().unwrap();
         let error = (cosines[0] - reference[0][p]).abs();
         println!("{prompt:?}: GPU cosine {:.4}, from the PNG {:.4}", cosines[0], reference[0][p]);
@@ -155,4 +157,19 @@ fn clip_score_prints_one_json_object() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!output.status.success() && stderr.contains("preprocessor_config.json"), "{stderr}");
+}
+
+#[test]
+fn the_clip_reward_of_a_stack_is_its_newest_frames_score() {
+    let (side, depth) = (24, 3);
+    let flat = |rgb: [u8; 3]| -> Vec<u8> { rgb.iter().flat_map(|&v| vec![v; side * side]).collect() };
+    let (red, green) = (flat([220, 30, 30]), flat([30, 220, 30]));
+    let reward = ClipReward::load(gpu(), &fixture("clip-b").join("model"), "a green light", depth).unwrap();
+    let scores = reward.frame_scores(&[red.clone(), green.clone()].concat(), [3, side, side]).unwrap();
+    assert_ne!(scores[0], scores[1], "the two colours score apart, so the test can tell frames apart");
+    let stacks = [red.clone(), red.clone(), green.clone(), green.clone(), green, red].concat();
+    let rewards = reward.rewards(&stacks, [2, 3 * depth, side, side]).unwrap();
+    assert_eq!(rewards, vec![scores[1], scores[0]], "each stack scores as its last frame");
+    let empty = ClipReward::load(gpu(), &fixture("clip-b").join("model"), " ", depth);
+    assert!(empty.is_err_and(|e| e.to_string().contains("--prompt")), "an empty prompt names the flag");
 }

@@ -60,8 +60,10 @@ fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>) -> f32 {
         trainer.step().unwrap();
     }
     let mut eval_envs = PointEnvs::new(NUM_ENVS);
-    let reward = trainer.discriminator.as_ref().map(|d| (&d.ensemble, trainer.reward_view(d)));
-    let result = evaluate(&trainer.agent, reward, &mut eval_envs, &evaluation_seeds(12345, 20), s.frame_stack).unwrap();
+    let reward = trainer.observation_reward();
+    let result =
+        evaluate(&trainer.agent, reward.as_deref(), &mut eval_envs, &evaluation_seeds(12345, 20), s.frame_stack)
+            .unwrap();
     println!(
         "{discriminator:?}: {} updates in {:.1} s, success {:.2}, mean return {:.2}, learned reward {:?}",
         trainer.counters.updates,

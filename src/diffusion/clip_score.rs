@@ -5,7 +5,9 @@
 //! u8 after each pass, so values differ from [`ClipModel::pixel_values`] by up to about one grey
 //! level), then the rescale and normalisation as one affine map per channel.
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 use crate::autograd::no_grad;
 use crate::diffusion::clip::ClipModel;
@@ -14,20 +16,21 @@ use crate::diffusion::run_error::RunResult;
 use crate::ops::matmul::matmul;
 use crate::{Error, Result, Tensor};
 
-/// Scores frames against one prompt with a [`ClipModel`].
-pub struct ClipScorer<'a> {
-    model: &'a ClipModel,
+/// Scores frames against one prompt with a [`ClipModel`] (shared, so that one loaded model can
+/// score several prompts).
+pub struct ClipScorer {
+    model: Arc<ClipModel>,
     /// The prompt's unit text embedding [projection_dim, 1].
     text: Tensor,
     /// Per channel, the factor and offset of the rescale and normalisation, [1, 3, 1, 1] each.
     affine: (Tensor, Tensor),
-    /// The (rows, columns) matrices per frame size (height, width).
-    resize: BTreeMap<(usize, usize), (Tensor, Tensor)>,
+    /// The (rows, columns) matrices per frame size (height, width), made on first use.
+    resize: RefCell<BTreeMap<(usize, usize), (Tensor, Tensor)>>,
 }
 
-impl<'a> ClipScorer<'a> {
+impl ClipScorer {
     /// A scorer of `prompt` with `model`.
-    pub fn new(model: &'a ClipModel, prompt: &str) -> RunResult<Self> {
+    pub fn new(model: Arc<ClipModel>, prompt: &str) -> RunResult<Self> {
         let gpu = model.gpu();
         let embeds = model.text_embeds(&model.token_ids(&[prompt.to_string()])?)?.to_vec_f32()?;
         let norm = embeds.iter().map(|v| v * v).sum::<f32>().sqrt();
@@ -37,12 +40,12 @@ impl<'a> ClipScorer<'a> {
         let scale: Vec<f32> = (0..3).map(|c| p.rescale as f32 / p.std[c]).collect();
         let shift: Vec<f32> = (0..3).map(|c| -p.mean[c] / p.std[c]).collect();
         let affine = (Tensor::from_f32(gpu, &scale, [1, 3, 1, 1])?, Tensor::from_f32(gpu, &shift, [1, 3, 1, 1])?);
-        Ok(Self { model, text, affine, resize: BTreeMap::new() })
+        Ok(Self { model, text, affine, resize: RefCell::new(BTreeMap::new()) })
     }
 
     /// The cosine similarity [N] of each frame of `frames` [N, 3, H, W] (values 0 to 255, as
     /// [`crate::ops::layout::unpack_u8`] gives them) with the prompt.
-    pub fn cosines(&mut self, frames: &Tensor) -> Result<Tensor> {
+    pub fn cosines(&self, frames: &Tensor) -> Result<Tensor> {
         let d = frames.dims();
         if d.len() != 4 || d[1] != 3 {
             return Err(Error::InvalidArgument {
@@ -62,8 +65,8 @@ impl<'a> ClipScorer<'a> {
     }
 
     /// The rows [S, H] and columns [W, S] matrices for frames of `h` × `w`, made once per size.
-    fn matrices(&mut self, h: usize, w: usize) -> Result<(Tensor, Tensor)> {
-        if let Some(found) = self.resize.get(&(h, w)) {
+    fn matrices(&self, h: usize, w: usize) -> Result<(Tensor, Tensor)> {
+        if let Some(found) = self.resize.borrow().get(&(h, w)) {
             return Ok(found.clone());
         }
         let p = self.model.preprocess();
@@ -86,7 +89,7 @@ impl<'a> ClipScorer<'a> {
             }
         }
         let matrices = (Tensor::from_f32(gpu, &rows, [ch, h])?, Tensor::from_f32(gpu, &columns, [w, cw])?);
-        self.resize.insert((h, w), matrices.clone());
+        self.resize.borrow_mut().insert((h, w), matrices.clone());
         Ok(matrices)
     }
 }

@@ -29,13 +29,22 @@ pub struct RunConfig {
     #[arg(long, default_value_t = lfvoid_envs::ActionMode::default())]
     #[serde(default)]
     pub action: lfvoid_envs::ActionMode,
-    /// true (the env's reward), goals (the ensemble on --goals) or real-goals (the ensemble on
-    /// rendered solved states).
+    /// true (the env's reward), goals (the ensemble on --goals), real-goals (the ensemble on
+    /// rendered solved states) or clip (the CLIP score of --prompt under --clip-model).
     #[arg(long, value_enum)]
     pub reward: RewardKind,
     /// Goal images for --reward goals: a folder of PNGs or a goal set's manifest.json.
     #[arg(long)]
     pub goals: Option<PathBuf>,
+    /// A transformers CLIPModel folder for --reward clip.
+    #[arg(long)]
+    #[serde(default)]
+    pub clip_model: Option<PathBuf>,
+    /// The task prompt --reward clip scores observations against, such as "a robot arm pushing
+    /// a red cube to the dot".
+    #[arg(long)]
+    #[serde(default)]
+    pub prompt: Option<String>,
     /// Frames to train for.
     #[arg(long)]
     pub frames: u64,

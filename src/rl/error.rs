@@ -39,6 +39,14 @@ pub enum RlError {
         /// What is wrong and how to fix it.
         why: String,
     },
+    /// The CLIP model of a CLIP-score reward could not be loaded or run.
+    #[error("CLIP model {path}: {source}")]
+    Clip {
+        /// The model folder.
+        path: PathBuf,
+        /// What went wrong.
+        source: crate::diffusion::run_error::RunError,
+    },
     /// A run folder's files could not be read or written.
     #[error("{path}: {why}")]
     Run {

@@ -10,10 +10,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::agent::Agent;
-use super::discriminator::Ensemble;
 use super::env::{FrameStacks, PixelEnvs};
 use super::error::RlResult;
-use super::reward::{learned_reward, RewardView};
+use super::reward::ObservationReward;
 use crate::ops::layout::unpack_u8;
 use crate::philox::PhiloxStream;
 
@@ -44,7 +43,7 @@ pub struct Evaluation {
     pub mean_markers_wiped: f32,
     /// Mean undiscounted true return.
     pub mean_return: f32,
-    /// Mean per-step learned reward (null without a discriminator).
+    /// Mean per-step learned reward (null under the true reward).
     pub mean_learned_reward: Option<f32>,
     /// Wall-clock seconds of the run so far.
     pub wall_seconds: f64,
@@ -60,10 +59,10 @@ pub fn evaluation_seeds(first_seed: u64, episodes: usize) -> Vec<u64> {
 }
 
 /// Plays one episode from each seed of `seeds` with the actor's mean action on `envs` and scores
-/// them; `reward` adds the ensemble's mean reward per step over the episodes' steps.
+/// them; `reward` adds its mean per step over the episodes' steps (the ensemble's or CLIP's).
 pub fn evaluate<E: PixelEnvs>(
     agent: &Agent,
-    reward: Option<(&Ensemble, RewardView)>,
+    reward: Option<&dyn ObservationReward>,
     envs: &mut E,
     seeds: &[u64],
     frame_stack: usize,
@@ -109,8 +108,8 @@ pub fn evaluate<E: PixelEnvs>(
                 result.success = step.success[i];
                 result.markers_wiped = step.markers_wiped[i];
             }
-            if let Some((ensemble, view)) = reward {
-                let r = learned_reward(&agent.encoder, ensemble, &stacks.all(), dims, view)?.to_vec_f32()?;
+            if let Some(reward) = reward {
+                let r = reward.rewards(&stacks.all(), dims)?;
                 for i in (0..n).filter(|&i| running[i]) {
                     learned_sum += r[i] as f64;
                     learned_steps += 1;
@@ -130,7 +129,7 @@ pub fn evaluate<E: PixelEnvs>(
         success_rate: per(episodes.iter().filter(|e| e.success).count() as f64),
         mean_markers_wiped: per(episodes.iter().map(|e| e.markers_wiped as f64).sum()),
         mean_return: per(episodes.iter().map(|e| e.episode_return as f64).sum()),
-        mean_learned_reward: reward.map(|_| (learned_sum / learned_steps.max(1) as f64) as f32),
+        mean_learned_reward: reward.is_some().then(|| (learned_sum / learned_steps.max(1) as f64) as f32),
         wall_seconds: 0.0,
         episodes,
     })

@@ -6,12 +6,14 @@
 //! - [`networks`]: DrQ-v2's encoder, actor and critic.
 //! - [`agent`]: acting, the critic and actor updates, the target critic.
 //! - [`eval`]: whole evaluation episodes from a fixed seed list.
+//! - [`clip_reward`]: the CLIP-score baseline reward of an observation and the task prompt.
 //! - [`reward_curve`]: the paper's check that a learned reward rises along solved episodes.
 
 pub mod agent;
 pub mod batch;
 pub mod checkpoint;
 pub mod chunks;
+pub mod clip_reward;
 pub mod config;
 pub mod discriminator;
 pub mod env;

@@ -1,11 +1,13 @@
-//! Where rewards come from: the env's true reward, or the discriminator ensemble on the agent's
-//! encoder with goal images as positives; and when learned rewards are computed.
+//! Where rewards come from: the env's true reward, the discriminator ensemble on the agent's
+//! encoder with goal images as positives, or the CLIP score; and when learned rewards are
+//! computed.
 
 use std::borrow::Cow;
 
 use serde::{Deserialize, Serialize};
 
 use super::discriminator::{Ensemble, RewardOutput};
+use super::error::RlResult;
 use super::networks::Encoder;
 use crate::autograd::no_grad;
 use crate::ops::layout::unpack_u8;
@@ -22,13 +24,9 @@ pub enum RewardKind {
     /// The ensemble, positives the env's real-goal renders of random initial states (the
     /// paper's upper bound).
     RealGoals,
-}
-
-impl RewardKind {
-    /// Whether the reward is the discriminator ensemble's.
-    pub fn is_learned(self) -> bool {
-        self != RewardKind::True
-    }
+    /// The CLIP score of the newest frame and `--prompt` under `--clip-model` (the paper's
+    /// baseline).
+    Clip,
 }
 
 /// When learned rewards are computed (`--reward-labels`).
@@ -100,6 +98,35 @@ pub fn learned_reward(
         let pixels = unpack_u8(ensemble.store.gpu(), &seen, dims)?;
         ensemble.reward(&encoder.forward(&pixels)?, view.output)
     })
+}
+
+/// A reward computed from observations alone (the discriminator ensemble's or CLIP's), given
+/// to the critic and reported by evaluations.
+pub trait ObservationReward {
+    /// The reward [N] of each stacked observation of `stacks`, u8 bytes of `dims` [N, C, H, W].
+    fn rewards(&self, stacks: &[u8], dims: [usize; 4]) -> RlResult<Vec<f32>>;
+}
+
+impl<T: ObservationReward + ?Sized> ObservationReward for &T {
+    fn rewards(&self, stacks: &[u8], dims: [usize; 4]) -> RlResult<Vec<f32>> {
+        (**self).rewards(stacks, dims)
+    }
+}
+
+/// The ensemble's reward on an encoder's features, as a run configures it.
+pub struct EnsembleReward<'a> {
+    /// The agent's encoder the ensemble reads.
+    pub encoder: &'a Encoder,
+    /// The classifiers.
+    pub ensemble: &'a Ensemble,
+    /// Their output and input forms.
+    pub view: RewardView,
+}
+
+impl ObservationReward for EnsembleReward<'_> {
+    fn rewards(&self, stacks: &[u8], dims: [usize; 4]) -> RlResult<Vec<f32>> {
+        Ok(learned_reward(self.encoder, self.ensemble, stacks, dims, self.view)?.to_vec_f32()?)
+    }
 }
 
 /// The n-step return of learned rewards: rewards [B * n, 1] of the observation after each step,

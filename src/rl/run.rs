@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid_envs::output::{write_atomically, write_json};
 use serde::{Deserialize, Serialize};
 
+use super::clip_reward::ClipReward;
 use super::config::RunConfig;
 use super::env::{ActionRepeat, PixelEnvs, TaskEnvs};
 use super::error::{RlError, RlResult};
@@ -16,7 +17,7 @@ use super::eval::{evaluate, evaluation_seeds, Evaluation};
 use super::goals::{load_goals, real_goals};
 use super::replay::{ReplayBuffer, ReplayConfig};
 use super::reward::RewardKind;
-use super::trainer::{TrainMetrics, Trainer};
+use super::trainer::{PromptReward, TrainMetrics, Trainer};
 use crate::Gpu;
 
 /// Positives rendered for `--reward real-goals` (the paper's goal-set size).
@@ -115,8 +116,24 @@ fn crossed(before: u64, after: u64, every: u64) -> bool {
     every > 0 && after / every > before / every
 }
 
+/// The CLIP-score reward of a `--reward clip` run, checked before anything is written.
+fn prompt_reward(config: &RunConfig, gpu: &Gpu) -> RlResult<Option<PromptReward>> {
+    if config.reward != RewardKind::Clip {
+        return Ok(None);
+    }
+    let (Some(dir), Some(prompt)) = (&config.clip_model, &config.prompt) else {
+        return Err(RlError::Run {
+            path: PathBuf::from("--reward clip"),
+            why: "needs --clip-model DIR (a transformers CLIPModel folder) and --prompt \"...\"".into(),
+        });
+    };
+    let clip = ClipReward::load(gpu, dir, prompt, config.frame_stack)?;
+    Ok(Some(PromptReward { clip, failure_ends: config.failure_ends }))
+}
+
 /// Trains as `config` says into the folder `out`, or continues the run there with `resume`.
 pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResult<()> {
+    let prompt_reward = prompt_reward(config, gpu)?;
     let files = RunFiles::new(out);
     if resume && !files.checkpoint.exists() {
         return Err(run_error(
@@ -153,7 +170,7 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
     let frame = envs.frame();
     let frame_len: usize = frame.iter().product();
     let goals = match (config.reward, &config.goals) {
-        (RewardKind::True, _) => None,
+        (RewardKind::True | RewardKind::Clip, _) => None,
         (RewardKind::Goals, Some(dir)) => Some(load_goals(dir, size as usize)?),
         (RewardKind::Goals, None) => {
             return Err(RlError::Goals { path: PathBuf::new(), why: "--reward goals needs --goals DIR".into() })
@@ -174,6 +191,9 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
         (ensemble, train, held_out, classifier)
     });
     let mut trainer = Trainer::new(gpu, settings, config.agent(envs.action_dim()), discriminator, replay, envs)?;
+    if let Some(reward) = prompt_reward {
+        trainer = trainer.with_prompt_reward(reward);
+    }
     if resume {
         trainer.load(&files.checkpoint)?;
     }
@@ -195,8 +215,9 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
     let mut last_log = (start, trainer.counters.frames, trainer.counters.updates);
     let eval_seeds = evaluation_seeds(EVAL_SEEDS, config.eval_episodes);
     let mut evaluate_now = |trainer: &mut Trainer<ActionRepeat<TaskEnvs>>, progress: &ProgressBar| -> RlResult<()> {
-        let reward = trainer.discriminator.as_ref().map(|d| (&d.ensemble, trainer.reward_view(d)));
-        let mut result: Evaluation = evaluate(&trainer.agent, reward, &mut eval_envs, &eval_seeds, config.frame_stack)?;
+        let reward = trainer.observation_reward();
+        let mut result: Evaluation =
+            evaluate(&trainer.agent, reward.as_deref(), &mut eval_envs, &eval_seeds, config.frame_stack)?;
         result.frames = trainer.counters.frames;
         result.wall_seconds = start.elapsed().as_secs_f64();
         progress

@@ -7,11 +7,14 @@ use serde::{Deserialize, Serialize};
 
 use super::agent::{Agent, AgentConfig, UpdateMetrics, UpdateNoise};
 use super::batch::GpuBatch;
+use super::clip_reward::ClipReward;
 use super::discriminator::{ClassifierBatch, Ensemble, EnsembleConfig, Mixup, RewardOutput};
 use super::env::{FrameStacks, PixelEnvs};
 use super::error::{RlError, RlResult};
 use super::replay::{EpisodeEnd, ReplayBuffer, ReplayConfig, ReplaySampling};
-use super::reward::{learned_reward, n_step_return, ClassifierInput, RewardLabels, RewardView};
+use super::reward::{
+    learned_reward, n_step_return, ClassifierInput, EnsembleReward, ObservationReward, RewardLabels, RewardView,
+};
 use crate::autograd::no_grad;
 use crate::nn::Optimizer;
 use crate::ops::augment::random_shift_offsets;
@@ -183,6 +186,14 @@ pub struct Discriminator {
     pub settings: ClassifierSettings,
 }
 
+/// The CLIP-score reward of a run (`--reward clip`): nothing trained, rewards at collection.
+pub struct PromptReward {
+    /// The model and prompt.
+    pub clip: ClipReward,
+    /// What a failure end is under this reward.
+    pub failure_ends: FailureEnds,
+}
+
 /// A run in progress over envs `E`.
 pub struct Trainer<E> {
     /// Loop settings.
@@ -191,6 +202,8 @@ pub struct Trainer<E> {
     pub agent: Agent,
     /// The learned reward, if the run uses one.
     pub discriminator: Option<Discriminator>,
+    /// The CLIP-score reward, if the run uses it instead.
+    pub prompt_reward: Option<PromptReward>,
     /// Stored episodes.
     pub replay: ReplayBuffer,
     /// Counters.
@@ -246,6 +259,7 @@ impl<E: PixelEnvs> Trainer<E> {
             settings,
             agent,
             discriminator,
+            prompt_reward: None,
             replay,
             counters: Counters { next_reset_seed: settings.seed.wrapping_mul(1_000_003), ..Default::default() },
             streams: Streams::new(settings.seed),
@@ -259,6 +273,28 @@ impl<E: PixelEnvs> Trainer<E> {
         };
         trainer.reset_envs()?;
         Ok(trainer)
+    }
+
+    /// The run rewarded by the CLIP score of `reward` instead of the env's reward.
+    pub fn with_prompt_reward(mut self, reward: PromptReward) -> Self {
+        self.prompt_reward = Some(reward);
+        self
+    }
+
+    /// The reward this run computes from observations (the ensemble's or CLIP's); None under
+    /// the true reward.
+    pub fn observation_reward(&self) -> Option<Box<dyn ObservationReward + '_>> {
+        if let Some(d) = &self.discriminator {
+            let view = self.reward_view(d);
+            return Some(Box::new(EnsembleReward { encoder: &self.agent.encoder, ensemble: &d.ensemble, view }));
+        }
+        self.prompt_reward.as_ref().map(|p| Box::new(&p.clip) as Box<dyn ObservationReward + '_>)
+    }
+
+    /// What a failure end is: as configured under a learned reward, the env's under the true one.
+    fn failure_ends(&self) -> Option<FailureEnds> {
+        let learned = self.discriminator.as_ref().map(|d| d.settings.failure_ends);
+        learned.or(self.prompt_reward.as_ref().map(|p| p.failure_ends))
     }
 
     /// Resets every env from fresh seeds and starts their episodes in the buffer (a checkpoint
@@ -321,7 +357,7 @@ impl<E: PixelEnvs> Trainer<E> {
         }
         let rewards = self.collected_rewards(&step.reward, &next_stacks.concat())?;
         for i in 0..n {
-            let failure_ends = self.discriminator.as_ref().map(|d| d.settings.failure_ends);
+            let failure_ends = self.failure_ends();
             let end = episode_end(step.terminated[i], step.truncated[i], step.success[i], failure_ends);
             let next_frame = &next_stacks[i][(self.settings.frame_stack - 1) * frame_len..];
             self.replay.push(i, &actions[i * a..(i + 1) * a], rewards[i], next_frame, end)?;
@@ -349,16 +385,14 @@ impl<E: PixelEnvs> Trainer<E> {
         Ok(())
     }
 
-    /// The rewards stored with the new transitions: the true ones, or the ensemble's labels of the
-    /// next observations when labels are computed at collection.
+    /// The rewards stored with the new transitions: the true ones, or the learned reward of the
+    /// next observations when it is computed at collection (always for CLIP's).
     fn collected_rewards(&self, true_reward: &[f32], next_obs: &[u8]) -> RlResult<Vec<f32>> {
-        match &self.discriminator {
-            Some(d) if d.settings.labels == RewardLabels::Collect => {
+        let sampled = self.discriminator.as_ref().is_some_and(|d| d.settings.labels == RewardLabels::Sample);
+        match self.observation_reward() {
+            Some(reward) if !sampled => {
                 let [c, h, w] = self.obs_dims();
-                let dims = [true_reward.len(), c, h, w];
-                learned_reward(&self.agent.encoder, &d.ensemble, next_obs, dims, self.reward_view(d))?
-                    .to_vec_f32()
-                    .map_err(RlError::from)
+                reward.rewards(next_obs, [true_reward.len(), c, h, w])
             }
             _ => Ok(true_reward.to_vec()),
         }
