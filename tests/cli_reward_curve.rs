@@ -93,3 +93,31 @@ fn reward_curve_scores_scripted_and_saved_episodes() {
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success() && stderr.contains("random:N"), "{stderr}");
 }
+
+#[test]
+fn reward_curve_scores_frames_by_the_clip_score_of_a_prompt() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/clip/clip-b/model");
+    let out = dir.path().join("clip");
+    let o = out.to_str().unwrap();
+    let args = ["reward-curve", "--task", "led", "--clip-model", model, "--prompt", "a green light", "--size", "24"];
+    ok(&lfvoid(&[&args[..], &["--trajectories", "2", "--out", o]].concat()));
+    let result = read_curves(&out);
+    assert!(result["final_loss"].is_null(), "nothing is trained: {result}");
+    assert_eq!(result["request"]["scorer"]["clip"]["prompt"], "a green light", "{result}");
+    let trajectories = result["trajectories"].as_array().unwrap();
+    assert_eq!(trajectories.len(), 2, "{result}");
+    for t in trajectories {
+        let t = t.as_array().unwrap();
+        assert!(t[0].as_f64() == Some(0.0), "curves start at 0: {t:?}");
+        // Cosines differ by at most 2; the light turning green moves them.
+        assert!(t.iter().all(|v| v.as_f64().is_some_and(|v| v.abs() <= 2.0)), "{t:?}");
+        assert!(t.iter().any(|v| v.as_f64() != Some(0.0)), "the frames score apart: {t:?}");
+    }
+
+    let both = lfvoid(&[&args[..], &["--positives", "x", "--negatives", "random:4", "--out", o]].concat());
+    assert!(!both.status.success(), "a CLIP curve trains no classifier, so it takes no positives");
+    let alone = lfvoid(&["reward-curve", "--task", "led", "--clip-model", model, "--out", o]);
+    let stderr = String::from_utf8_lossy(&alone.stderr);
+    assert!(!alone.status.success() && stderr.contains("--prompt"), "{stderr}");
+}

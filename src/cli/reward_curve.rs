@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
-use lfvoid::rl::reward_curve::{reward_curve, ClassifierTraining, Negatives, RewardCurveRequest};
+use anyhow::{bail, Context, Result};
+use lfvoid::rl::reward_curve::{reward_curve, ClassifierTraining, CurveScorer, Negatives, RewardCurveRequest};
 use lfvoid::Gpu;
 use lfvoid_envs::TaskKind;
 
@@ -16,12 +16,19 @@ pub struct RewardCurveArgs {
     /// push, wipe or led.
     #[arg(long)]
     task: TaskKind,
-    /// Goal images: a folder of PNGs or a goal set's manifest.json.
-    #[arg(long)]
-    positives: PathBuf,
+    /// Goal images: a folder of PNGs or a goal set's manifest.json (the classifier's positives).
+    #[arg(long, required_unless_present = "clip_model", conflicts_with = "clip_model")]
+    positives: Option<PathBuf>,
     /// A folder of PNG observations, or random:N for N frames of random-policy episodes.
-    #[arg(long)]
-    negatives: Negatives,
+    #[arg(long, required_unless_present = "clip_model", conflicts_with = "clip_model")]
+    negatives: Option<Negatives>,
+    /// Score frames with the CLIP score of --prompt under this transformers CLIPModel folder
+    /// instead of a trained classifier (the paper's CLIP baseline).
+    #[arg(long, requires = "prompt")]
+    clip_model: Option<PathBuf>,
+    /// The task prompt the CLIP score compares frames with.
+    #[arg(long, requires = "clip_model")]
+    prompt: Option<String>,
     /// Successful trajectories to score (scripted rollouts unless --episodes).
     #[arg(long, default_value_t = 5)]
     trajectories: usize,
@@ -54,32 +61,39 @@ pub struct RewardCurveArgs {
 /// Runs `lfvoid reward-curve`.
 pub fn run_reward_curve(args: RewardCurveArgs) -> Result<()> {
     let gpu = Gpu::from_env().context("opening the GPU")?;
+    let scorer = match (args.clip_model, args.prompt, args.positives, args.negatives) {
+        (Some(model), Some(prompt), _, _) => CurveScorer::Clip { model, prompt },
+        (_, _, Some(positives), Some(negatives)) => CurveScorer::Classifier {
+            positives,
+            negatives,
+            training: ClassifierTraining {
+                epochs: args.epochs,
+                batch: args.batch,
+                lr: args.lr,
+                hidden_dim: args.hidden_dim,
+                seed: args.seed,
+            },
+        },
+        _ => bail!("give --positives and --negatives (a trained classifier) or --clip-model and --prompt"),
+    };
     let request = RewardCurveRequest {
         task: args.task,
-        positives: args.positives,
-        negatives: args.negatives,
+        scorer,
         trajectories: args.trajectories,
         episodes: args.episodes,
         size: args.size,
-        training: ClassifierTraining {
-            epochs: args.epochs,
-            batch: args.batch,
-            lr: args.lr,
-            hidden_dim: args.hidden_dim,
-            seed: args.seed,
-        },
         out: args.out.clone(),
     };
     let result = reward_curve(&request, &gpu)?;
     let rises: Vec<String> = result.rise.iter().map(|r| format!("{r:.2}")).collect();
     let spearman: Vec<String> = result.spearman.iter().map(|r| format!("{r:.2}")).collect();
+    let loss = result.final_loss.map(|l| format!(" (final loss {l:.4})")).unwrap_or_default();
     outln!(
-        "{}: rise {} spearman {} auc {:.3} (final loss {:.4})",
+        "{}: rise {} spearman {} auc {:.3}{loss}",
         args.out.display(),
         rises.join(" "),
         spearman.join(" "),
         result.auc,
-        result.final_loss
     )?;
     Ok(())
 }

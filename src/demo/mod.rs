@@ -26,7 +26,7 @@ use crate::diffusion::inversion_file::inversion_path;
 use crate::goals::attn_maps::{attn_maps, AttnMapsOptions};
 use crate::goals::batch::{make_goals, GoalsOptions, GoalsReport};
 use crate::goals::presets::Preset;
-use crate::rl::reward_curve::{reward_curve, ClassifierTraining, Negatives, RewardCurveRequest};
+use crate::rl::reward_curve::{reward_curve, ClassifierTraining, CurveScorer, Negatives, RewardCurveRequest};
 use crate::Gpu;
 
 /// Side of the rendered start observations and real goals (the paper's source size).
@@ -307,18 +307,20 @@ const REWARD_HIDDEN: usize = 256;
 fn reward_curve_stage(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout) -> DemoResult<RewardCurveSummary> {
     let request = RewardCurveRequest {
         task: options.task,
-        positives: layout.real_goals.clone(),
-        negatives: Negatives::Random(NEGATIVES_PER_SOURCE * options.sources),
+        scorer: CurveScorer::Classifier {
+            positives: layout.real_goals.clone(),
+            negatives: Negatives::Random(NEGATIVES_PER_SOURCE * options.sources),
+            training: ClassifierTraining {
+                epochs: options.epochs,
+                batch: options.sources.min(32),
+                lr: 1e-4,
+                hidden_dim: REWARD_HIDDEN,
+                seed: 1,
+            },
+        },
         trajectories: options.trajectories,
         episodes: None,
         size: REWARD_SIZE,
-        training: ClassifierTraining {
-            epochs: options.epochs,
-            batch: options.sources.min(32),
-            lr: 1e-4,
-            hidden_dim: REWARD_HIDDEN,
-            seed: 1,
-        },
         out: layout.reward_curve.clone(),
     };
     let bar = ProgressBar::new_spinner().with_message("reward curve: training the classifier, scoring trajectories");

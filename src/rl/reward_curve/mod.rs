@@ -1,6 +1,6 @@
 //! The paper's reward-curve check (its appendix "Reward curve visualization"): train one
-//! classifier on goal images against observations, score every frame of successful
-//! trajectories, shift each curve to start at 0, and see whether the learned reward rises as
+//! classifier on goal images against observations (or take the CLIP score of a prompt, the
+//! paper's baseline), score every frame of successful trajectories, shift each curve to start at 0, and see whether the learned reward rises as
 //! the task gets done. Writes `curve.png` (mean and 95% band over trajectories) and
 //! `curves.json`.
 
@@ -20,6 +20,7 @@ pub use classifier::{ClassifierTraining, RewardClassifier};
 pub use stats::{auc, spearman_with_step};
 pub use trajectories::{random_frames, saved_episodes, scripted_successes, Trajectory};
 
+use super::clip_reward::ClipReward;
 use super::error::{RlError, RlResult};
 use super::goals::load_goals;
 use crate::report::curves::{draw, mean_band, Axes, Curve};
@@ -60,23 +61,41 @@ impl FromStr for Negatives {
     }
 }
 
+/// What scores the frames.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CurveScorer {
+    /// One classifier trained on goal images against observations (the paper's check).
+    Classifier {
+        /// Goal images: a folder of PNGs or a goal set's manifest.json.
+        positives: PathBuf,
+        /// Observations the goals are told apart from.
+        negatives: Negatives,
+        /// How the classifier is trained.
+        training: ClassifierTraining,
+    },
+    /// The CLIP score of each frame and a prompt, nothing trained (the paper's baseline).
+    Clip {
+        /// A transformers CLIPModel folder.
+        model: PathBuf,
+        /// The task prompt.
+        prompt: String,
+    },
+}
+
 /// What `lfvoid reward-curve` does.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RewardCurveRequest {
     /// The task.
     pub task: TaskKind,
-    /// Goal images: a folder of PNGs or a goal set's manifest.json.
-    pub positives: PathBuf,
-    /// Observations the goals are told apart from.
-    pub negatives: Negatives,
+    /// What scores the frames.
+    pub scorer: CurveScorer,
     /// Trajectories scored (5).
     pub trajectories: usize,
     /// Episodes written by `lfvoid env rollout --save-frames`, instead of scripted rollouts.
     pub episodes: Option<PathBuf>,
     /// Observation side in pixels (84).
     pub size: u32,
-    /// How the classifier is trained.
-    pub training: ClassifierTraining,
     /// Output folder.
     pub out: PathBuf,
 }
@@ -96,8 +115,8 @@ pub struct RewardCurves {
     pub rise: Vec<f64>,
     /// Area under the ROC curve of the trajectories' last frames against their first frames.
     pub auc: f64,
-    /// Mean classifier loss over the last epoch.
-    pub final_loss: f32,
+    /// Mean classifier loss over the last epoch (null for the CLIP score).
+    pub final_loss: Option<f32>,
 }
 
 fn request_error(path: &Path, why: impl Into<String>) -> RlError {
@@ -111,21 +130,34 @@ pub fn reward_curve(request: &RewardCurveRequest, gpu: &Gpu) -> RlResult<RewardC
     }
     let size = request.size as usize;
     let frame = [3, size, size];
-    let positives = load_goals(&request.positives, size)?.frames;
     let mut renderer = Renderer::new(gpu.device(), gpu.queue(), request.size)?;
-    let negatives = match &request.negatives {
-        Negatives::Images(dir) => load_goals(dir, size)?.frames,
-        Negatives::Random(n) => random_frames(request.task, *n, RANDOM_NEGATIVE_SEEDS, &mut renderer)?,
-    };
     let trajectories = match &request.episodes {
         Some(dir) => saved_episodes(dir, size)?,
         None => scripted_successes(request.task, request.trajectories, TRAJECTORY_SEEDS, &mut renderer)?,
     };
-    let (classifier, final_loss) = RewardClassifier::train(gpu, frame, &positives, &negatives, &request.training)?;
     let mut raw = Vec::with_capacity(trajectories.len());
-    for t in &trajectories {
-        raw.push(classifier.score(&t.frames)?.into_iter().map(f64::from).collect::<Vec<f64>>());
-    }
+    let final_loss = match &request.scorer {
+        CurveScorer::Classifier { positives, negatives, training } => {
+            let positives = load_goals(positives, size)?.frames;
+            let negatives = match negatives {
+                Negatives::Images(dir) => load_goals(dir, size)?.frames,
+                Negatives::Random(n) => random_frames(request.task, *n, RANDOM_NEGATIVE_SEEDS, &mut renderer)?,
+            };
+            let (classifier, final_loss) = RewardClassifier::train(gpu, frame, &positives, &negatives, training)?;
+            for t in &trajectories {
+                raw.push(classifier.score(&t.frames)?);
+            }
+            Some(final_loss)
+        }
+        CurveScorer::Clip { model, prompt } => {
+            let clip = ClipReward::load(gpu, model, prompt, 1)?;
+            for t in &trajectories {
+                raw.push(clip.frame_scores(&t.frames, frame)?);
+            }
+            None
+        }
+    };
+    let raw: Vec<Vec<f64>> = raw.into_iter().map(|s| s.into_iter().map(f64::from).collect()).collect();
     let firsts: Vec<f64> = raw.iter().map(|s| s[0]).collect();
     let lasts: Vec<f64> = raw.iter().map(|s| s[s.len() - 1]).collect();
     let result = RewardCurves {
@@ -155,8 +187,12 @@ fn draw_curves(result: &RewardCurves, out: &Path) -> RlResult<()> {
             (step as u64, mean, half)
         })
         .collect();
+    let scored = match result.request.scorer {
+        CurveScorer::Classifier { .. } => "learned reward",
+        CurveScorer::Clip { .. } => "CLIP score",
+    };
     let curve = Curve {
-        label: format!("{} learned reward", result.request.task),
+        label: format!("{} {scored}", result.request.task),
         points,
         members: (result.trajectories.len(), "trajectory", "trajectories"),
     };
