@@ -156,3 +156,61 @@ fn each_command_refuses_the_other_kind_of_model() {
     assert!(!generate.status.success() && stderr.contains("lfvoid ip2p"), "{stderr}");
     assert!(!out.exists(), "a refused run wrote {}", out.display());
 }
+
+#[test]
+fn goals_by_instruction_write_the_goal_set_layout_as_ip2p_edits() {
+    let golden = Golden::read_files(&ip2p_fixture(), "golden");
+    let dir = tempfile::tempdir().unwrap();
+    let model = assemble(dir.path(), &golden);
+    let sources = dir.path().join("sources");
+    std::fs::create_dir_all(&sources).unwrap();
+    for name in ["a.png", "b.png"] {
+        std::fs::copy(ip2p_fixture().join("source.png"), sources.join(name)).unwrap();
+    }
+    let out = dir.path().join("goals");
+    let path = |p: &Path| p.to_str().unwrap().to_string();
+    let goals = |model: &Path, extra: &[&str]| {
+        let (model, sources, out) = (path(model), path(&sources), path(&out));
+        let mut args = vec!["goals", "--preset", "led-sim", "--model", &model, "--images", &sources, "--out", &out];
+        args.extend_from_slice(&["--steps", "3", "--seed", "5"]);
+        args.extend_from_slice(extra);
+        lfvoid().args(&args).output().unwrap()
+    };
+    let instruction = ["--method", "ip2p", "--instruction", "turn the light green"];
+    let output = goals(&model, &instruction);
+    assert!(output.status.success(), "goals failed: {}", String::from_utf8_lossy(&output.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let parameters = &manifest["parameters"];
+    assert_eq!(parameters["method"], "ip2p", "{manifest}");
+    assert_eq!(parameters["instruct"]["instruction"], "turn the light green");
+    assert_eq!(parameters["instruct"]["image_guidance"], 1.5);
+    assert_eq!(parameters["timesteps"].as_array().map(Vec::len), Some(3));
+    for name in ["a.png", "b.png"] {
+        let entry = &manifest["images"][name];
+        assert_eq!(entry["goal"], name, "{manifest}");
+        assert!(entry["inversion"].is_null() && entry["error"].is_null(), "{entry}");
+        assert_eq!(RgbImage::read_png(&out.join("84").join(name)).unwrap().width, 84);
+    }
+    assert!(!out.join("inversions").exists(), "nothing is inverted");
+
+    // Each goal is exactly what `lfvoid ip2p` makes of its source with the same settings.
+    let single = dir.path().join("single.png");
+    let output = lfvoid()
+        .args(["ip2p", "--model", &path(&model), "--image", &path(&sources.join("a.png"))])
+        .args(["--instruction", "turn the light green", "--steps", "3", "--seed", "5", "--out", &path(&single)])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert_eq!(std::fs::read(&single).unwrap(), std::fs::read(out.join("a.png")).unwrap());
+
+    let refused = |model: &Path, extra: &[&str], says: &str| {
+        let output = goals(model, extra);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success() && stderr.contains(says), "{extra:?}: {stderr}");
+    };
+    refused(&model, &["--method", "ip2p"], "needs --instruction");
+    refused(&model, &["--instruction", "x"], "--instruction is for --method ip2p");
+    refused(&fixture_dir("tiny-a"), &instruction, "needs an InstructPix2Pix folder");
+    refused(&model, &[], "--method ip2p --instruction");
+}

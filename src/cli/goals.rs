@@ -11,6 +11,7 @@ use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
 use lfvoid::goals::attn_maps::{attn_maps, AttnMapsOptions};
 use lfvoid::goals::batch::{make_goals, GoalsOptions};
 use lfvoid::goals::edit::{edit, EditOptions};
+use lfvoid::goals::instruct::InstructGoals;
 use lfvoid::goals::invert::{invert, InvertOptions};
 use lfvoid::goals::presets::Preset;
 use lfvoid::gpu::Gpu;
@@ -327,9 +328,20 @@ pub struct GoalsArgs {
     /// Null-text inner steps [default: the preset's, 10 for push and 5 otherwise].
     #[arg(long)]
     inner_steps: Option<usize>,
-    /// Inversion method.
-    #[arg(long, default_value_t = InversionSettings::default().method)]
-    method: InversionMethod,
+    /// null-text (the paper's), negative-prompt or direct inversion before the preset's edit, or
+    /// ip2p: InstructPix2Pix on each source with --instruction and an InstructPix2Pix --model (the
+    /// paper's baseline; no inversion, the preset names the goal set).
+    #[arg(long, default_value_t = GoalMethod::Invert(InversionSettings::default().method))]
+    method: GoalMethod,
+    /// What InstructPix2Pix changes in each source (--method ip2p), e.g. "turn the light green".
+    #[arg(long)]
+    instruction: Option<String>,
+    /// Image guidance scale of --method ip2p: how closely to keep the source.
+    #[arg(long, default_value_t = 1.5)]
+    image_guidance: f32,
+    /// Seed of every source's initial latents under --method ip2p.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
     /// Guidance scale.
     #[arg(long, default_value_t = InversionSettings::default().guidance)]
     guidance: f32,
@@ -346,6 +358,38 @@ pub struct GoalsArgs {
     edit: EditFlags,
 }
 
+/// How `lfvoid goals` makes each goal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GoalMethod {
+    /// Inversion by this method, then the preset's edit.
+    Invert(InversionMethod),
+    /// InstructPix2Pix by an instruction.
+    InstructPix2Pix,
+}
+
+impl std::str::FromStr for GoalMethod {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "ip2p" => Ok(GoalMethod::InstructPix2Pix),
+            other => other
+                .parse::<InversionMethod>()
+                .map(GoalMethod::Invert)
+                .map_err(|e| format!("{e}, or ip2p (InstructPix2Pix)")),
+        }
+    }
+}
+
+impl std::fmt::Display for GoalMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GoalMethod::Invert(method) => f.write_str(method.name()),
+            GoalMethod::InstructPix2Pix => f.write_str("ip2p"),
+        }
+    }
+}
+
 fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     let (k, n) = text.split_once('/').ok_or_else(|| format!("`{text}`: write k/n, e.g. 3/8"))?;
     let parse = |v: &str| v.trim().parse::<usize>().map_err(|e| format!("`{text}`: {e}; write k/n, e.g. 3/8"));
@@ -359,6 +403,17 @@ pub fn run_goals(args: GoalsArgs) -> Result<()> {
         base.source_prompt = prompt.clone();
     }
     let spec = args.edit.apply(base)?;
+    let (method, instruct) = match (args.method, args.instruction) {
+        (GoalMethod::Invert(method), None) => (method, None),
+        (GoalMethod::InstructPix2Pix, Some(instruction)) => (
+            InversionSettings::default().method,
+            Some(InstructGoals { instruction, image_guidance: args.image_guidance, seed: args.seed }),
+        ),
+        (GoalMethod::InstructPix2Pix, None) => anyhow::bail!("--method ip2p needs --instruction \"...\""),
+        (GoalMethod::Invert(_), Some(_)) => {
+            anyhow::bail!("--instruction is for --method ip2p (InstructPix2Pix); drop it or add --method ip2p")
+        }
+    };
     let options = GoalsOptions {
         preset: args.preset,
         model: args.model,
@@ -369,11 +424,12 @@ pub fn run_goals(args: GoalsArgs) -> Result<()> {
             steps: args.steps,
             guidance: args.guidance,
             inner_steps: args.inner_steps.unwrap_or(args.preset.inner_steps()),
-            method: args.method,
+            method,
         },
         spec,
         batch: args.batch,
         shard: args.shard,
+        instruct,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
     let (loading, progress) = (loading_bar()?, bar("goals", "images")?);

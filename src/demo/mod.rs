@@ -228,6 +228,7 @@ fn make_demo_goals(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout, model:
         spec: spec.clone(),
         batch: options.sources,
         shard: (0, 1),
+        instruct: None,
     };
     let loading = ProgressBar::hidden();
     let bar = stage_bar("goals", "images", options.sources);

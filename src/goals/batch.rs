@@ -1,6 +1,6 @@
 //! `lfvoid goals`: a task's goal set from a folder of source observations. Sources are taken in
 //! name order (shard k of n takes every n-th), inverted in batches with their inversions cached
-//! in `OUT/inversions/`, edited one by one, and written as `OUT/<stem>.png` at the source's size
+//! in `OUT/inversions/`, edited one by one (or each edited by InstructPix2Pix, the baseline), and written as `OUT/<stem>.png` at the source's size
 //! and `OUT/<small>/<stem>.png` at the agent's. A rerun skips finished goals; an image that fails
 //! is recorded in the manifest and the job goes on.
 
@@ -17,6 +17,7 @@ use crate::diffusion::inversion_file::{inversion_path, model_name, InversionMeta
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::goals::edit::{edit_inversion, write_png};
+use crate::goals::instruct::{check_instruct_model, instruct_goal, InstructGoals};
 use crate::goals::invert::read_source;
 use crate::goals::manifest::{GoalEntry, Manifest};
 use crate::goals::presets::Preset;
@@ -44,6 +45,9 @@ pub struct GoalsOptions {
     pub batch: usize,
     /// (k, n): this run takes the sources whose index i has i mod n = k.
     pub shard: (usize, usize),
+    /// Some: goals by InstructPix2Pix with these settings (the paper's baseline) instead of
+    /// inversion and the preset's edit; `inversion` then gives only its steps and guidance.
+    pub instruct: Option<InstructGoals>,
 }
 
 /// What a goals run did.
@@ -90,6 +94,23 @@ pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> RunResult<Vec<PathBuf
 /// positions), checked before any image is inverted.
 fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> RunResult<serde_json::Value> {
     let s = &options.inversion;
+    if let Some(instruct) = &options.instruct {
+        check_instruct_model(sd)?;
+        return Ok(json!({
+            "method": "ip2p",
+            "instruct": instruct,
+            "steps": s.steps,
+            "guidance": s.guidance,
+            "timesteps": sd.scheduler().timesteps(s.steps)?,
+            "agent_size": AGENT_SIZE,
+        }));
+    }
+    if sd.config().image_channels() > 0 {
+        return Err(RunError::Request {
+            what: "--model",
+            message: "an InstructPix2Pix folder edits by instruction: pass --method ip2p --instruction \"...\"".into(),
+        });
+    }
     let controller = EditController::new(&options.spec, sd.tokenizer(), sd.gpu())?;
     Ok(json!({
         "inversion": {
@@ -153,7 +174,8 @@ pub fn make_goals(
         manifest.images.extend(earlier.images);
     }
     let out = &options.out;
-    for dir in [out.clone(), out.join(AGENT_SIZE.to_string()), out.join("inversions")] {
+    let inversions = options.instruct.is_none().then(|| out.join("inversions"));
+    for dir in [out.clone(), out.join(AGENT_SIZE.to_string())].into_iter().chain(inversions) {
         std::fs::create_dir_all(&dir).map_err(|e| RunError::Write { path: dir.clone(), message: e.to_string() })?;
     }
     let manifest_path = out.join(Manifest::file_name(options.shard));
@@ -165,7 +187,11 @@ pub fn make_goals(
     progress.set_length(pending.len() as u64);
     let (mut made, mut failed, mut seconds) = (0, Vec::new(), 0.0);
     for chunk in pending.chunks(options.batch) {
-        for entry in goals_of_chunk(&sd, options, chunk) {
+        let entries = match &options.instruct {
+            Some(settings) => instructed_goals(&sd, options, settings, chunk),
+            None => goals_of_chunk(&sd, options, chunk),
+        };
+        for entry in entries {
             match &entry.error {
                 None => {
                     made += 1;
@@ -243,23 +269,57 @@ fn goals_of_chunk(sd: &StableDiffusion, options: &GoalsOptions, chunk: &[PathBuf
         .zip(records)
         .map(|(source, record)| {
             let started = Instant::now();
-            let goal = format!("{}.png", stem(source));
-            let small = format!("{AGENT_SIZE}/{goal}");
-            let result = record.and_then(|record| {
-                let edited = edit_inversion(sd, &record, &options.spec, s.guidance, &ProgressBar::hidden())?;
-                write_png(&out.join(&small), &edited.target.resize(AGENT_SIZE, AGENT_SIZE))?;
-                write_png(&out.join(&goal), &edited.target)
+            let inversion = record.is_ok().then(|| inversion_file(source));
+            let goal = record.and_then(|record| {
+                Ok(edit_inversion(sd, &record, &options.spec, s.guidance, &ProgressBar::hidden())?.target)
             });
-            let ok = result.is_ok();
-            let relative = |p: PathBuf| p.strip_prefix(out).map(|p| p.display().to_string()).ok();
-            GoalEntry {
-                source: file_name(source),
-                goal: ok.then(|| goal.clone()),
-                goal_small: ok.then(|| small.clone()),
-                inversion: ok.then(|| relative(inversion_file(source))).flatten(),
-                seconds: inversion_seconds + started.elapsed().as_secs_f64(),
-                error: result.err().map(|e| e.to_string()),
-            }
+            record_goal(out, source, goal, inversion, inversion_seconds + started.elapsed().as_secs_f64())
         })
         .collect()
+}
+
+/// Edits each source of one batch by its instruction (no inversion).
+fn instructed_goals(
+    sd: &StableDiffusion,
+    options: &GoalsOptions,
+    settings: &InstructGoals,
+    chunk: &[PathBuf],
+) -> Vec<GoalEntry> {
+    let s = &options.inversion;
+    chunk
+        .iter()
+        .map(|source| {
+            let started = Instant::now();
+            let goal = read_source(source).and_then(|image| instruct_goal(sd, image, settings, s.steps, s.guidance));
+            record_goal(&options.out, source, goal, None, started.elapsed().as_secs_f64())
+        })
+        .collect()
+}
+
+/// Writes a made goal as `OUT/<stem>.png` and `OUT/84/<stem>.png` and records it, or records
+/// why it failed; `seconds` is the time it took so far.
+fn record_goal(
+    out: &Path,
+    source: &Path,
+    goal: RunResult<RgbImage>,
+    inversion: Option<PathBuf>,
+    seconds: f64,
+) -> GoalEntry {
+    let started = Instant::now();
+    let name = format!("{}.png", stem(source));
+    let small = format!("{AGENT_SIZE}/{name}");
+    let result = goal.and_then(|goal| {
+        write_png(&out.join(&small), &goal.resize(AGENT_SIZE, AGENT_SIZE))?;
+        write_png(&out.join(&name), &goal)
+    });
+    let ok = result.is_ok();
+    let relative = |p: PathBuf| p.strip_prefix(out).map(|p| p.display().to_string()).ok();
+    GoalEntry {
+        source: file_name(source),
+        goal: ok.then(|| name.clone()),
+        goal_small: ok.then(|| small.clone()),
+        inversion: inversion.filter(|_| ok).and_then(relative),
+        seconds: seconds + started.elapsed().as_secs_f64(),
+        error: result.err().map(|e| e.to_string()),
+    }
 }

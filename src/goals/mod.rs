@@ -4,6 +4,7 @@
 pub mod attn_maps;
 pub mod batch;
 pub mod edit;
+pub mod instruct;
 pub mod invert;
 pub mod manifest;
 pub mod presets;
