@@ -152,8 +152,15 @@ fn configuration(run: &Path) -> Result<String, PlotError> {
         })
         .map(|(k, v)| format!("{k}={v}"))
         .collect();
+    // What the reward learns from: the goal set's path or the CLIP prompt.
+    let text = |key: &str| map.get(key).and_then(|v| v.as_str());
+    let source = match reward.as_str() {
+        "goals" => text("goals").map(|g| format!(" {g}")),
+        "clip" => text("prompt").map(|p| format!(" \"{p}\"")),
+        _ => None,
+    };
     // Runs that differ in more than the seed get distinct labels; the short form leads.
-    Ok(format!("{task} {reward} [{}]", short_hash(&rest.join(","))))
+    Ok(format!("{task} {reward}{} [{}]", source.unwrap_or_default(), short_hash(&rest.join(","))))
 }
 
 fn short_hash(text: &str) -> String {
@@ -290,5 +297,22 @@ mod tests {
         assert_eq!(curve(1).legend(), "led true (1 run)");
         assert_eq!(curve(3).legend(), "led true (3 runs)");
         assert_eq!(Metric::SuccessRate.axes().y_range, Some((0.0, 1.0)));
+    }
+
+    #[test]
+    fn labels_name_the_goal_set_or_the_prompt_a_reward_learns_from() {
+        let dir = tempfile::tempdir().unwrap();
+        let label = |name: &str, config: serde_json::Value| {
+            let run = dir.path().join(name);
+            std::fs::create_dir_all(&run).unwrap();
+            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+            configuration(&run).unwrap()
+        };
+        let ip2p = label("a", serde_json::json!({"task": "led", "reward": "goals", "goals": "goals/led-ip2p"}));
+        let lfvoid = label("b", serde_json::json!({"task": "led", "reward": "goals", "goals": "goals/led-lfvoid"}));
+        let clip = label("c", serde_json::json!({"task": "led", "reward": "clip", "prompt": "a green light"}));
+        assert!(ip2p.starts_with("led goals goals/led-ip2p ["), "{ip2p}");
+        assert!(lfvoid.starts_with("led goals goals/led-lfvoid ["), "{lfvoid}");
+        assert!(clip.starts_with("led clip \"a green light\" ["), "{clip}");
     }
 }
