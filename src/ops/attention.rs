@@ -3,7 +3,7 @@
 //! attention controller can read or edit them before they multiply V).
 
 use super::elementwise::{binary, BinaryOp};
-use super::layout::{gather_strided, scatter_strided};
+use super::layout::{gather_strided, gather_strided_from, narrow, scatter_strided, write_strided_into};
 use super::matmul::{matmul_with, strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
 use super::params::Params;
 use super::softmax::{softmax, softmax_backward};
@@ -208,9 +208,15 @@ fn score_grads(
 }
 
 /// softmax(Q K^T scale + mask) V without materialising the probabilities; output [B, H, Lq, D].
-/// Its backward recomputes the probabilities (nothing but the inputs is kept); the mask gets no
-/// gradient.
+/// Its backward recomputes the probabilities (nothing but the inputs is kept) by blocks of
+/// queries of at most [`MAP_BLOCK_BYTES`]; the mask gets no gradient.
 pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
+    attention_fused_in_blocks(input, MAP_BLOCK_BYTES)
+}
+
+/// [`attention_fused`] whose backward recomputes the probabilities by blocks of queries whose
+/// [B, H, rows, Lk] map takes at most `block_bytes` (at least one query per block).
+pub fn attention_fused_in_blocks(input: &AttentionInput<'_>, block_bytes: usize) -> Result<Tensor> {
     let (b, h, d) = (input.batch, input.heads, input.head_dim);
     let heads = [&input.query, &input.key, &input.value].map(|x| HeadsOf::new(x, b, h, d));
     let (scale, causal, mask) = (input.scale, input.causal, input.mask.map(Tensor::detach));
@@ -220,25 +226,93 @@ pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
         &inputs,
         || attention_fused_kernel(input),
         move |s| {
-            let [q, k, v] = &heads;
-            let [query, key, value] = [&s.inputs[0], &s.inputs[1], &s.inputs[2]];
-            let recomputed = AttentionInput {
-                batch: b,
-                heads: h,
-                head_dim: d,
-                query: Heads { tensor: query, layout: q.layout, len: q.len },
-                key: Heads { tensor: key, layout: k.layout, len: k.len },
-                value: Heads { tensor: value, layout: v.layout, len: v.len },
-                scale,
-                mask: mask.as_ref(),
-                causal,
-            };
-            let p = attention_probabilities(&recomputed)?;
-            let (dp, dv) = attend_grads(&p, s.grad, value, v, s.needs[2])?;
-            let [dq, dk] = score_grads(&p, &dp, [query, key], [q, k], scale, [s.needs[0], s.needs[1]])?;
-            Ok(vec![dq, dk, dv])
+            let recomputed = FusedBackward { heads, scale, causal, mask: mask.clone() };
+            recomputed.grads([&s.inputs[0], &s.inputs[1], &s.inputs[2]], s.grad, s.needs, block_bytes)
         },
     )
+}
+
+/// Bytes a block of queries' recomputed attention map may take in the fused attention's
+/// backward: its probabilities, their gradient and the scores' gradient exist one block at a
+/// time, so no map outgrows an adapter's binding limit (128 MiB on the software adapter; one
+/// 4096-query map of 8 heads is 512 MiB) and the backward holds at most a few blocks.
+pub const MAP_BLOCK_BYTES: usize = 32 << 20;
+
+/// What the fused attention's backward recomputes from: the operands' layouts and the call's
+/// scale, causality and mask.
+struct FusedBackward {
+    heads: [HeadsOf; 3],
+    scale: f32,
+    causal: bool,
+    mask: Option<Tensor>,
+}
+
+impl FusedBackward {
+    /// The gradients of q, k and v (where `needs` says) from the output gradient `grad`
+    /// [B, H, Lq, D], recomputing the probabilities by blocks of queries whose map takes at
+    /// most `block_bytes` (one block with a mask or causality, whose query positions matter).
+    fn grads(
+        &self,
+        [query, key, value]: [&Tensor; 3],
+        grad: &Tensor,
+        needs: &[bool],
+        block_bytes: usize,
+    ) -> Result<Vec<Option<Tensor>>> {
+        let [q, k, v] = &self.heads;
+        let row_bytes = q.batch * q.heads * k.len * std::mem::size_of::<f32>();
+        let rows = match (self.causal, &self.mask) {
+            (false, None) => (block_bytes / row_bytes.max(1)).clamp(1, q.len.max(1)),
+            _ => q.len.max(1),
+        };
+        let (mut dq, mut dk, mut dv) = (None::<Tensor>, None::<Tensor>, None::<Tensor>);
+        let whole = rows >= q.len;
+        if needs[0] && !whole {
+            dq = Some(Tensor::zeros(query.gpu(), query.shape().clone(), DType::F32)?);
+        }
+        for start in (0..q.len.max(1)).step_by(rows) {
+            let len = rows.min(q.len - start);
+            let [sb, sh, sl] = q.layout.strides;
+            let (block, block_heads) = if whole {
+                (query.clone(), *q)
+            } else {
+                let dims = [q.batch, q.heads, len, q.dim];
+                let block = gather_strided_from(query, start * sl, &dims, &[sb, sh, sl, 1])?;
+                (block, HeadsOf { layout: HeadLayout::bhld(q.heads, len, q.dim), len, ..*q })
+            };
+            let recomputed = AttentionInput {
+                batch: q.batch,
+                heads: q.heads,
+                head_dim: q.dim,
+                query: Heads { tensor: &block, layout: block_heads.layout, len },
+                key: Heads { tensor: key, layout: k.layout, len: k.len },
+                value: Heads { tensor: value, layout: v.layout, len: v.len },
+                scale: self.scale,
+                mask: self.mask.as_ref(),
+                causal: self.causal,
+            };
+            let p = attention_probabilities(&recomputed)?;
+            let block_grad = if whole { grad.clone() } else { narrow(grad, 2, start, len)? };
+            let (dp, dv_block) = attend_grads(&p, &block_grad, value, v, needs[2])?;
+            let [dq_block, dk_block] =
+                score_grads(&p, &dp, [&block, key], [&block_heads, k], self.scale, [needs[0], needs[1]])?;
+            match (&dq, dq_block) {
+                (Some(total), Some(part)) => write_strided_into(&part, total, start * sl, &[sb, sh, sl, 1])?,
+                (None, part) => dq = part,
+                _ => {}
+            }
+            dk = sum_grads(dk, dk_block)?;
+            dv = sum_grads(dv, dv_block)?;
+        }
+        Ok(vec![dq, dk, dv])
+    }
+}
+
+/// The sum of two optional gradients.
+fn sum_grads(total: Option<Tensor>, part: Option<Tensor>) -> Result<Option<Tensor>> {
+    Ok(match (total, part) {
+        (Some(total), Some(part)) => Some(binary(&total, &part, BinaryOp::Add)?),
+        (total, part) => total.or(part),
+    })
 }
 
 fn attention_fused_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
