@@ -2,22 +2,51 @@
 //! place, shared by the text encoder, the VAE and the U-Net's attention hook.
 
 use crate::ops::attention::{
-    attend, attention_fused, attention_probabilities, AttentionInput, HeadLayout, Heads, MAX_HEAD_DIM,
+    attend, attention_fused, attention_probabilities, AttentionInput, HeadLayout, Heads, MAP_BLOCK_BYTES, MAX_HEAD_DIM,
 };
-use crate::ops::layout::permute;
+use crate::ops::layout::{concat, narrow, permute};
 use crate::{Result, Tensor};
 
 /// Multi-head attention without a controller (text encoder, VAE): q [B, Lq, H·D], k and v
 /// [B, Lk, H·D] to [B, Lq, H·D]; fused where the head width allows, materialised otherwise.
 pub fn multi_head_attention(q: &Tensor, k: &Tensor, v: &Tensor, heads: usize, causal: bool) -> Result<Tensor> {
+    multi_head_attention_in_blocks(q, k, v, heads, causal, MAP_BLOCK_BYTES)
+}
+
+/// [`multi_head_attention`] whose materialised path (heads wider than the fused kernel takes,
+/// such as the VAE's single 512-wide head) runs by blocks of queries whose [B, H, rows, Lk]
+/// map takes at most `block_bytes`: four 512 px images' VAE maps take 256 MiB whole, above the
+/// software adapter's 128 MiB binding limit. Causal calls run whole (their query positions
+/// matter).
+pub fn multi_head_attention_in_blocks(
+    q: &Tensor,
+    k: &Tensor,
+    v: &Tensor,
+    heads: usize,
+    causal: bool,
+    block_bytes: usize,
+) -> Result<Tensor> {
     let projections = Projections::new(q, k, v, heads)?;
-    let input = projections.input(causal);
-    let out = if projections.head_dim <= MAX_HEAD_DIM {
-        attention_fused(&input)?
-    } else {
-        attend(&attention_probabilities(&input)?, &input.value, projections.head_dim)?
+    if projections.head_dim <= MAX_HEAD_DIM {
+        return merge_heads(&attention_fused(&projections.input(causal))?);
+    }
+    let row_bytes = projections.batch * heads * projections.lk * std::mem::size_of::<f32>();
+    let rows = if causal { projections.lq } else { (block_bytes / row_bytes.max(1)).clamp(1, projections.lq.max(1)) };
+    let materialised = |projections: &Projections<'_>| -> Result<Tensor> {
+        let input = projections.input(causal);
+        merge_heads(&attend(&attention_probabilities(&input)?, &input.value, projections.head_dim)?)
     };
-    merge_heads(&out)
+    if rows >= projections.lq {
+        return materialised(&projections);
+    }
+    let blocks = (0..projections.lq)
+        .step_by(rows)
+        .map(|start| {
+            let block = narrow(q, 1, start, rows.min(projections.lq - start))?;
+            materialised(&Projections::new(&block, k, v, heads)?)
+        })
+        .collect::<Result<Vec<Tensor>>>()?;
+    concat(&blocks.iter().collect::<Vec<_>>(), 1)
 }
 
 /// Three [B, L, H·D] projections read as heads in place.

@@ -294,7 +294,13 @@ pub(crate) fn write_strided_into(values: &Tensor, dst: &Tensor, offset: usize, s
     copy_region(
         values,
         dst,
-        Region { dims: values.dims(), src_offset: 0, src_strides: &src_strides, dst_offset: offset, dst_strides: strides },
+        Region {
+            dims: values.dims(),
+            src_offset: 0,
+            src_strides: &src_strides,
+            dst_offset: offset,
+            dst_strides: strides,
+        },
     )
 }
 

@@ -70,3 +70,19 @@ fn fused_backward_by_query_blocks() {
         attention_fused_in_blocks(&input(&t[0], &t[0], &t[0], None, false), 160)
     });
 }
+
+#[test]
+fn wide_heads_by_query_blocks() {
+    use lfvoid::diffusion::multi_head::{multi_head_attention, multi_head_attention_in_blocks};
+    // A 260-wide head takes the materialised path; one query's map is 4 keys x 4 bytes, so
+    // 32-byte blocks hold 2 of the 5 queries.
+    let inputs = [Input::new(&[1, 5, 260], 21), Input::new(&[1, 4, 260], 22), Input::new(&[1, 4, 260], 23)];
+    check("materialised wide head in blocks", &inputs, SMOOTH, |t| {
+        multi_head_attention_in_blocks(&t[0], &t[1], &t[2], 1, false, 32)
+    });
+    let [q, k, v] = inputs.map(|i| tensor(&i.values, &i.dims));
+    let whole = multi_head_attention(&q, &k, &v, 1, false).unwrap().to_vec_f32().unwrap();
+    let blocked = multi_head_attention_in_blocks(&q, &k, &v, 1, false, 32).unwrap().to_vec_f32().unwrap();
+    // The same dot products and softmax per query row: blocking changes no arithmetic.
+    assert_eq!(whole, blocked);
+}
