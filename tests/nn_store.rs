@@ -126,3 +126,27 @@ fn training_resumes_exactly() {
         "optimizer keys without an optimizer are unknown"
     );
 }
+
+#[test]
+fn a_table_above_the_binding_limit_loads_in_row_blocks() {
+    use lfvoid::diffusion::component::Component;
+    use lfvoid::diffusion::upload::GpuWeights;
+    use lfvoid::diffusion::weights::{HostTensor, WeightStore};
+    use lfvoid::nn::{Embedding, Weights};
+    // SD-1.5's token embedding: 49408 x 768 f32 is 151.8 MB.
+    let (rows, width) = (49408, 768);
+    let data: Vec<f32> = (0..rows * width).map(|i| (i % 9973) as f32).collect();
+    let mut store = WeightStore::new(Component::TextEncoder, "sd-1.5-shaped");
+    store.insert("weight", HostTensor { shape: vec![rows, width], data: data.clone() }).unwrap();
+    let mut weights = GpuWeights::new(gpu(), store);
+    let table = Embedding::load(&mut Weights::new(&mut weights), rows, width).unwrap();
+    let limit = gpu().limits().max_storage_buffer_binding_size as usize;
+    let bytes = rows * width * 4;
+    assert_eq!(table.blocks().len(), bytes.div_ceil(limit / (width * 4) * width * 4), "blocks that each bind");
+    let picks = [0u32, 49407, 43690, 1, 43690];
+    let ids = Tensor::from_u32(gpu(), &picks, [picks.len()]).unwrap();
+    let looked_up = table.forward(&ids).unwrap().to_vec_f32().unwrap();
+    let expected: Vec<f32> =
+        picks.iter().flat_map(|&id| data[id as usize * width..(id as usize + 1) * width].to_vec()).collect();
+    assert_eq!(looked_up, expected);
+}

@@ -25,8 +25,10 @@ impl GpuWeights {
     }
 }
 
-impl WeightSource for GpuWeights {
-    fn tensor(&mut self, name: &str, shape: &[usize]) -> Result<Tensor> {
+impl GpuWeights {
+    /// The host tensor `name` of `shape`, taken from the store, or an error naming the file and
+    /// the nearest keys.
+    fn take(&mut self, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
         let source = self.store.source().display().to_string();
         match self.store.shape(name) {
             None => {
@@ -41,13 +43,33 @@ impl WeightSource for GpuWeights {
                 expected: Shape::new(shape),
                 found: Shape::new(found),
             }),
-            Some(_) => {
-                let host = self
-                    .store
-                    .take(name, shape)
-                    .map_err(|e| Error::InvalidArgument { op: "weight upload", why: e.to_string() })?;
-                Tensor::from_f32(&self.gpu, &host.data, shape)
-            }
+            Some(_) => Ok(self
+                .store
+                .take(name, shape)
+                .map_err(|e| Error::InvalidArgument { op: "weight upload", why: e.to_string() })?
+                .data),
         }
+    }
+}
+
+impl WeightSource for GpuWeights {
+    fn tensor(&mut self, name: &str, shape: &[usize]) -> Result<Tensor> {
+        let data = self.take(name, shape)?;
+        Tensor::from_f32(&self.gpu, &data, shape)
+    }
+
+    /// Blocks of as many rows as one buffer binding holds.
+    fn table(&mut self, name: &str, shape: [usize; 2]) -> Result<Vec<Tensor>> {
+        let data = self.take(name, &shape)?;
+        let [rows, columns] = shape;
+        let row_bytes = (columns * std::mem::size_of::<f32>()).max(1) as u64;
+        let per_block = (self.gpu.limits().max_storage_buffer_binding_size / row_bytes).max(1) as usize;
+        (0..rows.max(1))
+            .step_by(per_block)
+            .map(|start| {
+                let count = per_block.min(rows - start);
+                Tensor::from_f32(&self.gpu, &data[start * columns..(start + count) * columns], [count, columns])
+            })
+            .collect()
     }
 }

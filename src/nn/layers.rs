@@ -128,21 +128,79 @@ impl LayerNorm {
     }
 }
 
-/// torch.nn.Embedding: a [count, width] table looked up by u32 ids.
+/// torch.nn.Embedding: a [count, width] table looked up by u32 ids, held in blocks of rows
+/// where one buffer binding cannot hold it all (SD-1.5's 49408 × 768 token embedding is 152 MB;
+/// the software adapter binds 128 MiB).
 #[derive(Debug, Clone)]
 pub struct Embedding {
-    /// [count, width].
-    pub weight: Tensor,
+    /// The table's consecutive row blocks [rows_k, width] (one block where it fits).
+    blocks: Vec<Tensor>,
 }
 
 impl Embedding {
     /// Reads `weight`.
     pub fn load(w: &mut Weights<'_>, count: usize, width: usize) -> Result<Self> {
-        Ok(Self { weight: w.get("weight", &[count, width])? })
+        Self::from_blocks(w.get_table("weight", [count, width])?)
+    }
+
+    /// A table from its consecutive row blocks, each [rows_k, width].
+    pub fn from_blocks(blocks: Vec<Tensor>) -> Result<Self> {
+        let width = blocks.first().map(|b| b.dims().get(1).copied().unwrap_or(0));
+        if blocks.is_empty() || blocks.iter().any(|b| b.rank() != 2 || Some(b.dims()[1]) != width) {
+            return Err(crate::Error::InvalidArgument {
+                op: "embedding",
+                why: "the table's blocks must be [rows, width] with one width".into(),
+            });
+        }
+        Ok(Self { blocks })
+    }
+
+    /// The row blocks, in order (one where the table binds whole).
+    pub fn blocks(&self) -> &[Tensor] {
+        &self.blocks
     }
 
     /// ids (u32, any shape) -> ids' shape + [width].
     pub fn forward(&self, ids: &Tensor) -> Result<Tensor> {
-        embedding(&self.weight, ids)
+        match self.blocks.as_slice() {
+            [table] => embedding(table, ids),
+            blocks => blocked_embedding(blocks, ids),
+        }
     }
+}
+
+/// The lookup over row blocks: each block gathers the ids that fall in it, and one more gather
+/// puts the rows back in the ids' order (both differentiable, so the blocks train as one table).
+fn blocked_embedding(blocks: &[Tensor], ids: &Tensor) -> Result<Tensor> {
+    let gpu = ids.gpu();
+    let wanted = ids.to_vec_u32()?;
+    let count: usize = blocks.iter().map(|b| b.dims()[0]).sum();
+    if let Some(&bad) = wanted.iter().find(|&&id| id as usize >= count) {
+        return Err(crate::Error::InvalidArgument {
+            op: "embedding",
+            why: format!("token id {bad} is past the table's {count} rows; check the tokenizer against the model"),
+        });
+    }
+    let (mut gathered, mut order, mut first) = (Vec::new(), vec![0u32; wanted.len()], 0usize);
+    let mut placed = 0u32;
+    for block in blocks {
+        let rows = block.dims()[0];
+        let mut local = Vec::new();
+        for (position, &id) in wanted.iter().enumerate() {
+            if (first..first + rows).contains(&(id as usize)) {
+                local.push(id - first as u32);
+                order[position] = placed;
+                placed += 1;
+            }
+        }
+        if !local.is_empty() {
+            let local = Tensor::from_u32(gpu, &local, [local.len()])?;
+            gathered.push(crate::ops::index::index_select(block, 0, &local)?);
+        }
+        first += rows;
+    }
+    let rows = crate::ops::layout::concat(&gathered.iter().collect::<Vec<_>>(), 0)?;
+    let mut dims = ids.dims().to_vec();
+    dims.push(blocks[0].dims()[1]);
+    embedding(&rows, &Tensor::from_u32(gpu, &order, [order.len()])?)?.reshape(dims)
 }

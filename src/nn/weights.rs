@@ -10,6 +10,13 @@ use crate::{Error, Gpu, Result, Shape, Tensor};
 pub trait WeightSource {
     /// The tensor stored under the full key `name`, which must have `shape`.
     fn tensor(&mut self, name: &str, shape: &[usize]) -> Result<Tensor>;
+
+    /// The [rows, columns] table under `name` as blocks of consecutive rows, in order, for
+    /// tables too large to bind as one buffer (SD-1.5's token embedding on the software
+    /// adapter); one block wherever the source keeps whole tensors.
+    fn table(&mut self, name: &str, shape: [usize; 2]) -> Result<Vec<Tensor>> {
+        Ok(vec![self.tensor(name, &shape)?])
+    }
 }
 
 /// A [`WeightSource`] seen through a key prefix.
@@ -34,6 +41,12 @@ impl<'a> Weights<'a> {
     pub fn get(&mut self, name: &str, shape: &[usize]) -> Result<Tensor> {
         let key = self.key(name);
         self.source.tensor(&key, shape)
+    }
+
+    /// The table `name` under this prefix, in blocks of rows ([`WeightSource::table`]).
+    pub fn get_table(&mut self, name: &str, shape: [usize; 2]) -> Result<Vec<Tensor>> {
+        let key = self.key(name);
+        self.source.table(&key, shape)
     }
 
     /// The full key of `name` under this prefix.

@@ -68,3 +68,24 @@ fn conv_net() {
         log_softmax(&linear(&h.reshape([2, 16])?, &t[6], None, Activation::Identity)?)
     });
 }
+
+#[test]
+fn embedding_over_row_blocks() {
+    use lfvoid::nn::Embedding;
+    use lfvoid::ops::layout::narrow;
+    // A 10-row table held as blocks of 4, 4 and 2 rows; ids from every block, one twice, out of
+    // order: the same rows as one table, and gradients reaching each block's rows.
+    let ids = [9u32, 0, 4, 7, 9, 3];
+    let ids = lfvoid::Tensor::from_u32(crate::common::gpu(), &ids, [2, 3]).unwrap();
+    check("embedding in blocks", &[Input::new(&[10, 3], 31)], SMOOTH, |t| {
+        let blocks = [(0, 4), (4, 4), (8, 2)].map(|(start, rows)| narrow(&t[0], 0, start, rows));
+        let table = Embedding::from_blocks(blocks.into_iter().collect::<lfvoid::Result<Vec<_>>>()?)?;
+        let blocked = table.forward(&ids)?;
+        let whole = Embedding::from_blocks(vec![t[0].clone()])?.forward(&ids)?;
+        assert_eq!(blocked.to_vec_f32()?, whole.to_vec_f32()?, "the same rows");
+        blocked.square()
+    });
+    let table = crate::common::tensor(&[0.0; 6], &[2, 3]);
+    let error = Embedding::from_blocks(vec![table.clone(), table]).unwrap().forward(&ids).unwrap_err();
+    assert!(error.to_string().contains("token id 9 is past the table's 4 rows"), "{error}");
+}
