@@ -10,7 +10,7 @@ use rapier3d::prelude::*;
 use serde::Serialize;
 
 use crate::action::{checked_action, ActionMode};
-use crate::arm::{compliance, Arm, Reach};
+use crate::arm::{self, compliance, Arm, Reach};
 use crate::error::EnvError;
 use crate::layout;
 use crate::render::CameraView;
@@ -54,6 +54,18 @@ impl EnvConfig {
     /// Components of one action (6 for pose, 3 for position).
     pub fn action_dim(&self) -> usize {
         self.action.dim()
+    }
+
+    /// The tool frame's orientation at the start of an episode: Wipe under pose actions starts as
+    /// robosuite resets its Wipe, the hand as the home posture holds it
+    /// ([`arm::home_orientation`], 0.13 rad from straight down), which puts the wrist as near its
+    /// limits as robosuite's; Push, LED and position actions start pointing straight down
+    /// ([`arm::DOWN`]; position actions keep the hand there).
+    pub fn start_orientation(&self) -> DQuat {
+        match (self.task, self.action) {
+            (TaskKind::Wipe, ActionMode::Pose) => arm::home_orientation(self.task.tool()),
+            _ => arm::DOWN,
+        }
     }
 }
 
@@ -145,7 +157,7 @@ impl Env {
         let (lo, hi) = config.task.start_box();
         let start =
             DVec3::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y), rng.random_range(lo.z..hi.z));
-        let arm = Arm::spawn(&mut world, config.task.tool(), start);
+        let arm = Arm::spawn(&mut world, config.task.tool(), start, config.start_orientation());
         let mut task = Task::spawn(config, &mut world, table, &mut rng);
         task.begin(&world, arm.tcp());
         Self { config, seed, world, table, arm, task, steps: 0 }

@@ -10,8 +10,11 @@ use super::panda::{self, JOINTS};
 
 /// Damping λ of the least-squares step; larger is steadier near singularities, slower elsewhere.
 const DAMPING: f64 = 0.05;
-/// Weight of the orientation error against the position error (metres per radian).
-const ORIENTATION_WEIGHT: f64 = 0.3;
+/// Weight of the orientation error against the position error (metres per radian): equal, as
+/// robosuite's OSC_POSE drives both parts of the pose with one gain, so the hand follows the
+/// servo's orientation as closely as its position (about 1 mrad behind under random pose actions;
+/// a weight of 0.3 left it 6 mrad behind on average and up to 70 mrad).
+const ORIENTATION_WEIGHT: f64 = 1.0;
 /// Gain of the null-space pull towards [`panda::HOME`] per iteration.
 const POSTURE_GAIN: f64 = 0.1;
 /// Largest change of one joint in one iteration, radians.

@@ -75,12 +75,13 @@ pub struct Arm {
 
 impl Arm {
     /// Builds the arm in `world` with its tool-centre point settled at `start` (clamped into the
-    /// workspace).
-    pub fn spawn(world: &mut PhysicsWorld, tool: ToolKind, start: DVec3) -> Self {
+    /// workspace) and the tool frame at `orientation` ([`DOWN`] or [`home_orientation`]).
+    pub fn spawn(world: &mut PhysicsWorld, tool: ToolKind, start: DVec3, orientation: DQuat) -> Self {
         let base = DMat4::from_translation(layout::ROBOT_BASE);
         let target = layout::clamp_to_workspace(start);
         let mut q = panda::HOME;
-        let frames = ik::solve(&mut q, base, tool.flange_to_tcp(), &tool_target(target, DOWN), SETTLE_ITERATIONS);
+        let frames =
+            ik::solve(&mut q, base, tool.flange_to_tcp(), &tool_target(target, orientation), SETTLE_ITERATIONS);
         let mut bodies = Vec::new();
         let mut tool_colliders = Vec::new();
         let mut link_colliders = Vec::new();
@@ -101,7 +102,7 @@ impl Arm {
             }
             bodies.push((frame, body));
         }
-        let servo = Servo::at_rest((frames[JOINTS] * tool.flange_to_tcp()).w_axis.truncate(), DOWN);
+        let servo = Servo::at_rest((frames[JOINTS] * tool.flange_to_tcp()).w_axis.truncate(), orientation);
         Self { q, target, servo, tool, base, frames, bodies, tool_colliders, link_colliders }
     }
 
@@ -183,6 +184,13 @@ impl Arm {
 /// world x (position actions keep it).
 pub const DOWN: DQuat = DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0);
 
+/// The tool frame's orientation in robosuite's home posture ([`panda::HOME`]), where robosuite
+/// resets its Panda: 0.13 rad from [`DOWN`], about the world's y axis.
+pub fn home_orientation(tool: ToolKind) -> DQuat {
+    let base = DMat4::from_translation(layout::ROBOT_BASE);
+    DQuat::from_mat4(&(panda::forward(base, &panda::HOME)[JOINTS] * tool.flange_to_tcp())).normalize()
+}
+
 /// The tool target for a tool-centre point and a tool-frame orientation.
 fn tool_target(position: DVec3, orientation: DQuat) -> ToolTarget {
     ToolTarget { position, rotation: DMat3::from_quat(orientation) }
@@ -233,7 +241,7 @@ mod tests {
                         let t =
                             DVec3::new(lo.x + (hi.x - lo.x) * i as f64 / 4.0, lo.y + (hi.y - lo.y) * j as f64 / 4.0, z);
                         let mut world = PhysicsWorld::default();
-                        let arm = Arm::spawn(&mut world, tool, t);
+                        let arm = Arm::spawn(&mut world, tool, t, DOWN);
                         let error = arm.tcp().distance(t);
                         assert!(error < 0.005, "{tool:?} misses {t:?} by {error} m");
                         assert!(!arm.at_joint_limit(), "{tool:?} at {t:?}: a joint at its limit: {:?}", arm.q);

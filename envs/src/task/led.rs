@@ -1,7 +1,9 @@
 //! LED: a red cylinder light at the table's front right (`agentview`'s bottom right) and a button,
 //! a wooden box with a black push button on top, at its front left, where the paper's images show
-//! them. Touching either (the gripper stopped by it, pressing down or moving sideways) turns the
-//! light from red to green and ends the episode. Reward: decrease of the gripper–button distance
+//! them. Pressing the button turns the light from red to green and ends the episode: as on a real
+//! push button, the gripper has to rest on the button's top, its fingertips' centre over the cap,
+//! and push it down its full travel ([`BUTTON_TRAVEL`]: the step's goal that far below the top);
+//! grazing its side or rim, resting on it or touching the box or the light does nothing. Reward: decrease of the gripper–button distance
 //! (metres per step), +10 on completion.
 
 use rand::Rng;
@@ -9,7 +11,7 @@ use rapier3d::glamx::{DVec3, Mat4, Vec3};
 use rapier3d::prelude::*;
 use serde::Serialize;
 
-use crate::arm::Reach;
+use crate::arm::{Reach, PRESS_STIFFNESS};
 use crate::scene::{Part, Scene, Shape};
 
 /// Half extents of the button's wooden box, metres.
@@ -17,6 +19,10 @@ const BOX_HALF: [f32; 3] = [0.045, 0.045, 0.02];
 /// Radius and height of the black push button on the box, metres.
 const BUTTON_RADIUS: f32 = 0.02;
 const BUTTON_HEIGHT: f32 = 0.01;
+/// How far the push button travels before it switches the light, metres: the gripper resting on
+/// its top must be commanded this far below it, which the compliance reads as a pressing force of
+/// [`PRESS_STIFFNESS`] · 5 mm = 7.5 N.
+pub const BUTTON_TRAVEL: f64 = 0.005;
 /// Radius and height of the light, metres.
 const LIGHT_RADIUS: f32 = 0.035;
 const LIGHT_HEIGHT: f32 = 0.1;
@@ -43,9 +49,8 @@ pub struct Led {
     pub button: DVec3,
     /// Centre of the light's base.
     pub light: DVec3,
-    /// The box and its push button: touching either presses it.
-    button_colliders: [ColliderHandle; 2],
-    light_collider: ColliderHandle,
+    /// The push button's cap, the collider the gripper presses down.
+    button_collider: ColliderHandle,
     /// Whether the light has been switched on.
     pub on: bool,
     previous: Option<f64>,
@@ -84,10 +89,10 @@ fn fixed_cylinder(world: &mut PhysicsWorld, xy: [f64; 2], z: f32, radius: f32, h
 }
 
 /// The button's fixed wooden box standing on the table.
-fn fixed_box(world: &mut PhysicsWorld, xy: [f64; 2]) -> ColliderHandle {
+fn fixed_box(world: &mut PhysicsWorld, xy: [f64; 2]) {
     let [hx, hy, hz] = BOX_HALF;
     let body = world.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(xy[0] as f32, xy[1] as f32, hz)));
-    world.colliders.insert_with_parent(ColliderBuilder::cuboid(hx, hy, hz), body, &mut world.bodies)
+    world.colliders.insert_with_parent(ColliderBuilder::cuboid(hx, hy, hz), body, &mut world.bodies);
 }
 
 impl Led {
@@ -98,24 +103,28 @@ impl Led {
         let button_xy = jitter(BUTTON_XY);
         let light_xy = jitter(LIGHT_XY);
         let box_top = 2.0 * BOX_HALF[2];
-        let button_colliders =
-            [fixed_box(world, button_xy), fixed_cylinder(world, button_xy, box_top, BUTTON_RADIUS, BUTTON_HEIGHT)];
-        let light_collider = fixed_cylinder(world, light_xy, 0.0, LIGHT_RADIUS, LIGHT_HEIGHT);
+        fixed_box(world, button_xy);
+        let button_collider = fixed_cylinder(world, button_xy, box_top, BUTTON_RADIUS, BUTTON_HEIGHT);
+        fixed_cylinder(world, light_xy, 0.0, LIGHT_RADIUS, LIGHT_HEIGHT);
         Self {
             button: DVec3::new(button_xy[0], button_xy[1], f64::from(box_top + BUTTON_HEIGHT)),
             light: DVec3::new(light_xy[0], light_xy[1], 0.0),
-            button_colliders,
-            light_collider,
+            button_collider,
             on: false,
             previous: None,
             rewarded: false,
         }
     }
 
-    /// After a physics sub-step: switches the light on if the gripper was stopped by the button
-    /// or the light.
+    /// After a physics sub-step: switches the light on if the gripper rests on the button's top
+    /// with its tool-centre point over the cap and pushes it down its full travel (a pressing force
+    /// of at least [`PRESS_STIFFNESS`] · [`BUTTON_TRAVEL`]; the force is 0 unless the tool rests
+    /// on what `reach.touched` names).
     pub fn after_substep(&mut self, reach: &Reach) {
-        self.on |= reach.touched.is_some_and(|c| self.button_colliders.contains(&c) || c == self.light_collider);
+        let on_cap = reach.tcp.truncate().distance(self.button.truncate()) <= f64::from(BUTTON_RADIUS);
+        let pressed =
+            on_cap && reach.touched == Some(self.button_collider) && reach.force >= PRESS_STIFFNESS * BUTTON_TRAVEL;
+        self.on |= pressed;
     }
 
     /// Starts the distance bookkeeping for a new episode.

@@ -5,7 +5,7 @@ mod markers;
 mod push;
 mod wipe;
 
-pub use led::{Led, LedReward, LedView, LIGHT_OFF, LIGHT_ON};
+pub use led::{Led, LedReward, LedView, BUTTON_TRAVEL, LIGHT_OFF, LIGHT_ON};
 pub use markers::{MARKER_COUNT, MARKER_RADIUS};
 pub use push::{Push, PushReward, PushView, CUBE_HALF, DOT_RADIUS, EDIT_BOX, RED, SUCCESS_RADIUS};
 pub use wipe::{
@@ -27,6 +27,9 @@ use crate::error::EnvError;
 use crate::layout;
 use crate::render::CameraView;
 use crate::scene::Scene;
+
+/// Episode length of robosuite's benchmark, 20 Hz control steps.
+const BENCHMARK_HORIZON: u32 = 500;
 
 /// Which task an env runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -53,13 +56,10 @@ impl TaskKind {
         }
     }
 
-    /// Default episode length in 20 Hz control steps: Push 200 (10 s), Wipe 500 (25 s), LED 100 (5 s).
+    /// Default episode length in 20 Hz control steps: 500 (25 s) for every task, the horizon of
+    /// robosuite's benchmark.
     pub fn default_horizon(self) -> u32 {
-        match self {
-            TaskKind::Push => 200,
-            TaskKind::Wipe => 500,
-            TaskKind::Led => 100,
-        }
+        BENCHMARK_HORIZON
     }
 
     /// The camera the paper shows the task through: Push and LED from robosuite's `agentview`,

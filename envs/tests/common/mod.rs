@@ -3,13 +3,16 @@
 #![allow(dead_code)]
 
 use lfvoid_envs::action::action_for;
+use lfvoid_envs::arm::{servo::rotation_between, DOWN};
 use lfvoid_envs::Env;
 use rapier3d::glamx::DVec3;
 
-/// The action (in `env`'s action form, without turning the hand) that sets the step's goal at
-/// `goal`, or as far towards it as a full action goes.
+/// The action (in `env`'s action form) that sets the step's goal at `goal`, or as far towards it
+/// as a full action goes, and in pose form turns the hand back to pointing straight down (Wipe
+/// starts tilted as robosuite's home posture holds the hand; the other tasks start straight down).
 pub fn action_towards(env: &Env, goal: DVec3) -> Vec<f32> {
-    action_for(env.config().action, goal - env.arm().servo.position, DVec3::ZERO, 1.0)
+    let servo = &env.arm().servo;
+    action_for(env.config().action, goal - servo.position, rotation_between(servo.orientation, DOWN), 1.0)
 }
 
 /// A full downward action in `env`'s action form.
