@@ -46,20 +46,28 @@ fn scripted_wipe_succeeds_and_wipes_ninety_markers() {
     }
 }
 
-/// Histogram of the scripted wiper's pressing force over the steps it presses (force > 0) on four
-/// seeds: at least 80% of them inside (1, 60] N, where robosuite wipes and pays its pressure reward.
+/// Edges of the pressing-force histogram, newtons: (0, 1], (1, 10], (10, 30], (30, 60], > 60, the
+/// bins `tools/reference/robosuite_wipe_bench.py --force-episodes` reports robosuite's scripted
+/// wiper in.
+const FORCE_EDGES: [f32; 6] = [0.0, 1.0, 10.0, 30.0, 60.0, f32::INFINITY];
+/// Share of the contact steps that must lie inside robosuite's rewarded band (1, 60] N: most of
+/// them (robosuite's own scripted wiper: 97% of 1963 steps over 20 episodes).
+const REQUIRED_INSIDE: f64 = 0.8;
+
+/// Histogram of the scripted wiper's pad–table contact force over the steps it presses (force > 0)
+/// in whole episodes of seeds 0–19 and 1000–1019: at least 80% of them inside (1, 60] N, where
+/// robosuite wipes and pays its pressure reward.
 #[test]
 fn scripted_wiping_presses_mostly_within_robosuites_force_band() {
-    let edges = [0.0, 1.0, 10.0, 20.0, 30.0, 40.0, 60.0, f32::INFINITY];
-    let mut counts = [0usize; 7];
-    for seed in [0, 1, 1000, 1001] {
+    let mut counts = [0usize; FORCE_EDGES.len() - 1];
+    for seed in RANGES.into_iter().flatten() {
         let mut env = Env::new(EnvConfig::new(TaskKind::Wipe), seed);
         let mut policy = Policy::new(PolicyKind::Scripted, seed);
-        for _ in 0..env.config().horizon {
+        loop {
             let t = env.step(policy.act(&env), 0).unwrap();
             let f = t.info.contact_force;
             if f > 0.0 {
-                counts[edges.windows(2).position(|w| f > w[0] && f <= w[1]).expect("a bin")] += 1;
+                counts[FORCE_EDGES.windows(2).position(|w| f > w[0] && f <= w[1]).expect("a bin")] += 1;
             }
             if t.terminated || t.truncated {
                 break;
@@ -67,12 +75,17 @@ fn scripted_wiping_presses_mostly_within_robosuites_force_band() {
         }
     }
     let total: usize = counts.iter().sum();
-    let inside: usize = counts[1..6].iter().sum();
+    let inside: usize = counts[1..4].iter().sum();
     eprintln!(
-        "scripted Wipe pressing force, steps per bin (0,1] (1,10] (10,20] (20,30] (30,40] (40,60] >60 N: {counts:?}"
+        "scripted Wipe pad-table contact force over {total} contact steps of 40 episodes, steps per bin \
+         (0,1] (1,10] (10,30] (30,60] >60 N: {counts:?}; {:.0}% in (1, 60]",
+        100.0 * inside as f64 / total as f64
     );
-    assert!(total > 100, "the scripted wiper pressed on only {total} steps");
-    assert!(inside * 5 >= total * 4, "only {inside} of {total} pressing steps inside (1, 60] N: {counts:?}");
+    assert!(total > 1000, "the scripted wiper pressed on only {total} steps");
+    assert!(
+        inside as f64 >= REQUIRED_INSIDE * total as f64,
+        "only {inside} of {total} contact steps inside (1, 60] N: {counts:?}"
+    );
 }
 
 #[test]
