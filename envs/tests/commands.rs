@@ -67,7 +67,7 @@ fn collect_writes_an_image_and_a_state_per_index_and_resumes() {
 }
 
 #[test]
-fn rollout_writes_a_gif_per_episode_and_metrics() {
+fn rollout_writes_a_gif_per_episode_its_frames_and_metrics() {
     let (device, queue) = headless_device().unwrap();
     let dir = scratch_dir("rollout");
     let request = RolloutRequest {
@@ -79,6 +79,7 @@ fn rollout_writes_a_gif_per_episode_and_metrics() {
         first_seed: 0,
         camera: None,
         action: ActionMode::default(),
+        frames: Some(dir.join("frames")),
     };
     let summary = rollout(&request, &device, &queue).unwrap();
     assert_eq!(summary.success_rate, 1.0);
@@ -89,8 +90,12 @@ fn rollout_writes_a_gif_per_episode_and_metrics() {
         while decoder.read_next_frame().unwrap().is_some() {
             frames += 1;
         }
-        // The reset frame plus one per step taken.
+        // The reset frame plus one per step taken, in the GIF and as PNGs in the frames folder.
         assert_eq!(frames, summary.episodes[k].steps + 1);
+        let pngs = std::fs::read_dir(dir.join("frames").join(format!("episode_{k:03}"))).unwrap().count() as u32;
+        assert_eq!(pngs, frames);
+        let first = dir.join("frames").join(format!("episode_{k:03}")).join("frame_0000.png");
+        assert_eq!(png_size(&first), (32, 32));
     }
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("metrics.json")).unwrap()).unwrap();

@@ -104,8 +104,10 @@ pub fn run(command: EnvCommand, device: &wgpu::Device, queue: &wgpu::Queue) -> a
             outln!("{}: {} written, {} kept", out.display(), summary.written, summary.kept)?;
         }
         EnvCommand::Rollout { task, policy, episodes, size, first_seed, camera, action, out, save_frames } => {
-            let request = RolloutRequest { task, policy, episodes, out: out.clone(), size, first_seed, camera, action };
-            let summary = output::rollout_saving_frames(&request, save_frames, device, queue)?;
+            let frames = save_frames.then(|| out.clone());
+            let request =
+                RolloutRequest { task, policy, episodes, out: out.clone(), size, first_seed, camera, action, frames };
+            let summary = output::rollout(&request, device, queue)?;
             outln!(
                 "{}: success rate {:.2}, mean return {:.1}, mean markers wiped {:.1}",
                 out.display(),

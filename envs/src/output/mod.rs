@@ -11,7 +11,7 @@ pub use atomic::{write_atomically, write_json};
 use atomic::create_parent;
 pub use collect::{collect, CollectRequest, CollectSummary};
 pub use images::{write_gif, write_png};
-pub use rollout::{rollout, rollout_saving_frames, RolloutRequest, RolloutSummary};
+pub use rollout::{rollout, RolloutRequest, RolloutSummary};
 
 use std::path::PathBuf;
 

@@ -38,6 +38,10 @@ pub struct RolloutRequest {
     pub camera: Option<CameraView>,
     /// The action form the policy acts in.
     pub action: ActionMode,
+    /// Where to write each episode's frames as PNGs too, `episode_{k:03}/frame_{t:04}.png` under
+    /// it, the reset frame first (what `lfvoid reward-curve --episodes` reads); `None` writes
+    /// only the GIFs.
+    pub frames: Option<PathBuf>,
 }
 
 /// The metrics JSON: every episode and the means over them.
@@ -61,21 +65,10 @@ pub struct RolloutSummary {
     pub episodes: Vec<EpisodeMetrics>,
 }
 
-/// Runs the episodes, writes their GIFs and the metrics JSON, and returns the metrics.
+/// Runs the episodes, writes their GIFs (and, with `request.frames`, their frames) and the
+/// metrics JSON, and returns the metrics.
 pub fn rollout(
     request: &RolloutRequest,
-    device: &wgpu::Device,
-    queue: &wgpu::Queue,
-) -> Result<RolloutSummary, EnvError> {
-    rollout_saving_frames(request, false, device, queue)
-}
-
-/// [`rollout`], and with `save_frames` each episode's frames as PNGs too:
-/// `episode_{k:03}/frame_{t:04}.png`, the reset frame first (what `lfvoid reward-curve
-/// --episodes` reads).
-pub fn rollout_saving_frames(
-    request: &RolloutRequest,
-    save_frames: bool,
     device: &wgpu::Device,
     queue: &wgpu::Queue,
 ) -> Result<RolloutSummary, EnvError> {
@@ -108,8 +101,8 @@ pub fn rollout_saving_frames(
         for (&k, recording) in chunk.iter().zip(&recordings) {
             let path = request.out.join(format!("episode_{k:03}.gif"));
             write_gif(&path, recording.iter().map(Vec::as_slice), request.size as usize)?;
-            if save_frames {
-                let folder = request.out.join(format!("episode_{k:03}"));
+            if let Some(frames_dir) = &request.frames {
+                let folder = frames_dir.join(format!("episode_{k:03}"));
                 create_dir(&folder)?;
                 let side = request.size as usize;
                 for (t, frame) in recording.iter().enumerate() {
