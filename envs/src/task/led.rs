@@ -3,8 +3,8 @@
 //! them. Pressing the button turns the light from red to green and ends the episode: as on a real
 //! push button, the gripper has to rest on the button's top, its fingertips' centre over the cap,
 //! and push it down its full travel ([`BUTTON_TRAVEL`]: the step's goal that far below the top);
-//! grazing its side or rim, resting on it or touching the box or the light does nothing. Reward: decrease of the gripper–button distance
-//! (metres per step), +10 on completion.
+//! grazing its side or rim, resting on it or touching the box or the light does nothing. Reward:
+//! decrease of the gripper–button distance (metres per step), +10 on completion.
 
 use rand::Rng;
 use rapier3d::glamx::{DVec3, Mat4, Vec3};

@@ -39,7 +39,7 @@ pub enum TaskKind {
     Push,
     /// Wipe 100 markers off the table.
     Wipe,
-    /// Touch the button (or the light) to turn the light green.
+    /// Press the button down its travel to turn the light green.
     Led,
 }
 
