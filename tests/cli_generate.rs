@@ -25,9 +25,12 @@ fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
     let view = TensorView::new(Dtype::F32, shape.clone(), bytemuck::cast_slice(init)).unwrap();
     std::fs::write(&init_path, safetensors::tensor::serialize([("latents", view)], None).unwrap()).unwrap();
     let (out, latents) = (dir.path().join("out.png"), dir.path().join("final.safetensors"));
+    let profile = dir.path().join("profile.json");
     let size = golden.get(&["image_size"]);
     let output = lfvoid()
         .arg("generate")
+        .arg("--profile")
+        .arg(&profile)
         .arg("--model")
         .arg(fixture_dir("tiny-a"))
         .args(["--prompt", golden.get(&["pipe", "prompt"]).as_str().unwrap()])
@@ -46,6 +49,13 @@ fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "generate failed: {stderr}");
     assert!(stderr.contains("peak GPU memory"), "{stderr}");
+    let profile: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&profile).unwrap()).unwrap();
+    assert_eq!(&profile["unet_calls"], golden.get(&["pipe", "num_inference_steps"]), "{profile}");
+    // A U-Net call dispatches at least one kernel per layer (convs, norms, attention: dozens).
+    assert!(profile["dispatches_per_unet_call"].as_f64().unwrap() > 30.0, "{profile}");
+    let (peak, allocated) =
+        (profile["peak_device_bytes"].as_u64().unwrap(), profile["bytes_allocated"].as_u64().unwrap());
+    assert!(0 < peak && peak <= allocated, "the peak is made of allocated buffers: {profile}");
 
     let bytes = std::fs::read(&latents).unwrap();
     let file = SafeTensors::deserialize(&bytes).unwrap();

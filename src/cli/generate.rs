@@ -51,6 +51,10 @@ pub struct GenerateArgs {
     /// The PNG to write.
     #[arg(long)]
     out: PathBuf,
+    /// Write the run's device counts to this JSON file: dispatches_per_unet_call (per step,
+    /// with its DDIM update), unet_calls, peak_device_bytes and bytes_allocated.
+    #[arg(long)]
+    profile: Option<PathBuf>,
 }
 
 /// Arguments of `lfvoid tokenize`.
@@ -66,6 +70,7 @@ pub struct TokenizeArgs {
 
 /// Runs `lfvoid generate`.
 pub fn run_generate(args: GenerateArgs) -> Result<()> {
+    let profile = args.profile.clone();
     let options = GenerateOptions {
         model: args.model,
         prompt: args.prompt,
@@ -95,6 +100,14 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         eprintln!("{note}");
     }
     eprintln!("peak GPU memory: {:.1} MiB", report.peak_bytes as f64 / (1024.0 * 1024.0));
+    if let Some(path) = &profile {
+        report.profile.write(path)?;
+        eprintln!(
+            "wrote {} ({:.0} dispatches per U-Net call)",
+            path.display(),
+            report.profile.dispatches_per_unet_call
+        );
+    }
     eprintln!("wrote {}", report.out.display());
     Ok(())
 }

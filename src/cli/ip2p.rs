@@ -43,10 +43,15 @@ pub struct Ip2pArgs {
     /// The PNG to write.
     #[arg(long)]
     out: PathBuf,
+    /// Write the run's device counts to this JSON file: dispatches_per_unet_call (per step,
+    /// with its DDIM update), unet_calls, peak_device_bytes and bytes_allocated.
+    #[arg(long)]
+    profile: Option<PathBuf>,
 }
 
 /// Runs `lfvoid ip2p`.
 pub fn run_ip2p(args: Ip2pArgs) -> Result<()> {
+    let profile = args.profile.clone();
     let options = InstructOptions {
         model: args.model,
         image: args.image,
@@ -70,6 +75,14 @@ pub fn run_ip2p(args: Ip2pArgs) -> Result<()> {
         eprintln!("{note}");
     }
     eprintln!("peak GPU memory: {:.1} MiB", report.peak_bytes as f64 / (1024.0 * 1024.0));
+    if let Some(path) = &profile {
+        report.profile.write(path)?;
+        eprintln!(
+            "wrote {} ({:.0} dispatches per U-Net call)",
+            path.display(),
+            report.profile.dispatches_per_unet_call
+        );
+    }
     eprintln!("wrote {}", report.out.display());
     Ok(())
 }

@@ -55,8 +55,44 @@ pub struct GenerateReport {
     pub scheduler_note: Option<String>,
     /// The most device memory the engine held, in bytes.
     pub peak_bytes: u64,
+    /// The run's dispatch and memory counts (`--profile`).
+    pub profile: Profile,
     /// The PNG written.
     pub out: PathBuf,
+}
+
+/// What a sampling run cost the device, as `--profile FILE` writes it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Profile {
+    /// Kernel dispatches of sampling per step: one (guided) U-Net call and its DDIM update, with
+    /// the prompts' encoding shared out over the steps.
+    pub dispatches_per_unet_call: f64,
+    /// U-Net calls of the loop (one per step).
+    pub unet_calls: usize,
+    /// The most device memory held, in bytes.
+    pub peak_device_bytes: u64,
+    /// Bytes of every buffer the run created (reuses not counted).
+    pub bytes_allocated: u64,
+}
+
+impl Profile {
+    /// The counts of a run whose sampling loop of `steps` steps dispatched `dispatches` kernels.
+    pub fn of_run(gpu: &Gpu, dispatches: u64, steps: usize) -> Self {
+        let memory = gpu.memory();
+        Self {
+            dispatches_per_unet_call: dispatches as f64 / steps.max(1) as f64,
+            unet_calls: steps,
+            peak_device_bytes: memory.peak_bytes,
+            bytes_allocated: memory.allocated_bytes,
+        }
+    }
+
+    /// Writes the counts as JSON to `path`, whole or not at all.
+    pub fn write(&self, path: &Path) -> RunResult<()> {
+        let json = serde_json::to_vec_pretty(self)
+            .map_err(|e| RunError::Write { path: path.to_path_buf(), message: e.to_string() })?;
+        write_atomically(path, &json)
+    }
 }
 
 /// Loads the model, samples, decodes and writes `options.out` (and the latents when asked);
@@ -85,6 +121,7 @@ pub fn generate(
         size: (options.height, options.width),
         init_latents,
     };
+    let dispatched = gpu.dispatch_count();
     let sample = sd.sample(&request, None, step_progress).map_err(|error| match (error, &options.init_latents) {
         (RunError::LatentsShape { found, expected }, Some(path)) => RunError::InitLatents {
             path: path.clone(),
@@ -95,6 +132,7 @@ pub fn generate(
         },
         (error, _) => error,
     })?;
+    let profile = Profile::of_run(gpu, gpu.dispatch_count() - dispatched, options.steps);
     if let Some(path) = &options.save_latents {
         write_latents(path, &sample.latents)?;
     }
@@ -106,6 +144,7 @@ pub fn generate(
     Ok(GenerateReport {
         scheduler_note: sd.config().scheduler_origin.note(),
         peak_bytes: gpu.memory().peak_bytes,
+        profile,
         out: options.out.clone(),
     })
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use indicatif::ProgressBar;
 
-use crate::diffusion::generate::{read_init_latents, write_atomically, write_latents, GenerateReport};
+use crate::diffusion::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
@@ -63,6 +63,7 @@ pub fn instruct_pix2pix(
         seed: options.seed,
         init_latents,
     };
+    let dispatched = gpu.dispatch_count();
     let sample = sd.instruct(&request, step_progress).map_err(|error| match (error, &options.init_latents) {
         (RunError::LatentsShape { found, expected }, Some(path)) => RunError::InitLatents {
             path: path.clone(),
@@ -73,6 +74,7 @@ pub fn instruct_pix2pix(
         },
         (error, _) => error,
     })?;
+    let profile = Profile::of_run(gpu, gpu.dispatch_count() - dispatched, options.steps);
     if let Some(path) = &options.save_latents {
         write_latents(path, &sample.latents)?;
     }
@@ -82,6 +84,7 @@ pub fn instruct_pix2pix(
     Ok(GenerateReport {
         scheduler_note: sd.config().scheduler_origin.note(),
         peak_bytes: gpu.memory().peak_bytes,
+        profile,
         out: options.out.clone(),
     })
 }

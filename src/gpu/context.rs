@@ -47,6 +47,8 @@ struct GpuInner {
     recorder: Mutex<Recorder>,
     dispatches_per_submit: u32,
     device_error: Arc<Mutex<Option<String>>>,
+    /// Kernel dispatches recorded since the context opened.
+    dispatched: std::sync::atomic::AtomicU64,
 }
 
 #[derive(Default)]
@@ -91,6 +93,7 @@ impl Gpu {
                 recorder: Mutex::new(Recorder::default()),
                 dispatches_per_submit: options.dispatches_per_submit.max(1),
                 device_error,
+                dispatched: std::sync::atomic::AtomicU64::new(0),
             }),
         })
     }
@@ -128,6 +131,12 @@ impl Gpu {
     /// Current and peak device memory held by tensors.
     pub fn memory(&self) -> PoolStats {
         self.inner.pool.stats()
+    }
+
+    /// Kernel dispatches recorded since the context opened (a measure of per-call overhead:
+    /// each costs a bind group and a pass whatever its size).
+    pub fn dispatch_count(&self) -> u64 {
+        self.inner.dispatched.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     /// Frees buffers kept for reuse.
@@ -185,6 +194,7 @@ impl Gpu {
             pass.set_bind_group(0, &bind_group, &[]);
             pass.dispatch_workgroups(workgroups[0], workgroups[1], workgroups[2]);
         });
+        self.inner.dispatched.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         self.check_device_error("dispatch")
     }
 

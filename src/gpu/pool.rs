@@ -28,6 +28,8 @@ pub struct PoolStats {
     pub idle_bytes: u64,
     /// The largest `live_bytes + idle_bytes` seen: the device memory the engine has asked for.
     pub peak_bytes: u64,
+    /// Bytes of every buffer created (reuses not counted): how much allocation a job costs.
+    pub allocated_bytes: u64,
 }
 
 /// Freed buffers by size class.
@@ -55,12 +57,15 @@ impl BufferPool {
                 state.stats.idle_bytes -= class;
                 buffer
             }
-            None => device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size: class,
-                usage: TENSOR_USAGE,
-                mapped_at_creation: mapped,
-            }),
+            None => {
+                state.stats.allocated_bytes += class;
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: class,
+                    usage: TENSOR_USAGE,
+                    mapped_at_creation: mapped,
+                })
+            }
         };
         state.stats.live_bytes += class;
         let total = state.stats.live_bytes + state.stats.idle_bytes;
