@@ -45,9 +45,13 @@ impl PixelEnvs for SeededOutcomes {
         Ok(vec![0; seeds.len() * 3 * SIZE * SIZE])
     }
 
-    fn step(&mut self, _actions: &[f32]) -> Result<EnvStep, EnvError> {
+    fn step_masked(&mut self, _actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
         let mut out = EnvStep::default();
         for i in 0..self.num_envs() {
+            if !active[i] {
+                out.push_idle();
+                continue;
+            }
             self.steps[i] += 1;
             let seed = self.seeds[i];
             let success = succeeds(seed) && self.steps[i] >= SUCCESS_STEPS;

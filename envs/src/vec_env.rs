@@ -6,7 +6,7 @@
 use rayon::prelude::*;
 
 use crate::action::checked_action;
-use crate::env::{Env, EnvConfig, StepInfo};
+use crate::env::{Env, EnvConfig, StepInfo, Transition};
 use crate::error::EnvError;
 use crate::render::{Frames, Renderer};
 use crate::scene::Scene;
@@ -25,6 +25,18 @@ pub struct VecStep {
     pub truncated: Vec<bool>,
     /// Per-env details of the step taken (before any automatic reset).
     pub info: Vec<StepInfo>,
+    /// For envs whose episode just ended, the last observation of that episode, [3, H, W].
+    pub final_observations: Vec<Option<Vec<u8>>>,
+}
+
+/// What a step of some of the envs returns ([`VecEnv::step_masked`]), one entry per env.
+#[derive(Clone, Debug)]
+pub struct MaskedStep {
+    /// Observations [N, 3, H, W] after the step, as in [`VecStep::obs`]; an env left out shows
+    /// its unchanged state.
+    pub obs: Frames,
+    /// The transition each stepped env took; `None` for the envs left out.
+    pub transitions: Vec<Option<Transition>>,
     /// For envs whose episode just ended, the last observation of that episode, [3, H, W].
     pub final_observations: Vec<Option<Vec<u8>>>,
 }
@@ -86,11 +98,32 @@ impl VecEnv {
     /// An action of the wrong length or with a NaN or infinite component is an error and no env
     /// is stepped.
     pub fn step<A: AsRef<[f32]> + Sync>(&mut self, actions: &[A]) -> Result<VecStep, EnvError> {
+        let step = self.step_masked(actions, &vec![true; self.num_envs()])?;
+        let transitions: Vec<Transition> = step.transitions.into_iter().flatten().collect();
+        Ok(VecStep {
+            obs: step.obs,
+            reward: transitions.iter().map(|t| t.reward).collect(),
+            terminated: transitions.iter().map(|t| t.terminated).collect(),
+            truncated: transitions.iter().map(|t| t.truncated).collect(),
+            info: transitions.into_iter().map(|t| t.info).collect(),
+            final_observations: step.final_observations,
+        })
+    }
+
+    /// [`VecEnv::step`] for the envs with `active[i]` only: the others are neither stepped nor
+    /// reset (an action repeat that stops at an episode's end, an evaluation env whose episode
+    /// is over); every env is observed.
+    pub fn step_masked<A: AsRef<[f32]> + Sync>(
+        &mut self,
+        actions: &[A],
+        active: &[bool],
+    ) -> Result<MaskedStep, EnvError> {
         self.check_len("actions", actions.len())?;
+        self.check_len("active flags", active.len())?;
         if self.envs.is_empty() {
             return Err(EnvError::NotReset);
         }
-        for (i, a) in actions.iter().enumerate() {
+        for (i, a) in actions.iter().enumerate().filter(|&(i, _)| active[i]) {
             checked_action(i, self.config.action, a.as_ref())?;
         }
         let transitions = self
@@ -98,13 +131,13 @@ impl VecEnv {
             .par_iter_mut()
             .zip(actions)
             .enumerate()
-            .map(|(i, (env, action))| env.step(action, i))
+            .map(|(i, (env, action))| if active[i] { env.step(action, i).map(Some) } else { Ok(None) })
             .collect::<Result<Vec<_>, _>>()?;
 
         let mut final_scenes = Vec::new();
         let mut ended = Vec::new();
         for (i, t) in transitions.iter().enumerate() {
-            if t.terminated || t.truncated {
+            if t.as_ref().is_some_and(|t| t.terminated || t.truncated) {
                 final_scenes.push(self.envs[i].scene(false));
                 ended.push(i);
             }
@@ -128,14 +161,7 @@ impl VecEnv {
         }
         obs.pixels.truncate(n * obs.frame_len());
         obs.shape[0] = n;
-        Ok(VecStep {
-            obs,
-            reward: transitions.iter().map(|t| t.reward).collect(),
-            terminated: transitions.iter().map(|t| t.terminated).collect(),
-            truncated: transitions.iter().map(|t| t.truncated).collect(),
-            info: transitions.into_iter().map(|t| t.info).collect(),
-            final_observations,
-        })
+        Ok(MaskedStep { obs, transitions, final_observations })
     }
 
     fn observe(&mut self, scenes: &[Scene]) -> Result<Frames, EnvError> {

@@ -2,7 +2,7 @@
 //! tabletop tasks behind that shape, action repeat over any of them, and frame stacks.
 
 use lfvoid_envs::render::Renderer;
-use lfvoid_envs::{EnvConfig, EnvError, VecEnv};
+use lfvoid_envs::{EnvConfig, EnvError, Transition, VecEnv};
 
 /// One step of every env; for an env whose episode ended, `obs` is the next episode's first
 /// observation and `final_obs` the last one of the episode that ended.
@@ -24,6 +24,18 @@ pub struct EnvStep {
     pub final_obs: Vec<Option<Vec<u8>>>,
 }
 
+impl EnvStep {
+    /// Appends the entry of an env left out of a masked step (see [`PixelEnvs::step_masked`]).
+    pub fn push_idle(&mut self) {
+        self.reward.push(0.0);
+        self.terminated.push(false);
+        self.truncated.push(false);
+        self.success.push(false);
+        self.markers_wiped.push(0);
+        self.final_obs.push(None);
+    }
+}
+
 /// A batch of pixel envs with gymnasium's vector-env shape and automatic reset.
 pub trait PixelEnvs {
     /// Envs in the batch.
@@ -35,7 +47,12 @@ pub trait PixelEnvs {
     /// Starts env i from `seeds[i]`; frames [N, C, H, W].
     fn reset(&mut self, seeds: &[u64]) -> Result<Vec<u8>, EnvError>;
     /// Steps env i with `actions[i * A..(i + 1) * A]`.
-    fn step(&mut self, actions: &[f32]) -> Result<EnvStep, EnvError>;
+    fn step(&mut self, actions: &[f32]) -> Result<EnvStep, EnvError> {
+        self.step_masked(actions, &vec![true; self.num_envs()])
+    }
+    /// Steps the envs with `active[i]` only; one left out keeps its state (no reset either), shows
+    /// its current frame in `obs` and reports reward 0, no end, no success and no final frame.
+    fn step_masked(&mut self, actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError>;
 }
 
 /// The tabletop tasks of lfvoid-envs as [`PixelEnvs`].
@@ -75,24 +92,25 @@ impl PixelEnvs for TaskEnvs {
         Ok(self.envs.reset(seeds)?.pixels)
     }
 
-    fn step(&mut self, actions: &[f32]) -> Result<EnvStep, EnvError> {
+    fn step_masked(&mut self, actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
         let actions: Vec<&[f32]> = actions.chunks(self.action_dim()).collect();
-        let step = self.envs.step(&actions)?;
+        let step = self.envs.step_masked(&actions, active)?;
+        let field = |f: fn(&Transition) -> _| step.transitions.iter().map(|t| t.as_ref().is_some_and(f)).collect();
         Ok(EnvStep {
+            reward: step.transitions.iter().map(|t| t.as_ref().map_or(0.0, |t| t.reward)).collect(),
+            terminated: field(|t| t.terminated),
+            truncated: field(|t| t.truncated),
+            success: field(|t| t.info.success),
+            markers_wiped: step.transitions.iter().map(|t| t.as_ref().map_or(0, |t| t.info.markers_wiped)).collect(),
             obs: step.obs.pixels,
-            reward: step.reward,
-            terminated: step.terminated,
-            truncated: step.truncated,
-            success: step.info.iter().map(|i| i.success).collect(),
-            markers_wiped: step.info.iter().map(|i| i.markers_wiped).collect(),
             final_obs: step.final_observations,
         })
     }
 }
 
-/// Repeats each action `repeat` times, summing rewards (DrQ-v2's action repeat 2). An env whose
-/// episode ends within the repeats takes zero actions in the remaining ones; its next episode's
-/// first frame is the one after them.
+/// Repeats each action `repeat` times, summing rewards (DrQ-v2's action repeat 2). An env's
+/// repeat stops at its episode's end: it sits out the remaining repeats, so a new episode takes
+/// no step before the agent sees its first frame, the reset observation.
 pub struct ActionRepeat<E> {
     /// The wrapped envs.
     pub inner: E,
@@ -117,33 +135,26 @@ impl<E: PixelEnvs> PixelEnvs for ActionRepeat<E> {
         self.inner.reset(seeds)
     }
 
-    fn step(&mut self, actions: &[f32]) -> Result<EnvStep, EnvError> {
-        let (n, a) = (self.num_envs(), self.action_dim());
-        let mut total = EnvStep::default();
-        let mut actions = actions.to_vec();
-        for k in 0..self.repeat.max(1) {
-            let step = self.inner.step(&actions)?;
-            if k == 0 {
-                total = step;
-            } else {
-                for i in 0..n {
-                    let ended = total.terminated[i] || total.truncated[i];
-                    if !ended {
-                        total.reward[i] += step.reward[i];
-                        total.terminated[i] = step.terminated[i];
-                        total.truncated[i] = step.truncated[i];
-                        total.success[i] = step.success[i];
-                        total.markers_wiped[i] = step.markers_wiped[i];
-                        total.final_obs[i] = step.final_obs[i].clone();
-                    }
-                }
-                total.obs = step.obs;
+    fn step_masked(&mut self, actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
+        let mut total = self.inner.step_masked(actions, active)?;
+        let mut active = active.to_vec();
+        for _ in 1..self.repeat.max(1) {
+            for (i, run) in active.iter_mut().enumerate() {
+                *run &= !(total.terminated[i] || total.truncated[i]);
             }
-            for i in 0..n {
-                if total.terminated[i] || total.truncated[i] {
-                    actions[i * a..(i + 1) * a].iter_mut().for_each(|x| *x = 0.0);
-                }
+            if !active.contains(&true) {
+                break;
             }
+            let step = self.inner.step_masked(actions, &active)?;
+            for i in (0..active.len()).filter(|&i| active[i]) {
+                total.reward[i] += step.reward[i];
+                total.terminated[i] = step.terminated[i];
+                total.truncated[i] = step.truncated[i];
+                total.success[i] = step.success[i];
+                total.markers_wiped[i] = step.markers_wiped[i];
+                total.final_obs[i] = step.final_obs[i].clone();
+            }
+            total.obs = step.obs;
         }
         Ok(total)
     }

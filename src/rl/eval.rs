@@ -3,8 +3,8 @@
 //! is one).
 //!
 //! Episodes are played in rounds: each round resets every env, env `i` starting the round's
-//! `i`-th episode; an env whose episode has ended is idle (stepped with zero actions, its
-//! outputs ignored) until the round's last episode ends. So every episode started is counted,
+//! `i`-th episode; an env whose episode has ended is idle (not stepped) until the round's last
+//! episode ends. So every episode started is counted,
 //! short episodes do not crowd out long ones, and the seeds do not depend on the number of envs.
 
 use serde::{Deserialize, Serialize};
@@ -72,7 +72,6 @@ pub fn evaluate<E: PixelEnvs>(
     let [c, h, w] = envs.frame();
     let frame_len = c * h * w;
     let dims = [n, c * frame_stack, h, w];
-    let a = envs.action_dim();
     let mut episodes = Vec::with_capacity(seeds.len());
     let (mut learned_sum, mut learned_steps) = (0.0f64, 0usize);
     let mut unused = PhiloxStream::new(0, 0);
@@ -91,11 +90,8 @@ pub fn evaluate<E: PixelEnvs>(
         while running.iter().any(|&r| r) {
             let obs = stacks.all();
             let pixels = unpack_u8(agent.encoder.convs[0].weight.gpu(), &obs, dims)?;
-            let mut actions = agent.act(&pixels, 0, true, &mut unused)?;
-            for (i, _) in running.iter().enumerate().filter(|(_, &r)| !r) {
-                actions[i * a..(i + 1) * a].iter_mut().for_each(|x| *x = 0.0);
-            }
-            let step = envs.step(&actions)?;
+            let actions = agent.act(&pixels, 0, true, &mut unused)?;
+            let step = envs.step_masked(&actions, &running)?;
             for i in (0..n).filter(|&i| running[i]) {
                 let ended = step.terminated[i] || step.truncated[i];
                 let frame = match (&step.final_obs[i], ended) {

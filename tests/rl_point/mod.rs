@@ -93,10 +93,14 @@ impl PixelEnvs for PointEnvs {
         Ok(self.frames())
     }
 
-    fn step(&mut self, actions: &[f32]) -> Result<EnvStep, EnvError> {
+    fn step_masked(&mut self, actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
         let n = self.num_envs();
         let mut out = EnvStep::default();
         for (i, action) in actions.iter().enumerate().take(n) {
+            if !active[i] {
+                out.push_idle();
+                continue;
+            }
             let p = &mut self.points[i];
             p[0] = (p[0] + SPEED * action.clamp(-1.0, 1.0)).clamp(-1.0, 1.0);
             self.steps[i] += 1;
