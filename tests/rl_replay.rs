@@ -228,3 +228,68 @@ fn episode_sampling_weighs_episodes_equally_and_transition_sampling_weighs_steps
     let transitions = fraction_short(ReplaySampling::Transitions);
     assert!((transitions - 0.1).abs() < 0.02, "transitions: the short episode drawn {transitions}");
 }
+
+#[test]
+fn open_episodes_are_drawn_once_their_n_steps_are_stored() {
+    for sampling in [ReplaySampling::Episodes, ReplaySampling::Transitions] {
+        let mut buffer = ReplayBuffer::in_memory(ReplayConfig { sampling, ..config(64) }, 2);
+        // Env 1 finished a 2-step episode; env 0 plays one with 5 steps so far (frames 10..=15).
+        play(&mut buffer, 1, 40, &[7.0, 8.0], EpisodeEnd::Terminated);
+        buffer.begin(0, &[10]).unwrap();
+        for k in 0..5u8 {
+            assert_eq!(buffer.len(), 2 + (k as usize).saturating_sub(2), "{sampling:?}: after {k} steps");
+            buffer.push(0, &[(10 + k) as f32], (k + 1) as f32, &[11 + k], None).unwrap();
+        }
+        // Offsets 0..=2 have all 3 steps stored; 3 and 4 would need rewards not played yet.
+        assert_eq!(buffer.len(), 2 + 3);
+        type Want = (f32, f32, [u8; 3], [[u8; 3]; 3]);
+        let want: BTreeMap<[u8; 3], Want> = [
+            (
+                [10, 10, 10],
+                (1.0 + 0.5 * 2.0 + 0.25 * 3.0, 0.125, [11, 12, 13], [[10, 10, 11], [10, 11, 12], [11, 12, 13]]),
+            ),
+            (
+                [10, 10, 11],
+                (2.0 + 0.5 * 3.0 + 0.25 * 4.0, 0.125, [12, 13, 14], [[10, 11, 12], [11, 12, 13], [12, 13, 14]]),
+            ),
+            (
+                [10, 11, 12],
+                (3.0 + 0.5 * 4.0 + 0.25 * 5.0, 0.125, [13, 14, 15], [[11, 12, 13], [12, 13, 14], [13, 14, 15]]),
+            ),
+        ]
+        .into_iter()
+        .collect();
+        let batch = buffer.sample(600, true, &mut PhiloxStream::new(8, 0)).unwrap();
+        let step_obs = batch.step_obs.as_ref().unwrap();
+        let mut open_draws = BTreeMap::<[u8; 3], usize>::new();
+        for b in 0..batch.size {
+            let obs: [u8; 3] = batch.obs[3 * b..3 * b + 3].try_into().unwrap();
+            if obs[2] >= 40 {
+                continue;
+            }
+            let (ret, discount, next, steps) = want
+                .get(&obs)
+                .unwrap_or_else(|| panic!("{sampling:?}: drew an open transition without its n steps: {obs:?}"));
+            assert_eq!(batch.action[b], obs[2] as f32, "{obs:?} action");
+            assert!((batch.reward[b] - ret).abs() < 1e-6, "{obs:?} return {} != {ret}", batch.reward[b]);
+            assert_eq!(batch.discount[b], *discount, "{obs:?}: an open episode is bootstrapped from");
+            assert_eq!(&batch.next_obs[3 * b..3 * b + 3], next, "{obs:?} next stack");
+            assert_eq!(&batch.step_weights[3 * b..3 * b + 3], [1.0, 0.5, 0.25], "{obs:?} step weights");
+            for (k, step) in steps.iter().enumerate() {
+                assert_eq!(&step_obs[9 * b + 3 * k..9 * b + 3 * k + 3], step, "{obs:?} observation after step {k}");
+            }
+            *open_draws.entry(obs).or_default() += 1;
+        }
+        // Episodes: the open episode is one of two (p = 0.5); transitions: 3 of 5 (p = 0.6). The
+        // standard error over 600 draws is 0.02; the tolerance is four of them.
+        let share = open_draws.values().sum::<usize>() as f64 / 600.0;
+        let p = if sampling == ReplaySampling::Episodes { 0.5 } else { 0.6 };
+        assert!((share - p).abs() < 0.08, "{sampling:?}: the open episode drawn {share}");
+        assert_eq!(open_draws.len(), 3, "{sampling:?}: every complete open transition is drawn: {open_draws:?}");
+
+        // The open episode's frames are the newest: the recent window holds them.
+        let recent: BTreeSet<u8> =
+            buffer.sample_recent(200, 0.01, &mut PhiloxStream::new(2, 0)).unwrap().chunks(3).map(|s| s[2]).collect();
+        assert_eq!(recent, (10..16).collect(), "{sampling:?}: the recent window is the open episode");
+    }
+}

@@ -5,7 +5,9 @@
 //! Slot k of an episode holds the frame of observation k, the action taken from it and the reward
 //! that followed; its last slot holds only a frame. Each env fills an open episode of its own,
 //! which joins the ring of slots when it ends (as DrQ-v2 stores finished episodes); the oldest
-//! whole episodes make room for new ones.
+//! whole episodes make room for new ones. An open episode's transitions are sampled too, once all
+//! n steps of their return are stored, so that many envs with long episodes do not hold back
+//! learning.
 
 mod sample;
 mod state;
@@ -199,8 +201,14 @@ impl ReplayBuffer {
         &self.config
     }
 
-    /// Transitions stored in finished episodes (open episodes are not sampled yet).
+    /// Transitions that can be sampled: all of the finished episodes', and those of the open
+    /// episodes whose n-step window is complete.
     pub fn len(&self) -> usize {
+        self.stored_transitions() + self.open_sampleable().map(|o| self.sampleable(o)).sum::<usize>()
+    }
+
+    /// Transitions in finished episodes.
+    fn stored_transitions(&self) -> usize {
         self.cumulative.last().copied().unwrap_or(0)
     }
 

@@ -1,7 +1,7 @@
 //! Sampling: transitions (by episode or uniformly) with their frame stacks and n-step returns, and observations
 //! from the most recent part of the buffer (the discriminator's negatives).
 
-use super::{EpisodeEnd, ReplayBuffer, ReplayError, ReplaySampling};
+use super::{Episode, EpisodeEnd, OpenEpisode, ReplayBuffer, ReplayError, ReplaySampling};
 use crate::philox::PhiloxStream;
 
 /// A sampled batch, host side: u8 observations [B, stack * C, H, W] and the n-step pieces.
@@ -28,35 +28,100 @@ pub struct Batch {
     pub step_obs: Option<Vec<u8>>,
 }
 
+/// An episode as sampling reads it: stored in the ring, or still being played by an env (whose
+/// transitions are drawn once their whole n-step window is stored).
+#[derive(Clone, Copy)]
+pub(super) enum EpisodeView<'a> {
+    /// A finished episode in the ring.
+    Stored(Episode),
+    /// An env's open episode.
+    Open(&'a OpenEpisode),
+}
+
 impl ReplayBuffer {
-    /// The stacked observation at `slot` of the episode that starts at `start`: frames
-    /// slot - stack + 1 ..= slot, the episode's first frame standing in for those before it.
-    pub(crate) fn stack_into(&self, start: usize, slot: usize, out: &mut Vec<u8>) {
+    /// Frame `k` of an episode.
+    fn frame_at<'a>(&'a self, episode: EpisodeView<'a>, k: usize) -> &'a [u8] {
         let frame_len = self.config.frame_len();
-        for k in (0..self.config.frame_stack).rev() {
-            let s = slot.saturating_sub(k).max(start);
-            out.extend_from_slice(self.frames.frame(s, frame_len));
+        match episode {
+            EpisodeView::Stored(e) => self.frames.frame(e.start + k, frame_len),
+            EpisodeView::Open(o) => &o.frames[k * frame_len..(k + 1) * frame_len],
+        }
+    }
+
+    /// The action taken from observation `k` of an episode.
+    fn action_at<'a>(&'a self, episode: EpisodeView<'a>, k: usize) -> &'a [f32] {
+        let a = self.config.action_dim;
+        match episode {
+            EpisodeView::Stored(e) => &self.actions[(e.start + k) * a..(e.start + k + 1) * a],
+            EpisodeView::Open(o) => &o.actions[k * a..(k + 1) * a],
+        }
+    }
+
+    /// The reward that followed action `k` of an episode.
+    fn reward_at(&self, episode: EpisodeView, k: usize) -> f32 {
+        match episode {
+            EpisodeView::Stored(e) => self.rewards[e.start + k],
+            EpisodeView::Open(o) => o.rewards[k],
+        }
+    }
+
+    /// Transitions of an episode that can be drawn: all of a stored one's; those of an open one
+    /// whose n steps are all stored (a later one's return would change as the episode goes on).
+    pub(super) fn sampleable(&self, episode: EpisodeView) -> usize {
+        match episode {
+            EpisodeView::Stored(e) => e.transitions(),
+            EpisodeView::Open(o) => o.rewards.len().saturating_sub(self.config.n_step.max(1) - 1),
+        }
+    }
+
+    /// The open episodes with a transition to draw, by env.
+    pub(super) fn open_sampleable(&self) -> impl Iterator<Item = EpisodeView<'_>> {
+        self.open.iter().flatten().map(EpisodeView::Open).filter(|&o| self.sampleable(o) > 0)
+    }
+
+    /// The stacked observation `k` of an episode: frames k - stack + 1 ..= k, the episode's first
+    /// frame standing in for those before it.
+    fn stack_into(&self, episode: EpisodeView, k: usize, out: &mut Vec<u8>) {
+        for back in (0..self.config.frame_stack).rev() {
+            out.extend_from_slice(self.frame_at(episode, k.saturating_sub(back)));
         }
     }
 
     /// A transition drawn as the config's sampling says: (episode, offset of its first slot
-    /// within the episode).
-    fn draw_transition(&self, rng: &mut PhiloxStream) -> (usize, usize) {
+    /// within the episode). Stored episodes come first, then the open ones with a transition to
+    /// draw, so that a buffer without those draws as it did before open episodes were sampled.
+    fn draw_transition(&self, rng: &mut PhiloxStream) -> (EpisodeView<'_>, usize) {
+        let open: Vec<EpisodeView> = self.open_sampleable().collect();
         match self.config.sampling {
             ReplaySampling::Episodes => {
-                let episode = rng.below(self.episodes.len());
-                (episode, rng.below(self.episodes[episode].transitions()))
+                let pick = rng.below(self.episodes.len() + open.len());
+                let episode = match pick.checked_sub(self.episodes.len()) {
+                    None => EpisodeView::Stored(self.episodes[pick]),
+                    Some(k) => open[k],
+                };
+                (episode, rng.below(self.sampleable(episode)))
             }
             ReplaySampling::Transitions => {
-                let pick = rng.below(self.len());
-                let episode = self.cumulative.partition_point(|&c| c <= pick);
-                let before = if episode == 0 { 0 } else { self.cumulative[episode - 1] };
-                (episode, pick - before)
+                let stored = self.stored_transitions();
+                let mut pick = rng.below(self.len());
+                if pick < stored {
+                    let episode = self.cumulative.partition_point(|&c| c <= pick);
+                    let before = if episode == 0 { 0 } else { self.cumulative[episode - 1] };
+                    return (EpisodeView::Stored(self.episodes[episode]), pick - before);
+                }
+                pick -= stored;
+                for episode in open {
+                    if pick < self.sampleable(episode) {
+                        return (episode, pick);
+                    }
+                    pick -= self.sampleable(episode);
+                }
+                unreachable!("len() counts the open episodes' sampleable transitions")
             }
         }
     }
 
-    /// `size` transitions drawn from the finished episodes (see [`ReplaySampling`]); `with_step_obs` adds the
+    /// `size` transitions drawn from the finished episodes and the open ones (see [`ReplaySampling`]); `with_step_obs` adds the
     /// observation after each step for rewards labelled at sample time.
     pub fn sample(&self, size: usize, with_step_obs: bool, rng: &mut PhiloxStream) -> Result<Batch, ReplayError> {
         if self.is_empty() {
@@ -75,16 +140,17 @@ impl ReplayBuffer {
             step_obs: with_step_obs.then(|| Vec::with_capacity(size * n * stack_len)),
         };
         for _ in 0..size {
-            let (e, offset) = self.draw_transition(rng);
-            let episode = self.episodes[e];
-            let slot = episode.start + offset;
-            self.stack_into(episode.start, slot, &mut batch.obs);
-            batch.action.extend_from_slice(&self.actions[slot * a..(slot + 1) * a]);
-            let steps = n.min(episode.transitions() - offset);
+            let (episode, offset) = self.draw_transition(rng);
+            self.stack_into(episode, offset, &mut batch.obs);
+            batch.action.extend_from_slice(self.action_at(episode, offset));
+            let (steps, terminated) = match episode {
+                EpisodeView::Stored(e) => (n.min(e.transitions() - offset), e.end == EpisodeEnd::Terminated),
+                EpisodeView::Open(_) => (n, false),
+            };
             let (mut ret, mut weight) = (0.0f32, 1.0f32);
             for k in 0..n {
                 if k < steps {
-                    ret += weight * self.rewards[slot + k];
+                    ret += weight * self.reward_at(episode, offset + k);
                     batch.step_weights.push(weight);
                     weight *= gamma;
                 } else {
@@ -92,53 +158,62 @@ impl ReplayBuffer {
                 }
                 if let Some(step_obs) = batch.step_obs.as_mut() {
                     let mut one = Vec::with_capacity(stack_len);
-                    self.stack_into(episode.start, slot + 1 + k.min(steps - 1), &mut one);
+                    self.stack_into(episode, offset + 1 + k.min(steps - 1), &mut one);
                     step_obs.extend_from_slice(&one);
                 }
             }
-            let next = slot + steps;
-            let terminal = next == episode.start + episode.len - 1 && episode.end == EpisodeEnd::Terminated;
+            let next = offset + steps;
+            let terminal = terminated && next == self.sampleable(episode);
             batch.reward.push(ret);
             batch.discount.push(if terminal { 0.0 } else { weight });
-            self.stack_into(episode.start, next, &mut batch.next_obs);
+            self.stack_into(episode, next, &mut batch.next_obs);
         }
         Ok(batch)
     }
 
     /// `count` stacked observations drawn uniformly from the most recent episodes that together
-    /// hold at least `fraction` of the stored frames (at least the newest episode): [count,
-    /// stack * C, H, W].
+    /// hold at least `fraction` of the frames (the open episodes, the newest, always among them;
+    /// at least one episode): [count, stack * C, H, W].
     pub fn sample_recent(&self, count: usize, fraction: f64, rng: &mut PhiloxStream) -> Result<Vec<u8>, ReplayError> {
         let window = self.recent_window(fraction);
-        if window.is_empty() {
+        let total: usize = window.iter().map(|&e| self.frames_in(e)).sum();
+        if total == 0 {
             return Err(ReplayError::Usage("sampling from an empty buffer; collect episodes first"));
         }
-        let total: usize = window.iter().map(|e| e.len).sum();
         let mut out = Vec::with_capacity(count * self.config.stack_len());
         for _ in 0..count {
             let mut pick = rng.below(total);
-            for episode in &window {
-                if pick < episode.len {
-                    self.stack_into(episode.start, episode.start + pick, &mut out);
+            for &episode in &window {
+                if pick < self.frames_in(episode) {
+                    self.stack_into(episode, pick, &mut out);
                     break;
                 }
-                pick -= episode.len;
+                pick -= self.frames_in(episode);
             }
         }
         Ok(out)
     }
 
-    /// The newest episodes holding at least `fraction` of the stored frames, newest first.
-    fn recent_window(&self, fraction: f64) -> Vec<super::Episode> {
-        let wanted = (fraction * self.frames_stored() as f64).ceil() as usize;
-        let mut window = Vec::new();
-        let mut held = 0;
+    /// Frames of an episode (one more than its transitions).
+    fn frames_in(&self, episode: EpisodeView) -> usize {
+        match episode {
+            EpisodeView::Stored(e) => e.len,
+            EpisodeView::Open(o) => o.rewards.len() + 1,
+        }
+    }
+
+    /// The open episodes, then the newest stored ones until they hold at least `fraction` of
+    /// all frames.
+    fn recent_window(&self, fraction: f64) -> Vec<EpisodeView<'_>> {
+        let mut window: Vec<EpisodeView> = self.open.iter().flatten().map(EpisodeView::Open).collect();
+        let mut held: usize = window.iter().map(|&e| self.frames_in(e)).sum();
+        let wanted = (fraction * (self.frames_stored() + held) as f64).ceil() as usize;
         for episode in self.episodes.iter().rev() {
             if held >= wanted.max(1) {
                 break;
             }
             held += episode.len;
-            window.push(*episode);
+            window.push(EpisodeView::Stored(*episode));
         }
         window
     }
