@@ -1,7 +1,9 @@
 //! `lfvoid train` and `lfvoid plot` end to end on a real task at a tiny size: the run folder's
 //! files, a resumed run equal to an uninterrupted one, a resume with other settings refused, and
-//! the learning curve drawn; a goal set's manifest as the discriminator's positives, and goals
-//! missing or absent refused.
+//! the learning curve drawn; checkpoints that change nothing (taken or not, resumed after a run's
+//! end or after an interrupt, through the stop flag or a real SIGTERM: the same evaluations and
+//! the same weights); a goal set's manifest as the discriminator's positives, and goals missing
+//! or absent refused.
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -21,6 +23,19 @@ fn train(out: &Path, frames: &str, extra: &[&str]) -> Output {
 /// A tiny LED run: 24x24 frames, batch `batch`, 12 seed frames, an evaluation and a checkpoint
 /// every 20 frames.
 fn train_with(out: &Path, frames: &str, batch: &str, reward: &[&str], extra: &[&str]) -> Output {
+    let args = run_args(out, frames, batch, reward, "20", extra);
+    lfvoid(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// The arguments of [`train_with`], a checkpoint every `checkpoint_every` frames.
+fn run_args(
+    out: &Path,
+    frames: &str,
+    batch: &str,
+    reward: &[&str],
+    checkpoint_every: &str,
+    extra: &[&str],
+) -> Vec<String> {
     let out = out.to_str().unwrap();
     let mut args = vec!["train", "--task", "led"];
     args.extend_from_slice(reward);
@@ -40,7 +55,7 @@ fn train_with(out: &Path, frames: &str, batch: &str, reward: &[&str], extra: &[&
         "--eval-episodes",
         "1",
         "--checkpoint-every",
-        "20",
+        checkpoint_every,
         "--replay-capacity",
         "400",
         "--hidden-dim",
@@ -53,7 +68,7 @@ fn train_with(out: &Path, frames: &str, batch: &str, reward: &[&str], extra: &[&
         out,
     ]);
     args.extend_from_slice(extra);
-    lfvoid(&args)
+    args.into_iter().map(String::from).collect()
 }
 
 fn ok(output: &Output) {
@@ -158,4 +173,117 @@ fn train_takes_a_goal_manifest_and_refuses_missing_goals() {
     refused(&["--reward", "goals"], "needs --goals");
     let nowhere = dir.path().join("nowhere");
     refused(&["--reward", "goals", "--goals", nowhere.to_str().unwrap()], "no such folder");
+}
+
+/// The run's trained weights, file by file.
+fn weights(run: &Path) -> Vec<(String, Vec<u8>)> {
+    ["encoder", "actor", "critic", "critic_target", "ensemble"]
+        .iter()
+        .map(|name| {
+            let file = format!("{name}.safetensors");
+            let bytes = std::fs::read(run.join("checkpoint").join(&file)).unwrap();
+            (file, bytes)
+        })
+        .collect()
+}
+
+/// train.jsonl without the wall-clock columns.
+fn train_lines(run: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join("train.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            for clock in ["wall_seconds", "frames_per_second", "updates_per_second"] {
+                v.as_object_mut().unwrap().remove(clock);
+            }
+            v
+        })
+        .collect()
+}
+
+/// Asserts that run `b` logged what run `a` logged and ended with its weights.
+fn same_run(a: &Path, b: &Path, what: &str) {
+    assert_eq!(evaluations(b), evaluations(a), "{what}: the evaluations differ");
+    assert_eq!(train_lines(b), train_lines(a), "{what}: the training logs differ");
+    for ((file, x), (_, y)) in weights(a).iter().zip(weights(b)) {
+        assert!(*x == y, "{what}: {file} differs");
+    }
+}
+
+fn checkpointed_frames(run: &Path) -> u64 {
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("checkpoint/state.json")).unwrap()).unwrap();
+    state["counters"]["frames"].as_u64().unwrap()
+}
+
+/// The run's arguments as `lfvoid train` parses them.
+#[derive(clap::Parser)]
+struct Parsed {
+    #[command(flatten)]
+    config: lfvoid::rl::config::RunConfig,
+    #[arg(long)]
+    out: std::path::PathBuf,
+}
+
+#[test]
+fn checkpoints_interrupts_and_resumes_change_nothing() {
+    use clap::Parser;
+    use std::sync::atomic::AtomicBool;
+
+    let dir = tempfile::tempdir().unwrap();
+    // A learned reward from a small goal set (real goals would render 1024 images per run).
+    let manifest = rl_goal_set::goal_set(&dir.path().join("goals"), &[[250, 40, 40], [40, 250, 40]], 1);
+    let goals = ["--reward", "goals", "--goals", manifest.to_str().unwrap()];
+    let run = |name: &str, frames: &str, every: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let args = run_args(&out, frames, "8", &goals, every, extra);
+        (out, lfvoid(&args.iter().map(String::as_str).collect::<Vec<_>>()))
+    };
+    // LED's episodes last 100 agent steps: every checkpoint of these runs falls inside one.
+    let (plain, output) = run("plain", "40", "0", &[]);
+    ok(&output);
+    let (every, output) = run("every", "40", "10", &[]);
+    ok(&output);
+    same_run(&plain, &every, "a checkpoint every 10 frames");
+
+    let (split, output) = run("split", "20", "0", &[]);
+    ok(&output);
+    ok(&run("split", "40", "0", &["--resume"]).1);
+    same_run(&plain, &split, "20 frames, then resumed to 40");
+
+    // The stop flag a signal handler sets, set before the run: it stops after its first step.
+    let interrupted = dir.path().join("interrupted");
+    let args = run_args(&interrupted, "40", "8", &goals, "0", &[]);
+    let parsed = Parsed::try_parse_from(&args).unwrap();
+    let gpu = lfvoid::Gpu::from_env().expect("a GPU or the software adapter");
+    match lfvoid::rl::run::train(&parsed.config, &parsed.out, false, &gpu, &AtomicBool::new(true)) {
+        Err(lfvoid::rl::error::RlError::Interrupted { frames: 2, .. }) => {}
+        other => panic!("expected an interrupt after one step, got {:?}", other.map(|_| ())),
+    }
+    assert_eq!(checkpointed_frames(&interrupted), 2, "the interrupted run checkpointed where it stopped");
+    ok(&run("interrupted", "40", "0", &["--resume"]).1);
+    same_run(&plain, &interrupted, "interrupted at 2 frames, then resumed");
+
+    // A real SIGTERM once the run has logged, wherever that lands.
+    let killed = dir.path().join("killed");
+    let args = run_args(&killed, "40", "8", &goals, "0", &[]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lfvoid"))
+        .args(&args)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start lfvoid");
+    while !killed.join("train.jsonl").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it logged");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let term = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(term.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains("interrupted at"), "{stderr}");
+    let at = checkpointed_frames(&killed);
+    assert!((10..40).contains(&at), "SIGTERM checkpointed at {at} frames");
+    ok(&run("killed", "40", "0", &["--resume"]).1);
+    same_run(&plain, &killed, &format!("stopped by SIGTERM at {at} frames, then resumed"));
 }

@@ -47,6 +47,11 @@ impl PixelEnvs for FixedLengths {
         Ok(self.frames())
     }
 
+    /// Any seed restarts an env's running episode: its number stays, its steps go back to 0.
+    fn episode_seeds(&self) -> Vec<u64> {
+        vec![0; self.num_envs()]
+    }
+
     fn step_masked(&mut self, _actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
         let mut out = EnvStep::default();
         for i in 0..self.num_envs() {

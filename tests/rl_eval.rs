@@ -45,6 +45,10 @@ impl PixelEnvs for SeededOutcomes {
         Ok(vec![0; seeds.len() * 3 * SIZE * SIZE])
     }
 
+    fn episode_seeds(&self) -> Vec<u64> {
+        self.seeds.clone()
+    }
+
     fn step_masked(&mut self, _actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
         let mut out = EnvStep::default();
         for i in 0..self.num_envs() {

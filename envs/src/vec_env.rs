@@ -78,6 +78,12 @@ impl VecEnv {
         self.seeds.len()
     }
 
+    /// The seed each env's running episode was reset from (with automatic resets, the next of
+    /// its sequence): a reset with them starts these episodes again.
+    pub fn seeds(&self) -> &[u64] {
+        &self.seeds
+    }
+
     /// The envs (for scripted policies, state dumps and tests); empty before the first reset.
     pub fn envs(&self) -> &[Env] {
         &self.envs

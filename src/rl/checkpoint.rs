@@ -1,7 +1,8 @@
-//! Checkpoints of a run: agent, target critic, ensemble, optimisers, random streams, counters and
+//! Checkpoints of a run: agent, target critic, ensemble, optimisers, random streams, counters,
 //! the replay buffer's bookkeeping (its frames stay in their mapped file, and the frames the run
-//! overwrites afterwards are kept in the folder's undo log), written into a fresh folder that
-//! replaces the last one by renames, so a crash leaves one whole checkpoint.
+//! overwrites afterwards are kept in the folder's undo log) and the envs' running episodes (see
+//! [`super::open_episodes`]), written into a fresh folder that replaces the last one by renames,
+//! so a crash leaves one whole checkpoint. Taking one changes nothing in the run.
 
 use std::path::{Path, PathBuf};
 
@@ -9,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::env::PixelEnvs;
 use super::error::{RlError, RlResult};
+use super::open_episodes::OpenEpisodeState;
 use super::replay::ReplayState;
 use super::trainer::{Counters, Streams, TrainMetrics, Trainer};
 use crate::nn::{load_checkpoint, save_checkpoint, FileDType, Optimizer, ParamStore};
@@ -26,6 +28,10 @@ struct LoopState {
     counters: Counters,
     streams: Streams,
     metrics: TrainMetrics,
+    /// Each env's running episode (absent in checkpoints that ended them, whose resume starts
+    /// the envs afresh).
+    #[serde(default)]
+    open_episodes: Vec<OpenEpisodeState>,
 }
 
 fn run_error(path: &Path, why: impl std::fmt::Display) -> RlError {
@@ -53,10 +59,8 @@ impl<E: PixelEnvs> Trainer<E> {
         parts
     }
 
-    /// Ends the open episodes, writes the checkpoint folder `dir`, then resets the envs (a
-    /// resumed run resets them the same way).
+    /// Writes the checkpoint folder `dir`; the run goes on as if none was taken.
     pub fn save(&mut self, dir: &Path) -> RlResult<()> {
-        self.replay.truncate_open()?;
         let partial = sibling(dir, "partial");
         let old = sibling(dir, "old");
         for stale in [&partial, &old] {
@@ -65,7 +69,12 @@ impl<E: PixelEnvs> Trainer<E> {
             }
         }
         std::fs::create_dir_all(&partial).map_err(|e| run_error(&partial, format!("cannot create: {e}")))?;
-        let state = LoopState { counters: self.counters, streams: self.streams, metrics: self.metrics };
+        let state = LoopState {
+            counters: self.counters,
+            streams: self.streams,
+            metrics: self.metrics,
+            open_episodes: self.open_episodes()?,
+        };
         write_json(&partial.join("state.json"), &state)?;
         self.replay.state()?.write(&partial.join(REPLAY_STATE))?;
         for (store, optimizer, name) in self.parts() {
@@ -80,11 +89,11 @@ impl<E: PixelEnvs> Trainer<E> {
         }
         self.replay.protect(&dir.join(UNDO_LOG))?;
         self.last_checkpoint = Some(dir.to_owned());
-        self.reset_envs()
+        Ok(())
     }
 
-    /// Loads the checkpoint folder `dir` written by [`Trainer::save`] and resets the envs as the
-    /// uninterrupted run did after saving it.
+    /// Loads the checkpoint folder `dir` written by [`Trainer::save`], playing the envs' running
+    /// episodes again to where they were.
     pub fn load(&mut self, dir: &Path) -> RlResult<()> {
         let state: LoopState = read_json(&dir.join("state.json"))?;
         let replay = ReplayState::read(&dir.join(REPLAY_STATE))?;
@@ -96,7 +105,11 @@ impl<E: PixelEnvs> Trainer<E> {
         self.streams = state.streams;
         self.metrics = state.metrics;
         self.last_checkpoint = Some(dir.to_owned());
-        self.reset_envs()
+        if state.open_episodes.is_empty() {
+            self.reset_envs()
+        } else {
+            self.resimulate(&state.open_episodes)
+        }
     }
 }
 

@@ -46,6 +46,9 @@ pub trait PixelEnvs {
     fn action_dim(&self) -> usize;
     /// Starts env i from `seeds[i]`; frames [N, C, H, W].
     fn reset(&mut self, seeds: &[u64]) -> Result<Vec<u8>, EnvError>;
+    /// The seed each env's running episode started from: `reset` with them and the same actions
+    /// play these episodes again, frame for frame (a checkpoint relies on it).
+    fn episode_seeds(&self) -> Vec<u64>;
     /// Steps env i with `actions[i * A..(i + 1) * A]`.
     fn step(&mut self, actions: &[f32]) -> Result<EnvStep, EnvError> {
         self.step_masked(actions, &vec![true; self.num_envs()])
@@ -92,6 +95,10 @@ impl PixelEnvs for TaskEnvs {
         Ok(self.envs.reset(seeds)?.pixels)
     }
 
+    fn episode_seeds(&self) -> Vec<u64> {
+        self.envs.seeds().to_vec()
+    }
+
     fn step_masked(&mut self, actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
         let actions: Vec<&[f32]> = actions.chunks(self.action_dim()).collect();
         let step = self.envs.step_masked(&actions, active)?;
@@ -133,6 +140,10 @@ impl<E: PixelEnvs> PixelEnvs for ActionRepeat<E> {
 
     fn reset(&mut self, seeds: &[u64]) -> Result<Vec<u8>, EnvError> {
         self.inner.reset(seeds)
+    }
+
+    fn episode_seeds(&self) -> Vec<u64> {
+        self.inner.episode_seeds()
     }
 
     fn step_masked(&mut self, actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {

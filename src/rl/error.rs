@@ -47,6 +47,27 @@ pub enum RlError {
         /// What failed and how to fix it.
         why: String,
     },
+    /// A checkpoint's running episode could not be played again as it was saved.
+    #[error(
+        "the checkpoint's running episode of env {env} {why} (at its agent step {step}); it cannot be resumed \
+         exactly on this build or machine, so start a fresh run"
+    )]
+    Resimulation {
+        /// The env.
+        env: usize,
+        /// The agent step of the episode where it went wrong.
+        step: usize,
+        /// What went wrong.
+        why: String,
+    },
+    /// A run stopped by Ctrl-C or SIGTERM, after writing its checkpoint.
+    #[error("{path}: interrupted at {frames} frames; the checkpoint there holds the run, continue it with --resume")]
+    Interrupted {
+        /// The run folder.
+        path: PathBuf,
+        /// Frames when it stopped.
+        frames: u64,
+    },
     /// `--resume` on a folder whose run had other settings.
     #[error(
         "{path} holds a run with other settings ({differences}); resume with the same flags or pick another --out"

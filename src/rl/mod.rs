@@ -6,6 +6,7 @@
 //! - [`networks`]: DrQ-v2's encoder, actor and critic.
 //! - [`agent`]: acting, the critic and actor updates, the target critic.
 //! - [`eval`]: whole evaluation episodes from a fixed seed list.
+//! - [`open_episodes`]: running episodes kept across a checkpoint by re-simulation.
 //! - [`reward_curve`]: the paper's check that a learned reward rises along solved episodes.
 
 pub mod agent;
@@ -19,6 +20,7 @@ pub mod error;
 pub mod eval;
 pub mod goals;
 pub mod networks;
+pub mod open_episodes;
 pub mod replay;
 pub mod reward;
 pub mod reward_curve;

@@ -3,6 +3,7 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
@@ -116,7 +117,9 @@ fn crossed(before: u64, after: u64, every: u64) -> bool {
 }
 
 /// Trains as `config` says into the folder `out`, or continues the run there with `resume`.
-pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResult<()> {
+/// Once `stop` is set (by a Ctrl-C or SIGTERM handler), the run writes its checkpoint after the
+/// step under way and returns [`RlError::Interrupted`].
+pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu, stop: &AtomicBool) -> RlResult<()> {
     let files = RunFiles::new(out);
     if resume && !files.checkpoint.exists() {
         return Err(run_error(
@@ -238,8 +241,13 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu) -> RlResul
             evaluate_now(&mut trainer, &progress)?;
         }
         // The run's end is checkpointed too, so that extending it with --resume loses nothing.
-        if crossed(before, now, config.checkpoint_every) || now >= config.frames {
+        let interrupted = stop.load(Ordering::SeqCst);
+        if crossed(before, now, config.checkpoint_every) || now >= config.frames || interrupted {
             trainer.save(&files.checkpoint)?;
+        }
+        if interrupted && now < config.frames {
+            progress.abandon();
+            return Err(RlError::Interrupted { path: out.to_owned(), frames: now });
         }
     }
     progress.finish();

@@ -203,8 +203,8 @@ pub struct Trainer<E> {
     pub last_update: Option<UpdateMetrics>,
     /// The checkpoint folder last written or loaded, named when a loss turns non-finite.
     pub last_checkpoint: Option<std::path::PathBuf>,
-    envs: E,
-    stacks: FrameStacks,
+    pub(super) envs: E,
+    pub(super) stacks: FrameStacks,
     frame: [usize; 3],
     gpu: Gpu,
 }
@@ -261,8 +261,8 @@ impl<E: PixelEnvs> Trainer<E> {
         Ok(trainer)
     }
 
-    /// Resets every env from fresh seeds and starts their episodes in the buffer (a checkpoint
-    /// ends open episodes this way, in resumed and uninterrupted runs alike).
+    /// Resets every env from fresh seeds and starts their episodes in the buffer (a new run, or
+    /// one resumed from a checkpoint that kept no running episodes).
     pub fn reset_envs(&mut self) -> RlResult<()> {
         let n = self.envs.num_envs();
         let seeds: Vec<u64> = (0..n as u64).map(|i| self.counters.next_reset_seed.wrapping_add(i)).collect();
@@ -270,14 +270,13 @@ impl<E: PixelEnvs> Trainer<E> {
         let obs = self.envs.reset(&seeds)?;
         let frame_len = self.frame_len();
         self.stacks = FrameStacks::new(&obs, n, frame_len, self.settings.frame_stack);
-        self.replay.truncate_open()?;
         for i in 0..n {
             self.replay.begin(i, &obs[i * frame_len..(i + 1) * frame_len])?;
         }
         Ok(())
     }
 
-    fn frame_len(&self) -> usize {
+    pub(super) fn frame_len(&self) -> usize {
         self.frame.iter().product()
     }
 

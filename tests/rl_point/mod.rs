@@ -1,11 +1,12 @@
 //! A tiny pixel task for the learning tests: steer a red point sideways onto a green target in a
 //! 24x24 image (one action component: the horizontal velocity). Episodes start the point at a
-//! random place on the target's row, end with success within 0.2 of the target (terminated) or
-//! after 10 steps (truncated); the true reward is minus the distance.
+//! place on the target's row drawn from the episode's seed, end with success within 0.2 of the
+//! target (terminated) or after 10 steps (truncated), and the env resets from the next seed of
+//! its sequence; the true reward is minus the distance.
 
 use lfvoid::philox::PhiloxStream;
 use lfvoid::rl::env::{EnvStep, PixelEnvs};
-use lfvoid_envs::EnvError;
+use lfvoid_envs::{next_episode_seed, EnvError};
 
 /// Image side.
 pub const SIZE: usize = 24;
@@ -43,18 +44,20 @@ pub fn goal_images(count: usize, seed: u64) -> Vec<u8> {
 pub struct PointEnvs {
     points: Vec<[f32; 2]>,
     steps: Vec<u32>,
-    rng: PhiloxStream,
+    seeds: Vec<u64>,
 }
 
 impl PointEnvs {
     /// `num_envs` envs.
     pub fn new(num_envs: usize) -> Self {
-        Self { points: vec![[0.0; 2]; num_envs], steps: vec![0; num_envs], rng: PhiloxStream::new(0, 0) }
+        Self { points: vec![[0.0; 2]; num_envs], steps: vec![0; num_envs], seeds: vec![0; num_envs] }
     }
 
-    fn start(&mut self, i: usize) {
+    fn start(&mut self, i: usize, seed: u64) {
+        self.seeds[i] = seed;
+        let mut rng = PhiloxStream::new(seed, 5);
         loop {
-            let p = [self.rng.uniform() * 2.0 - 1.0, TARGET[1]];
+            let p = [rng.uniform() * 2.0 - 1.0, TARGET[1]];
             if distance(p) > 2.0 * RADIUS {
                 self.points[i] = p;
                 break;
@@ -86,11 +89,14 @@ impl PixelEnvs for PointEnvs {
     }
 
     fn reset(&mut self, seeds: &[u64]) -> Result<Vec<u8>, EnvError> {
-        self.rng = PhiloxStream::new(seeds[0], 5);
-        for i in 0..self.num_envs() {
-            self.start(i);
+        for (i, &seed) in seeds.iter().enumerate() {
+            self.start(i, seed);
         }
         Ok(self.frames())
+    }
+
+    fn episode_seeds(&self) -> Vec<u64> {
+        self.seeds.clone()
     }
 
     fn step_masked(&mut self, actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
@@ -114,7 +120,7 @@ impl PixelEnvs for PointEnvs {
             out.markers_wiped.push(0);
             out.final_obs.push((success || truncated).then(|| render(Some(*p))));
             if success || truncated {
-                self.start(i);
+                self.start(i, next_episode_seed(self.seeds[i]));
             }
         }
         out.obs = self.frames();

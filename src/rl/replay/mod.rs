@@ -127,7 +127,7 @@ impl ReplayConfig {
 pub enum EpisodeEnd {
     /// The task was solved or failed: the last state has no future, so no bootstrap from it.
     Terminated,
-    /// The horizon (or a checkpoint) cut it: its last state is bootstrapped from.
+    /// The horizon (or a failure end under a learned reward) cut it: its last state is bootstrapped from.
     Truncated,
 }
 
@@ -151,6 +151,17 @@ struct OpenEpisode {
     frames: Vec<u8>,
     actions: Vec<f32>,
     rewards: Vec<f32>,
+}
+
+/// An env's running episode as [`ReplayBuffer::open_episode`] shows it.
+#[derive(Debug, Clone, Copy)]
+pub struct OpenEpisodeView<'a> {
+    /// Its frames so far, the first one included.
+    pub frames: &'a [u8],
+    /// The actions taken.
+    pub actions: &'a [f32],
+    /// The rewards stored with them.
+    pub rewards: &'a [f32],
 }
 
 /// Episodes of u8 frames, sampled as stacked observations with n-step returns.
@@ -257,17 +268,14 @@ impl ReplayBuffer {
         Ok(())
     }
 
-    /// Ends every open episode as truncated and stores those with at least one transition (a
-    /// checkpoint does this, so that a resumed run and an uninterrupted one agree).
-    pub fn truncate_open(&mut self) -> Result<(), ReplayError> {
-        for env in 0..self.open.len() {
-            if let Some(episode) = self.open[env].take() {
-                if !episode.rewards.is_empty() {
-                    self.store(episode, EpisodeEnd::Truncated)?;
-                }
-            }
-        }
-        Ok(())
+    /// What `env` has played of its running episode: frames [steps + 1, C, H, W], actions
+    /// [steps, A] and rewards [steps]; None before its first [`ReplayBuffer::begin`].
+    pub fn open_episode(&self, env: usize) -> Option<OpenEpisodeView<'_>> {
+        self.open.get(env)?.as_ref().map(|o| OpenEpisodeView {
+            frames: &o.frames,
+            actions: &o.actions,
+            rewards: &o.rewards,
+        })
     }
 
     fn store(&mut self, episode: OpenEpisode, end: EpisodeEnd) -> Result<(), ReplayError> {
