@@ -1,9 +1,11 @@
 //! The method end to end on a tiny pixel task (tests/rl_point): DrQ-v2 learns to steer a point
-//! onto a target from the true reward, and from the discriminator ensemble's reward whose only
-//! knowledge of the task is goal images of the target reached (rewards labelled at collection
-//! and at sample time). Seeds are fixed; the assertions are on the success rate of the
-//! deterministic actor over 20 episodes, not on a loss. Networks are DrQ-v2's shape at a small
-//! width; the learning rate is 1e-3 so that a few hundred updates suffice.
+//! onto a target from the discriminator ensemble's reward whose only knowledge of the task is goal
+//! images of the target reached (rewards labelled at collection and at sample time), with
+//! DrQ-v2's frame stack 3 and action repeat 2, and from the true reward (single frames, see
+//! there). Seeds are fixed; the assertions are on the success rate of the deterministic actor
+//! over 20 episodes, not on a loss: at least 0.8, or above the best constant action's on the same
+//! episodes (0.70 with repeat 2). Networks are DrQ-v2's shape at a small width; the learning rate
+//! is 1e-3 so that a few hundred updates suffice.
 
 mod rl_point;
 
@@ -11,6 +13,7 @@ use std::time::Instant;
 
 use lfvoid::rl::agent::AgentConfig;
 use lfvoid::rl::discriminator::EnsembleConfig;
+use lfvoid::rl::env::{ActionRepeat, PixelEnvs};
 use lfvoid::rl::error::RlError;
 use lfvoid::rl::eval::{evaluate, evaluation_seeds};
 use lfvoid::rl::networks::NetworkConfig;
@@ -23,13 +26,22 @@ use rl_point::{goal_images, PointEnvs, SIZE};
 
 const NUM_ENVS: usize = 4;
 
-fn settings(seed: u64) -> LoopSettings {
-    LoopSettings { batch_size: 16, seed_frames: 400, update_every_steps: 2, action_repeat: 1, frame_stack: 1, seed }
+/// DrQ-v2's frame stack 3 and action repeat 2 (400 seed steps); `drqv2: false` takes single
+/// frames and no repeat (for the true-reward test, see there).
+fn settings(seed: u64, drqv2: bool) -> LoopSettings {
+    let (frame_stack, action_repeat) = if drqv2 { (3, 2) } else { (1, 1) };
+    let seed_frames = 400 * action_repeat as u64;
+    LoopSettings { batch_size: 16, seed_frames, update_every_steps: 2, action_repeat, frame_stack, seed }
 }
 
-fn agent(seed: u64) -> AgentConfig {
-    let networks =
-        NetworkConfig { obs: [3, SIZE, SIZE], action_dim: 1, conv_channels: 8, feature_dim: 16, hidden_dim: 64 };
+fn agent(seed: u64, frame_stack: usize) -> AgentConfig {
+    let networks = NetworkConfig {
+        obs: [3 * frame_stack, SIZE, SIZE],
+        action_dim: 1,
+        conv_channels: 8,
+        feature_dim: 16,
+        hidden_dim: 64,
+    };
     // A 24x24 image shifted by 1 pixel is DrQ-v2's 4 pixels at 84x84.
     AgentConfig {
         lr: 1e-3,
@@ -39,10 +51,42 @@ fn agent(seed: u64) -> AgentConfig {
     }
 }
 
+const EVAL_SEEDS: u64 = 12345;
+const EVAL_EPISODES: usize = 20;
+
+/// Point envs behind an action repeat.
+fn repeated(num_envs: usize, repeat: usize) -> ActionRepeat<PointEnvs> {
+    ActionRepeat { inner: PointEnvs::new(num_envs), repeat }
+}
+
+/// The best success rate of a constant action (full or half speed, either way) on the
+/// evaluation episodes: what a policy that ignores its observations reaches.
+fn constant_action_success() -> f32 {
+    let seeds = evaluation_seeds(EVAL_SEEDS, EVAL_EPISODES);
+    let mut best = 0.0f32;
+    for action in [-1.0, -0.5, 0.5, 1.0] {
+        let mut envs = repeated(seeds.len(), 2);
+        envs.reset(&seeds).unwrap();
+        let mut running = vec![true; seeds.len()];
+        let mut solved = 0;
+        while running.contains(&true) {
+            let step = envs.step_masked(&vec![action; seeds.len()], &running).unwrap();
+            for i in 0..seeds.len() {
+                if running[i] && (step.terminated[i] || step.truncated[i]) {
+                    solved += usize::from(step.success[i]);
+                    running[i] = false;
+                }
+            }
+        }
+        best = best.max(solved as f32 / seeds.len() as f32);
+    }
+    best
+}
+
 /// Trains for `frames` frames and returns the success rate over 20 evaluation episodes.
-fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>, seed: u64) -> f32 {
+fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>, seed: u64, drqv2: bool) -> f32 {
     let start = Instant::now();
-    let s = settings(seed);
+    let s = settings(seed, drqv2);
     // Uniform transitions: with DrQ-v2's episode-then-step draw the short solved episodes of this
     // task outweigh the long failures, and 300 true-reward updates reach 0.40 instead of 1.00.
     let config = ReplayConfig {
@@ -55,13 +99,16 @@ fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>, seed: u64)
         let classifier = ClassifierSettings { every_steps: 200, steps: 10, batch: 32, labels, ..Default::default() };
         (ensemble, goal_images(64, 1), goal_images(16, 2), classifier)
     });
-    let mut trainer = Trainer::new(gpu, s, agent(seed), disc, replay, PointEnvs::new(NUM_ENVS)).unwrap();
+    let mut trainer =
+        Trainer::new(gpu, s, agent(seed, s.frame_stack), disc, replay, repeated(NUM_ENVS, s.action_repeat)).unwrap();
     while trainer.counters.frames < frames {
         trainer.step().unwrap();
     }
-    let mut eval_envs = PointEnvs::new(NUM_ENVS);
+    let mut eval_envs = repeated(NUM_ENVS, s.action_repeat);
     let reward = trainer.discriminator.as_ref().map(|d| (&d.ensemble, trainer.reward_view(d)));
-    let result = evaluate(&trainer.agent, reward, &mut eval_envs, &evaluation_seeds(12345, 20), s.frame_stack).unwrap();
+    let result =
+        evaluate(&trainer.agent, reward, &mut eval_envs, &evaluation_seeds(EVAL_SEEDS, EVAL_EPISODES), s.frame_stack)
+            .unwrap();
     println!(
         "{discriminator:?}: {} updates in {:.1} s, success {:.2}, mean return {:.2}, learned reward {:?}",
         trainer.counters.updates,
@@ -76,7 +123,9 @@ fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>, seed: u64)
 #[test]
 fn learns_from_the_true_reward() {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
-    let success = train(&gpu, 1000, None, 1);
+    // Single frames and no repeat: with DrQ-v2's stack 3 and repeat 2 this budget (300-500
+    // updates) ends in a constant action from seeds 1, 2 and 3 (success 0.70, 0.70, 0.30).
+    let success = train(&gpu, 1000, None, 1, false);
     assert!(success >= 0.8, "success rate {success}");
 }
 
@@ -84,27 +133,26 @@ fn learns_from_the_true_reward() {
 fn learns_from_goal_images_with_rewards_labelled_at_sample_time() {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
     // Rewards from the ensemble of the moment move under the critic as the classifiers train;
-    // on this task that learns more slowly than labels fixed at collection (which reach 100% in
-    // the same frames), so the bar here is well above the untrained actor's 10%, not 80%.
-    let success = train(&gpu, 1400, Some(RewardLabels::Sample), 1);
-    assert!(success >= 0.4, "success rate {success}");
+    // on this task that learns more slowly than labels fixed at collection, so the bar is the
+    // best constant action's success (a policy blind to the image), not 80%.
+    let (success, constant) = (train(&gpu, 2800, Some(RewardLabels::Sample), 2, true), constant_action_success());
+    assert!(success > constant, "success rate {success}, a constant action's {constant}");
 }
 
 #[test]
 fn learns_from_goal_images_with_rewards_labelled_at_collection() {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
-    // Seed 2: from seed 1 this budget ends in a constant action (success 0.30); learning on this
-    // task within a few hundred updates depends on the seed.
-    let success = train(&gpu, 1400, Some(RewardLabels::Collect), 2);
+    let success = train(&gpu, 2800, Some(RewardLabels::Collect), 1, true);
     assert!(success >= 0.8, "success rate {success}");
 }
 
 #[test]
 fn a_non_finite_loss_stops_with_the_step_and_the_last_checkpoint() {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
-    let s = LoopSettings { seed_frames: 0, ..settings(2) };
+    let s = LoopSettings { seed_frames: 0, ..settings(2, true) };
     let replay = ReplayBuffer::in_memory(Trainer::<PointEnvs>::replay_config(&s, [3, SIZE, SIZE], 1, 2_000), NUM_ENVS);
-    let mut trainer = Trainer::new(&gpu, s, agent(2), None, replay, PointEnvs::new(NUM_ENVS)).unwrap();
+    let mut trainer =
+        Trainer::new(&gpu, s, agent(2, s.frame_stack), None, replay, repeated(NUM_ENVS, s.action_repeat)).unwrap();
     while trainer.replay.is_empty() {
         trainer.step().unwrap();
     }
