@@ -54,8 +54,8 @@ impl PixelEnvs for FixedLengths {
 
     fn step_masked(&mut self, _actions: &[f32], active: &[bool]) -> Result<EnvStep, EnvError> {
         let mut out = EnvStep::default();
-        for i in 0..self.num_envs() {
-            if !active[i] {
+        for (i, &on) in active.iter().enumerate() {
+            if !on {
                 out.push_idle();
                 continue;
             }

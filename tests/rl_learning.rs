@@ -71,10 +71,10 @@ fn constant_action_success() -> f32 {
         let mut solved = 0;
         while running.contains(&true) {
             let step = envs.step_masked(&vec![action; seeds.len()], &running).unwrap();
-            for i in 0..seeds.len() {
-                if running[i] && (step.terminated[i] || step.truncated[i]) {
+            for (i, run) in running.iter_mut().enumerate() {
+                if *run && (step.terminated[i] || step.truncated[i]) {
                     solved += usize::from(step.success[i]);
-                    running[i] = false;
+                    *run = false;
                 }
             }
         }
