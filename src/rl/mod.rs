@@ -7,6 +7,7 @@
 //! - [`agent`]: acting, the critic and actor updates, the target critic.
 //! - [`eval`]: whole evaluation episodes from a fixed seed list.
 //! - [`clip_reward`]: the CLIP-score baseline reward of an observation and the task prompt.
+//! - [`open_episodes`]: running episodes kept across a checkpoint by re-simulation.
 //! - [`reward_curve`]: the paper's check that a learned reward rises along solved episodes.
 
 pub mod agent;
@@ -21,6 +22,7 @@ pub mod error;
 pub mod eval;
 pub mod goals;
 pub mod networks;
+pub mod open_episodes;
 pub mod replay;
 pub mod reward;
 pub mod reward_curve;

@@ -5,7 +5,9 @@
 //! Slot k of an episode holds the frame of observation k, the action taken from it and the reward
 //! that followed; its last slot holds only a frame. Each env fills an open episode of its own,
 //! which joins the ring of slots when it ends (as DrQ-v2 stores finished episodes); the oldest
-//! whole episodes make room for new ones.
+//! whole episodes make room for new ones. An open episode's transitions are sampled too, once all
+//! n steps of their return are stored, so that many envs with long episodes do not hold back
+//! learning.
 
 mod sample;
 mod state;
@@ -125,7 +127,7 @@ impl ReplayConfig {
 pub enum EpisodeEnd {
     /// The task was solved or failed: the last state has no future, so no bootstrap from it.
     Terminated,
-    /// The horizon (or a checkpoint) cut it: its last state is bootstrapped from.
+    /// The horizon (or a failure end under a learned reward) cut it: its last state is bootstrapped from.
     Truncated,
 }
 
@@ -149,6 +151,17 @@ struct OpenEpisode {
     frames: Vec<u8>,
     actions: Vec<f32>,
     rewards: Vec<f32>,
+}
+
+/// An env's running episode as [`ReplayBuffer::open_episode`] shows it.
+#[derive(Debug, Clone, Copy)]
+pub struct OpenEpisodeView<'a> {
+    /// Its frames so far, the first one included.
+    pub frames: &'a [u8],
+    /// The actions taken.
+    pub actions: &'a [f32],
+    /// The rewards stored with them.
+    pub rewards: &'a [f32],
 }
 
 /// Episodes of u8 frames, sampled as stacked observations with n-step returns.
@@ -199,8 +212,14 @@ impl ReplayBuffer {
         &self.config
     }
 
-    /// Transitions stored in finished episodes (open episodes are not sampled yet).
+    /// Transitions that can be sampled: all of the finished episodes', and those of the open
+    /// episodes whose n-step window is complete.
     pub fn len(&self) -> usize {
+        self.stored_transitions() + self.open_sampleable().map(|o| self.sampleable(o)).sum::<usize>()
+    }
+
+    /// Transitions in finished episodes.
+    fn stored_transitions(&self) -> usize {
         self.cumulative.last().copied().unwrap_or(0)
     }
 
@@ -249,17 +268,14 @@ impl ReplayBuffer {
         Ok(())
     }
 
-    /// Ends every open episode as truncated and stores those with at least one transition (a
-    /// checkpoint does this, so that a resumed run and an uninterrupted one agree).
-    pub fn truncate_open(&mut self) -> Result<(), ReplayError> {
-        for env in 0..self.open.len() {
-            if let Some(episode) = self.open[env].take() {
-                if !episode.rewards.is_empty() {
-                    self.store(episode, EpisodeEnd::Truncated)?;
-                }
-            }
-        }
-        Ok(())
+    /// What `env` has played of its running episode: frames [steps + 1, C, H, W], actions
+    /// [steps, A] and rewards [steps]; None before its first [`ReplayBuffer::begin`].
+    pub fn open_episode(&self, env: usize) -> Option<OpenEpisodeView<'_>> {
+        self.open.get(env)?.as_ref().map(|o| OpenEpisodeView {
+            frames: &o.frames,
+            actions: &o.actions,
+            rewards: &o.rewards,
+        })
     }
 
     fn store(&mut self, episode: OpenEpisode, end: EpisodeEnd) -> Result<(), ReplayError> {
