@@ -11,7 +11,7 @@ use lfvoid::rl::discriminator::EnsembleConfig;
 use lfvoid::rl::networks::NetworkConfig;
 use lfvoid::rl::replay::ReplayBuffer;
 use lfvoid::rl::reward::{ClassifierInput, RewardLabels};
-use lfvoid::rl::trainer::{ClassifierSettings, LoopSettings, Trainer};
+use lfvoid::rl::trainer::{ClassifierSettings, FailureEnds, LoopSettings, Trainer};
 use lfvoid::Gpu;
 use rl_point::{goal_images, PointEnvs, SIZE};
 
@@ -117,4 +117,49 @@ fn logging_the_accuracy_changes_no_weight() {
         [&t.agent.stores.encoder, &t.agent.stores.actor, &t.agent.stores.critic, &d.ensemble.store].map(bits)
     };
     assert_eq!(run(true), run(false));
+}
+
+/// Transitions whose n-step return ends at a terminal state (discount 0), among 512 drawn after
+/// `steps` seed-phase steps of the failure-region point task.
+fn terminal_draws(gpu: &Gpu, failure_ends: Option<FailureEnds>, steps: usize) -> usize {
+    let settings = LoopSettings {
+        batch_size: 16,
+        seed_frames: 1 << 20,
+        update_every_steps: 2,
+        action_repeat: 1,
+        frame_stack: 1,
+        seed: 5,
+    };
+    let networks =
+        NetworkConfig { obs: [3, SIZE, SIZE], action_dim: 1, conv_channels: 8, feature_dim: 16, hidden_dim: 32 };
+    let agent = AgentConfig::drq_v2(networks, 5);
+    let replay =
+        ReplayBuffer::in_memory(Trainer::<PointEnvs>::replay_config(&settings, [3, SIZE, SIZE], 1, 4_000), NUM_ENVS);
+    let disc = failure_ends.map(|failure_ends| {
+        let ensemble = EnsembleConfig { heads: 2, in_dim: 0, hidden_dim: 32, lr: 1e-3, seed: 5 };
+        (ensemble, goal_images(8, 1), goal_images(8, 2), ClassifierSettings { failure_ends, ..Default::default() })
+    });
+    let envs = PointEnvs::new(NUM_ENVS).with_failure_region(0.3);
+    let mut trainer = Trainer::new(gpu, settings, agent, disc, replay, envs).unwrap();
+    for _ in 0..steps {
+        trainer.step().unwrap();
+    }
+    let batch = trainer.replay.sample(512, false, &mut PhiloxStream::new(9, 9)).unwrap();
+    batch.discount.iter().filter(|&&d| d == 0.0).count()
+}
+
+#[test]
+fn failures_are_bootstrapped_under_a_learned_reward_unless_terminal() {
+    let gpu = Gpu::from_env().unwrap();
+    // Random actions over 60 steps of 4 envs end many episodes in the failure region (none can
+    // succeed there) and the rest at the 10-step horizon.
+    let (learned, terminal, true_reward) = (
+        terminal_draws(&gpu, Some(FailureEnds::Truncation), 60),
+        terminal_draws(&gpu, Some(FailureEnds::Terminal), 60),
+        terminal_draws(&gpu, None, 60),
+    );
+    println!("terminal draws of 512: learned {learned}, --failure-ends terminal {terminal}, true reward {true_reward}");
+    assert_eq!(learned, 0, "under a learned reward a failure is a truncation the critic bootstraps through");
+    assert!(terminal > 0, "--failure-ends terminal keeps the env's terminal failures");
+    assert_eq!(true_reward, terminal, "the true reward keeps the env's semantics");
 }

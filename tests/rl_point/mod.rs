@@ -2,7 +2,8 @@
 //! 24x24 image (one action component: the horizontal velocity). Episodes start the point at a
 //! place on the target's row drawn from the episode's seed, end with success within 0.2 of the
 //! target (terminated) or after 10 steps (truncated), and the env resets from the next seed of
-//! its sequence; the true reward is minus the distance.
+//! its sequence; the true reward is minus the distance. A variant fails instead of succeeding
+//! near the target, for the failure-end rules.
 
 use lfvoid::philox::PhiloxStream;
 use lfvoid::rl::env::{EnvStep, PixelEnvs};
@@ -45,12 +46,26 @@ pub struct PointEnvs {
     points: Vec<[f32; 2]>,
     steps: Vec<u32>,
     seeds: Vec<u64>,
+    failure_radius: Option<f32>,
 }
 
 impl PointEnvs {
     /// `num_envs` envs.
     pub fn new(num_envs: usize) -> Self {
-        Self { points: vec![[0.0; 2]; num_envs], steps: vec![0; num_envs], seeds: vec![0; num_envs] }
+        Self {
+            points: vec![[0.0; 2]; num_envs],
+            steps: vec![0; num_envs],
+            seeds: vec![0; num_envs],
+            failure_radius: None,
+        }
+    }
+
+    /// The task with a failure region: coming within `radius` (wider than the success radius) of
+    /// the target ends the episode failed, terminated and not solved, so no episode succeeds.
+    pub fn with_failure_region(mut self, radius: f32) -> Self {
+        assert!(radius > RADIUS && radius < 2.0 * RADIUS, "between the success radius and the start distance");
+        self.failure_radius = Some(radius);
+        self
     }
 
     fn start(&mut self, i: usize, seed: u64) {
@@ -111,15 +126,17 @@ impl PixelEnvs for PointEnvs {
             p[0] = (p[0] + SPEED * action.clamp(-1.0, 1.0)).clamp(-1.0, 1.0);
             self.steps[i] += 1;
             let d = distance(*p);
-            let success = d < RADIUS;
-            let truncated = !success && self.steps[i] >= HORIZON;
+            let failed = self.failure_radius.is_some_and(|r| d < r);
+            let success = !failed && d < RADIUS;
+            let truncated = !success && !failed && self.steps[i] >= HORIZON;
+            let ended = success || failed || truncated;
             out.reward.push(-d);
-            out.terminated.push(success);
+            out.terminated.push(success || failed);
             out.truncated.push(truncated);
             out.success.push(success);
             out.markers_wiped.push(0);
-            out.final_obs.push((success || truncated).then(|| render(Some(*p))));
-            if success || truncated {
+            out.final_obs.push(ended.then(|| render(Some(*p))));
+            if ended {
                 self.start(i, next_episode_seed(self.seeds[i]));
             }
         }
