@@ -71,6 +71,7 @@ fn invert_then_edit_on_a_folder_as_downloaded() {
 
     let (goal, source) = (dir.path().join("goal.png"), dir.path().join("source.png"));
     let latents = dir.path().join("latents.safetensors");
+    let profile = dir.path().join("profile.json");
     let output = lfvoid(&[
         "edit",
         "--model",
@@ -91,10 +92,16 @@ fn invert_then_edit_on_a_folder_as_downloaded() {
         source.to_str().unwrap(),
         "--save-latents",
         latents.to_str().unwrap(),
+        "--profile",
+        profile.to_str().unwrap(),
         "--out",
         goal.to_str().unwrap(),
     ]);
     assert!(output.status.success(), "edit failed: {}", stderr(&output));
+    let counts: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&profile).unwrap()).unwrap();
+    assert_eq!(counts["unet_calls"], 3, "{counts}");
+    // A guided U-Net call over both branches dispatches dozens of kernels, and the controller more.
+    assert!(counts["dispatches_per_unet_call"].as_f64().unwrap() > 30.0, "{counts}");
     assert_eq!(png_size(&goal), (64, 64));
     assert_eq!(png_size(&source), (64, 64));
     assert!(latents.is_file());

@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid::diffusion::control::{BoundingBox, DirectedSpec, EditSpec, StructureMode};
+use lfvoid::diffusion::generate::Profile;
 use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
 use lfvoid::goals::attn_maps::{attn_maps, AttnMapsOptions};
 use lfvoid::goals::batch::{make_goals, GoalsOptions};
@@ -276,10 +277,15 @@ pub struct EditArgs {
     /// The goal PNG.
     #[arg(long)]
     out: PathBuf,
+    /// Write the run's device counts to this JSON file: dispatches_per_unet_call (per step, both
+    /// branches guided in one call), unet_calls, peak_device_bytes and bytes_allocated.
+    #[arg(long)]
+    profile: Option<PathBuf>,
 }
 
 /// Runs `lfvoid edit`.
 pub fn run_edit(args: EditArgs) -> Result<()> {
+    let args_profile = args.profile.clone();
     let options = EditOptions {
         spec: args.run.spec()?,
         model: args.run.model,
@@ -302,6 +308,11 @@ pub fn run_edit(args: EditArgs) -> Result<()> {
         eprintln!("token mapping: {:?}", edited.mappers);
     }
     eprintln!("peak GPU memory: {:.1} MiB", gpu.memory().peak_bytes as f64 / (1024.0 * 1024.0));
+    if let Some(path) = &args_profile {
+        let profile = Profile::of_run(&gpu, edited.dispatches, options.spec.num_steps);
+        profile.write(path)?;
+        eprintln!("wrote {} ({:.0} dispatches per U-Net call)", path.display(), profile.dispatches_per_unet_call);
+    }
     eprintln!("wrote {}", options.out.display());
     Ok(())
 }

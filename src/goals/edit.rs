@@ -45,6 +45,8 @@ pub struct EditedImages {
     pub source: RgbImage,
     /// Replace or Refine, per target prompt.
     pub mappers: Vec<MapperKind>,
+    /// Kernel dispatches of the edit's sampling (both branches, all steps).
+    pub dispatches: u64,
 }
 
 /// Runs `spec` on an inversion with `sd` and decodes both branches; `progress` counts steps.
@@ -59,10 +61,12 @@ pub fn edit_inversion(
     let mappers = controller.mappers().to_vec();
     let prompts: Vec<String> = std::iter::once(&spec.source_prompt).chain(&spec.target_prompts).cloned().collect();
     let request = EditRequest { prompts, steps: spec.num_steps, guidance };
+    let dispatched = sd.gpu().dispatch_count();
     let latents = sd.edit(&record.inversion, &request, Some(&mut controller), progress)?;
+    let dispatches = sd.gpu().dispatch_count() - dispatched;
     let decoded = RgbImage::from_decoded(&sd.decode(&narrow(&latents, 0, 0, 2)?)?)?;
     let [source, target]: [RgbImage; 2] = decoded.try_into().expect("two branches decoded");
-    Ok(EditedImages { target_latents: narrow(&latents, 0, 1, 1)?, target, source, mappers })
+    Ok(EditedImages { target_latents: narrow(&latents, 0, 1, 1)?, target, source, mappers, dispatches })
 }
 
 /// Writes `image` as a PNG at `path`, whole or not at all.
