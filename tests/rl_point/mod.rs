@@ -62,6 +62,7 @@ impl PointEnvs {
 
     /// The task with a failure region: coming within `radius` (wider than the success radius) of
     /// the target ends the episode failed, terminated and not solved, so no episode succeeds.
+    #[allow(dead_code, reason = "only the failure-end test among the binaries sharing this module uses it")]
     pub fn with_failure_region(mut self, radius: f32) -> Self {
         assert!(radius > RADIUS && radius < 2.0 * RADIUS, "between the success radius and the start distance");
         self.failure_radius = Some(radius);
