@@ -1,9 +1,17 @@
 //! lfvoid: visual goals for robots from a pre-trained text-to-image model, and visual RL from
 //! those goals alone, on a wgpu compute engine that runs on any adapter, the CPU's included.
 //!
-//! Layers, bottom up: [`gpu`] (device, pipelines, buffers, command recording), [`tensor`]
-//! (shaped GPU buffers), [`ops`] (WGSL kernels with typed fronts), and [`reference`] (plain-Rust
-//! implementations of every kernel, the ground truth the kernels are tested against).
+//! Layers, bottom up:
+//! - the engine: [`gpu`] (device, pipelines, buffers, command recording, dispatch counts),
+//!   [`tensor`] (shaped GPU buffers), [`ops`] (WGSL kernels with typed fronts), [`autograd`]
+//!   (reverse-mode differentiation), [`philox`] (host random numbers bit-equal to the kernels'),
+//!   [`reference`] (plain-Rust implementations of every kernel, the ground truth the kernels are
+//!   tested against), [`diagnostics`] (`lfvoid info`'s self-check) and [`error`];
+//! - [`nn`]: layers named like checkpoint keys, weight sources, optimisers;
+//! - [`diffusion`]: Stable Diffusion 1.x, CLIP and InstructPix2Pix models and their jobs;
+//! - [`goals`]: goal generation as resumable jobs on files (invert, edit, goal sets);
+//! - [`rl`]: DrQ-v2 from goal images, the CLIP reward and the reward-curve check;
+//! - [`report`]: figures; [`demo`]: the method end to end on one task.
 
 pub mod autograd;
 pub mod demo;
