@@ -5,7 +5,7 @@
 //! - the engine: [`gpu`] (device, pipelines, buffers, command recording, dispatch counts),
 //!   [`tensor`] (shaped GPU buffers), [`ops`] (WGSL kernels with typed fronts), [`autograd`]
 //!   (reverse-mode differentiation), [`philox`] (host random numbers bit-equal to the kernels'),
-//!   [`reference`] (plain-Rust implementations of every kernel, the ground truth the kernels are
+//!   [`reference`](mod@reference) (plain-Rust implementations of every kernel, the ground truth the kernels are
 //!   tested against), [`diagnostics`] (`lfvoid info`'s self-check) and [`error`];
 //! - [`nn`]: layers named like checkpoint keys, weight sources, optimisers;
 //! - [`diffusion`]: Stable Diffusion 1.x, CLIP and InstructPix2Pix models and their jobs;
