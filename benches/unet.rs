@@ -1,6 +1,9 @@
 //! One U-Net evaluation at batch 2 (a classifier-free-guided step) of the tiny-a folder on the
 //! adapter in use (LFVOID_ADAPTER=software for the CPU): the fused attention path, and as the
-//! baseline in the same run the materialised path an AttentionStore forces at every site.
+//! baseline in the same run the materialised path an AttentionStore forces at every site. It
+//! also prints each call's kernel dispatches and device memory, for tiny-a and, when
+//! `LFVOID_SD15` names a folder written by `tools/reference/make_sd15_shaped.py`, for SD-1.5's
+//! shapes at 256 px.
 
 use std::path::Path;
 
@@ -10,18 +13,50 @@ use lfvoid::diffusion::control::{AttentionHook, AttentionStore, StoreFilter};
 use lfvoid::diffusion::pipeline::StableDiffusion;
 use lfvoid::diffusion::tokenizer::CONTEXT_LENGTH;
 use lfvoid::ops::random::{random, Distribution, RandomKey};
-use lfvoid::Gpu;
+use lfvoid::{Gpu, Tensor};
+
+/// A guided call's inputs at `pixels`: latents and context of batch 2, random.
+fn call_inputs(gpu: &Gpu, sd: &StableDiffusion, pixels: usize) -> (Tensor, Tensor) {
+    let unet = sd.unet();
+    let (h, w) = sd.latent_size((pixels, pixels)).expect("the size fits the model");
+    let key = |stream| RandomKey { seed: 7, stream };
+    let sample = random(gpu, [2, unet.config().in_channels, h, w], Distribution::Normal, key(0)).unwrap();
+    let context =
+        random(gpu, [2, CONTEXT_LENGTH, unet.config().cross_attention_dim], Distribution::Normal, key(1)).unwrap();
+    (sample, context)
+}
+
+/// Prints one guided call's dispatches and the device's peak and allocated bytes so far.
+fn print_counts(gpu: &Gpu, sd: &StableDiffusion, pixels: usize, label: &str) {
+    let (sample, context) = call_inputs(gpu, sd, pixels);
+    let before = gpu.dispatch_count();
+    sd.unet().forward(&sample, &[501.0], &context, &mut AttentionHook::none()).unwrap().to_vec_f32().unwrap();
+    let memory = gpu.memory();
+    println!(
+        "{label}, CFG call at {pixels} px: {} dispatches, peak device bytes {}, bytes allocated {}",
+        gpu.dispatch_count() - before,
+        memory.peak_bytes,
+        memory.allocated_bytes
+    );
+}
 
 fn unet_step(c: &mut Criterion) {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/sd/tiny-a");
     let sd = StableDiffusion::load(&gpu, &dir, &ProgressBar::hidden()).expect("tiny-a loads");
+    print_counts(&gpu, &sd, 64, "tiny-a");
+    // SD-1.5's call comes second: the peak so far is then its own, give or take tiny-a's few MB.
+    match std::env::var_os("LFVOID_SD15") {
+        Some(dir) => {
+            let sd15 =
+                StableDiffusion::load(&gpu, Path::new(&dir), &ProgressBar::hidden()).expect("the SD-1.5 folder loads");
+            print_counts(&gpu, &sd15, 256, "SD-1.5 shapes");
+        }
+        None => println!("LFVOID_SD15 unset: make an SD-1.5-shaped folder with tools/reference/make_sd15_shaped.py"),
+    }
     let unet = sd.unet();
-    let (h, w) = sd.latent_size((64, 64)).expect("64 × 64 fits tiny-a");
-    let key = |stream| RandomKey { seed: 7, stream };
-    let sample = random(&gpu, [2, unet.config().in_channels, h, w], Distribution::Normal, key(0)).unwrap();
-    let context =
-        random(&gpu, [2, CONTEXT_LENGTH, unet.config().cross_attention_dim], Distribution::Normal, key(1)).unwrap();
+    let (sample, context) = call_inputs(&gpu, &sd, 64);
+    let (h, w) = (sample.dims()[2], sample.dims()[3]);
     let timesteps = [501.0];
     let mut group = c.benchmark_group(format!("unet tiny-a batch 2 {h}x{w} latents ({})", gpu.adapter_info().name));
     // A step takes ~0.1 s on the software adapter: 20 samples keep the bench under a minute.
