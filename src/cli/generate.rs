@@ -9,6 +9,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid::diffusion::generate::{generate, tokenize, GenerateOptions};
 use lfvoid::gpu::Gpu;
 
+use super::goals::write_profile;
+
 /// Arguments of `lfvoid generate`.
 #[derive(Args)]
 pub struct GenerateArgs {
@@ -100,14 +102,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         eprintln!("{note}");
     }
     eprintln!("peak GPU memory: {:.1} MiB", report.peak_bytes as f64 / (1024.0 * 1024.0));
-    if let Some(path) = &profile {
-        report.profile.write(path)?;
-        eprintln!(
-            "wrote {} ({:.0} dispatches per U-Net call)",
-            path.display(),
-            report.profile.dispatches_per_unet_call
-        );
-    }
+    write_profile(&report.profile, profile.as_deref())?;
     eprintln!("wrote {}", report.out.display());
     Ok(())
 }

@@ -53,6 +53,15 @@ pub fn bar(what: &str, unit: &str) -> Result<ProgressBar> {
     Ok(ProgressBar::new(0).with_style(ProgressStyle::with_template(&template).context("progress style")?))
 }
 
+/// Writes a run's device counts to `path` when `--profile` gave one, and says so.
+pub fn write_profile(profile: &Profile, path: Option<&std::path::Path>) -> Result<()> {
+    if let Some(path) = path {
+        profile.write(path)?;
+        eprintln!("wrote {} ({:.0} dispatches per U-Net call)", path.display(), profile.dispatches_per_unet_call);
+    }
+    Ok(())
+}
+
 /// A spinner counting weight bytes while a model loads.
 pub fn loading_bar() -> Result<ProgressBar> {
     Ok(ProgressBar::new(0).with_style(ProgressStyle::with_template("loading {bytes}").context("progress style")?))
@@ -308,11 +317,7 @@ pub fn run_edit(args: EditArgs) -> Result<()> {
         eprintln!("token mapping: {:?}", edited.mappers);
     }
     eprintln!("peak GPU memory: {:.1} MiB", gpu.memory().peak_bytes as f64 / (1024.0 * 1024.0));
-    if let Some(path) = &args_profile {
-        let profile = Profile::of_run(&gpu, edited.dispatches, options.spec.num_steps);
-        profile.write(path)?;
-        eprintln!("wrote {} ({:.0} dispatches per U-Net call)", path.display(), profile.dispatches_per_unet_call);
-    }
+    write_profile(&Profile::of_run(&gpu, edited.dispatches, options.spec.num_steps), args_profile.as_deref())?;
     eprintln!("wrote {}", options.out.display());
     Ok(())
 }

@@ -8,7 +8,7 @@ use clap::Args;
 use lfvoid::diffusion::instruct_command::{instruct_pix2pix, InstructOptions};
 use lfvoid::gpu::Gpu;
 
-use super::goals::{bar, loading_bar};
+use super::goals::{bar, loading_bar, write_profile};
 
 /// Arguments of `lfvoid ip2p`.
 #[derive(Args)]
@@ -75,14 +75,7 @@ pub fn run_ip2p(args: Ip2pArgs) -> Result<()> {
         eprintln!("{note}");
     }
     eprintln!("peak GPU memory: {:.1} MiB", report.peak_bytes as f64 / (1024.0 * 1024.0));
-    if let Some(path) = &profile {
-        report.profile.write(path)?;
-        eprintln!(
-            "wrote {} ({:.0} dispatches per U-Net call)",
-            path.display(),
-            report.profile.dispatches_per_unet_call
-        );
-    }
+    write_profile(&report.profile, profile.as_deref())?;
     eprintln!("wrote {}", report.out.display());
     Ok(())
 }
