@@ -3,11 +3,12 @@
 //! baseline in the same run the materialised path an AttentionStore forces at every site. It
 //! also prints each call's kernel dispatches and device memory, for tiny-a and, when
 //! `LFVOID_SD15` names a folder written by `tools/reference/make_sd15_shaped.py`, for SD-1.5's
-//! shapes at 256 px.
+//! shapes at 256 px, whose guided call it then times too (fused attention; diffusers' own is
+//! timed by that script's `--time 256`).
 
 use std::path::Path;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::control::{AttentionHook, AttentionStore, StoreFilter};
 use lfvoid::diffusion::pipeline::StableDiffusion;
@@ -46,12 +47,11 @@ fn unet_step(c: &mut Criterion) {
     let sd = StableDiffusion::load(&gpu, &dir, &ProgressBar::hidden()).expect("tiny-a loads");
     print_counts(&gpu, &sd, 64, "tiny-a");
     // SD-1.5's call comes second: the peak so far is then its own, give or take tiny-a's few MB.
-    match std::env::var_os("LFVOID_SD15") {
-        Some(dir) => {
-            let sd15 =
-                StableDiffusion::load(&gpu, Path::new(&dir), &ProgressBar::hidden()).expect("the SD-1.5 folder loads");
-            print_counts(&gpu, &sd15, 256, "SD-1.5 shapes");
-        }
+    let sd15 = std::env::var_os("LFVOID_SD15").map(|dir| {
+        StableDiffusion::load(&gpu, Path::new(&dir), &ProgressBar::hidden()).expect("the SD-1.5 folder loads")
+    });
+    match &sd15 {
+        Some(sd15) => print_counts(&gpu, sd15, 256, "SD-1.5 shapes"),
         None => println!("LFVOID_SD15 unset: make an SD-1.5-shaped folder with tools/reference/make_sd15_shaped.py"),
     }
     let unet = sd.unet();
@@ -71,6 +71,25 @@ fn unet_step(c: &mut Criterion) {
         b.iter(|| {
             let mut hook = AttentionHook::new(Some(&mut store), 0, 1, 1);
             unet.forward(&sample, &timesteps, &context, &mut hook).unwrap().to_vec_f32().unwrap()
+        })
+    });
+    group.finish();
+    if let Some(sd15) = &sd15 {
+        sd15_call(c, &gpu, sd15, 256);
+    }
+}
+
+/// Times SD-1.5's guided call at `pixels` with fused attention. One call takes seconds on the
+/// software adapter: 10 flat samples (one call each there) keep the bench to a few minutes.
+fn sd15_call(c: &mut Criterion, gpu: &Gpu, sd: &StableDiffusion, pixels: usize) {
+    let (sample, context) = call_inputs(gpu, sd, pixels);
+    let (h, w) = (sample.dims()[2], sample.dims()[3]);
+    let mut group =
+        c.benchmark_group(format!("unet SD-1.5 shapes batch 2 {h}x{w} latents ({})", gpu.adapter_info().name));
+    group.sample_size(10).sampling_mode(SamplingMode::Flat);
+    group.bench_function("fused attention", |b| {
+        b.iter(|| {
+            sd.unet().forward(&sample, &[501.0], &context, &mut AttentionHook::none()).unwrap().to_vec_f32().unwrap()
         })
     });
     group.finish();

@@ -100,10 +100,10 @@ def shift(x, offsets, pad=4):
     assert h == w, "DrQ-v2's shift takes square images"
     padded = F.pad(x, (pad,) * 4, "replicate")
     step = 2.0 / (h + 2 * pad)
-    centres = torch.linspace(-1.0 + step / 2, 1.0 - step / 2, h + 2 * pad, dtype=x.dtype)[:h]
+    centres = torch.linspace(-1.0 + step / 2, 1.0 - step / 2, h + 2 * pad, dtype=x.dtype, device=x.device)[:h]
     grid_x = centres.view(1, h).expand(h, h)
     base = torch.stack([grid_x, grid_x.t()], dim=-1).unsqueeze(0).expand(n, h, h, 2)
-    moved = base + offsets.flip(-1).to(x.dtype).view(n, 1, 1, 2) * step
+    moved = base + offsets.flip(-1).to(x.device, x.dtype).view(n, 1, 1, 2) * step
     return F.grid_sample(padded, moved, padding_mode="zeros", align_corners=False)
 
 
@@ -120,9 +120,10 @@ def sample_action(mean, noise, std, clip):
 
 
 class Agent:
-    """Encoder, actor, critic, target critic and their Adam optimisers."""
+    """Encoder, actor, critic, target critic and their Adam optimisers, initialised on the CPU
+    (so that a seed gives the same weights on any device) and then moved to `device`."""
 
-    def __init__(self, sizes, lr=1e-4, tau=0.01, stddev_clip=0.3, pad=4, dtype=torch.float32):
+    def __init__(self, sizes, lr=1e-4, tau=0.01, stddev_clip=0.3, pad=4, dtype=torch.float32, device="cpu"):
         self.encoder = Encoder(sizes).to(dtype)
         self.actor = Actor(sizes).to(dtype)
         self.critic = Critic(sizes).to(dtype)
@@ -130,6 +131,8 @@ class Agent:
             net.apply(orthogonal_init)
         self.target = Critic(sizes).to(dtype)
         self.target.load_state_dict(self.critic.state_dict())
+        for net in (self.encoder, self.actor, self.critic, self.target):
+            net.to(device)
         self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=lr)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=lr)
