@@ -24,6 +24,7 @@ case "${1:-}" in
   *) echo "usage: $0 [--quick]" >&2; exit 2 ;;
 esac
 PYTHON=${PYTHON:-python3}
+export PYTHONUNBUFFERED=1 PYTHONDONTWRITEBYTECODE=1
 out=${OUT:-$(mktemp -d /tmp/lfvoid-gpu-check.XXXXXX)}
 mkdir -p "$out"
 work=$(mktemp -d /tmp/lfvoid-gpu-work.XXXXXX)
@@ -52,7 +53,7 @@ fi
 
 if [ "$quick" = 0 ]; then
   # The Vulkan loader, where the system has none (the driver's own files are mounted).
-  if ! ldconfig -p | grep -q 'libvulkan\.so\.1'; then
+  if ! ldconfig -p | grep 'libvulkan\.so\.1' >/dev/null; then
     for f in .gl/*.deb; do dpkg -x "$f" /; done
     ldconfig
   fi

@@ -56,7 +56,9 @@ def kernel_rows(results, torch_kernels):
 
 
 def fmt_time(seconds):
-    return DASH if seconds is None else f"{seconds * 1e3:.1f} ms"
+    if seconds is None:
+        return DASH
+    return f"{seconds:.2f} s" if seconds >= 1 else f"{seconds * 1e3:.1f} ms"
 
 
 def ratio(slow, fast):
