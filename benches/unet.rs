@@ -43,8 +43,10 @@ fn print_counts(gpu: &Gpu, sd: &StableDiffusion, pixels: usize, label: &str) {
 
 fn unet_step(c: &mut Criterion) {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/sd/tiny-a");
-    let sd = StableDiffusion::load(&gpu, &dir, &ProgressBar::hidden()).expect("tiny-a loads");
+    // Relative to the working directory: cargo runs benches in the package root, and
+    // tools/gpu/check.sh runs this executable, built elsewhere, in the repository root.
+    let dir = Path::new("tests/fixtures/sd/tiny-a");
+    let sd = StableDiffusion::load(&gpu, dir, &ProgressBar::hidden()).expect("tiny-a loads");
     print_counts(&gpu, &sd, 64, "tiny-a");
     // SD-1.5's call comes second: the peak so far is then its own, give or take tiny-a's few MB.
     let sd15 = std::env::var_os("LFVOID_SD15").map(|dir| {

@@ -24,30 +24,29 @@ done
 start=$(date +%s)
 
 echo "== release build (bench executables and lfvoid)"
-cargo build --release --bin lfvoid
+# "kind name executable" of every executable cargo built, wherever CARGO_TARGET_DIR puts them.
+# Building benches builds the package's binaries too, with the same features: one build of the
+# library serves all four (a separate `cargo build --release` would compile it again without the
+# dev-dependencies' features).
 executables=$(cargo bench --no-run --bench kernels --bench agent --bench unet --message-format=json |
   python3 -c '
 import json, sys
 for line in sys.stdin:
     message = json.loads(line)
-    if message.get("reason") == "compiler-artifact" and message.get("executable") and "bench" in message["target"]["kind"]:
-        print(message["target"]["name"], message["executable"])
+    if message.get("reason") == "compiler-artifact" and message.get("executable"):
+        print(message["target"]["kind"][0], message["target"]["name"], message["executable"])
 ')
 staging=$(mktemp -d)
 trap 'rm -rf "$staging"' EXIT
-strip -o "$staging/lfvoid" target/release/lfvoid
-for name in kernels agent unet; do
-  path=$(awk -v name="$name" '$1 == name { print $2 }' <<<"$executables")
+for target in "bin lfvoid" "bench kernels" "bench agent" "bench unet"; do
+  path=$(awk -v target="$target" '$1 " " $2 == target { print $3 }' <<<"$executables")
   if [ -z "$path" ]; then
-    echo "error: cargo built no executable for the bench '$name'" >&2
+    echo "error: cargo built no executable for the $target" >&2
     exit 1
   fi
-  strip -o "$staging/$name" "$path"
+  strip -o "$staging/${target#* }" "$path"
 done
 mkdir -p .gpu
-# The benches find their fixtures under the checkout they were built in; check.sh links that
-# path to the checkout it runs in.
-pwd >"$staging/manifest_dir"
 git rev-parse HEAD >"$staging/commit"
 tar -C "$staging" -cf - . | xz -T1 -6 >.gpu/bin.tar.xz.tmp
 mv .gpu/bin.tar.xz.tmp .gpu/bin.tar.xz

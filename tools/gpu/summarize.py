@@ -3,8 +3,8 @@ estimate in each benchmark's new/estimates.json, FLOPs from its new/benchmark.js
 PyTorch's from the JSON files the reference scripts wrote in the same run. Writes every figure to
 one JSON file and prints a markdown table last.
 
-    python tools/gpu/summarize.py --criterion DIR [--adapter NAME] [--torch-kernels F]
-        [--torch-unet F] [--torch-agent F] [--json OUT]
+    python tools/gpu/summarize.py --criterion DIR [--adapter NAME] [--lfvoid-f16 TEXT]
+        [--torch-kernels F] [--torch-unet F] [--torch-agent F] [--json OUT] [--note TEXT ...]
 """
 
 import argparse
@@ -72,7 +72,9 @@ def main():
     parser.add_argument("--torch-kernels", help="bench_kernels_torch.py's JSON")
     parser.add_argument("--torch-unet", help="make_sd15_shaped.py --json's file")
     parser.add_argument("--torch-agent", help="bench_agent_torch.py --json's file")
+    parser.add_argument("--lfvoid-f16", default=DASH, help="lfvoid's cell in the f16 U-Net row (why it is empty)")
     parser.add_argument("--json", help="write every figure here")
+    parser.add_argument("--note", action="append", default=[], help="a line printed under the heading")
     args = parser.parse_args()
     results = criterion_results(args.criterion)
     torch_kernels, torch_unet, torch_agent = load(args.torch_kernels), load(args.torch_unet), load(args.torch_agent)
@@ -92,7 +94,7 @@ def main():
     theirs = unet_seconds.get("f32", {}).get("mean")
     rows.append((f"SD-1.5-shaped U-Net CFG call, {pixels} px, f32", fmt_time(ours), fmt_time(theirs), ratio(ours, theirs)))
     theirs16 = unet_seconds.get("f16", {}).get("mean")
-    rows.append((f"SD-1.5-shaped U-Net CFG call, {pixels} px, f16", "f16: not built yet", fmt_time(theirs16), DASH))
+    rows.append((f"SD-1.5-shaped U-Net CFG call, {pixels} px, f16", args.lfvoid_f16, fmt_time(theirs16), DASH))
     agent_seconds = (torch_agent or {}).get("seconds", {})
     for label, function, name in [("DrQ-v2 update, batch 256", "update batch", "update"),
                                   ("classifier round (10 steps, 128+128)", "classifier round", "classifier round")]:
@@ -103,9 +105,11 @@ def main():
     devices = sorted({f"torch {t['torch']} on {t['device']}" for t in (torch_kernels, torch_unet, torch_agent) if t})
     if args.json:
         figures = {"adapter": adapter, "torch": {"kernels": torch_kernels, "unet": torch_unet, "agent": torch_agent},
-                   "criterion": results, "table": [dict(zip(("workload", "lfvoid", "pytorch", "ratio"), r)) for r in rows]}
+                   "criterion": results, "notes": args.note, "table": [dict(zip(("workload", "lfvoid", "pytorch", "ratio"), r)) for r in rows]}
         Path(args.json).write_text(json.dumps(figures, indent=1, ensure_ascii=False))
     print(f"lfvoid on {adapter}; PyTorch: {'; '.join(devices) or 'not run'}")
+    for note in args.note:
+        print(note)
     print("Kernel ratios are PyTorch's GFLOP/s over lfvoid's; every ratio is lfvoid's time over PyTorch's.\n")
     print("| workload | lfvoid | PyTorch | lfvoid / PyTorch time |")
     print("| --- | ---: | ---: | ---: |")
