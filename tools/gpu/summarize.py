@@ -51,7 +51,10 @@ def kernel_rows(results, torch_kernels):
             for r in results if r["group"] in KERNEL_GROUPS and r["function"] == "lfvoid" and r["flops"]}
     theirs = torch_kernels["cases"] if torch_kernels else {}
     peak = torch_kernels["peak_gflops"] if torch_kernels else None
-    names = list(theirs) + [name for name in ours if name not in theirs]
+    # lfvoid's own cases in the bench's group order (criterion's folders come sorted by name).
+    only_ours = sorted((name for name in ours if name not in theirs),
+                       key=lambda name: KERNEL_GROUPS.index(name.split("/")[0]))
+    names = list(theirs) + only_ours
     return [(name, ours.get(name), theirs.get(name), peak) for name in names]
 
 
@@ -105,7 +108,8 @@ def main():
     devices = sorted({f"torch {t['torch']} on {t['device']}" for t in (torch_kernels, torch_unet, torch_agent) if t})
     if args.json:
         figures = {"adapter": adapter, "torch": {"kernels": torch_kernels, "unet": torch_unet, "agent": torch_agent},
-                   "criterion": results, "notes": args.note, "table": [dict(zip(("workload", "lfvoid", "pytorch", "ratio"), r)) for r in rows]}
+                   "criterion": results, "notes": args.note,
+                   "table": [dict(zip(("workload", "lfvoid", "pytorch", "ratio"), r)) for r in rows]}
         Path(args.json).write_text(json.dumps(figures, indent=1, ensure_ascii=False))
     print(f"lfvoid on {adapter}; PyTorch: {'; '.join(devices) or 'not run'}")
     for note in args.note:
