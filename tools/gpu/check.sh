@@ -3,7 +3,8 @@
 # float32 peak PyTorch reaches), an SD-1.5-shaped U-Net CFG call (f32 in lfvoid, f32 and f16 in
 # diffusers), a DrQ-v2 update at batch 256 and a classifier round, each next to PyTorch's run on
 # the same device in the same run. It writes the raw logs and figures.json (every figure) to $OUT
-# when set (else a temporary folder) and prints a markdown table last. About 6 minutes on one H100.
+# when set (else a temporary folder) and prints a markdown table last. Meant to take under 8
+# minutes on one H100; not timed on one yet.
 #
 # It needs what tools/gpu/prepare.sh put in .gpu/ (the bench executables and lfvoid), .gl/ (the
 # Vulkan loader, unpacked here when the system has none) and .whl/ (diffusers, installed to
@@ -84,7 +85,14 @@ if [ "$quick" = 0 ]; then
     export __EGL_VENDOR_LIBRARY_FILENAMES=$nvidia/glvnd/egl_vendor.d/10_nvidia.json
   fi
   if [ "$torch" = 1 ]; then
-    if ! "$PYTHON" -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site .whl/*.whl; then
+    # diffusers, and of what it imports (module:wheel) the packages this machine lacks.
+    wheels=(.whl/diffusers-*.whl)
+    for pair in importlib_metadata:importlib_metadata requests:requests urllib3:urllib3 idna:idna certifi:certifi \
+      charset_normalizer:charset_normalizer PIL:pillow; do
+      "$PYTHON" -c "import ${pair%%:*}" 2>/dev/null || wheels+=(.whl/"${pair#*:}"-*.whl)
+    done
+    echo "installing to /tmp/site: ${wheels[*]#.whl/}"
+    if ! "$PYTHON" -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target /tmp/site "${wheels[@]}"; then
       echo "warning: the wheels in .whl did not install: diffusers' U-Net call may fail"
     fi
     export PYTHONPATH=/tmp/site${PYTHONPATH:+:$PYTHONPATH}

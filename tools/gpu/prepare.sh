@@ -2,8 +2,8 @@
 # Prepares tools/gpu/check.sh for a GPU machine that has PyTorch but no Rust toolchain and no
 # network: builds the bench executables (and `lfvoid` for its adapter self check) in release,
 # strips and packs them into .gpu/, downloads the Vulkan loader packages into .gl/ and the
-# diffusers wheel with the one dependency such machines lack into .whl/, checks that the tree that
-# travels stays under 64 MiB, and prints the command to run there.
+# diffusers wheel with the few packages it imports that such machines may lack into .whl/, checks
+# that the tree that travels stays under 64 MiB, and prints the command to run there.
 #
 #   tools/gpu/prepare.sh            run in the repository root (or anywhere inside the checkout)
 set -euo pipefail
@@ -11,8 +11,11 @@ cd "$(git rev-parse --show-toplevel)"
 
 # What travels: the repository's files plus these three ignored folders, at most 64 MiB in all.
 LIMIT_BYTES=$((64 * 1024 * 1024))
-DIFFUSERS=diffusers==0.43.0
-IMPORTLIB_METADATA=importlib_metadata==8.7.0
+# diffusers and what it imports beyond PyTorch and transformers' own dependencies: pure Python,
+# except Pillow, built for the GPU machine's Python 3.12. check.sh installs those it lacks.
+PURE_WHEELS=(diffusers==0.43.0 importlib_metadata==8.7.0 requests==2.34.2 urllib3==2.8.1 idna==3.22
+  certifi==2026.10.19.post1 charset_normalizer==3.5.3)
+PILLOW=pillow==13.0.0
 
 for dir in .gpu .gl .whl; do
   if ! git check-ignore -q "$dir/"; then
@@ -62,11 +65,13 @@ fi
 ls .gl
 
 echo "== Python wheels (.whl)"
-if ! ls .whl/diffusers-*.whl >/dev/null 2>&1; then
+if ! ls .whl/diffusers-*.whl .whl/pillow-*.whl >/dev/null 2>&1; then
   mkdir -p .whl
+  python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation py --platform any \
+    -d .whl "${PURE_WHEELS[@]}"
   python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
     --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 \
-    -d .whl "$DIFFUSERS" "$IMPORTLIB_METADATA"
+    -d .whl "$PILLOW"
 fi
 ls .whl
 
