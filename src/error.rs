@@ -28,6 +28,17 @@ pub enum Error {
         reason: String,
     },
 
+    /// An environment variable that selects a behaviour holds a value it does not accept.
+    #[error("{variable}={value:?} is not understood; set it to {accepted}, or unset it for the default")]
+    Environment {
+        /// The variable's name.
+        variable: &'static str,
+        /// What it holds.
+        value: String,
+        /// The values it accepts.
+        accepted: &'static str,
+    },
+
     /// The device reported an error (validation, out of memory, lost device).
     #[error("GPU error during {during}: {reason}")]
     Gpu {

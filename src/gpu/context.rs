@@ -6,6 +6,7 @@ use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
 use super::adapter::{choose_adapter, describe_adapter, AdapterChoice};
+use super::form::KernelForm;
 use super::grid::Grid;
 use super::kernel::Kernel;
 use super::pipeline::{Constants, PipelineCache};
@@ -24,18 +25,24 @@ pub struct GpuOptions {
     /// Dispatches recorded before the encoder is submitted even without a readback
     /// (default: 256). Larger batches amortise submission; smaller ones start the GPU sooner.
     pub dispatches_per_submit: u32,
+    /// The kernel form (default `None`: the one `LFVOID_KERNELS` forces, else
+    /// [`KernelForm::default_for`] the adapter's type).
+    pub kernel_form: Option<KernelForm>,
 }
 
 impl Default for GpuOptions {
     fn default() -> Self {
-        Self { adapter: AdapterChoice::from_env(), dispatches_per_submit: 256 }
+        Self { adapter: AdapterChoice::from_env(), dispatches_per_submit: 256, kernel_form: None }
     }
 }
 
-/// A handle to the one GPU context; cheap to clone, shared by every tensor made on it.
+/// A handle to the one GPU context; cheap to clone, shared by every tensor made on it. The
+/// handle carries the kernel form its ops use, so tensors made from a handle of another form
+/// (see [`Gpu::with_kernel_form`]) run that form on the same device.
 #[derive(Clone)]
 pub struct Gpu {
     inner: Arc<GpuInner>,
+    form: KernelForm,
 }
 
 struct GpuInner {
@@ -59,16 +66,22 @@ struct Recorder {
 
 impl std::fmt::Debug for Gpu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "Gpu({})", describe_adapter(&self.inner.adapter_info))
+        write!(f, "Gpu({}, {} kernels)", describe_adapter(&self.inner.adapter_info), self.form.name())
     }
 }
 
 impl Gpu {
-    /// Opens the adapter chosen by `options` with its real limits and the optional features it has.
+    /// Opens the adapter chosen by `options` with its real limits and the optional features it has,
+    /// and settles the kernel form; an unknown `LFVOID_KERNELS` is an error.
     pub fn new(options: &GpuOptions) -> Result<Self> {
+        let forced = match options.kernel_form {
+            Some(form) => Some(form),
+            None => KernelForm::from_env()?,
+        };
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = choose_adapter(&instance, &options.adapter)?;
         let adapter_info = adapter.get_info();
+        let form = forced.unwrap_or_else(|| KernelForm::default_for(adapter_info.device_type));
         let features = adapter.features() & WANTED_FEATURES;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("lfvoid"),
@@ -95,12 +108,24 @@ impl Gpu {
                 device_error,
                 dispatched: std::sync::atomic::AtomicU64::new(0),
             }),
+            form,
         })
     }
 
     /// Opens the adapter named by `LFVOID_ADAPTER`, or the best one.
     pub fn from_env() -> Result<Self> {
         Self::new(&GpuOptions::default())
+    }
+
+    /// The kernel form ops on this handle's tensors use.
+    pub fn kernel_form(&self) -> KernelForm {
+        self.form
+    }
+
+    /// A handle to the same device, pipelines and buffers whose ops use `form`: lets a test or a
+    /// benchmark run both forms side by side without touching the process environment.
+    pub fn with_kernel_form(&self, form: KernelForm) -> Self {
+        Self { inner: self.inner.clone(), form }
     }
 
     /// The wgpu device, for code that brings its own pipelines (e.g. the renderer).

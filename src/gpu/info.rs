@@ -1,6 +1,6 @@
 //! What `lfvoid info` prints: the adapter and the features and limits in use.
 
-use super::Gpu;
+use super::{Gpu, KERNELS_ENV};
 
 /// A printable summary of the GPU context.
 pub struct GpuReport<'a>(pub &'a Gpu);
@@ -16,6 +16,7 @@ impl std::fmt::Display for GpuReport<'_> {
         writeln!(f, "backend      {:?}", info.backend)?;
         writeln!(f, "device type  {:?}", info.device_type)?;
         writeln!(f, "driver       {} {}", info.driver, info.driver_info)?;
+        writeln!(f, "kernels      {} ({KERNELS_ENV}=portable|tiled forces one)", gpu.kernel_form().name())?;
         writeln!(
             f,
             "features     shader-f16: {}, subgroup: {}, timestamp-query: {}",

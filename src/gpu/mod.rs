@@ -2,6 +2,7 @@
 
 mod adapter;
 mod context;
+mod form;
 mod grid;
 mod info;
 mod kernel;
@@ -10,6 +11,7 @@ mod pool;
 
 pub use adapter::{AdapterChoice, ADAPTER_ENV};
 pub use context::{Gpu, GpuOptions, WANTED_FEATURES};
+pub use form::{KernelForm, KERNELS_ENV};
 pub use grid::{Grid, MAX_WORKGROUPS_PER_DIMENSION};
 pub use info::GpuReport;
 pub use kernel::{Kernel, Shader};
