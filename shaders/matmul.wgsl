@@ -150,3 +150,122 @@ fn matmul_nn_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     }
     store_block(t, acc);
 }
+
+// The tiled form (`matmul_tiled`): each workgroup of 16 x 16 threads computes a 64 x 64 block of
+// C, stepping through K 16 at a time. Every step stages a 64 x 16 tile of A and a 16 x 64 tile of
+// B in workgroup memory (K-major, so a thread reads 4 rows of A and 4 columns of B as two vec4s),
+// then each thread adds its 4 x 4 register block. Out-of-range elements load as zero, so any M,
+// N, K tiles; how a tile loads is chosen per operand by A_LOAD / B_LOAD from its layout:
+//   A_LOAD: 0 scalar, M fastest; 1 scalar, K fastest; 2 vec4 along K; 3 vec4 along M
+//   B_LOAD: 0 scalar, N fastest; 1 scalar, K fastest; 2 vec4 along K; 3 vec4 along N
+// A vec4 load needs its axis contiguous, its length, the other stride and the batch strides
+// multiples of 4 (lhs4 / rhs4 then alias lhs / rhs); scalar loads take any strides.
+
+override A_LOAD: u32 = 0u;
+override B_LOAD: u32 = 0u;
+
+const TILE_M: u32 = 64u;
+const TILE_N: u32 = 64u;
+const TILE_K: u32 = 16u;
+// Threads per workgroup: 16 x 16, each loading TILE_M * TILE_K / 256 = 4 elements per operand.
+const TILE_THREADS: u32 = 256u;
+
+// tile_a[k * TILE_M / 4 + m / 4][m % 4] holds A(m, k) of the current step; tile_b likewise for n.
+var<workgroup> tile_a: array<vec4<f32>, 256>;
+var<workgroup> tile_b: array<vec4<f32>, 256>;
+
+fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
+    let m = params[0];
+    let k = params[2];
+    if (A_LOAD == 2u) {
+        let ml = t / 4u;
+        let kl = (t % 4u) * 4u;
+        var v = vec4<f32>(0.0);
+        if (m_first + ml < m && k0 + kl < k) {
+            v = lhs4[(base + (m_first + ml) * params[4] + k0 + kl) / 4u];
+        }
+        for (var j = 0u; j < 4u; j++) { tile_a[(kl + j) * 16u + ml / 4u][ml % 4u] = v[j]; }
+    } else if (A_LOAD == 3u) {
+        let kl = t / 16u;
+        let ml = (t % 16u) * 4u;
+        var v = vec4<f32>(0.0);
+        if (m_first + ml < m && k0 + kl < k) {
+            v = lhs4[(base + m_first + ml + (k0 + kl) * params[5]) / 4u];
+        }
+        tile_a[kl * 16u + ml / 4u] = v;
+    } else {
+        for (var i = 0u; i < 4u; i++) {
+            let e = t + i * TILE_THREADS;
+            var ml = e % TILE_M;
+            var kl = e / TILE_M;
+            if (A_LOAD == 1u) { ml = e / TILE_K; kl = e % TILE_K; }
+            var v = 0.0;
+            if (m_first + ml < m && k0 + kl < k) {
+                v = lhs[base + (m_first + ml) * params[4] + (k0 + kl) * params[5]];
+            }
+            tile_a[kl * 16u + ml / 4u][ml % 4u] = v;
+        }
+    }
+}
+
+fn load_tile_b(t: u32, base: u32, n_first: u32, k0: u32) {
+    let n = params[1];
+    let k = params[2];
+    if (B_LOAD == 2u) {
+        let nl = t / 4u;
+        let kl = (t % 4u) * 4u;
+        var v = vec4<f32>(0.0);
+        if (n_first + nl < n && k0 + kl < k) {
+            v = rhs4[(base + (n_first + nl) * params[9] + k0 + kl) / 4u];
+        }
+        for (var j = 0u; j < 4u; j++) { tile_b[(kl + j) * 16u + nl / 4u][nl % 4u] = v[j]; }
+    } else if (B_LOAD == 3u) {
+        let kl = t / 16u;
+        let nl = (t % 16u) * 4u;
+        var v = vec4<f32>(0.0);
+        if (n_first + nl < n && k0 + kl < k) {
+            v = rhs4[(base + n_first + nl + (k0 + kl) * params[8]) / 4u];
+        }
+        tile_b[kl * 16u + nl / 4u] = v;
+    } else {
+        for (var i = 0u; i < 4u; i++) {
+            let e = t + i * TILE_THREADS;
+            var nl = e % TILE_N;
+            var kl = e / TILE_N;
+            if (B_LOAD == 1u) { nl = e / TILE_K; kl = e % TILE_K; }
+            var v = 0.0;
+            if (n_first + nl < n && k0 + kl < k) {
+                v = rhs[base + (k0 + kl) * params[8] + (n_first + nl) * params[9]];
+            }
+            tile_b[kl * 16u + nl / 4u][nl % 4u] = v;
+        }
+    }
+}
+
+@compute @workgroup_size(16, 16)
+fn matmul_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+                @builtin(local_invocation_index) t: u32) {
+    // tile_of's per-thread origin is unused here; its batch bases are the operands'.
+    let bases = tile_of(wid, vec3<u32>(0u));
+    let m_first = wid.y * TILE_M;
+    let n_first = wid.x * TILE_N;
+    var acc: array<vec4<f32>, 4>;
+    for (var k0 = 0u; k0 < params[2]; k0 += TILE_K) {
+        load_tile_a(t, bases.a_base, m_first, k0);
+        load_tile_b(t, bases.b_base, n_first, k0);
+        workgroupBarrier();
+        for (var kl = 0u; kl < TILE_K; kl++) {
+            let a = tile_a[kl * 16u + lid.y];
+            let b = tile_b[kl * 16u + lid.x];
+            acc[0] += a.x * b;
+            acc[1] += a.y * b;
+            acc[2] += a.z * b;
+            acc[3] += a.w * b;
+        }
+        workgroupBarrier();
+    }
+    var tile = bases;
+    tile.m0 = m_first + lid.y * 4u;
+    tile.n0 = n_first + lid.x * 4u;
+    store_block(tile, acc);
+}

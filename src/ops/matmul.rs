@@ -4,13 +4,16 @@ use super::activation::Activation;
 use super::layout::broadcast_to;
 use super::params::Params;
 use crate::autograd::{is_tracking, no_backward, record};
-use crate::gpu::{Grid, Kernel, Shader};
+use crate::gpu::{Grid, Kernel, KernelForm, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
 const MATMUL_STRIDED: Kernel = Kernel::new(Shader::Matmul, "matmul_strided");
 const MATMUL_NT_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nt_vec4");
 const MATMUL_NN_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nn_vec4");
-/// Threads per workgroup along N and M; each thread computes a 4x4 block.
+/// The [`KernelForm::Tiled`] kernel: 64x64 blocks of C from 16-deep tiles in workgroup memory.
+/// Every layout tiles (scalar loads where vec4 loads do not fit), so it never falls back.
+const MATMUL_TILED: Kernel = Kernel::new(Shader::Matmul, "matmul_tiled");
+/// Threads per workgroup along N and M; each thread computes a 4x4 block (both forms).
 const WG_X: usize = 16;
 const WG_Y: usize = 16;
 
@@ -79,6 +82,35 @@ impl StridedProduct {
         }
         MATMUL_STRIDED
     }
+
+    /// How `matmul_tiled` loads each operand's tiles (`A_LOAD`, `B_LOAD` in matmul.wgsl).
+    fn tile_loads(&self) -> [u32; 2] {
+        let (a, b) = (&self.a, &self.b);
+        [
+            tile_load(a.col_stride, a.row_stride, self.k, self.m, a.batch_strides),
+            tile_load(b.row_stride, b.col_stride, self.k, self.n, b.batch_strides),
+        ]
+    }
+}
+
+/// The load mode of one operand of `matmul_tiled` from its stride along K, its stride along the
+/// other axis (M for A, N for B) and their lengths: 2 or 3 load vec4s along K or the other axis
+/// where that axis is contiguous and every offset stays a multiple of 4; 1 and 0 load scalars
+/// with K or the other axis fastest.
+fn tile_load(k_stride: usize, other_stride: usize, k: usize, other: usize, batch_strides: [usize; 2]) -> u32 {
+    let aligned = |v: usize| v.is_multiple_of(4);
+    let batch_aligned = batch_strides.iter().all(|&s| aligned(s));
+    if k_stride == 1 {
+        if batch_aligned && aligned(other_stride) && aligned(k) {
+            2
+        } else {
+            1
+        }
+    } else if other_stride == 1 && batch_aligned && aligned(k_stride) && aligned(other) {
+        3
+    } else {
+        0
+    }
 }
 
 /// C [outer * inner, M, N] = act(alpha * A @ B + bias) over strided views of `a` and `b`'s buffers.
@@ -115,22 +147,35 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
         .counts(&[la.row_stride, la.col_stride, la.batch_strides[0], la.batch_strides[1]])?
         .counts(&[lb.row_stride, lb.col_stride, lb.batch_strides[0], lb.batch_strides[1]])?
         .float(options.alpha);
-    let kernel = product.kernel();
-    let (a_slot, b_slot) = if kernel == MATMUL_STRIDED { (2, 3) } else { (5, 6) };
     // The kernel never reads binding 4 without BIAS, but its layout still has the slot.
     let bias = options.bias.unwrap_or(a);
-    let bindings = [(1, out.buffer()), (a_slot, a.buffer()), (b_slot, b.buffer()), (4, bias.buffer())];
-    let grid = Grid::Dims([
-        n.div_ceil(4 * WG_X) as u32,
-        m.div_ceil(4 * WG_Y) as u32,
-        u32::try_from(batches).unwrap_or(u32::MAX),
-    ]);
-    let constants = [
+    let mut bindings = vec![(1, out.buffer()), (4, bias.buffer())];
+    let mut constants = vec![
         ("WG_X", WG_X as f64),
         ("WG_Y", WG_Y as f64),
         ("ACT", options.activation.code() as f64),
         ("BIAS", if options.bias.is_some() { 1.0 } else { 0.0 }),
     ];
+    let kernel = match a.gpu().kernel_form() {
+        KernelForm::Portable => {
+            let kernel = product.kernel();
+            let (a_slot, b_slot) = if kernel == MATMUL_STRIDED { (2, 3) } else { (5, 6) };
+            bindings.extend([(a_slot, a.buffer()), (b_slot, b.buffer())]);
+            kernel
+        }
+        KernelForm::Tiled => {
+            // Both views of each operand are in the layout; the load modes pick one.
+            bindings.extend([(2, a.buffer()), (3, b.buffer()), (5, a.buffer()), (6, b.buffer())]);
+            let [a_load, b_load] = product.tile_loads();
+            constants.extend([("A_LOAD", a_load as f64), ("B_LOAD", b_load as f64)]);
+            MATMUL_TILED
+        }
+    };
+    let grid = Grid::Dims([
+        n.div_ceil(4 * WG_X) as u32,
+        m.div_ceil(4 * WG_Y) as u32,
+        u32::try_from(batches).unwrap_or(u32::MAX),
+    ]);
     a.gpu().dispatch(kernel, &constants, params.words(), &bindings, grid)?;
     Ok(out)
 }

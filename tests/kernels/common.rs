@@ -2,12 +2,18 @@
 
 use std::sync::OnceLock;
 
+use lfvoid::gpu::KernelForm;
 use lfvoid::{Gpu, Tensor};
 
 /// The context every test in this binary shares (creating a device per test is slow).
 pub fn gpu() -> &'static Gpu {
     static GPU: OnceLock<Gpu> = OnceLock::new();
     GPU.get_or_init(|| Gpu::from_env().expect("a GPU or the software adapter (see README)"))
+}
+
+/// Both kernel forms on the shared context's device, to run one test body on each.
+pub fn forms() -> [Gpu; 2] {
+    [KernelForm::Portable, KernelForm::Tiled].map(|form| gpu().with_kernel_form(form))
 }
 
 /// Deterministic values in [-1, 1).
@@ -17,7 +23,12 @@ pub fn data(n: usize, salt: u64) -> Vec<f32> {
 
 /// Uploads `data` as a tensor.
 pub fn tensor(values: &[f32], dims: &[usize]) -> Tensor {
-    Tensor::from_f32(gpu(), values, dims).expect("upload")
+    tensor_on(gpu(), values, dims)
+}
+
+/// Uploads `data` as a tensor whose ops run on `gpu`'s kernel form.
+pub fn tensor_on(gpu: &Gpu, values: &[f32], dims: &[usize]) -> Tensor {
+    Tensor::from_f32(gpu, values, dims).expect("upload")
 }
 
 /// Asserts |got - want| <= atol + rtol * |want| everywhere, naming the worst element.

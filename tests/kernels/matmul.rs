@@ -1,12 +1,14 @@
-//! Batched matmul on all three kernel paths (strided, NT vec4, NN vec4), transposes, bias and
-//! activation epilogues, batch broadcasting, randomised shapes.
+//! Batched matmul in both kernel forms: the portable form's three paths (strided, NT vec4, NN
+//! vec4) and the tiled form's load modes (scalar or vec4, per operand), transposes, bias and
+//! activation epilogues, batch broadcasting, (outer, inner) strided batches, randomised shapes.
 
-use lfvoid::ops::matmul::{linear, matmul, matmul_with, MatmulOptions};
+use lfvoid::gpu::KernelForm;
+use lfvoid::ops::matmul::{linear, matmul, matmul_with, strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
 use lfvoid::ops::Activation;
-use lfvoid::reference;
+use lfvoid::{reference, Gpu};
 use proptest::prelude::*;
 
-use crate::common::{assert_close, data, tensor};
+use crate::common::{assert_close, data, forms, gpu, tensor_on};
 
 /// f32 accumulation against an f64 reference: with inputs in [-1, 1] the partial sums grow like
 /// sqrt(K) and each of the K additions rounds by up to u = 6e-8 of them, so the error grows like
@@ -15,7 +17,7 @@ pub fn tolerance(k: usize) -> f32 {
     2e-7 * k as f32 + 1e-6
 }
 
-fn check(batch: usize, m: usize, n: usize, k: usize, transpose_a: bool, transpose_b: bool) {
+fn check(gpu: &Gpu, batch: usize, m: usize, n: usize, k: usize, transpose_a: bool, transpose_b: bool) {
     let a = data(batch * m * k, (m * 31 + k) as u64);
     let b = data(batch * k * n, (n * 17 + k) as u64);
     let want = reference::matmul::matmul(&a, &b, batch, m, n, k);
@@ -24,12 +26,17 @@ fn check(batch: usize, m: usize, n: usize, k: usize, transpose_a: bool, transpos
     let a_dims = if transpose_a { [batch, k, m] } else { [batch, m, k] };
     let b_dims = if transpose_b { [batch, n, k] } else { [batch, k, n] };
     let options = MatmulOptions { transpose_a, transpose_b, ..Default::default() };
-    let got = matmul_with(&tensor(&a_stored, &a_dims), &tensor(&b_stored, &b_dims), &options).unwrap();
+    let (a, b) = (tensor_on(gpu, &a_stored, &a_dims), tensor_on(gpu, &b_stored, &b_dims));
+    let got = matmul_with(&a, &b, &options).unwrap();
     assert_eq!(got.dims(), &[batch, m, n]);
-    let what = format!("[{batch}] {m}x{k} @ {k}x{n} ta={transpose_a} tb={transpose_b}");
+    let form = gpu.kernel_form();
+    let what = format!("{form:?}: [{batch}] {m}x{k} @ {k}x{n} ta={transpose_a} tb={transpose_b}");
     assert_close(&what, &got.to_vec_f32().unwrap(), &want, 0.0, tolerance(k));
 }
 
+/// Between them the shapes and transposes take every portable path and every tiled load mode:
+/// K and M, N multiples of 4 or not (vec4 or scalar loads), sizes below, at and past the 64 x 64
+/// tile, K past many 16-deep steps (1000, 4096), batch 1, 2, 3 and 7.
 #[test]
 fn awkward_shapes_on_every_path() {
     let shapes = [
@@ -42,15 +49,24 @@ fn awkward_shapes_on_every_path() {
         (3, 64, 64, 64),
         (1, 129, 4, 4096),
     ];
-    for (batch, m, n, k) in shapes {
-        for (ta, tb) in [(false, false), (false, true), (true, false), (true, true)] {
-            check(batch, m, n, k, ta, tb);
+    for gpu in forms() {
+        for (batch, m, n, k) in shapes {
+            for (ta, tb) in [(false, false), (false, true), (true, false), (true, true)] {
+                check(&gpu, batch, m, n, k, ta, tb);
+            }
         }
     }
 }
 
 #[test]
 fn bias_activation_and_alpha_fuse() {
+    for gpu in forms() {
+        bias_activation_and_alpha_fuse_on(&gpu);
+    }
+}
+
+fn bias_activation_and_alpha_fuse_on(gpu: &Gpu) {
+    let tensor = |values: &[f32], dims: &[usize]| tensor_on(gpu, values, dims);
     let (m, n, k) = (33, 20, 48);
     let (x, w, bias) = (data(m * k, 1), data(n * k, 2), data(n, 3));
     let wt = reference::matmul::transpose(&w, 1, n, k);
@@ -73,6 +89,13 @@ fn bias_activation_and_alpha_fuse() {
 
 #[test]
 fn batch_axes_broadcast() {
+    for gpu in forms() {
+        batch_axes_broadcast_on(&gpu);
+    }
+}
+
+fn batch_axes_broadcast_on(gpu: &Gpu) {
+    let tensor = |values: &[f32], dims: &[usize]| tensor_on(gpu, values, dims);
     let (m, n, k) = (5, 6, 7);
     let a = data(2 * 3 * m * k, 4);
     let b = data(k * n, 5);
@@ -98,10 +121,71 @@ fn batch_axes_broadcast() {
     );
 }
 
+/// Attention-style operands read in place: Q [B, L, H, D] as (outer B, inner H) batches of L x D
+/// (rows H * D apart, heads D apart) against K [B, H, L, D] read transposed, with a bias and an
+/// activation; head sizes 5 (scalar loads) and 8 (vec4 loads in the tiled form).
+#[test]
+fn outer_inner_batches_read_in_place() {
+    let (batch, heads, len_q, len_k) = (2, 3, 19, 70);
+    for head_dim in [5, 8] {
+        let q = data(batch * len_q * heads * head_dim, head_dim as u64);
+        let k = data(batch * heads * len_k * head_dim, 40 + head_dim as u64);
+        let bias = data(len_k, 9);
+        // Contiguous [B * H, L, D] copies for the reference.
+        let mut q_heads = Vec::with_capacity(q.len());
+        for b in 0..batch {
+            for h in 0..heads {
+                for l in 0..len_q {
+                    let at = ((b * len_q + l) * heads + h) * head_dim;
+                    q_heads.extend_from_slice(&q[at..at + head_dim]);
+                }
+            }
+        }
+        let k_t = reference::matmul::transpose(&k, batch * heads, len_k, head_dim);
+        let product = reference::matmul::matmul(&q_heads, &k_t, batch * heads, len_q, len_k, head_dim);
+        let want: Vec<f32> = product
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| reference::elementwise::activate(Activation::GeluErf, 0.5 * v + bias[i % len_k]))
+            .collect();
+        let product = StridedProduct {
+            batch: [batch, heads],
+            m: len_q,
+            n: len_k,
+            k: head_dim,
+            a: OperandLayout {
+                row_stride: heads * head_dim,
+                col_stride: 1,
+                batch_strides: [len_q * heads * head_dim, head_dim],
+            },
+            b: OperandLayout {
+                row_stride: 1,
+                col_stride: head_dim,
+                batch_strides: [heads * len_k * head_dim, len_k * head_dim],
+            },
+        };
+        for gpu in forms() {
+            let bias_tensor = tensor_on(&gpu, &bias, &[len_k]);
+            let options = MatmulOptions {
+                alpha: 0.5,
+                bias: Some(&bias_tensor),
+                activation: Activation::GeluErf,
+                ..Default::default()
+            };
+            let (qt, kt) = (tensor_on(&gpu, &q, &[q.len()]), tensor_on(&gpu, &k, &[k.len()]));
+            let got = strided_matmul(&qt, &kt, &product, &options).unwrap();
+            let what = format!("{:?}: heads read in place, D {head_dim}", gpu.kernel_form());
+            assert_close(&what, &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(head_dim));
+        }
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(ProptestConfig::with_cases(32))]
     #[test]
-    fn random_shapes(batch in 1usize..4, m in 1usize..80, n in 1usize..80, k in 1usize..300, ta: bool, tb: bool) {
-        check(batch, m, n, k, ta, tb);
+    fn random_shapes(batch in 1usize..4, m in 1usize..80, n in 1usize..80, k in 1usize..300, ta: bool, tb: bool,
+                     tiled: bool) {
+        let form = if tiled { KernelForm::Tiled } else { KernelForm::Portable };
+        check(&gpu().with_kernel_form(form), batch, m, n, k, ta, tb);
     }
 }
