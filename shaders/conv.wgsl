@@ -2,6 +2,7 @@
 // `conv2d`: implicit GEMM per group, C[cout, pixel] = sum_k W[cout, k] * X[k, pixel] with
 // k = (cin, kh, kw) gathered on the fly (zero outside the padded input); each thread computes 4
 // output channels x 4 output pixels in registers. Bias per output channel, then the activation.
+// `conv2d_tiled` (further down) is the same product staged through workgroup memory.
 // `conv_transpose2d`: the adjoint gather, one output element per thread.
 //
 // params: [N, Cin, H, W, Cout, Ho, Wo, KH, KW, stride_h, stride_w, pad_h, pad_w, dil_h, dil_w, groups]
@@ -26,6 +27,26 @@ fn conv_params() -> Conv {
     return Conv(params[0], params[1], params[2], params[3], params[4], params[5], params[6],
                 params[7], params[8], i32(params[9]), i32(params[10]), i32(params[11]),
                 i32(params[12]), i32(params[13]), i32(params[14]), params[15]);
+}
+
+// Adds the bias to a thread's 4 output channels x 4 pixels from (co0, p0) of a (sample, group),
+// applies the activation and stores those in range.
+fn store_block(c: Conv, sample: u32, group: u32, co0: u32, p0: u32, acc: array<vec4<f32>, 4>) {
+    let cout_g = c.cout / c.groups;
+    let pixels = c.ho * c.wo;
+    for (var i = 0u; i < 4u; i++) {
+        let co = co0 + i;
+        if (co >= cout_g) { break; }
+        let channel = group * cout_g + co;
+        let out_base = (sample * c.cout + channel) * pixels;
+        for (var j = 0u; j < 4u; j++) {
+            let p = p0 + j;
+            if (p >= pixels) { break; }
+            var v = acc[i][j];
+            if (BIAS) { v += bias[channel]; }
+            dst[out_base + p] = activate(ACT, v);
+        }
+    }
 }
 
 @compute @workgroup_size(WG_X, WG_Y)
@@ -74,19 +95,100 @@ fn conv2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
             }
         }
     }
-    for (var i = 0u; i < 4u; i++) {
-        let co = co0 + i;
-        if (co >= cout_g) { break; }
-        let channel = group * cout_g + co;
-        let out_base = (sample * c.cout + channel) * pixels;
-        for (var j = 0u; j < 4u; j++) {
-            let p = p0 + j;
-            if (p >= pixels) { break; }
-            var v = acc[i][j];
-            if (BIAS) { v += bias[channel]; }
-            dst[out_base + p] = activate(ACT, v);
+    store_block(c, sample, group, co0, p0, acc);
+}
+
+// The tiled form (`conv2d_tiled`): the same implicit GEMM, each workgroup of 16 x 16 threads
+// computing 64 output channels x 64 output pixels of one (sample, group) while stepping through
+// k = (cin, kh, kw) 16 at a time. Every step stages a 64 x 16 tile of the weights and a 16 x 64
+// tile of the gathered input (zeros for padding and past the ends) in workgroup memory, K-major,
+// then each thread adds its 4 x 4 register block. With W_VEC4 the weight rows (Cin / groups *
+// KH * KW long, a multiple of 4) load as vec4s through weight4, which aliases weight.
+
+override W_VEC4: bool = false;
+
+@group(0) @binding(6) var<storage, read> weight4: array<vec4<f32>>;
+
+const TILE_CO: u32 = 64u;
+const TILE_P: u32 = 64u;
+const TILE_K: u32 = 16u;
+
+// tile_w[k * 16 + co / 4][co % 4] holds W(co, k) of the current step; tile_x[k * 16 + p / 4][p % 4]
+// holds X(k, p).
+var<workgroup> tile_w: array<vec4<f32>, 256>;
+var<workgroup> tile_x: array<vec4<f32>, 256>;
+
+@compute @workgroup_size(16, 16)
+fn conv2d_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
+                @builtin(local_invocation_index) t: u32) {
+    let c = conv_params();
+    let cin_g = c.cin / c.groups;
+    let cout_g = c.cout / c.groups;
+    let taps = c.kh * c.kw;
+    let k_len = cin_g * taps;
+    let pixels = c.ho * c.wo;
+    let plane = c.h * c.w;
+    let sample = wid.z / c.groups;
+    let group = wid.z % c.groups;
+    let co_first = wid.y * TILE_CO;
+    let p_first = wid.x * TILE_P;
+    let w_group = group * cout_g * k_len;
+    let x_group = (sample * c.cin + group * cin_g) * plane;
+
+    // Each thread gathers the same pixel of the input tile at every step (256 % TILE_P == 0).
+    let pl = t % TILE_P;
+    let p = p_first + pl;
+    let p_ok = p < pixels;
+    let oy = i32(min(p, pixels - 1u) / c.wo) * c.sh - c.ph;
+    let ox = i32(min(p, pixels - 1u) % c.wo) * c.sw - c.pw;
+
+    var acc: array<vec4<f32>, 4>;
+    for (var k0 = 0u; k0 < k_len; k0 += TILE_K) {
+        if (W_VEC4) {
+            let col = t / 4u;
+            let kl = (t % 4u) * 4u;
+            var v = vec4<f32>(0.0);
+            if (co_first + col < cout_g && k0 + kl < k_len) {
+                v = weight4[(w_group + (co_first + col) * k_len + k0 + kl) / 4u];
+            }
+            for (var j = 0u; j < 4u; j++) { tile_w[(kl + j) * 16u + col / 4u][col % 4u] = v[j]; }
+        } else {
+            for (var i = 0u; i < 4u; i++) {
+                let e = t + i * 256u;
+                let kl = e % TILE_K;
+                let col = e / TILE_K;
+                var v = 0.0;
+                if (co_first + col < cout_g && k0 + kl < k_len) {
+                    v = weight[w_group + (co_first + col) * k_len + k0 + kl];
+                }
+                tile_w[kl * 16u + col / 4u][col % 4u] = v;
+            }
         }
+        for (var i = 0u; i < 4u; i++) {
+            let kl = t / TILE_P + i * (256u / TILE_P);
+            let k = k0 + kl;
+            let ci = k / taps;
+            let tap = k % taps;
+            let ih = oy + i32(tap / c.kw) * c.dh;
+            let iw = ox + i32(tap % c.kw) * c.dw;
+            var v = 0.0;
+            if (p_ok && k < k_len && ih >= 0 && ih < i32(c.h) && iw >= 0 && iw < i32(c.w)) {
+                v = input[x_group + ci * plane + u32(ih) * c.w + u32(iw)];
+            }
+            tile_x[kl * 16u + pl / 4u][pl % 4u] = v;
+        }
+        workgroupBarrier();
+        for (var kl = 0u; kl < TILE_K; kl++) {
+            let w = tile_w[kl * 16u + lid.y];
+            let x = tile_x[kl * 16u + lid.x];
+            acc[0] += w.x * x;
+            acc[1] += w.y * x;
+            acc[2] += w.z * x;
+            acc[3] += w.w * x;
+        }
+        workgroupBarrier();
     }
+    store_block(c, sample, group, co_first + lid.y * 4u, p_first + lid.x * 4u, acc);
 }
 
 // Weight layout [Cin, Cout / groups, KH, KW] as PyTorch's ConvTranspose2d.

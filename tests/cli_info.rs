@@ -38,3 +38,28 @@ fn a_missing_adapter_is_a_clear_error() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no GPU adapter matched") && stderr.contains("mesa-vulkan-drivers"), "{stderr}");
 }
+
+#[test]
+fn the_kernel_form_is_shown_and_can_be_forced() {
+    let run = |kernels: Option<&str>| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_lfvoid"));
+        command.arg("info").env("LFVOID_ADAPTER", "software");
+        match kernels {
+            Some(value) => command.env("LFVOID_KERNELS", value),
+            None => command.env_remove("LFVOID_KERNELS"),
+        };
+        command.output().expect("run lfvoid")
+    };
+    let default = run(None);
+    let stdout = String::from_utf8_lossy(&default.stdout);
+    assert!(default.status.success() && stdout.contains("kernels      portable"), "{stdout}");
+    // The tiled form passes the same self check (matmul, conv2d) on the same adapter.
+    let tiled = run(Some("tiled"));
+    let stdout = String::from_utf8_lossy(&tiled.stdout);
+    assert!(tiled.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&tiled.stderr));
+    assert!(stdout.contains("kernels      tiled") && !stdout.contains("FAILED"), "{stdout}");
+    let unknown = run(Some("coopmat"));
+    assert!(!unknown.status.success());
+    let stderr = String::from_utf8_lossy(&unknown.stderr);
+    assert!(stderr.contains("LFVOID_KERNELS") && stderr.contains("`portable` or `tiled`"), "{stderr}");
+}

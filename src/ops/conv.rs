@@ -6,10 +6,15 @@ use super::layout::permute;
 use super::params::Params;
 use super::reduce::{reduce, ReduceOp};
 use crate::autograd::{is_tracking, record};
-use crate::gpu::{Grid, Kernel, Shader};
+use crate::gpu::{Grid, Kernel, KernelForm, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
 const CONV2D: Kernel = Kernel::new(Shader::Conv, "conv2d");
+/// The [`KernelForm::Tiled`] forward: 64 output channels x 64 pixels per workgroup from tiles in
+/// workgroup memory; any kernel size, stride, padding, dilation and groups.
+const CONV2D_TILED: Kernel = Kernel::new(Shader::Conv, "conv2d_tiled");
+/// Output channels and pixels per `conv2d_tiled` workgroup.
+const TILE: usize = 64;
 const CONV2D_WEIGHT_GRAD: Kernel = Kernel::new(Shader::Conv, "conv2d_weight_grad");
 /// The weight gradient splits its (sample, output row) sum until about this many threads run.
 const WEIGHT_GRAD_THREADS: usize = 16_384;
@@ -301,12 +306,23 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
     };
     let out = Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?;
     let params = Params::new().counts(&geometry(x, cin, cout, (kh, kw), (ho, wo), options).words)?;
+    let mut bindings = bindings(&out, x, weight, epilogue);
+    let mut constants = constants(epilogue).to_vec();
+    let (kernel, block) = match x.gpu().kernel_form() {
+        KernelForm::Portable => (CONV2D, (4 * WG_X, 4 * WG_Y)),
+        KernelForm::Tiled => {
+            // weight4 aliases the weight; vec4 loads need rows of a multiple of 4 taps.
+            bindings.push((6, weight.buffer()));
+            constants.push(("W_VEC4", if (cin_g * kh * kw).is_multiple_of(4) { 1.0 } else { 0.0 }));
+            (CONV2D_TILED, (TILE, TILE))
+        }
+    };
     let grid = Grid::Dims([
-        (ho * wo).div_ceil(4 * WG_X) as u32,
-        (cout / g).div_ceil(4 * WG_Y) as u32,
+        (ho * wo).div_ceil(block.0) as u32,
+        (cout / g).div_ceil(block.1) as u32,
         u32::try_from(n * g).unwrap_or(u32::MAX),
     ]);
-    x.gpu().dispatch(CONV2D, &constants(epilogue), params.words(), &bindings(&out, x, weight, epilogue), grid)?;
+    x.gpu().dispatch(kernel, &constants, params.words(), &bindings, grid)?;
     Ok(out)
 }
 

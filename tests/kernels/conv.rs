@@ -1,16 +1,20 @@
-//! conv2d (stride, padding, dilation, groups, bias + activation) and conv_transpose2d.
+//! conv2d in both kernel forms (stride, padding, dilation, groups, bias + activation) and
+//! conv_transpose2d.
 
+use lfvoid::gpu::KernelForm;
 use lfvoid::ops::conv::{conv2d, conv_transpose2d, Conv2dOptions, Epilogue};
 use lfvoid::ops::Activation;
 use lfvoid::reference::conv::{self as reference, ConvDims};
 use lfvoid::reference::elementwise::activate;
+use lfvoid::Gpu;
 use proptest::prelude::*;
 
-use crate::common::{assert_close, data, tensor};
+use crate::common::{assert_close, data, forms, gpu, tensor, tensor_on};
 // Same accumulation argument as matmul: K = Cin/g * KH * KW terms in [-1, 1].
 use crate::matmul::tolerance;
 
-fn check(input: [usize; 4], cout: usize, kernel: (usize, usize), options: Conv2dOptions, with_bias: bool) {
+fn check(gpu: &Gpu, input: [usize; 4], cout: usize, kernel: (usize, usize), options: Conv2dOptions, with_bias: bool) {
+    let tensor = |values: &[f32], dims: &[usize]| tensor_on(gpu, values, dims);
     let [_, cin, h, _] = input;
     let g = options.groups;
     let weight = [cout, cin / g, kernel.0, kernel.1];
@@ -23,20 +27,28 @@ fn check(input: [usize; 4], cout: usize, kernel: (usize, usize), options: Conv2d
     let (want, dims) = reference::conv2d(&x, &wt, with_bias.then_some(&bias[..]), ConvDims { input, weight }, &options);
     let want: Vec<f32> = want.iter().map(|&v| activate(Activation::Silu, v)).collect();
     assert_eq!(got.dims(), dims.as_slice());
-    let what = format!("conv2d {input:?} -> {cout}, k {kernel:?}, {options:?}");
+    let what = format!("{:?}: conv2d {input:?} -> {cout}, k {kernel:?}, {options:?}", gpu.kernel_form());
     assert_close(&what, &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(weight[1] * kernel.0 * kernel.1));
 }
 
+/// Odd sizes, stride 2, padding, dilation, groups, batch 1 to 7; in the tiled form also more
+/// than one 64-wide tile of channels and pixels (70 channels; 99 and 221 pixels), K = Cin * 9 of
+/// 2880 (180 16-deep steps), and weight rows both a multiple of 4 taps (vec4 loads) and not.
 #[test]
 fn awkward_shapes() {
     let o = Conv2dOptions::default();
-    check([1, 1, 1, 1], 1, (1, 1), o, false);
-    check([7, 3, 17, 13], 5, (3, 3), Conv2dOptions::same(1), true);
-    check([2, 4, 9, 11], 6, (3, 3), Conv2dOptions { stride: (2, 2), padding: (1, 1), ..o }, true);
-    check([1, 6, 12, 10], 9, (3, 5), Conv2dOptions { dilation: (2, 1), padding: (2, 2), groups: 3, ..o }, true);
-    check([1, 77, 5, 5], 3, (1, 1), o, false);
-    check([1, 320, 6, 6], 4, (3, 3), Conv2dOptions::same(1), true);
-    check([3, 9, 21, 21], 32, (3, 3), Conv2dOptions { stride: (2, 2), ..o }, true);
+    for gpu in forms() {
+        let check = |input, cout, kernel, options, with_bias| check(&gpu, input, cout, kernel, options, with_bias);
+        check([1, 1, 1, 1], 1, (1, 1), o, false);
+        check([7, 3, 17, 13], 5, (3, 3), Conv2dOptions::same(1), true);
+        check([2, 4, 9, 11], 6, (3, 3), Conv2dOptions { stride: (2, 2), padding: (1, 1), ..o }, true);
+        check([1, 6, 12, 10], 9, (3, 5), Conv2dOptions { dilation: (2, 1), padding: (2, 2), groups: 3, ..o }, true);
+        check([1, 77, 5, 5], 3, (1, 1), o, false);
+        check([1, 320, 6, 6], 4, (3, 3), Conv2dOptions::same(1), true);
+        check([3, 9, 21, 21], 32, (3, 3), Conv2dOptions { stride: (2, 2), ..o }, true);
+        check([2, 8, 9, 11], 70, (3, 3), Conv2dOptions::same(1), true);
+        check([2, 16, 15, 13], 12, (3, 3), Conv2dOptions { stride: (2, 2), padding: (1, 1), groups: 2, ..o }, false);
+    }
 }
 
 fn check_transpose(input: [usize; 4], cout_g: usize, kernel: (usize, usize), options: Conv2dOptions) {
@@ -77,10 +89,12 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(16))]
     #[test]
     fn random_geometry(n in 1usize..3, groups in 1usize..3, cin_g in 1usize..5, cout_g in 1usize..7,
-                       h in 3usize..14, w in 3usize..14, k in 1usize..4, stride in 1usize..3, dilation in 1usize..3, bias: bool) {
+                       h in 3usize..14, w in 3usize..14, k in 1usize..4, stride in 1usize..3, dilation in 1usize..3, bias: bool,
+                       tiled: bool) {
         let padding = (k * dilation) / 2;
         let options = Conv2dOptions { stride: (stride, stride), padding: (padding, padding), dilation: (dilation, dilation), groups, ..Default::default() };
         prop_assume!(h + 2 * padding >= dilation * (k - 1) + 1 && w + 2 * padding >= dilation * (k - 1) + 1);
-        check([n, cin_g * groups, h, w], cout_g * groups, (k, k), options, bias);
+        let form = if tiled { KernelForm::Tiled } else { KernelForm::Portable };
+        check(&gpu().with_kernel_form(form), [n, cin_g * groups, h, w], cout_g * groups, (k, k), options, bias);
     }
 }
