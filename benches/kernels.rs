@@ -1,7 +1,9 @@
 //! Kernel throughput in GFLOP/s at Stable Diffusion and DrQ-v2 shapes, each next to a CPU
 //! baseline of the same op measured in the same run (the `gemm` crate: matmul directly, conv as
-//! im2col + gemm, attention as gemm + softmax + gemm). Criterion reports elements/s with one
-//! element per FLOP; a summary table with the ratios is printed at the end.
+//! im2col + gemm, attention as gemm + softmax + gemm). Matmul and conv run in both kernel forms:
+//! `lfvoid` is the adapter's default form (portable on a CPU adapter, tiled elsewhere), the other
+//! form is `lfvoid-portable` or `lfvoid-tiled`. Criterion reports elements/s with one element per
+//! FLOP; a summary table with both forms and their ratios is printed at the end.
 //!
 //! `cargo bench --bench kernels` (add `-- matmul` etc. to filter). On the software adapter each
 //! large case takes seconds per iteration, so samples are few.
@@ -9,10 +11,23 @@
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use lfvoid::gpu::KernelForm;
 use lfvoid::ops::attention::{attention_fused, AttentionInput, HeadLayout, Heads};
 use lfvoid::ops::conv::{conv2d, Conv2dOptions, Epilogue};
 use lfvoid::ops::matmul::matmul;
 use lfvoid::{Gpu, Tensor};
+
+const FORMS: [KernelForm; 2] = [KernelForm::Portable, KernelForm::Tiled];
+
+/// The criterion function name of a kernel form: `lfvoid` for the adapter's default form, as
+/// before there were two.
+fn form_id(gpu: &Gpu, form: KernelForm) -> String {
+    if form == gpu.kernel_form() {
+        "lfvoid".into()
+    } else {
+        format!("lfvoid-{}", form.name())
+    }
+}
 
 fn values(n: usize) -> Vec<f32> {
     (0..n).map(|i| ((i * 7919 % 1000) as f32 / 500.0) - 1.0).collect()
@@ -108,14 +123,17 @@ fn bench_matmul(c: &mut Criterion, gpu: &Gpu) {
     for (name, m, n, k) in MATMUL_CASES {
         group.throughput(Throughput::Elements((2 * m * n * k) as u64));
         let (a, b) = (values(m * k), values(k * n));
-        let (ta, tb) = (Tensor::from_f32(gpu, &a, [m, k]).unwrap(), Tensor::from_f32(gpu, &b, [k, n]).unwrap());
-        group.bench_function(BenchmarkId::new("lfvoid", name), |bench| {
-            bench.iter(|| {
-                let out = matmul(&ta, &tb).unwrap();
-                gpu.synchronize().unwrap();
-                out
-            })
-        });
+        for form in FORMS {
+            let on = gpu.with_kernel_form(form);
+            let (ta, tb) = (Tensor::from_f32(&on, &a, [m, k]).unwrap(), Tensor::from_f32(&on, &b, [k, n]).unwrap());
+            group.bench_function(BenchmarkId::new(form_id(gpu, form), name), |bench| {
+                bench.iter(|| {
+                    let out = matmul(&ta, &tb).unwrap();
+                    gpu.synchronize().unwrap();
+                    out
+                })
+            });
+        }
         let mut out = vec![0.0; m * n];
         group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| {
             bench.iter(|| cpu_matmul(&a, &b, &mut out, m, n, k))
@@ -131,20 +149,23 @@ fn bench_conv(c: &mut Criterion, gpu: &Gpu) {
         group.throughput(Throughput::Elements(case.flops()));
         let x = values(case.batch * case.cin * case.size * case.size);
         let w = values(case.cout * case.cin * 9);
-        let xt = Tensor::from_f32(gpu, &x, [case.batch, case.cin, case.size, case.size]).unwrap();
-        let wt = Tensor::from_f32(gpu, &w, [case.cout, case.cin, 3, 3]).unwrap();
         let options = Conv2dOptions {
             stride: (case.stride, case.stride),
             padding: (case.padding, case.padding),
             ..Default::default()
         };
-        group.bench_function(BenchmarkId::new("lfvoid", case.name), |bench| {
-            bench.iter(|| {
-                let out = conv2d(&xt, &wt, &options, &Epilogue::default()).unwrap();
-                gpu.synchronize().unwrap();
-                out
-            })
-        });
+        for form in FORMS {
+            let on = gpu.with_kernel_form(form);
+            let xt = Tensor::from_f32(&on, &x, [case.batch, case.cin, case.size, case.size]).unwrap();
+            let wt = Tensor::from_f32(&on, &w, [case.cout, case.cin, 3, 3]).unwrap();
+            group.bench_function(BenchmarkId::new(form_id(gpu, form), case.name), |bench| {
+                bench.iter(|| {
+                    let out = conv2d(&xt, &wt, &options, &Epilogue::default()).unwrap();
+                    gpu.synchronize().unwrap();
+                    out
+                })
+            });
+        }
         let o = case.out_size();
         let mut columns = vec![0.0; case.cin * 9 * o * o];
         let mut out = vec![0.0; case.cout * o * o];
@@ -263,6 +284,7 @@ fn recorded_seconds(group: &str, function: &str, case: &str) -> Option<f64> {
 }
 
 fn summary(_: &mut Criterion) {
+    let gpu = Gpu::from_env().expect("a GPU or the software adapter");
     let mut rows: Vec<(String, String, String, u64)> = Vec::new();
     for (name, m, n, k) in MATMUL_CASES {
         rows.push(("matmul".into(), "cpu-gemm".into(), name.into(), (2 * m * n * k) as u64));
@@ -275,15 +297,40 @@ fn summary(_: &mut Criterion) {
     {
         rows.push(("attention".into(), "cpu-gemm".into(), name.into(), (4 * heads * lq * lk * d) as u64));
     }
-    println!("\n{:<10} {:<26} {:>14} {:>14} {:>8}", "op", "case", "lfvoid GFLOP/s", "CPU GFLOP/s", "ratio");
+    println!("\nGFLOP/s; ratio = lfvoid / CPU; default kernel form: {}", gpu.kernel_form().name());
+    println!(
+        "{:<10} {:<26} {:>10} {:>10} {:>10} {:>14} {:>11}",
+        "op", "case", "portable", "tiled", "CPU", "ratio portable", "ratio tiled"
+    );
+    let cell = |value: Option<f64>, precision: usize, width: usize| match value {
+        Some(v) => format!("{v:>width$.precision$}"),
+        None => format!("{:>width$}", "-"),
+    };
     for (group, baseline, case, flops) in rows {
-        let (Some(ours), Some(theirs)) =
-            (recorded_seconds(&group, "lfvoid", &case), recorded_seconds(&group, &baseline, &case))
-        else {
+        let Some(theirs) = recorded_seconds(&group, &baseline, &case) else {
             continue;
         };
-        let (g_ours, g_theirs) = (flops as f64 / ours * 1e-9, flops as f64 / theirs * 1e-9);
-        println!("{group:<10} {case:<26} {g_ours:>14.2} {g_theirs:>14.2} {:>8.3}", g_ours / g_theirs);
+        let g_theirs = flops as f64 / theirs * 1e-9;
+        // Attention has one form: it is listed under the default one.
+        let ours = FORMS.map(|form| {
+            let function = form_id(&gpu, form);
+            let seconds = if group == "attention" && function != "lfvoid" {
+                None
+            } else {
+                recorded_seconds(&group, &function, &case)
+            };
+            seconds.map(|s| flops as f64 / s * 1e-9)
+        });
+        if ours.iter().all(Option::is_none) {
+            continue;
+        }
+        println!(
+            "{group:<10} {case:<26} {} {} {g_theirs:>10.2} {} {}",
+            cell(ours[0], 2, 10),
+            cell(ours[1], 2, 10),
+            cell(ours[0].map(|g| g / g_theirs), 3, 14),
+            cell(ours[1].map(|g| g / g_theirs), 3, 11),
+        );
     }
 }
 
