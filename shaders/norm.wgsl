@@ -1,10 +1,13 @@
-// Normalisation over contiguous groups of a tensor (after workgroup.wgsl): group norm (a group = channels_per_group
+// Normalisation over contiguous groups of a tensor (after activation.wgsl and workgroup.wgsl): group norm (a group = channels_per_group
 // channels x spatial positions of one sample) and layer norm (a group = one row, channels = row
 // length, spatial = 1). One workgroup per group; two-pass mean and variance (population variance,
-// as PyTorch's group_norm and layer_norm use). The affine scale and shift apply per channel.
+// as PyTorch's group_norm and layer_norm use). The affine scale and shift apply per channel,
+// then the activation ACT (e.g. the U-Net's GroupNorm + SiLU in one dispatch).
 
 // Whether gamma (binding 3) and beta (binding 4) are applied.
 override AFFINE: bool = true;
+// Activation code (see activation.wgsl), applied after the affine.
+override ACT: u32 = 0u;
 
 @group(0) @binding(0) var<storage, read> params: array<u32>;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
@@ -39,6 +42,6 @@ fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
             let c = first_channel + j / spatial;
             y = y * gamma[c] + beta[c];
         }
-        dst[base + j] = y;
+        dst[base + j] = activate(ACT, y);
     }
 }

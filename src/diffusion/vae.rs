@@ -99,7 +99,7 @@ impl OutputHead {
     }
 
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        self.conv_out.forward(&self.conv_norm_out.forward(x)?.activate(Activation::Silu)?)
+        self.conv_out.forward(&self.conv_norm_out.forward_with(x, Activation::Silu)?)
     }
 }
 

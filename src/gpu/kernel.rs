@@ -20,7 +20,7 @@ pub enum Shader {
     Matmul,
     /// 2-D convolution (implicit GEMM) and transposed convolution.
     Conv,
-    /// Group norm and layer norm.
+    /// Group norm and layer norm, with a fused activation.
     Norm,
     /// Fused attention with online softmax.
     Attention,
@@ -58,13 +58,14 @@ impl Shader {
     ];
 
     /// The WGSL text, compiled into the binary; kernels with fused activations get
-    /// `activation.wgsl` in front, kernels with workgroup reductions `workgroup.wgsl` (WGSL has
-    /// no includes).
+    /// `activation.wgsl` in front, kernels with workgroup reductions `workgroup.wgsl`, the norms
+    /// both (WGSL has no includes).
     pub fn source(self) -> Cow<'static, str> {
         let own = self.own_source();
         match self {
             Shader::Elementwise | Shader::Matmul | Shader::Conv => Cow::Owned(format!("{ACTIVATIONS}\n{own}")),
-            Shader::Reduce | Shader::Softmax | Shader::Norm | Shader::AttentionEdit => {
+            Shader::Norm => Cow::Owned(format!("{ACTIVATIONS}\n{WORKGROUP_REDUCTIONS}\n{own}")),
+            Shader::Reduce | Shader::Softmax | Shader::AttentionEdit => {
                 Cow::Owned(format!("{WORKGROUP_REDUCTIONS}\n{own}"))
             }
             _ => Cow::Borrowed(own),

@@ -5,7 +5,7 @@ use super::weights::Weights;
 use crate::ops::conv::{conv2d, Conv2dOptions, Epilogue};
 use crate::ops::index::embedding;
 use crate::ops::matmul::linear;
-use crate::ops::norm::{group_norm, layer_norm, Affine};
+use crate::ops::norm::{group_norm_activated, layer_norm, Affine};
 use crate::ops::Activation;
 use crate::{Result, Tensor};
 
@@ -101,7 +101,13 @@ impl GroupNorm {
 
     /// Normalises x [N, C, ...].
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        group_norm(x, self.groups, self.eps, Some(Affine { weight: &self.weight, bias: &self.bias }))
+        self.forward_with(x, Activation::Identity)
+    }
+
+    /// Normalises x [N, C, ...] and applies `activation` in the same dispatch (GroupNorm + SiLU).
+    pub fn forward_with(&self, x: &Tensor, activation: Activation) -> Result<Tensor> {
+        let affine = Affine { weight: &self.weight, bias: &self.bias };
+        group_norm_activated(x, self.groups, self.eps, Some(affine), activation)
     }
 }
 

@@ -1,8 +1,10 @@
-//! Group norm and layer norm with an optional per-channel affine.
+//! Group norm and layer norm with an optional per-channel affine, group norm also with a fused
+//! activation.
 
+use super::activation::Activation;
 use super::params::Params;
 use super::reduce::{reduce, ReduceOp};
-use crate::autograd::record;
+use crate::autograd::{is_tracking, record};
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
@@ -41,17 +43,26 @@ struct Groups {
     groups_per_sample: usize,
 }
 
-fn normalize(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
+/// Normalises, then applies `activation` in the same dispatch. While recording, the activation
+/// runs as its own op so that its backward sees the normalised values.
+fn normalize(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>, activation: Activation) -> Result<Tensor> {
     let mut inputs = vec![x];
     if let Some(a) = affine {
         inputs.extend([a.weight, a.bias]);
     }
-    record(
+    if !is_tracking(&inputs) {
+        return normalize_kernel(x, groups, eps, affine, activation);
+    }
+    let normalized = record(
         "normalize",
         &inputs,
-        || normalize_kernel(x, groups, eps, affine),
+        || normalize_kernel(x, groups, eps, affine, Activation::Identity),
         move |s| normalize_backward(s.grad, &s.inputs[0], s.inputs.get(1), groups, eps),
-    )
+    )?;
+    match activation {
+        Activation::Identity => Ok(normalized),
+        activation => normalized.activate(activation),
+    }
 }
 
 /// Gradients of x, gamma and beta, recomputing the normalised input: with x̂ = (x - mean) rstd
@@ -87,7 +98,13 @@ fn normalize_backward(
     Ok(vec![Some(dx), d_gamma, d_beta])
 }
 
-fn normalize_kernel(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
+fn normalize_kernel(
+    x: &Tensor,
+    groups: Groups,
+    eps: f32,
+    affine: Option<Affine<'_>>,
+    activation: Activation,
+) -> Result<Tensor> {
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
     let params = Params::new()
         .counts(&[groups.count, groups.channels_per_group, groups.spatial, groups.groups_per_sample])?
@@ -97,7 +114,7 @@ fn normalize_kernel(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<
     let bindings = [(1, out.buffer()), (2, x.buffer()), (3, weight.buffer()), (4, bias.buffer())];
     x.gpu().dispatch(
         NORMALIZE_GROUPS,
-        &[("AFFINE", if affine.is_some() { 1.0 } else { 0.0 })],
+        &[("AFFINE", if affine.is_some() { 1.0 } else { 0.0 }), ("ACT", activation.code() as f64)],
         params.words(),
         &bindings,
         Grid::Linear(groups.count as u64),
@@ -107,6 +124,18 @@ fn normalize_kernel(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<
 
 /// Group norm of x [N, C, ...] with `groups` groups of channels (torch.nn.GroupNorm).
 pub fn group_norm(x: &Tensor, groups: usize, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
+    group_norm_activated(x, groups, eps, affine, Activation::Identity)
+}
+
+/// [`group_norm`] then `activation` in one dispatch, e.g. the U-Net's GroupNorm + SiLU; its
+/// backward is the two ops' own.
+pub fn group_norm_activated(
+    x: &Tensor,
+    groups: usize,
+    eps: f32,
+    affine: Option<Affine<'_>>,
+    activation: Activation,
+) -> Result<Tensor> {
     x.expect_dtype("group_norm", DType::F32)?;
     if x.rank() < 2 || groups == 0 || !x.dims()[1].is_multiple_of(groups) {
         return Err(Error::InvalidArgument {
@@ -123,7 +152,7 @@ pub fn group_norm(x: &Tensor, groups: usize, eps: f32, affine: Option<Affine<'_>
         spatial,
         groups_per_sample: groups,
     };
-    normalize(x, groups, eps, affine)
+    normalize(x, groups, eps, affine, activation)
 }
 
 /// Layer norm over the last axis (torch.nn.LayerNorm with one normalised dimension).
@@ -135,5 +164,6 @@ pub fn layer_norm(x: &Tensor, eps: f32, affine: Option<Affine<'_>>) -> Result<Te
         .ok_or(Error::InvalidArgument { op: "layer_norm", why: "a scalar has no last axis to normalise".into() })?;
     check_affine("layer_norm", affine, width)?;
     let rows = x.numel() / width.max(1);
-    normalize(x, Groups { count: rows, channels_per_group: width, spatial: 1, groups_per_sample: 1 }, eps, affine)
+    let groups = Groups { count: rows, channels_per_group: width, spatial: 1, groups_per_sample: 1 };
+    normalize(x, groups, eps, affine, Activation::Identity)
 }

@@ -1,7 +1,8 @@
 //! Group norm and layer norm (input, gamma, beta), softmax and log-softmax.
 
-use lfvoid::ops::norm::{group_norm, layer_norm, Affine};
+use lfvoid::ops::norm::{group_norm, group_norm_activated, layer_norm, Affine};
 use lfvoid::ops::softmax::{log_softmax, softmax};
+use lfvoid::ops::Activation;
 
 use crate::common::{check, Input, SMOOTH};
 
@@ -12,6 +13,24 @@ fn group_norm_input_gamma_beta() {
         group_norm(&t[0], 3, 1e-5, Some(Affine { weight: &t[1], bias: &t[2] }))
     });
     check("group_norm plain", &[Input::new(&[3, 4, 5], 4)], SMOOTH, |t| group_norm(&t[0], 2, 1e-5, None));
+}
+
+/// The fused forward (finite differences run untracked, so they take the one-dispatch kernel)
+/// against the recorded backward: the activation's gradient, then the group norm's.
+#[test]
+fn group_norm_with_silu_input_gamma_beta() {
+    let inputs = [Input::new(&[2, 6, 3, 3], 10), Input::new(&[6], 11), Input::new(&[6], 12)];
+    check("group_norm + silu", &inputs, SMOOTH, |t| {
+        group_norm_activated(&t[0], 3, 1e-5, Some(Affine { weight: &t[1], bias: &t[2] }), Activation::Silu)
+    });
+    // Batch 1, an odd channel count, groups of one channel.
+    let inputs = [Input::new(&[1, 5, 3, 7], 13), Input::new(&[5], 14), Input::new(&[5], 15)];
+    check("group_norm + silu, 1-channel groups", &inputs, SMOOTH, |t| {
+        group_norm_activated(&t[0], 5, 1e-5, Some(Affine { weight: &t[1], bias: &t[2] }), Activation::Silu)
+    });
+    check("group_norm + silu plain", &[Input::new(&[1, 9, 5], 16)], SMOOTH, |t| {
+        group_norm_activated(&t[0], 3, 1e-5, None, Activation::Silu)
+    });
 }
 
 #[test]

@@ -1,7 +1,10 @@
-//! Group norm and layer norm, with and without affine.
+//! Group norm and layer norm, with and without affine; group norm with a fused activation.
 
-use lfvoid::ops::norm::{group_norm, layer_norm, Affine};
+use lfvoid::ops::norm::{group_norm, group_norm_activated, layer_norm, Affine};
+use lfvoid::ops::Activation;
+use lfvoid::reference::elementwise::activate;
 use lfvoid::reference::norm::normalize_groups;
+use lfvoid::{Gpu, Tensor};
 use proptest::prelude::*;
 
 use crate::common::{assert_close, data, tensor};
@@ -28,6 +31,34 @@ fn check_group(dims: &[usize], groups: usize, affine: bool) {
     );
 }
 
+/// A fused activation moves the norm's error by at most its slope (below 1.2 for every
+/// activation: SiLU's peaks at 1.1, the GELUs' at 1.13) plus its own f32 evaluation error
+/// (~1e-7, the erf approximation's 1.5e-7): 1.2 times the norm's tolerance covers both.
+const ACTIVATED: f32 = 1.2;
+
+fn check_group_activated(dims: &[usize], groups: usize, affine: bool, activation: Activation) {
+    let c = dims[1];
+    let spatial: usize = dims[2..].iter().product();
+    let x: Vec<f32> = data(dims.iter().product(), c as u64 + 5).iter().map(|v| v * 2.0 - 0.4).collect();
+    let (gamma, beta) = (data(c, 6), data(c, 7));
+    let (g, b) = (tensor(&gamma, &[c]), tensor(&beta, &[c]));
+    let got = group_norm_activated(
+        &tensor(&x, dims),
+        groups,
+        1e-5,
+        affine.then_some(Affine { weight: &g, bias: &b }),
+        activation,
+    )
+    .unwrap();
+    let want: Vec<f32> =
+        normalize_groups(&x, c / groups, spatial, groups, 1e-5, affine.then_some((&gamma[..], &beta[..])))
+            .into_iter()
+            .map(|v| activate(activation, v))
+            .collect();
+    let what = format!("group_norm + {activation:?} {dims:?} g{groups} affine={affine}");
+    assert_close(&what, &got.to_vec_f32().unwrap(), &want, ACTIVATED * RTOL, ACTIVATED * ATOL);
+}
+
 fn check_layer(dims: &[usize], affine: bool) {
     let width = *dims.last().unwrap();
     let x: Vec<f32> = data(dims.iter().product(), width as u64).iter().map(|v| v * 2.0 - 0.3).collect();
@@ -50,6 +81,39 @@ fn group_norm_awkward_shapes() {
 }
 
 #[test]
+fn group_norm_with_fused_activations() {
+    for activation in Activation::ALL {
+        check_group_activated(&[1, 1, 1, 1], 1, true, activation);
+        check_group_activated(&[3, 6, 5, 7], 3, true, activation);
+    }
+}
+
+/// SiLU (the U-Net's pairing) over awkward shapes: odd channel counts, groups of one channel,
+/// batch 1, groups shorter than, not a multiple of, and many times the 256-wide workgroup.
+#[test]
+fn group_norm_with_silu_awkward_shapes() {
+    for affine in [false, true] {
+        check_group_activated(&[1, 7, 3, 5], 7, affine, Activation::Silu);
+        check_group_activated(&[2, 15, 7, 7], 5, affine, Activation::Silu);
+        check_group_activated(&[1, 9, 19, 23], 3, affine, Activation::Silu);
+        check_group_activated(&[3, 5, 11], 1, affine, Activation::Silu);
+        check_group_activated(&[2, 64, 17, 9], 32, affine, Activation::Silu);
+        check_group_activated(&[1, 320, 8, 8], 32, affine, Activation::Silu);
+        check_group_activated(&[1, 32, 65, 63], 32, affine, Activation::Silu);
+    }
+}
+
+#[test]
+fn group_norm_and_silu_take_one_dispatch() {
+    // A private context, so other tests' dispatches do not move its counter.
+    let gpu = Gpu::from_env().unwrap();
+    let x = Tensor::from_f32(&gpu, &data(2 * 8 * 5 * 5, 11), [2, 8, 5, 5]).unwrap();
+    let before = gpu.dispatch_count();
+    group_norm_activated(&x, 4, 1e-5, None, Activation::Silu).unwrap();
+    assert_eq!(gpu.dispatch_count() - before, 1);
+}
+
+#[test]
 fn layer_norm_awkward_shapes() {
     for affine in [false, true] {
         check_layer(&[1], affine);
@@ -65,6 +129,11 @@ proptest! {
     #[test]
     fn random_group_norms(n in 1usize..4, groups in 1usize..5, per_group in 1usize..6, h in 1usize..12, w in 1usize..12, affine: bool) {
         check_group(&[n, groups * per_group, h, w], groups, affine);
+    }
+
+    #[test]
+    fn random_group_norms_with_silu(n in 1usize..4, groups in 1usize..5, per_group in 1usize..6, h in 1usize..20, w in 1usize..20, affine: bool) {
+        check_group_activated(&[n, groups * per_group, h, w], groups, affine, Activation::Silu);
     }
 
     #[test]

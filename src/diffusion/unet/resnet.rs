@@ -69,13 +69,13 @@ impl ResnetBlock2D {
     /// x [B, in, H, W] (and the time embedding [B, T] where the block has a projection) ->
     /// [B, out, H, W].
     pub fn forward(&self, x: &Tensor, temb: Option<&Tensor>) -> Result<Tensor> {
-        let mut h = self.conv1.forward(&self.norm1.forward(x)?.activate(Activation::Silu)?)?;
+        let mut h = self.conv1.forward(&self.norm1.forward_with(x, Activation::Silu)?)?;
         if let (Some(proj), Some(temb)) = (&self.time_emb_proj, temb) {
             let t = proj.forward(&temb.activate(Activation::Silu)?)?;
             let (b, c) = (t.dims()[0], t.dims()[1]);
             h = h.add(&t.reshape([b, c, 1, 1])?)?;
         }
-        let h = self.conv2.forward(&self.norm2.forward(&h)?.activate(Activation::Silu)?)?;
+        let h = self.conv2.forward(&self.norm2.forward_with(&h, Activation::Silu)?)?;
         let shortcut = match &self.conv_shortcut {
             Some(conv) => conv.forward(x)?,
             None => x.clone(),

@@ -174,7 +174,7 @@ impl UNet2DConditionModel {
         for block in &self.up_blocks {
             h = block.forward(&h, &mut input, &mut skips)?;
         }
-        let h = self.conv_norm_out.forward(&h)?.activate(Activation::Silu)?;
+        let h = self.conv_norm_out.forward_with(&h, Activation::Silu)?;
         self.conv_out.forward(&h)
     }
 }
