@@ -171,6 +171,7 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
             MATMUL_TILED
         }
     };
+    // One workgroup per 4 WG_Y x 4 WG_X block of C in both forms (matmul_tiled's 64 x 64).
     let grid = Grid::Dims([
         n.div_ceil(4 * WG_X) as u32,
         m.div_ceil(4 * WG_Y) as u32,
