@@ -39,6 +39,17 @@ pub enum Error {
         accepted: &'static str,
     },
 
+    /// An environment variable asks for something this adapter or build cannot provide.
+    #[error("{variable}={value}: {why}")]
+    Unavailable {
+        /// The variable's name.
+        variable: &'static str,
+        /// What it holds.
+        value: String,
+        /// Why it cannot be provided and what to set instead.
+        why: &'static str,
+    },
+
     /// The device reported an error (validation, out of memory, lost device).
     #[error("GPU error during {during}: {reason}")]
     Gpu {

@@ -58,8 +58,17 @@ fn the_kernel_form_is_shown_and_can_be_forced() {
     let stdout = String::from_utf8_lossy(&tiled.stdout);
     assert!(tiled.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&tiled.stderr));
     assert!(stdout.contains("kernels      tiled") && !stdout.contains("FAILED"), "{stdout}");
-    let unknown = run(Some("coopmat"));
+    let unknown = run(Some("fastest"));
     assert!(!unknown.status.success());
     let stderr = String::from_utf8_lossy(&unknown.stderr);
     assert!(stderr.contains("LFVOID_KERNELS") && stderr.contains("`portable` or `tiled`"), "{stderr}");
+    // The software adapter has no cooperative matrices: the refusal says so and what to use.
+    assert!(stdout.contains("cooperative-matrix: no"), "{stdout}");
+    let coopmat = run(Some("coopmat"));
+    assert!(!coopmat.status.success());
+    let stderr = String::from_utf8_lossy(&coopmat.stderr);
+    assert!(
+        stderr.contains("LFVOID_KERNELS=coopmat: this adapter does not expose EXPERIMENTAL_COOPERATIVE_MATRIX; use portable or tiled"),
+        "{stderr}"
+    );
 }

@@ -72,15 +72,16 @@ impl std::fmt::Debug for Gpu {
 
 impl Gpu {
     /// Opens the adapter chosen by `options` with its real limits and the optional features it has,
-    /// and settles the kernel form; an unknown `LFVOID_KERNELS` is an error.
+    /// and settles the kernel form; an `LFVOID_KERNELS` that is unknown, or names a form this
+    /// adapter cannot run, is an error.
     pub fn new(options: &GpuOptions) -> Result<Self> {
-        let forced = match options.kernel_form {
-            Some(form) => Some(form),
-            None => KernelForm::from_env()?,
-        };
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = choose_adapter(&instance, &options.adapter)?;
         let adapter_info = adapter.get_info();
+        let forced = match options.kernel_form {
+            Some(form) => Some(form),
+            None => KernelForm::from_env(adapter.features())?,
+        };
         let form = forced.unwrap_or_else(|| KernelForm::default_for(adapter_info.device_type));
         let features = adapter.features() & WANTED_FEATURES;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {

@@ -3,7 +3,8 @@
 
 use crate::{Error, Result};
 
-/// The environment variable that forces a kernel form: `portable` or `tiled`.
+/// The environment variable that forces a kernel form: `portable` or `tiled`. `coopmat` is
+/// understood and refused with the reason (see [`KernelForm::parse`]).
 pub const KERNELS_ENV: &str = "LFVOID_KERNELS";
 
 /// The values [`KERNELS_ENV`] accepts, for messages.
@@ -31,20 +32,32 @@ impl KernelForm {
         }
     }
 
-    /// The form [`KERNELS_ENV`] forces, if it is set and not empty.
-    pub fn from_env() -> Result<Option<Self>> {
+    /// The form [`KERNELS_ENV`] forces on an adapter with `features`, if it is set and not empty.
+    pub fn from_env(features: wgpu::Features) -> Result<Option<Self>> {
         match std::env::var(KERNELS_ENV) {
-            Ok(value) => Self::parse(&value),
+            Ok(value) => Self::parse(&value, features),
             Err(_) => Ok(None),
         }
     }
 
-    /// Interprets a user's text: `portable`, `tiled` (any case), or empty for no preference.
-    pub fn parse(text: &str) -> Result<Option<Self>> {
+    /// Interprets a user's text for an adapter with `features`: `portable`, `tiled` (any case),
+    /// or empty for no preference. `coopmat` (cooperative-matrix kernels) is an error that says
+    /// why it cannot run: the adapter lacks wgpu's `EXPERIMENTAL_COOPERATIVE_MATRIX`, or, where
+    /// it has it, there is no such kernel yet (none can be tested on the adapters at hand).
+    pub fn parse(text: &str, features: wgpu::Features) -> Result<Option<Self>> {
         match text.trim().to_ascii_lowercase().as_str() {
             "" => Ok(None),
             "portable" => Ok(Some(Self::Portable)),
             "tiled" => Ok(Some(Self::Tiled)),
+            "coopmat" => {
+                let why = if features.contains(wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX) {
+                    "this adapter exposes EXPERIMENTAL_COOPERATIVE_MATRIX, but lfvoid has no \
+                     cooperative-matrix kernels yet; use portable or tiled"
+                } else {
+                    "this adapter does not expose EXPERIMENTAL_COOPERATIVE_MATRIX; use portable or tiled"
+                };
+                Err(Error::Unavailable { variable: KERNELS_ENV, value: text.trim().to_string(), why })
+            }
             _ => Err(Error::Environment { variable: KERNELS_ENV, value: text.to_string(), accepted: ACCEPTED }),
         }
     }
@@ -62,21 +75,36 @@ impl KernelForm {
 mod tests {
     use super::*;
 
+    const NONE: wgpu::Features = wgpu::Features::empty();
+    const COOPMAT: wgpu::Features = wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX;
+
     #[test]
     fn parses_user_text() {
-        assert_eq!(KernelForm::parse("").unwrap(), None);
-        assert_eq!(KernelForm::parse(" Tiled ").unwrap(), Some(KernelForm::Tiled));
-        assert_eq!(KernelForm::parse("portable").unwrap(), Some(KernelForm::Portable));
+        assert_eq!(KernelForm::parse("", NONE).unwrap(), None);
+        assert_eq!(KernelForm::parse(" Tiled ", NONE).unwrap(), Some(KernelForm::Tiled));
+        assert_eq!(KernelForm::parse("portable", COOPMAT).unwrap(), Some(KernelForm::Portable));
         for form in [KernelForm::Portable, KernelForm::Tiled] {
-            assert_eq!(KernelForm::parse(form.name()).unwrap(), Some(form));
+            assert_eq!(KernelForm::parse(form.name(), NONE).unwrap(), Some(form));
         }
     }
 
     #[test]
     fn an_unknown_value_names_the_variable_and_the_choices() {
-        let message = KernelForm::parse("coopmat").unwrap_err().to_string();
-        assert!(message.contains(KERNELS_ENV) && message.contains("coopmat"), "{message}");
+        let message = KernelForm::parse("fastest", NONE).unwrap_err().to_string();
+        assert!(message.contains(KERNELS_ENV) && message.contains("fastest"), "{message}");
         assert!(message.contains("portable") && message.contains("tiled"), "{message}");
+    }
+
+    #[test]
+    fn coopmat_is_refused_with_the_reason() {
+        let absent = KernelForm::parse(" CoopMat ", NONE).unwrap_err().to_string();
+        assert!(
+            absent.contains("LFVOID_KERNELS=CoopMat")
+                && absent.contains("this adapter does not expose EXPERIMENTAL_COOPERATIVE_MATRIX; use portable or tiled"),
+            "{absent}"
+        );
+        let present = KernelForm::parse("coopmat", COOPMAT).unwrap_err().to_string();
+        assert!(present.contains("no cooperative-matrix kernels yet") && present.contains("use portable or tiled"), "{present}");
     }
 
     #[test]

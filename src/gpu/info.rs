@@ -19,10 +19,11 @@ impl std::fmt::Display for GpuReport<'_> {
         writeln!(f, "kernels      {} ({KERNELS_ENV}=portable|tiled forces one)", gpu.kernel_form().name())?;
         writeln!(
             f,
-            "features     shader-f16: {}, subgroup: {}, timestamp-query: {}",
+            "features     shader-f16: {}, subgroup: {}, timestamp-query: {}, cooperative-matrix: {}",
             yes_no(wgpu::Features::SHADER_F16),
             yes_no(wgpu::Features::SUBGROUP),
-            yes_no(wgpu::Features::TIMESTAMP_QUERY)
+            yes_no(wgpu::Features::TIMESTAMP_QUERY),
+            yes_no(wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX)
         )?;
         writeln!(f, "limits")?;
         let rows: [(&str, u64); 9] = [
