@@ -1,6 +1,6 @@
 //! What `lfvoid info` prints: the adapter and the features and limits in use.
 
-use super::Gpu;
+use super::{Gpu, KERNELS_ENV};
 
 /// A printable summary of the GPU context.
 pub struct GpuReport<'a>(pub &'a Gpu);
@@ -16,12 +16,14 @@ impl std::fmt::Display for GpuReport<'_> {
         writeln!(f, "backend      {:?}", info.backend)?;
         writeln!(f, "device type  {:?}", info.device_type)?;
         writeln!(f, "driver       {} {}", info.driver, info.driver_info)?;
+        writeln!(f, "kernels      {} ({KERNELS_ENV}=portable|tiled forces one)", gpu.kernel_form().name())?;
         writeln!(
             f,
-            "features     shader-f16: {}, subgroup: {}, timestamp-query: {}",
+            "features     shader-f16: {}, subgroup: {}, timestamp-query: {}, cooperative-matrix: {}",
             yes_no(wgpu::Features::SHADER_F16),
             yes_no(wgpu::Features::SUBGROUP),
-            yes_no(wgpu::Features::TIMESTAMP_QUERY)
+            yes_no(wgpu::Features::TIMESTAMP_QUERY),
+            yes_no(wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX)
         )?;
         writeln!(f, "limits")?;
         let rows: [(&str, u64); 9] = [
