@@ -15,6 +15,7 @@ use lfvoid::gpu::KernelForm;
 use lfvoid::ops::attention::{attention_fused, AttentionInput, HeadLayout, Heads};
 use lfvoid::ops::conv::{conv2d, Conv2dOptions, Epilogue};
 use lfvoid::ops::matmul::matmul;
+use lfvoid::reference::attention::HeadDims;
 use lfvoid::{Gpu, Tensor};
 
 const FORMS: [KernelForm; 2] = [KernelForm::Portable, KernelForm::Tiled];
@@ -182,17 +183,8 @@ fn bench_conv(c: &mut Criterion, gpu: &Gpu) {
     group.finish();
 }
 
-fn cpu_attention(
-    q: &[f32],
-    k: &[f32],
-    v: &[f32],
-    out: &mut [f32],
-    scores: &mut [f32],
-    heads: usize,
-    lq: usize,
-    lk: usize,
-    d: usize,
-) {
+fn cpu_attention(q: &[f32], k: &[f32], v: &[f32], out: &mut [f32], scores: &mut [f32], dims: HeadDims) {
+    let HeadDims { bh: heads, lq, lk, d } = dims;
     let scale = 1.0 / (d as f32).sqrt();
     for h in 0..heads {
         let (qh, kh, vh) =
@@ -267,7 +259,7 @@ fn bench_attention(c: &mut Criterion, gpu: &Gpu) {
         let mut out = vec![0.0; heads * lq * d];
         let mut scores = vec![0.0; lq * lk];
         group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| {
-            bench.iter(|| cpu_attention(&q, &k, &v, &mut out, &mut scores, heads, lq, lk, d))
+            bench.iter(|| cpu_attention(&q, &k, &v, &mut out, &mut scores, HeadDims { bh: heads, lq, lk, d }))
         });
     }
     group.finish();

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use crate::ops::{attention, conv, matmul, Activation};
 use crate::reference;
+use crate::reference::attention::HeadDims;
 use crate::{Gpu, Result, Tensor};
 
 /// One kernel's agreement with its reference.
@@ -83,7 +84,15 @@ pub fn self_check(gpu: &Gpu) -> Result<Vec<KernelCheck>> {
             causal: false,
         };
         let out = attention::attention_fused(&input)?;
-        let want = reference::attention::attention(&q, &kk, &v, bh, l, l, d, 1.0 / (d as f32).sqrt(), None).0;
+        let want = reference::attention::attention(
+            &q,
+            &kk,
+            &v,
+            HeadDims { bh, lq: l, lk: l, d },
+            1.0 / (d as f32).sqrt(),
+            None,
+        )
+        .0;
         Ok((out.to_vec_f32()?, want))
     })?);
     Ok(checks)

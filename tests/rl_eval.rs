@@ -16,7 +16,7 @@ const HORIZON: u32 = 20;
 
 /// An episode from `seed` succeeds iff the seed is a multiple of 3.
 fn succeeds(seed: u64) -> bool {
-    seed % 3 == 0
+    seed.is_multiple_of(3)
 }
 
 /// Envs that ignore their actions: the seed decides the episode. They reset automatically, the

@@ -172,4 +172,3 @@ fn a_non_finite_loss_stops_with_the_step_and_the_last_checkpoint() {
         other => panic!("expected a non-finite-loss error, got {:?}", other.map(|_| ())),
     }
 }
-

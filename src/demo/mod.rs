@@ -146,7 +146,7 @@ fn checked(options: &DemoOptions) -> DemoResult<()> {
     if options.sources == 0 {
         return request("--sources", "0 sources; give 1 or more".into());
     }
-    if options.model_size == 0 || options.model_size % 8 != 0 {
+    if options.model_size == 0 || !options.model_size.is_multiple_of(8) {
         return request(
             "--size",
             format!("{} px; give a multiple of 8 (the VAE's factor), e.g. 64", options.model_size),

@@ -128,8 +128,8 @@ impl RgbImage {
                 for &(y, wy) in y_span {
                     for &(x, wx) in x_span {
                         let at = (y * self.width + x) * 3;
-                        for c in 0..3 {
-                            sum[c] += wy * wx * f32::from(self.pixels[at + c]);
+                        for (s, &p) in sum.iter_mut().zip(&self.pixels[at..at + 3]) {
+                            *s += wy * wx * f32::from(p);
                         }
                         total += wy * wx;
                     }

@@ -163,7 +163,7 @@ mod tests {
         assert_eq!(Preset::PushSim.spec(10).directed.unwrap().steps, 2, "DD steps are a fraction of the run");
         let real = Preset::PushReal.spec(50);
         assert_eq!(real.source_prompt, "A photo of a sks red cube and a gripper on a white table");
-        assert_eq!(real.target_prompts, [real.source_prompt.clone()]);
+        assert_eq!(real.target_prompts, std::slice::from_ref(&real.source_prompt));
         let push = real.directed.unwrap();
         assert_eq!((push.trailing, push.tokens.clone(), push.weaken, push.bbox.x0), (30, vec![5, 6, 7], 1.0, 0.1));
         assert!(Preset::WipeSim.wants_dreambooth() && !Preset::LedSim.wants_dreambooth());

@@ -100,11 +100,15 @@ mod tests {
         let absent = KernelForm::parse(" CoopMat ", NONE).unwrap_err().to_string();
         assert!(
             absent.contains("LFVOID_KERNELS=CoopMat")
-                && absent.contains("this adapter does not expose EXPERIMENTAL_COOPERATIVE_MATRIX; use portable or tiled"),
+                && absent
+                    .contains("this adapter does not expose EXPERIMENTAL_COOPERATIVE_MATRIX; use portable or tiled"),
             "{absent}"
         );
         let present = KernelForm::parse("coopmat", COOPMAT).unwrap_err().to_string();
-        assert!(present.contains("no cooperative-matrix kernels yet") && present.contains("use portable or tiled"), "{present}");
+        assert!(
+            present.contains("no cooperative-matrix kernels yet") && present.contains("use portable or tiled"),
+            "{present}"
+        );
     }
 
     #[test]

@@ -45,7 +45,13 @@ struct Groups {
 
 /// Normalises, then applies `activation` in the same dispatch. While recording, the activation
 /// runs as its own op so that its backward sees the normalised values.
-fn normalize(x: &Tensor, groups: Groups, eps: f32, affine: Option<Affine<'_>>, activation: Activation) -> Result<Tensor> {
+fn normalize(
+    x: &Tensor,
+    groups: Groups,
+    eps: f32,
+    affine: Option<Affine<'_>>,
+    activation: Activation,
+) -> Result<Tensor> {
     let mut inputs = vec![x];
     if let Some(a) = affine {
         inputs.extend([a.weight, a.bias]);

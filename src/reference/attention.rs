@@ -1,17 +1,29 @@
 //! Reference attention on contiguous [B, H, L, D] heads, in f64.
 
+/// The sizes of contiguous attention heads: `bh` heads (batch times heads) of `lq` queries and `lk`
+/// keys, each `d` wide.
+#[derive(Clone, Copy, Debug)]
+pub struct HeadDims {
+    /// Heads over the batch (B * H).
+    pub bh: usize,
+    /// Queries per head.
+    pub lq: usize,
+    /// Keys (and values) per head.
+    pub lk: usize,
+    /// Head width.
+    pub d: usize,
+}
+
 /// softmax(q k^T scale + mask) v and the probabilities; `mask` is a full [B, H, Lq, Lk] tensor.
 pub fn attention(
     q: &[f32],
     k: &[f32],
     v: &[f32],
-    bh: usize,
-    lq: usize,
-    lk: usize,
-    d: usize,
+    dims: HeadDims,
     scale: f32,
     mask: Option<&[f32]>,
 ) -> (Vec<f32>, Vec<f32>) {
+    let HeadDims { bh, lq, lk, d } = dims;
     let mut out = vec![0.0; bh * lq * d];
     let mut probs = vec![0.0; bh * lq * lk];
     for z in 0..bh {

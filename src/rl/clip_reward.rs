@@ -27,7 +27,7 @@ impl ClipReward {
     /// Loads the transformers `CLIPModel` folder `dir` and embeds `prompt` once; it rewards
     /// observations of `frame_stack` frames.
     pub fn load(gpu: &Gpu, dir: &Path, prompt: &str, frame_stack: usize) -> RlResult<Self> {
-        let clip_error = |source| RlError::Clip { path: dir.to_owned(), source };
+        let clip_error = |source| RlError::Clip { path: dir.to_owned(), source: Box::new(source) };
         if prompt.trim().is_empty() {
             return Err(RlError::Run {
                 path: dir.to_owned(),

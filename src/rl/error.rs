@@ -44,8 +44,9 @@ pub enum RlError {
     Clip {
         /// The model folder.
         path: PathBuf,
-        /// What went wrong.
-        source: crate::diffusion::run_error::RunError,
+        /// What went wrong (boxed: the diffusion jobs' error is large, and every RL result
+        /// would carry its size).
+        source: Box<crate::diffusion::run_error::RunError>,
     },
     /// A run folder's files could not be read or written.
     #[error("{path}: {why}")]

@@ -53,10 +53,10 @@ impl Shape {
     pub fn broadcast(op: &'static str, lhs: &Shape, rhs: &Shape) -> Result<Shape> {
         let rank = lhs.rank().max(rhs.rank());
         let mut dims = vec![0; rank];
-        for i in 0..rank {
+        for (i, dim) in dims.iter_mut().enumerate() {
             let l = lhs.dim_from_end(rank - 1 - i);
             let r = rhs.dim_from_end(rank - 1 - i);
-            dims[i] = match (l, r) {
+            *dim = match (l, r) {
                 (a, b) if a == b => a,
                 (1, b) => b,
                 (a, 1) => a,

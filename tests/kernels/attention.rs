@@ -2,6 +2,7 @@
 
 use lfvoid::ops::attention::{attention_fused, attention_materialised, causal_mask, AttentionInput, HeadLayout, Heads};
 use lfvoid::reference;
+use lfvoid::reference::attention::HeadDims;
 use lfvoid::Tensor;
 use proptest::prelude::*;
 
@@ -24,8 +25,14 @@ fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd:
         data(lq * lk, 4).iter().enumerate().map(|(i, m)| if *m > 0.6 && i % lk != 0 { -1e9 } else { *m }).collect();
     let full_mask: Vec<f32> = (0..b * h).flat_map(|_| mask.clone()).collect();
     let scale = 1.0 / (d as f32).sqrt();
-    let (want, want_probs) =
-        reference::attention::attention(&q, &k, &v, b * h, lq, lk, d, scale, masked.then_some(&full_mask[..]));
+    let (want, want_probs) = reference::attention::attention(
+        &q,
+        &k,
+        &v,
+        HeadDims { bh: b * h, lq, lk, d },
+        scale,
+        masked.then_some(&full_mask[..]),
+    );
     let upload = |x: &[f32], l: usize| -> (Tensor, HeadLayout) {
         if blhd {
             (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]), HeadLayout::blhd(h, l, d))
@@ -91,7 +98,8 @@ fn causal_masking_matches_an_explicit_mask() {
     input.causal = false;
     input.mask = Some(&mask);
     let full_mask: Vec<f32> = (0..h).flat_map(|_| mask.to_vec_f32().unwrap()).collect();
-    let (want, _) = reference::attention::attention(&q, &k, &v, h, l, l, d, 0.25, Some(&full_mask));
+    let (want, _) =
+        reference::attention::attention(&q, &k, &v, HeadDims { bh: h, lq: l, lk: l, d }, 0.25, Some(&full_mask));
     assert_close("causal fused", &causal_fused, &want, 0.0, ATOL);
     assert_close("causal materialised", &causal_materialised.to_vec_f32().unwrap(), &want, 0.0, ATOL);
     assert_close("explicit mask", &attention_fused(&input).unwrap().to_vec_f32().unwrap(), &want, 0.0, ATOL);

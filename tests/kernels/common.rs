@@ -37,7 +37,9 @@ pub fn assert_close(what: &str, got: &[f32], want: &[f32], rtol: f32, atol: f32)
     let mut worst = (0usize, 0.0f32);
     for (i, (&g, &w)) in got.iter().zip(want).enumerate() {
         let excess = (g - w).abs() - (atol + rtol * w.abs());
-        if !(excess <= worst.1) || (g.is_nan() != w.is_nan()) {
+        // A NaN excess is the worst there is: `partial_cmp` is None for it.
+        let worse = !matches!(excess.partial_cmp(&worst.1), Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal));
+        if worse || (g.is_nan() != w.is_nan()) {
             worst = (i, if excess.is_nan() { f32::INFINITY } else { excess });
         }
     }

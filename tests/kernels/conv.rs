@@ -93,7 +93,7 @@ proptest! {
                        tiled: bool) {
         let padding = (k * dilation) / 2;
         let options = Conv2dOptions { stride: (stride, stride), padding: (padding, padding), dilation: (dilation, dilation), groups, ..Default::default() };
-        prop_assume!(h + 2 * padding >= dilation * (k - 1) + 1 && w + 2 * padding >= dilation * (k - 1) + 1);
+        prop_assume!(h + 2 * padding > dilation * (k - 1) && w + 2 * padding > dilation * (k - 1));
         let form = if tiled { KernelForm::Tiled } else { KernelForm::Portable };
         check(&gpu().with_kernel_form(form), [n, cin_g * groups, h, w], cout_g * groups, (k, k), options, bias);
     }
