@@ -27,7 +27,7 @@ pub struct GenerateArgs {
     #[arg(long, default_value_t = 50)]
     steps: usize,
     /// Classifier-free guidance scale (at most 1: no guidance).
-    #[arg(long, default_value_t = 7.5)]
+    #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_GUIDANCE)]
     guidance: f32,
     /// Seed of the initial latents and of the eta noise.
     #[arg(long, default_value_t = 0)]

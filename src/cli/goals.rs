@@ -353,7 +353,7 @@ pub struct GoalsArgs {
     #[arg(long)]
     instruction: Option<String>,
     /// Image guidance scale of --method ip2p: how closely to keep the source.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_IMAGE_GUIDANCE)]
     image_guidance: f32,
     /// Seed of every source's initial latents under --method ip2p.
     #[arg(long, default_value_t = 0)]

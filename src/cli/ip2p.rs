@@ -26,10 +26,10 @@ pub struct Ip2pArgs {
     #[arg(long, default_value_t = 50)]
     steps: usize,
     /// Text guidance scale (at most 1: no guidance).
-    #[arg(long, default_value_t = 7.5)]
+    #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_GUIDANCE)]
     guidance: f32,
     /// Image guidance scale: how closely to keep the source (below 1: no guidance).
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_IMAGE_GUIDANCE)]
     image_guidance: f32,
     /// Seed of the initial latents.
     #[arg(long, default_value_t = 0)]

@@ -19,7 +19,7 @@ pub struct EditRequest {
     pub prompts: Vec<String>,
     /// DDIM steps; must be the inversion's (default 50).
     pub steps: usize,
-    /// Guidance scale (default 7.5).
+    /// Guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,
 }
 

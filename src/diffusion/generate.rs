@@ -28,7 +28,7 @@ pub struct GenerateOptions {
     pub negative_prompt: Option<String>,
     /// DDIM steps (default 50).
     pub steps: usize,
-    /// Guidance scale (default 7.5).
+    /// Guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,
     /// Seed of the initial latents and of the η noise (default 0).
     pub seed: u64,

@@ -13,6 +13,9 @@ use crate::diffusion::run_error::RunResult;
 use crate::ops::layout::{concat, full, narrow};
 use crate::Tensor;
 
+/// InstructPix2Pix's image guidance scale by default (1.5, diffusers' and the paper's).
+pub const DEFAULT_IMAGE_GUIDANCE: f32 = 1.5;
+
 /// One InstructPix2Pix edit.
 #[derive(Debug, Clone)]
 pub struct InstructRequest {
@@ -22,9 +25,9 @@ pub struct InstructRequest {
     pub instruction: String,
     /// DDIM steps (diffusers' default 100; the command's 50).
     pub steps: usize,
-    /// Text guidance scale (7.5); at most 1 turns the three-branch guidance off.
+    /// Text guidance scale ([`crate::diffusion::DEFAULT_GUIDANCE`]); at most 1 turns the three-branch guidance off.
     pub guidance: f32,
-    /// Image guidance scale (1.5); below 1 turns the three-branch guidance off.
+    /// Image guidance scale ([`DEFAULT_IMAGE_GUIDANCE`]); below 1 turns the three-branch guidance off.
     pub image_guidance: f32,
     /// Seed of the initial latents when none are given.
     pub seed: u64,

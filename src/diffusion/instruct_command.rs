@@ -23,9 +23,9 @@ pub struct InstructOptions {
     pub instruction: String,
     /// DDIM steps (default 50).
     pub steps: usize,
-    /// Text guidance scale (default 7.5).
+    /// Text guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,
-    /// Image guidance scale (default 1.5).
+    /// Image guidance scale (default [`crate::diffusion::DEFAULT_IMAGE_GUIDANCE`]).
     pub image_guidance: f32,
     /// Seed of the initial latents (default 0).
     pub seed: u64,

@@ -79,7 +79,7 @@ pub struct InversionSettings {
     pub prompt: String,
     /// DDIM steps S (default 50).
     pub steps: usize,
-    /// The guidance scale the null embeddings are fitted for (default 7.5).
+    /// The guidance scale the null embeddings are fitted for (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,
     /// Adam updates per step of null-text inversion at most (default 10).
     pub inner_steps: usize,
@@ -89,7 +89,7 @@ pub struct InversionSettings {
 
 impl Default for InversionSettings {
     fn default() -> Self {
-        Self { prompt: String::new(), steps: 50, guidance: 7.5, inner_steps: 10, method: InversionMethod::NullText }
+        Self { prompt: String::new(), steps: 50, guidance: crate::diffusion::DEFAULT_GUIDANCE, inner_steps: 10, method: InversionMethod::NullText }
     }
 }
 

@@ -33,4 +33,6 @@ pub mod vae;
 pub mod weights;
 
 pub use error::{DiffusionError, Result};
+pub use instruct::DEFAULT_IMAGE_GUIDANCE;
+pub use pipeline::DEFAULT_GUIDANCE;
 pub use run_error::{RunError, RunResult};

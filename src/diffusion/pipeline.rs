@@ -34,6 +34,9 @@ pub struct StableDiffusion {
     unet_fingerprint: String,
 }
 
+/// The classifier-free guidance scale every command defaults to (7.5, diffusers' and the papers').
+pub const DEFAULT_GUIDANCE: f32 = 7.5;
+
 /// What to sample.
 #[derive(Debug, Clone)]
 pub struct SampleRequest {
@@ -43,7 +46,7 @@ pub struct SampleRequest {
     pub negative_prompt: Option<String>,
     /// DDIM steps (default 50).
     pub steps: usize,
-    /// Classifier-free guidance scale; at most 1 turns guidance off (default 7.5).
+    /// Classifier-free guidance scale; at most 1 turns guidance off (default [`DEFAULT_GUIDANCE`]).
     pub guidance: f32,
     /// DDIM η: 0 is deterministic, 1 DDPM-like (default 0).
     pub eta: f32,
@@ -63,7 +66,7 @@ impl Default for SampleRequest {
             prompts: Vec::new(),
             negative_prompt: None,
             steps: 50,
-            guidance: 7.5,
+            guidance: DEFAULT_GUIDANCE,
             eta: 0.0,
             seed: 0,
             size: (512, 512),

@@ -24,7 +24,7 @@ pub struct EditOptions {
     pub inversion: PathBuf,
     /// Prompts, steps and controllers.
     pub spec: EditSpec,
-    /// Guidance scale (default 7.5).
+    /// Guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,
     /// Where to write the target's final latents [1, 4, h, w] as tensor `latents`.
     pub save_latents: Option<PathBuf>,

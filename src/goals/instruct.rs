@@ -15,7 +15,7 @@ use crate::diffusion::run_error::{RunError, RunResult};
 pub struct InstructGoals {
     /// What to change, e.g. "move the cube to the bottom of the table".
     pub instruction: String,
-    /// Image guidance scale (1.5).
+    /// Image guidance scale (default [`crate::diffusion::DEFAULT_IMAGE_GUIDANCE`]).
     pub image_guidance: f32,
     /// Seed of every source's initial latents: the same for all, so a goal does not depend on
     /// which other sources share its folder or shard.
