@@ -26,7 +26,13 @@ const SIZE: usize = 84;
 const STACK: usize = 9;
 
 fn networks() -> NetworkConfig {
-    NetworkConfig { obs: [STACK, SIZE, SIZE], action_dim: 3, conv_channels: 32, feature_dim: 50, hidden_dim: 1024 }
+    NetworkConfig {
+        obs: [STACK, SIZE, SIZE],
+        action_dim: 3,
+        conv_channels: NetworkConfig::DRQ_V2_CONV_CHANNELS,
+        feature_dim: NetworkConfig::DRQ_V2_FEATURE_DIM,
+        hidden_dim: NetworkConfig::DRQ_V2_HIDDEN_DIM,
+    }
 }
 
 /// A batch of random pixels and actions.
@@ -71,7 +77,13 @@ fn agent_update(c: &mut Criterion) {
             agent.update(&on_gpu, &noise, 0).unwrap().critic_loss.to_scalar().unwrap()
         })
     });
-    let config = EnsembleConfig { heads: 10, in_dim: agent.encoder.repr_dim, hidden_dim: 1024, lr: 1e-4, seed: 1 };
+    let config = EnsembleConfig {
+        heads: 10,
+        in_dim: agent.encoder.repr_dim,
+        hidden_dim: NetworkConfig::DRQ_V2_HIDDEN_DIM,
+        lr: EnsembleConfig::PAPER_LR,
+        seed: 1,
+    };
     let rows = 128;
     match Ensemble::new(&gpu, config, 2 * rows) {
         Ok(mut ensemble) => {
@@ -106,7 +118,7 @@ fn loop_frames(c: &mut Criterion) {
     let settings = LoopSettings {
         batch_size: BATCH,
         seed_frames: u64::MAX,
-        update_every_steps: 2,
+        update_every_steps: LoopSettings::DRQ_V2_UPDATE_EVERY_STEPS,
         action_repeat: 2,
         frame_stack: 3,
         seed: 1,

@@ -25,7 +25,7 @@ pub struct AgentConfig {
     pub lr: f32,
     /// Target critic's soft-update rate (0.01).
     pub critic_tau: f32,
-    /// Exploration standard deviation by agent steps (linear(1.0, 0.1, 500000)).
+    /// Exploration standard deviation by agent steps ([`StdSchedule::default`]).
     pub stddev: StdSchedule,
     /// Bound of the exploration noise in the updates (0.3).
     pub stddev_clip: f32,

@@ -1,5 +1,7 @@
-//! A training run's settings, each with its one default (the clap attribute), written to the
-//! run folder's config.json and compared on `--resume`.
+//! A training run's settings, written to the run folder's config.json and compared on `--resume`.
+//! Each default is stated once, where the part it configures lives (DrQ-v2's beside its agent,
+//! networks, replay and loop); the clap attributes and the serde defaults of settings added
+//! after runs were saved both read it there, so an older config.json resumes as it ran.
 
 use std::path::PathBuf;
 
@@ -9,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::agent::AgentConfig;
 use super::discriminator::{EnsembleConfig, RewardOutput};
 use super::networks::NetworkConfig;
-use super::replay::ReplaySampling;
+use super::replay::{ReplayConfig, ReplaySampling};
 use super::reward::{ClassifierInput, RewardKind, RewardLabels};
 use super::schedule::StdSchedule;
 use super::trainer::{ClassifierSettings, FailureEnds, LoopSettings};
@@ -99,7 +101,7 @@ pub struct RunConfig {
     pub classifier_trains_encoder: bool,
     /// Exploration std by agent steps (DrQ-v2 counts steps, not frames): a constant or
     /// linear(START,END,STEPS).
-    #[arg(long, default_value = "linear(1,0.1,500000)")]
+    #[arg(long, default_value_t = StdSchedule::default())]
     pub stddev_schedule: StdSchedule,
     /// Observation side in pixels.
     #[arg(long, default_value_t = 84)]
@@ -111,8 +113,32 @@ pub struct RunConfig {
     #[arg(long, default_value_t = 3)]
     pub frame_stack: usize,
     /// Width of the actor's, critic's and classifiers' hidden layers.
-    #[arg(long, default_value_t = 1024)]
+    #[arg(long, default_value_t = NetworkConfig::DRQ_V2_HIDDEN_DIM)]
     pub hidden_dim: usize,
+    /// Width of the encoder features' trunk output that actor and critic read.
+    #[arg(long, default_value_t = NetworkConfig::DRQ_V2_FEATURE_DIM)]
+    #[serde(default = "drq_v2_feature_dim")]
+    pub feature_dim: usize,
+    /// Output channels of every encoder convolution.
+    #[arg(long, default_value_t = NetworkConfig::DRQ_V2_CONV_CHANNELS)]
+    #[serde(default = "drq_v2_conv_channels")]
+    pub conv_channels: usize,
+    /// Agent steps summed into a return before bootstrapping.
+    #[arg(long, default_value_t = ReplayConfig::DRQ_V2_N_STEP)]
+    #[serde(default = "drq_v2_n_step")]
+    pub n_step: usize,
+    /// Discount per agent step.
+    #[arg(long, default_value_t = ReplayConfig::DRQ_V2_DISCOUNT)]
+    #[serde(default = "drq_v2_discount")]
+    pub discount: f32,
+    /// Agent steps between agent updates (once seeding is over).
+    #[arg(long, default_value_t = LoopSettings::DRQ_V2_UPDATE_EVERY_STEPS)]
+    #[serde(default = "drq_v2_update_every_steps")]
+    pub update_every_steps: u64,
+    /// Adam's learning rate of the classifier ensemble.
+    #[arg(long, default_value_t = EnsembleConfig::PAPER_LR)]
+    #[serde(default = "paper_classifier_lr")]
+    pub classifier_lr: f32,
     /// Classifiers in the ensemble.
     #[arg(long, default_value_t = 10)]
     pub ensemble_size: usize,
@@ -127,7 +153,7 @@ impl RunConfig {
         LoopSettings {
             batch_size: self.batch_size,
             seed_frames: self.seed_frames,
-            update_every_steps: 2,
+            update_every_steps: self.update_every_steps,
             action_repeat: self.action_repeat,
             frame_stack: self.frame_stack,
             seed: self.seed,
@@ -145,8 +171,8 @@ impl RunConfig {
         let networks = NetworkConfig {
             obs: [3 * self.frame_stack, size, size],
             action_dim,
-            conv_channels: 32,
-            feature_dim: 50,
+            conv_channels: self.conv_channels,
+            feature_dim: self.feature_dim,
             hidden_dim: self.hidden_dim,
         };
         AgentConfig { stddev: self.stddev_schedule, ..AgentConfig::drq_v2(networks, self.seed) }
@@ -158,7 +184,7 @@ impl RunConfig {
             heads: self.ensemble_size,
             in_dim: 0,
             hidden_dim: self.hidden_dim,
-            lr: 1e-4,
+            lr: self.classifier_lr,
             seed: self.seed,
         };
         let classifier = ClassifierSettings {
@@ -184,5 +210,65 @@ impl RunConfig {
             .filter(|(k, v)| k.as_str() != "frames" && theirs.get(*k) != Some(v))
             .map(|(k, v)| format!("{k}: {} -> {v}", theirs.get(k).map(|t| t.to_string()).unwrap_or_default()))
             .collect()
+    }
+}
+
+// What a config.json saved before a setting existed ran with: the serde defaults of those settings.
+
+fn drq_v2_feature_dim() -> usize {
+    NetworkConfig::DRQ_V2_FEATURE_DIM
+}
+
+fn drq_v2_conv_channels() -> usize {
+    NetworkConfig::DRQ_V2_CONV_CHANNELS
+}
+
+fn drq_v2_n_step() -> usize {
+    ReplayConfig::DRQ_V2_N_STEP
+}
+
+fn drq_v2_discount() -> f32 {
+    ReplayConfig::DRQ_V2_DISCOUNT
+}
+
+fn drq_v2_update_every_steps() -> u64 {
+    LoopSettings::DRQ_V2_UPDATE_EVERY_STEPS
+}
+
+fn paper_classifier_lr() -> f32 {
+    EnsembleConfig::PAPER_LR
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+
+    /// `lfvoid train`'s settings alone, parsed as the command line would.
+    #[derive(Parser)]
+    struct Train {
+        #[command(flatten)]
+        config: RunConfig,
+    }
+
+    /// A run folder written before the DrQ-v2 sizes and the classifiers' learning rate were
+    /// settings resumes with the values it ran with, which are today's defaults.
+    #[test]
+    fn a_config_without_the_later_settings_resumes_with_their_old_values() {
+        let given = Train::parse_from(["train", "--task", "push", "--reward", "true", "--frames", "100"]).config;
+        let serde_json::Value::Object(mut saved) = serde_json::to_value(&given).unwrap() else {
+            panic!("a run config serialises to an object");
+        };
+        for key in ["feature_dim", "conv_channels", "n_step", "discount", "update_every_steps", "classifier_lr"] {
+            assert!(saved.remove(key).is_some(), "{key} is saved");
+        }
+        let saved: RunConfig = serde_json::from_value(serde_json::Value::Object(saved)).unwrap();
+        assert_eq!(given.differences(&saved), Vec::<String>::new());
+        assert_eq!(saved, given);
+        assert_eq!((saved.n_step, saved.discount, saved.update_every_steps), (3, 0.99, 2));
+        assert_eq!((saved.feature_dim, saved.conv_channels, saved.classifier_lr), (50, 32, 1e-4));
+        let other = Train::parse_from(["train", "--task", "push", "--reward", "true", "--frames", "100", "--n-step", "5"]);
+        assert_eq!(other.config.differences(&saved), vec!["n_step: 3 -> 5".to_owned()], "a changed one is refused");
     }
 }

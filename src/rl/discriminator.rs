@@ -39,10 +39,15 @@ pub struct EnsembleConfig {
     pub in_dim: usize,
     /// Hidden width (1024).
     pub hidden_dim: usize,
-    /// Adam's learning rate (1e-4).
+    /// Adam's learning rate ([`Self::PAPER_LR`]).
     pub lr: f32,
     /// Seed of the init.
     pub seed: u64,
+}
+
+impl EnsembleConfig {
+    /// The paper's learning rate of the classifiers' Adam.
+    pub const PAPER_LR: f32 = 1e-4;
 }
 
 /// The classifier ensemble and its optimiser.

@@ -16,15 +16,24 @@ pub struct NetworkConfig {
     pub obs: [usize; 3],
     /// Action components.
     pub action_dim: usize,
-    /// Channels of every encoder convolution (32).
+    /// Channels of every encoder convolution ([`Self::DRQ_V2_CONV_CHANNELS`]).
     pub conv_channels: usize,
-    /// Width of the actor's and critic's trunk output (50).
+    /// Width of the actor's and critic's trunk output ([`Self::DRQ_V2_FEATURE_DIM`]).
     pub feature_dim: usize,
-    /// Width of the hidden layers of the policy and Q MLPs (1024).
+    /// Width of the hidden layers of the policy and Q MLPs ([`Self::DRQ_V2_HIDDEN_DIM`]).
     pub hidden_dim: usize,
 }
 
 impl NetworkConfig {
+    /// DrQ-v2's channels of every encoder convolution.
+    pub const DRQ_V2_CONV_CHANNELS: usize = 32;
+
+    /// DrQ-v2's width of the trunk output that actor and critic read.
+    pub const DRQ_V2_FEATURE_DIM: usize = 50;
+
+    /// DrQ-v2's width of the policy's and Q functions' hidden layers.
+    pub const DRQ_V2_HIDDEN_DIM: usize = 1024;
+
     /// The side of the encoder's output: one stride-2 and three stride-1 valid 3x3 convolutions.
     fn conv_side(side: usize) -> Option<usize> {
         side.checked_sub(3).map(|s| s / 2 + 1).and_then(|s| s.checked_sub(6)).filter(|&s| s > 0)

@@ -184,6 +184,8 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu, stop: &Ato
     };
     let settings = config.loop_settings();
     let replay_config = ReplayConfig {
+        n_step: config.n_step,
+        discount: config.discount,
         sampling: config.replay_sampling,
         ..Trainer::<TaskEnvs>::replay_config(&settings, frame, envs.action_dim(), config.replay_capacity)
     };

@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 pub enum StdSchedule {
     /// The same value throughout.
     Constant(f32),
-    /// From `start` to `end` linearly over `steps` agent steps, then `end` (DrQ-v2's default:
-    /// linear(1.0, 0.1, 500000)).
+    /// From `start` to `end` linearly over `steps` agent steps, then `end` (DrQ-v2's default is
+    /// one, [`StdSchedule::default`]).
     Linear {
         /// The value at step 0.
         start: f32,
@@ -27,6 +27,7 @@ pub enum StdSchedule {
     },
 }
 
+/// DrQ-v2's schedule.
 impl Default for StdSchedule {
     fn default() -> Self {
         StdSchedule::Linear { start: 1.0, end: 0.1, steps: 500_000 }

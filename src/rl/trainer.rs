@@ -109,7 +109,7 @@ pub struct LoopSettings {
     pub batch_size: usize,
     /// Frames of uniform random actions before learning starts (4000).
     pub seed_frames: u64,
-    /// Agent steps per agent update (2).
+    /// Agent steps per agent update ([`Self::DRQ_V2_UPDATE_EVERY_STEPS`]).
     pub update_every_steps: u64,
     /// Env steps per agent step (2).
     pub action_repeat: usize,
@@ -117,6 +117,11 @@ pub struct LoopSettings {
     pub frame_stack: usize,
     /// Seed of every random draw of the loop.
     pub seed: u64,
+}
+
+impl LoopSettings {
+    /// DrQ-v2's agent steps per agent update.
+    pub const DRQ_V2_UPDATE_EVERY_STEPS: u64 = 2;
 }
 
 /// Counters of a run, saved with its checkpoints.
@@ -540,7 +545,8 @@ impl<E: PixelEnvs> Trainer<E> {
         Err(RlError::NonFinite { what, value, step: self.counters.steps, checkpoint })
     }
 
-    /// The replay configuration a run of these settings needs (DrQ-v2's episode sampling).
+    /// The replay configuration a run of these settings needs (DrQ-v2's n-step return, discount
+    /// and episode sampling).
     pub fn replay_config(
         settings: &LoopSettings,
         frame: [usize; 3],
@@ -552,8 +558,8 @@ impl<E: PixelEnvs> Trainer<E> {
             frame,
             frame_stack: settings.frame_stack,
             action_dim,
-            n_step: 3,
-            discount: 0.99,
+            n_step: ReplayConfig::DRQ_V2_N_STEP,
+            discount: ReplayConfig::DRQ_V2_DISCOUNT,
             sampling: ReplaySampling::default(),
         }
     }

@@ -82,9 +82,9 @@ pub struct ReplayConfig {
     pub frame_stack: usize,
     /// Action components.
     pub action_dim: usize,
-    /// Steps summed into a return before bootstrapping (DrQ-v2: 3).
+    /// Agent steps summed into a return before bootstrapping (DrQ-v2: [`Self::DRQ_V2_N_STEP`]).
     pub n_step: usize,
-    /// Per-step discount (DrQ-v2: 0.99).
+    /// Per-agent-step discount (DrQ-v2: [`Self::DRQ_V2_DISCOUNT`]).
     pub discount: f32,
     /// How a transition is drawn (DrQ-v2: an episode, then a step in it).
     #[serde(default = "ReplaySampling::transitions")]
@@ -111,6 +111,12 @@ impl ReplaySampling {
 }
 
 impl ReplayConfig {
+    /// DrQ-v2's n-step return length, in agent steps.
+    pub const DRQ_V2_N_STEP: usize = 3;
+
+    /// DrQ-v2's per-agent-step discount.
+    pub const DRQ_V2_DISCOUNT: f32 = 0.99;
+
     /// Bytes of one frame.
     pub fn frame_len(&self) -> usize {
         self.frame.iter().product()

@@ -62,8 +62,8 @@ impl RewardClassifier {
         let networks = NetworkConfig {
             obs: [c * FRAME_STACK, h, w],
             action_dim: 1,
-            conv_channels: 32,
-            feature_dim: 50,
+            conv_channels: NetworkConfig::DRQ_V2_CONV_CHANNELS,
+            feature_dim: NetworkConfig::DRQ_V2_FEATURE_DIM,
             hidden_dim: training.hidden_dim,
         };
         let mut store = ParamStore::new(gpu, training.seed, init::drq_v2);
