@@ -1,5 +1,7 @@
 //! The library's error type: every failure says what was wrong and how to fix it.
 
+use std::path::PathBuf;
+
 use crate::tensor::Shape;
 
 /// Everything that can go wrong in lfvoid's engine.
@@ -145,10 +147,10 @@ pub enum Error {
     },
 
     /// A checkpoint's keys do not match the model's parameters.
-    #[error("{path}: checkpoint keys do not match the model: missing [{}], unknown [{}]", missing.join(", "), unknown.join(", "))]
+    #[error("{}: checkpoint keys do not match the model: missing [{}], unknown [{}]", path.display(), missing.join(", "), unknown.join(", "))]
     CheckpointKeys {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// Parameters the model has but the file lacks.
         missing: Vec<String>,
         /// Tensors the file has but the model does not.
@@ -156,10 +158,10 @@ pub enum Error {
     },
 
     /// A checkpoint file could not be read or written.
-    #[error("{path}: {why}")]
+    #[error("{}: {why}", path.display())]
     Checkpoint {
         /// The file.
-        path: String,
+        path: PathBuf,
         /// What failed and how to fix it.
         why: String,
     },

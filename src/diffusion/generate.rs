@@ -179,10 +179,8 @@ pub fn write_latents(path: &Path, latents: &Tensor) -> RunResult<()> {
 
 /// Writes `bytes` to `path` whole or not at all (a synced temporary file beside it, renamed).
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> RunResult<()> {
-    lfvoid_envs::output::write_atomically(path, |w| {
-        w.write_all(bytes).map_err(|source| lfvoid_envs::EnvError::Io { path: path.to_path_buf(), source })
-    })
-    .map_err(|e| RunError::Write { path: path.to_path_buf(), message: e.to_string() })
+    lfvoid_envs::output::write_file(path, |w| w.write_all(bytes))
+        .map_err(|e| RunError::Write { path: path.to_path_buf(), message: e.to_string() })
 }
 
 /// The 77 token ids of `prompt` with the tokenizer of the model folder `model`.

@@ -1,8 +1,10 @@
-//! Safetensors files of named tensors (f32 or f16), written to a temporary file in the same
-//! folder and renamed, so a crash never leaves half a checkpoint; and the strict load of a
+//! Safetensors files of named tensors (f32 or f16), written whole or not at all through the
+//! one atomic writer ([`lfvoid_envs::output::write_file`]: a synced temporary file beside the
+//! target, renamed), so a crash never leaves half a checkpoint; and the strict load of a
 //! [`ParamStore`] (with its optimiser's state) from one.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::io::Write;
 use std::path::Path;
 
 use half::f16;
@@ -32,7 +34,7 @@ pub struct HostTensors {
 }
 
 fn file_error(path: &Path, why: impl std::fmt::Display) -> Error {
-    Error::Checkpoint { path: path.display().to_string(), why: why.to_string() }
+    Error::Checkpoint { path: path.to_path_buf(), why: why.to_string() }
 }
 
 /// Writes `tensors` (read back from the GPU) with `metadata` to `path` atomically.
@@ -62,12 +64,13 @@ pub fn save_tensors(
         })
         .collect::<Result<Vec<_>>>()?;
     let bytes = safetensors::serialize(views, Some(metadata)).map_err(|e| file_error(path, e))?;
-    let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| file_error(path, "the path names no file"))?;
-    let temporary = folder.join(format!(".{}.partial", name.to_string_lossy()));
-    std::fs::write(&temporary, bytes).map_err(|e| file_error(&temporary, format!("cannot write: {e}")))?;
-    std::fs::rename(&temporary, path)
-        .map_err(|e| file_error(path, format!("cannot move the finished file into place: {e}")))
+    write_bytes(path, |w| w.write_all(&bytes))
+}
+
+/// Writes what `fill` produces to `path` through the atomic writer: `path` holds all of it or is
+/// left as it was, and no temporary file stays behind.
+fn write_bytes(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    lfvoid_envs::output::write_file(path, fill).map_err(|e| file_error(path, format!("cannot write: {e}")))
 }
 
 /// Reads every tensor of a safetensors file (F32, F16 or BF16) as f32.
@@ -134,7 +137,7 @@ pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut 
         unknown.extend(optimizer_keys);
     }
     if !missing.is_empty() || !unknown.is_empty() {
-        return Err(Error::CheckpointKeys { path: path.display().to_string(), missing, unknown });
+        return Err(Error::CheckpointKeys { path: path.to_path_buf(), missing, unknown });
     }
     for (name, (dims, values)) in &tensors {
         let param = params.get(name).expect("keys checked above");
@@ -156,10 +159,52 @@ pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut 
         };
         optimizer.restore(params, steps, optimizer_state).map_err(|e| match e {
             Error::CheckpointKeys { missing, unknown, .. } => {
-                Error::CheckpointKeys { path: path.display().to_string(), missing, unknown }
+                Error::CheckpointKeys { path: path.to_path_buf(), missing, unknown }
             }
             other => other,
         })?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fill that writes part of a file, then fails as an interrupted save would.
+    fn failing_fill(w: &mut dyn Write) -> std::io::Result<()> {
+        w.write_all(b"half a checkpoint")?;
+        Err(std::io::Error::other("interrupted"))
+    }
+
+    fn entries(dir: &Path) -> Vec<std::path::PathBuf> {
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).collect()
+    }
+
+    #[test]
+    fn a_failing_save_leaves_neither_the_file_nor_a_temporary() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.safetensors");
+        let err = write_bytes(&path, failing_fill).unwrap_err();
+        assert!(matches!(&err, Error::Checkpoint { path: p, .. } if *p == path), "{err}");
+        assert!(entries(dir.path()).is_empty(), "left behind: {:?}", entries(dir.path()));
+    }
+
+    #[test]
+    fn a_failing_save_leaves_an_existing_checkpoint_untouched() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.safetensors");
+        std::fs::write(&path, b"the previous checkpoint").unwrap();
+        write_bytes(&path, failing_fill).unwrap_err();
+        assert_eq!(std::fs::read(&path).unwrap(), b"the previous checkpoint");
+        assert_eq!(entries(dir.path()), [path]);
+    }
+
+    #[test]
+    fn a_folder_is_refused_before_anything_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let err = write_bytes(dir.path(), |w| w.write_all(b"bytes")).unwrap_err();
+        assert!(err.to_string().contains("folder"), "{err}");
+        assert!(entries(dir.path()).is_empty());
+    }
 }

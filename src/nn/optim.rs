@@ -158,7 +158,7 @@ fn restore_state(
     }
     if !missing.is_empty() || !state.is_empty() {
         return Err(Error::CheckpointKeys {
-            path: String::new(),
+            path: std::path::PathBuf::new(),
             missing,
             unknown: state.keys().map(|k| format!("optimizer.{k}")).collect(),
         });

@@ -18,29 +18,44 @@ fn temporary(path: &Path) -> PathBuf {
 }
 
 /// Writes what `fill` produces to `path`, so that `path` either holds all of it or is untouched
-/// and no temporary file is left behind. A `path` naming a folder is an error before anything is
-/// written.
-pub fn write_atomically(
-    path: &Path,
-    fill: impl FnOnce(&mut dyn Write) -> Result<(), EnvError>,
-) -> Result<(), EnvError> {
+/// and no temporary file is left behind: the bytes go to a temporary file beside `path`, are
+/// synced to disk, and the file is renamed over `path`; on any failure the temporary is removed.
+/// A `path` naming a folder is an [`std::io::ErrorKind::IsADirectory`] error before anything is
+/// written. This is the one implementation; each crate wraps its error with the path in its own
+/// error type ([`write_atomically`] for this crate).
+pub fn write_file(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> std::io::Result<()> {
     if path.is_dir() {
-        return Err(EnvError::OutputIsFolder(path.to_owned()));
+        return Err(std::io::Error::new(std::io::ErrorKind::IsADirectory, "the path names a folder"));
     }
     let tmp = temporary(path);
-    let file = fs::File::create(&tmp).map_err(io_error(path))?;
+    let file = fs::File::create(&tmp)?;
     let mut writer = std::io::BufWriter::new(file);
     let written = fill(&mut writer).and_then(|()| {
-        let file = writer.into_inner().map_err(|e| EnvError::Io { path: path.to_owned(), source: e.into_error() })?;
-        file.sync_all().map_err(io_error(path))
+        let file = writer.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()
     });
-    match written.and_then(|()| fs::rename(&tmp, path).map_err(io_error(path))) {
+    match written.and_then(|()| fs::rename(&tmp, path)) {
         Ok(()) => Ok(()),
         Err(e) => {
             let _ = fs::remove_file(&tmp);
             Err(e)
         }
     }
+}
+
+/// [`write_file`] with this crate's errors: `fill`'s own error comes back as it was, the writer's
+/// I/O failures as [`EnvError::Io`] with the path, a folder as [`EnvError::OutputIsFolder`].
+pub fn write_atomically(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> Result<(), EnvError>,
+) -> Result<(), EnvError> {
+    write_file(path, |w| fill(w).map_err(std::io::Error::other)).map_err(|e| match e.downcast::<EnvError>() {
+        Ok(fill_error) => fill_error,
+        Err(e) if e.kind() == std::io::ErrorKind::IsADirectory && path.is_dir() => {
+            EnvError::OutputIsFolder(path.to_owned())
+        }
+        Err(source) => EnvError::Io { path: path.to_owned(), source },
+    })
 }
 
 /// Creates the folder `path` will be written into, and its parents, if missing.

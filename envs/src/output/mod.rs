@@ -6,7 +6,7 @@ mod collect;
 mod images;
 mod rollout;
 
-pub use atomic::{write_atomically, write_json};
+pub use atomic::{write_atomically, write_file, write_json};
 
 use atomic::create_parent;
 pub use collect::{collect, CollectRequest, CollectSummary};

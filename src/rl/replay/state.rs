@@ -44,10 +44,7 @@ impl ReplayState {
     /// Writes the state to `path`, whole or not at all.
     pub fn write(&self, path: &Path) -> Result<(), ReplayError> {
         let bytes = self.encode();
-        lfvoid_envs::output::write_atomically(path, |w| {
-            w.write_all(&bytes).map_err(|source| lfvoid_envs::EnvError::Io { path: path.to_owned(), source })
-        })
-        .map_err(|e| ReplayError::Io { path: path.to_owned(), source: std::io::Error::other(e.to_string()) })
+        lfvoid_envs::output::write_file(path, |w| w.write_all(&bytes)).map_err(io_at(path))
     }
 
     /// Reads a state written by [`ReplayState::write`].
