@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid::diffusion::dreambooth::{train, DreamBoothOptions, JobProgress};
 use lfvoid::gpu::Gpu;
+use lfvoid_envs::output::progress_bar;
 
 /// Arguments of `lfvoid dreambooth`.
 #[derive(Args)]
@@ -83,11 +83,8 @@ pub fn run_dreambooth(args: DreamBoothArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let bar = |template: &str| -> Result<ProgressBar> {
-        Ok(ProgressBar::new(0).with_style(ProgressStyle::with_template(template).context("progress style")?))
-    };
-    let class_images = bar("class images {bar:30} {pos}/{len} {elapsed}")?;
-    let steps = bar("training {bar:30} {pos}/{len} steps {elapsed}")?;
+    let class_images = progress_bar("class images", "images", 0);
+    let steps = progress_bar("training", "steps", 0);
     let report = train(&gpu, &options, JobProgress { class_images: &class_images, steps: &steps })
         .with_context(|| format!("fine-tuning {}", options.model.display()))?;
     class_images.finish_and_clear();

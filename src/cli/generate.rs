@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid::diffusion::generate::{generate, tokenize, GenerateOptions};
 use lfvoid::gpu::Gpu;
+use lfvoid_envs::output::{bytes_counter, progress_bar};
 
 use super::goals::write_profile;
 
@@ -89,11 +89,8 @@ pub fn run_generate(args: GenerateArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let loading =
-        ProgressBar::new(0).with_style(ProgressStyle::with_template("loading {bytes}").context("progress style")?);
-    let steps = ProgressBar::new(options.steps as u64).with_style(
-        ProgressStyle::with_template("sampling {bar:30} {pos}/{len} steps {elapsed}").context("progress style")?,
-    );
+    let loading = bytes_counter("loading");
+    let steps = progress_bar("sampling", "steps", options.steps as u64);
     let report = generate(&gpu, &options, &loading, &steps)
         .with_context(|| format!("generating from {}", options.model.display()))?;
     loading.finish_and_clear();

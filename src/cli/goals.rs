@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use lfvoid::diffusion::control::{BoundingBox, DirectedSpec, EditSpec, StructureMode};
 use lfvoid::diffusion::generate::Profile;
 use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
@@ -16,6 +15,7 @@ use lfvoid::goals::instruct::InstructGoals;
 use lfvoid::goals::invert::{invert, InvertOptions};
 use lfvoid::goals::presets::Preset;
 use lfvoid::gpu::Gpu;
+use lfvoid_envs::output::{bytes_counter, progress_bar};
 
 /// Arguments of `lfvoid invert`.
 #[derive(Args)]
@@ -47,12 +47,6 @@ pub struct InvertArgs {
     out: PathBuf,
 }
 
-/// A progress bar for `what`, counted in `unit`.
-pub fn bar(what: &str, unit: &str) -> Result<ProgressBar> {
-    let template = format!("{what} {{bar:30}} {{pos}}/{{len}} {unit} {{elapsed}} (eta {{eta}})");
-    Ok(ProgressBar::new(0).with_style(ProgressStyle::with_template(&template).context("progress style")?))
-}
-
 /// Writes a run's device counts to `path` when `--profile` gave one, and says so.
 pub fn write_profile(profile: &Profile, path: Option<&std::path::Path>) -> Result<()> {
     if let Some(path) = path {
@@ -60,11 +54,6 @@ pub fn write_profile(profile: &Profile, path: Option<&std::path::Path>) -> Resul
         eprintln!("wrote {} ({:.0} dispatches per U-Net call)", path.display(), profile.dispatches_per_unet_call);
     }
     Ok(())
-}
-
-/// A spinner counting weight bytes while a model loads.
-pub fn loading_bar() -> Result<ProgressBar> {
-    Ok(ProgressBar::new(0).with_style(ProgressStyle::with_template("loading {bytes}").context("progress style")?))
 }
 
 /// Runs `lfvoid invert`.
@@ -82,7 +71,7 @@ pub fn run_invert(args: InvertArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let (loading, progress) = (loading_bar()?, bar("inverting", "U-Net calls")?);
+    let (loading, progress) = (bytes_counter("loading"), progress_bar("inverting", "U-Net calls", 0));
     let report = invert(&gpu, &options, &loading, &progress)
         .with_context(|| format!("inverting with {}", options.model.display()))?;
     loading.finish_and_clear();
@@ -305,7 +294,7 @@ pub fn run_edit(args: EditArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let (loading, progress) = (loading_bar()?, bar("editing", "steps")?);
+    let (loading, progress) = (bytes_counter("loading"), progress_bar("editing", "steps", 0));
     let (edited, notes) = edit(&gpu, &options, &loading, &progress)
         .with_context(|| format!("editing {}", options.inversion.display()))?;
     loading.finish_and_clear();
@@ -448,7 +437,7 @@ pub fn run_goals(args: GoalsArgs) -> Result<()> {
         instruct,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let (loading, progress) = (loading_bar()?, bar("goals", "images")?);
+    let (loading, progress) = (bytes_counter("loading"), progress_bar("goals", "images", 0));
     let report = make_goals(&gpu, &options, &loading, &progress)
         .with_context(|| format!("making {} goals in {}", options.preset, options.out.display()))?;
     loading.finish_and_clear();
@@ -499,7 +488,7 @@ pub fn run_attn_maps(args: AttnMapsArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let (loading, progress) = (loading_bar()?, bar("editing", "steps")?);
+    let (loading, progress) = (bytes_counter("loading"), progress_bar("editing", "steps", 0));
     let warning = attn_maps(&gpu, &options, &loading, &progress)
         .with_context(|| format!("drawing the attention maps of {}", options.inversion.display()))?;
     loading.finish_and_clear();

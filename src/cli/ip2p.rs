@@ -8,7 +8,8 @@ use clap::Args;
 use lfvoid::diffusion::instruct_command::{instruct_pix2pix, InstructOptions};
 use lfvoid::gpu::Gpu;
 
-use super::goals::{bar, loading_bar, write_profile};
+use super::goals::write_profile;
+use lfvoid_envs::output::{bytes_counter, progress_bar};
 
 /// Arguments of `lfvoid ip2p`.
 #[derive(Args)]
@@ -65,7 +66,7 @@ pub fn run_ip2p(args: Ip2pArgs) -> Result<()> {
         out: args.out,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
-    let (loading, steps) = (loading_bar()?, bar("editing", "steps")?);
+    let (loading, steps) = (bytes_counter("loading"), progress_bar("editing", "steps", 0));
     steps.set_length(options.steps as u64);
     let report = instruct_pix2pix(&gpu, &options, &loading, &steps)
         .with_context(|| format!("editing {} with {}", options.image.display(), options.model.display()))?;

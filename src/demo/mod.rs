@@ -12,8 +12,8 @@ mod sheet;
 
 use std::path::{Path, PathBuf};
 
-use indicatif::{ProgressBar, ProgressStyle};
-use lfvoid_envs::output::{collect, write_png, CollectRequest};
+use indicatif::ProgressBar;
+use lfvoid_envs::output::{collect, progress_bar, write_png, CollectRequest};
 use lfvoid_envs::render::Renderer;
 use lfvoid_envs::{Env, EnvConfig, TaskKind};
 
@@ -131,9 +131,7 @@ impl DemoLayout {
 
 /// A bar for one stage, counted in `unit`.
 fn stage_bar(stage: &str, unit: &str, length: usize) -> ProgressBar {
-    let template = format!("{stage:<16} {{bar:30}} {{pos}}/{{len}} {unit} {{elapsed}} (eta {{eta}})");
-    let style = ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar());
-    ProgressBar::new(length as u64).with_style(style)
+    progress_bar(&format!("{stage:<16}"), unit, length as u64)
 }
 
 /// The PNG names of `env collect` for the first `count` seeds of `task`, in seed order.

@@ -89,7 +89,13 @@ pub struct InversionSettings {
 
 impl Default for InversionSettings {
     fn default() -> Self {
-        Self { prompt: String::new(), steps: 50, guidance: crate::diffusion::DEFAULT_GUIDANCE, inner_steps: 10, method: InversionMethod::NullText }
+        Self {
+            prompt: String::new(),
+            steps: 50,
+            guidance: crate::diffusion::DEFAULT_GUIDANCE,
+            inner_steps: 10,
+            method: InversionMethod::NullText,
+        }
     }
 }
 

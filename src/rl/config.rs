@@ -268,7 +268,8 @@ mod tests {
         assert_eq!(saved, given);
         assert_eq!((saved.n_step, saved.discount, saved.update_every_steps), (3, 0.99, 2));
         assert_eq!((saved.feature_dim, saved.conv_channels, saved.classifier_lr), (50, 32, 1e-4));
-        let other = Train::parse_from(["train", "--task", "push", "--reward", "true", "--frames", "100", "--n-step", "5"]);
+        let other =
+            Train::parse_from(["train", "--task", "push", "--reward", "true", "--frames", "100", "--n-step", "5"]);
         assert_eq!(other.config.differences(&saved), vec!["n_step: 3 -> 5".to_owned()], "a changed one is refused");
     }
 }

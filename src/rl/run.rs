@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressStyle};
-use lfvoid_envs::output::{write_atomically, write_json};
+use indicatif::ProgressBar;
+use lfvoid_envs::output::{rate_bar, write_atomically, write_json};
 use serde::{Deserialize, Serialize};
 
 use super::clip_reward::ClipReward;
@@ -210,11 +210,7 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu, stop: &Ato
         }
     }
 
-    let progress = ProgressBar::new(config.frames);
-    progress.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} frames {per_sec} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let progress = rate_bar("training", "frames", config.frames);
     progress.set_position(trainer.counters.frames);
     let start = Instant::now();
     let mut last_log = (start, trainer.counters.frames, trainer.counters.updates);

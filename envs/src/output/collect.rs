@@ -3,13 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::atomic::{create_dir, write_json};
 use super::consecutive_seeds;
 use super::images::write_png;
+use super::progress::progress_bar;
 use crate::env::{Env, EnvConfig, EnvState};
 use crate::error::EnvError;
 use crate::render::{CameraView, Renderer, MAX_TILES_PER_PASS};
@@ -70,10 +70,8 @@ pub fn collect(
     create_dir(&request.out)?;
     let missing: Vec<usize> = (0..request.count).filter(|&i| !is_complete(&request.out, request.task, i)).collect();
     let kept = request.count - missing.len();
-    let progress = ProgressBar::new(request.count as u64).with_position(kept as u64).with_style(
-        ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} images, {eta} left").expect("a valid template"),
-    );
-    progress.set_message(format!("collect {}", request.task));
+    let progress =
+        progress_bar(&format!("collect {}", request.task), "images", request.count as u64).with_position(kept as u64);
     let mut renderer = Renderer::new(device, queue, request.size)?;
     let config = EnvConfig::new(request.task).seen_through(request.camera);
     for chunk in missing.chunks(MAX_TILES_PER_PASS as usize) {

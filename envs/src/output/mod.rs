@@ -4,6 +4,7 @@
 mod atomic;
 mod collect;
 mod images;
+mod progress;
 mod rollout;
 
 pub use atomic::{write_atomically, write_file, write_json};
@@ -11,6 +12,7 @@ pub use atomic::{write_atomically, write_file, write_json};
 use atomic::create_parent;
 pub use collect::{collect, CollectRequest, CollectSummary};
 pub use images::{write_gif, write_png};
+pub use progress::{bytes_counter, progress_bar, rate_bar};
 pub use rollout::{rollout, RolloutRequest, RolloutSummary};
 
 use std::path::PathBuf;

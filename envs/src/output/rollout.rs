@@ -2,12 +2,12 @@
 
 use std::path::PathBuf;
 
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::atomic::{create_dir, write_json};
 use super::consecutive_seeds;
 use super::images::{write_gif, write_png};
+use super::progress::progress_bar;
 use crate::action::ActionMode;
 use crate::env::EnvConfig;
 use crate::episodes::{run_episodes, EpisodeMetrics};
@@ -79,9 +79,8 @@ pub fn rollout(
     create_dir(&request.out)?;
     let mut renderer = Renderer::new(device, queue, request.size)?;
     let config = EnvConfig::new(request.task).seen_through(request.camera).driven_by(request.action);
-    let progress = ProgressBar::new(request.episodes as u64)
-        .with_style(ProgressStyle::with_template("{msg} {bar:40} {pos}/{len} episodes").expect("a valid template"));
-    progress.set_message(format!("rollout {} {}", request.task, request.policy));
+    let label = format!("rollout {} {}", request.task, request.policy);
+    let progress = progress_bar(&label, "episodes", request.episodes as u64);
     let mut episodes = Vec::new();
     let all: Vec<usize> = (0..request.episodes).collect();
     for chunk in all.chunks(EPISODES_AT_ONCE) {
