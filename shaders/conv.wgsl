@@ -1,7 +1,9 @@
 // 2-D convolution on NCHW tensors, after activation.wgsl.
 // `conv2d`: implicit GEMM per group, C[cout, pixel] = sum_k W[cout, k] * X[k, pixel] with
 // k = (cin, kh, kw) gathered on the fly (zero outside the padded input); each thread computes 4
-// output channels x 4 output pixels in registers. Bias per output channel, then the activation.
+// output channels x 4 output pixels in registers. The epilogue adds the bias per output channel
+// and the bias per (sample, channel), applies the activation, then adds the residual; the output
+// is NCHW, or [N, Ho * Wo, Cout] (pixels as tokens) with CHANNELS_LAST.
 // `conv2d_tiled` (further down) is the same product staged through workgroup memory.
 // `conv_transpose2d`: the adjoint gather, one output element per thread.
 //
@@ -11,12 +13,20 @@ override WG_X: u32 = 16u;
 override WG_Y: u32 = 8u;
 override ACT: u32 = 0u;
 override BIAS: bool = false;
+// A bias per (sample, output channel), [N, Cout] at binding 7 (`conv2d` and `conv2d_tiled`).
+override SAMPLE_BIAS: bool = false;
+// A tensor shaped like the output added last, at binding 8 (`conv2d` and `conv2d_tiled`).
+override RESIDUAL: bool = false;
+// Output [N, Ho * Wo, Cout] instead of [N, Cout, Ho, Wo] (`conv2d` and `conv2d_tiled`).
+override CHANNELS_LAST: bool = false;
 
 @group(0) @binding(0) var<storage, read> params: array<u32>;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> input: array<f32>;
 @group(0) @binding(3) var<storage, read> weight: array<f32>;
 @group(0) @binding(4) var<storage, read> bias: array<f32>;
+@group(0) @binding(7) var<storage, read> sample_bias: array<f32>;
+@group(0) @binding(8) var<storage, read> residual: array<f32>;
 
 struct Conv {
     n: u32, cin: u32, h: u32, w: u32, cout: u32, ho: u32, wo: u32, kh: u32, kw: u32,
@@ -29,8 +39,8 @@ fn conv_params() -> Conv {
                 i32(params[12]), i32(params[13]), i32(params[14]), params[15]);
 }
 
-// Adds the bias to a thread's 4 output channels x 4 pixels from (co0, p0) of a (sample, group),
-// applies the activation and stores those in range.
+// The epilogue of a thread's 4 output channels x 4 pixels from (co0, p0) of a (sample, group):
+// biases, activation and residual, stored where in range.
 fn store_block(c: Conv, sample: u32, group: u32, co0: u32, p0: u32, acc: array<vec4<f32>, 4>) {
     let cout_g = c.cout / c.groups;
     let pixels = c.ho * c.wo;
@@ -38,13 +48,17 @@ fn store_block(c: Conv, sample: u32, group: u32, co0: u32, p0: u32, acc: array<v
         let co = co0 + i;
         if (co >= cout_g) { break; }
         let channel = group * cout_g + co;
-        let out_base = (sample * c.cout + channel) * pixels;
         for (var j = 0u; j < 4u; j++) {
             let p = p0 + j;
             if (p >= pixels) { break; }
             var v = acc[i][j];
             if (BIAS) { v += bias[channel]; }
-            dst[out_base + p] = activate(ACT, v);
+            if (SAMPLE_BIAS) { v += sample_bias[sample * c.cout + channel]; }
+            v = activate(ACT, v);
+            var at = (sample * c.cout + channel) * pixels + p;
+            if (CHANNELS_LAST) { at = (sample * pixels + p) * c.cout + channel; }
+            if (RESIDUAL) { v += residual[at]; }
+            dst[at] = v;
         }
     }
 }

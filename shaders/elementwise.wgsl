@@ -139,3 +139,35 @@ fn where_select(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let o = input_offsets(i);
     dst[i] = select(src2[o.z], src1[o.y], src0[o.x] != 0.0);
 }
+
+// `gated`: dst[r, j] = src0[r, j] * act(src0[r, half + j]), each row of src0 a value half and
+// a gate half (GEGLU with GELU), act the activation code OP. params: [output count, half]
+@compute @workgroup_size(256)
+fn gated(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+         @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if (i >= params[0]) { return; }
+    let half = params[1];
+    let at = (i / half) * 2u * half + i % half;
+    dst[i] = src0[at] * activate(OP, src0[at + half]);
+}
+
+// `gated_backward`: the gradient of `gated` with respect to src0 from the output gradient src1,
+// dst shaped like src0. params: [input count, half]
+@compute @workgroup_size(256)
+fn gated_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                  @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if (i >= params[0]) { return; }
+    let half = params[1];
+    let row = i / (2u * half);
+    let j = i % half;
+    let at = row * 2u * half + j;
+    let g = src1[row * half + j];
+    let gate = src0[at + half];
+    if (i % (2u * half) < half) {
+        dst[i] = g * activate(OP, gate);
+    } else {
+        dst[i] = g * src0[at] * activate_derivative(OP, gate);
+    }
+}

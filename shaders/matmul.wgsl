@@ -1,4 +1,4 @@
-// Batched matrix multiply C = act(alpha * A @ B + bias), after activation.wgsl.
+// Batched matrix multiply C = act(alpha * A @ B + bias) + residual, after activation.wgsl.
 // A is [batch, M, K] and B [batch, K, N] read through strides, so transposed operands and
 // (outer, inner) batch layouts such as [B, L, H, D] attention heads need no copy. C is contiguous
 // [batch, M, N]. Each thread computes a 4x4 block of C in registers (no workgroup memory: on the
@@ -12,8 +12,12 @@ override WG_X: u32 = 16u;
 override WG_Y: u32 = 16u;
 // Activation code (see activation.wgsl), applied after the bias.
 override ACT: u32 = 0u;
-// Whether a bias of length N (binding 4) is added to every row.
+// Whether a bias (binding 4) is added: of length N to every row, or with BIAS_ROWS of length M
+// to every column.
 override BIAS: bool = false;
+override BIAS_ROWS: bool = false;
+// Whether a contiguous [batch, M, N] residual (binding 7) is added after the activation.
+override RESIDUAL: bool = false;
 
 @group(0) @binding(0) var<storage, read> params: array<u32>;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
@@ -22,6 +26,7 @@ override BIAS: bool = false;
 @group(0) @binding(4) var<storage, read> bias: array<f32>;
 @group(0) @binding(5) var<storage, read> lhs4: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read> rhs4: array<vec4<f32>>;
+@group(0) @binding(7) var<storage, read> residual: array<f32>;
 
 struct Tile {
     m0: u32,
@@ -65,8 +70,13 @@ fn store_block(t: Tile, acc: array<vec4<f32>, 4>) {
             let col = t.n0 + j;
             if (col >= n) { break; }
             var v = alpha * acc[i][j];
-            if (BIAS) { v += bias[col]; }
-            dst[t.c_base + row * n + col] = activate(ACT, v);
+            if (BIAS) {
+                if (BIAS_ROWS) { v += bias[row]; } else { v += bias[col]; }
+            }
+            v = activate(ACT, v);
+            let at = t.c_base + row * n + col;
+            if (RESIDUAL) { v += residual[at]; }
+            dst[at] = v;
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use crate::ops::{attention, conv, matmul, Activation};
+use crate::ops::{attention, conv, matmul};
 use crate::reference;
 use crate::reference::attention::HeadDims;
 use crate::{Gpu, Result, Tensor};
@@ -57,7 +57,7 @@ pub fn self_check(gpu: &Gpu) -> Result<Vec<KernelCheck>> {
             &Tensor::from_f32(gpu, &x, [2, 8, 20, 20])?,
             &Tensor::from_f32(gpu, &w, [16, 8, 3, 3])?,
             &options,
-            &conv::Epilogue { bias: None, activation: Activation::Identity },
+            &conv::Epilogue::default(),
         )?;
         let dims = reference::conv::ConvDims { input: [2, 8, 20, 20], weight: [16, 8, 3, 3] };
         Ok((y.to_vec_f32()?, reference::conv::conv2d(&x, &w, None, dims, &options).0))

@@ -33,6 +33,43 @@ use lfvoid::{DType, Tensor};
 /// to about 5e-5 (AdamW's first step lr·g/(|g|+ε) amplifies differences where g is near zero).
 const TOLERANCE: f32 = 1e-4;
 
+/// AdamW's first step moves each entry by lr·g/(|g|+ε) (plus the decay): ±lr wherever |g| ≫ ε,
+/// but where |g| is within a few ε (1e-8, far below the gradients' float32 resolution) the step
+/// follows the gradient's rounding noise, so one entry moved by 0.02–0.03 lr on either side
+/// of a change in summation order. Entries whose reference step is at least this share of lr
+/// (|g| ≥ 9ε, where the step's sensitivity to g is under 1/(100ε)) are compared to
+/// [`TOLERANCE`]; the rest are held to the step's range, 2 lr.
+const CONDITIONED_STEP: f32 = 0.9;
+
+/// The relative max error of an updated tensor against PyTorch's over the entries whose
+/// AdamW step is well conditioned (see [`CONDITIONED_STEP`]), and how many entries were not;
+/// panics where one of those moved outside the step's range.
+fn updated_tensor_error(
+    name: &str,
+    ours: &[f32],
+    reference: &[f32],
+    before: &[f32],
+    config: &TrainerConfig,
+) -> (f32, usize) {
+    let decayed = |b: f32| b * (1.0 - config.lr * config.weight_decay);
+    let scale = reference.iter().fold(0f32, |m, v| m.max(v.abs()));
+    let (mut worst, mut ill_conditioned) = (0f32, 0);
+    for ((&o, &r), &b) in ours.iter().zip(reference).zip(before) {
+        let step = (r - decayed(b)).abs() / config.lr;
+        if step >= CONDITIONED_STEP {
+            worst = worst.max((o - r).abs() / scale);
+        } else {
+            ill_conditioned += 1;
+            assert!(
+                (o - r).abs() <= 2.0 * config.lr,
+                "updated {name}: an entry moved {} from PyTorch's, beyond 2 lr",
+                (o - r).abs()
+            );
+        }
+    }
+    (worst, ill_conditioned)
+}
+
 /// Parameters whose gradient is zero in exact arithmetic: a bias added to every key shifts each
 /// query's logits by one constant, which the softmax removes. Their AdamW step divides float32
 /// rounding noise by ε, so it is the decay and noise of either side, comparable to nothing but a
@@ -97,12 +134,21 @@ fn one_step_matches(stem: &str, train_text_encoder: bool) {
         assert!(error <= f64::from(TOLERANCE), "{name}: relative error {error:.3e}");
     }
     let params = trainer.models().params();
+    let (mut unet, mut encoder) = (load(Component::Unet), load(Component::TextEncoder));
     let mut kept = 0;
     for (name, param) in params.iter() {
         if let Some((_, reference)) = golden.try_values(&format!("updated.{name}")) {
-            let error = relative_max_error(&param.to_vec_f32().unwrap(), reference);
-            println!("updated {name}: relative max error {error:.3e}");
+            let before = base_tensor(&mut unet, &mut encoder, name, param.dims());
+            let ours = param.to_vec_f32().unwrap();
+            let (error, ill_conditioned) = updated_tensor_error(name, &ours, reference, &before, &config);
+            let whole = relative_max_error(&ours, reference);
+            println!(
+                "updated {name}: relative max error {error:.3e} over well-conditioned entries \
+                 ({ill_conditioned} of {} not; {whole:.3e} over all)",
+                ours.len()
+            );
             assert!(error <= TOLERANCE, "updated {name}: relative max error {error:.3e}");
+            assert!(ill_conditioned * 100 <= ours.len(), "updated {name}: {ill_conditioned} ill-conditioned entries");
             kept += 1;
         }
     }

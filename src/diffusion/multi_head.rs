@@ -2,7 +2,8 @@
 //! place, shared by the text encoder, the VAE and the U-Net's attention hook.
 
 use crate::ops::attention::{
-    attend, attention_fused, attention_probabilities, AttentionInput, HeadLayout, Heads, MAP_BLOCK_BYTES, MAX_HEAD_DIM,
+    attend, attention_fused_merged, attention_probabilities, AttentionInput, HeadLayout, Heads, MAP_BLOCK_BYTES,
+    MAX_HEAD_DIM,
 };
 use crate::ops::layout::{concat, narrow, permute};
 use crate::{Result, Tensor};
@@ -28,7 +29,7 @@ pub fn multi_head_attention_in_blocks(
 ) -> Result<Tensor> {
     let projections = Projections::new(q, k, v, heads)?;
     if projections.head_dim <= MAX_HEAD_DIM {
-        return merge_heads(&attention_fused(&projections.input(causal))?);
+        return attention_fused_merged(&projections.input(causal));
     }
     let row_bytes = projections.batch * heads * projections.lk * std::mem::size_of::<f32>();
     let rows = if causal { projections.lq } else { (block_bytes / row_bytes.max(1)).clamp(1, projections.lq.max(1)) };

@@ -1,6 +1,7 @@
 //! The GPU context: one device and queue, the pipeline cache, the buffer pool and the command
 //! encoder that consecutive ops share.
 
+use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use wgpu::util::DeviceExt;
@@ -54,8 +55,8 @@ struct GpuInner {
     recorder: Mutex<Recorder>,
     dispatches_per_submit: u32,
     device_error: Arc<Mutex<Option<String>>>,
-    /// Kernel dispatches recorded since the context opened.
-    dispatched: std::sync::atomic::AtomicU64,
+    /// Kernel dispatches recorded since the context opened, by kernel.
+    dispatched: Mutex<HashMap<Kernel, u64>>,
 }
 
 #[derive(Default)]
@@ -107,7 +108,7 @@ impl Gpu {
                 recorder: Mutex::new(Recorder::default()),
                 dispatches_per_submit: options.dispatches_per_submit.max(1),
                 device_error,
-                dispatched: std::sync::atomic::AtomicU64::new(0),
+                dispatched: Mutex::new(HashMap::new()),
             }),
             form,
         })
@@ -162,7 +163,16 @@ impl Gpu {
     /// Kernel dispatches recorded since the context opened (a measure of per-call overhead:
     /// each costs a bind group and a pass whatever its size).
     pub fn dispatch_count(&self) -> u64 {
-        self.inner.dispatched.load(std::sync::atomic::Ordering::Relaxed)
+        self.dispatches_by_kernel().iter().map(|(_, count)| count).sum()
+    }
+
+    /// Kernel dispatches recorded since the context opened, per kernel, most frequent first: where
+    /// a model's dispatch budget goes.
+    pub fn dispatches_by_kernel(&self) -> Vec<(Kernel, u64)> {
+        let counts = self.inner.dispatched.lock().expect("dispatch counts poisoned");
+        let mut counts: Vec<(Kernel, u64)> = counts.iter().map(|(kernel, count)| (*kernel, *count)).collect();
+        counts.sort_by(|a, b| b.1.cmp(&a.1).then_with(|| a.0.entry.cmp(b.0.entry)));
+        counts
     }
 
     /// Frees buffers kept for reuse.
@@ -220,7 +230,7 @@ impl Gpu {
             pass.set_bind_group(0, &bind_group, &[]);
             pass.dispatch_workgroups(workgroups[0], workgroups[1], workgroups[2]);
         });
-        self.inner.dispatched.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        *self.inner.dispatched.lock().expect("dispatch counts poisoned").entry(kernel).or_default() += 1;
         self.check_device_error("dispatch")
     }
 

@@ -4,7 +4,7 @@
 use super::weights::Weights;
 use crate::ops::conv::{conv2d, Conv2dOptions, Epilogue};
 use crate::ops::index::embedding;
-use crate::ops::matmul::linear;
+use crate::ops::matmul::{linear, matmul_with, MatmulOptions};
 use crate::ops::norm::{group_norm_activated, layer_norm, Affine};
 use crate::ops::Activation;
 use crate::{Result, Tensor};
@@ -34,6 +34,18 @@ impl Linear {
     /// The layer followed by `activation`, fused into one kernel.
     pub fn forward_with(&self, x: &Tensor, activation: Activation) -> Result<Tensor> {
         linear(x, &self.weight, self.bias.as_ref(), activation)
+    }
+
+    /// `residual + layer(x)` in one kernel: a residual connection closed by this layer;
+    /// `residual` is shaped like the output.
+    pub fn forward_residual(&self, x: &Tensor, residual: &Tensor) -> Result<Tensor> {
+        let options = MatmulOptions {
+            transpose_b: true,
+            bias: self.bias.as_ref(),
+            residual: Some(residual),
+            ..Default::default()
+        };
+        matmul_with(x, &self.weight, &options)
     }
 }
 
@@ -76,7 +88,13 @@ impl Conv2d {
 
     /// The convolution followed by `activation`, fused into one kernel.
     pub fn forward_with(&self, x: &Tensor, activation: Activation) -> Result<Tensor> {
-        conv2d(x, &self.weight, &self.options, &Epilogue { bias: self.bias.as_ref(), activation })
+        self.forward_fused(x, Epilogue { activation, ..Epilogue::default() })
+    }
+
+    /// The convolution with `epilogue` fused into its kernel (a per-sample bias, a residual
+    /// connection, channels-last output); the layer's own bias replaces `epilogue.bias`.
+    pub fn forward_fused(&self, x: &Tensor, epilogue: Epilogue<'_>) -> Result<Tensor> {
+        conv2d(x, &self.weight, &self.options, &Epilogue { bias: self.bias.as_ref(), ..epilogue })
     }
 }
 

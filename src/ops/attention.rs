@@ -3,7 +3,7 @@
 //! attention controller can read or edit them before they multiply V).
 
 use super::elementwise::{binary, BinaryOp};
-use super::layout::{gather_strided, gather_strided_from, narrow, scatter_strided, write_strided_into};
+use super::layout::{gather_strided, gather_strided_from, narrow, permute, scatter_strided, write_strided_into};
 use super::matmul::{matmul_with, strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
 use super::params::Params;
 use super::softmax::{softmax, softmax_backward};
@@ -217,17 +217,41 @@ pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
 /// [`attention_fused`] whose backward recomputes the probabilities by blocks of queries whose
 /// [B, H, rows, Lk] map takes at most `block_bytes` (at least one query per block).
 pub fn attention_fused_in_blocks(input: &AttentionInput<'_>, block_bytes: usize) -> Result<Tensor> {
+    fused_with_output(input, block_bytes, OutputLayout::Heads)
+}
+
+/// [`attention_fused`] with the heads merged as a projection reads them: output [B, Lq, H·D],
+/// written in that layout by the kernel, so no permute follows the attention.
+pub fn attention_fused_merged(input: &AttentionInput<'_>) -> Result<Tensor> {
+    fused_with_output(input, MAP_BLOCK_BYTES, OutputLayout::Merged)
+}
+
+/// How the fused kernel lays out its output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OutputLayout {
+    /// [B, H, Lq, D].
+    Heads,
+    /// [B, Lq, H·D].
+    Merged,
+}
+
+fn fused_with_output(input: &AttentionInput<'_>, block_bytes: usize, output: OutputLayout) -> Result<Tensor> {
     let (b, h, d) = (input.batch, input.heads, input.head_dim);
     let heads = [&input.query, &input.key, &input.value].map(|x| HeadsOf::new(x, b, h, d));
     let (scale, causal, mask) = (input.scale, input.causal, input.mask.map(Tensor::detach));
     let inputs = [input.query.tensor, input.key.tensor, input.value.tensor];
+    let lq = input.query.len;
     record(
         "attention_fused",
         &inputs,
-        || attention_fused_kernel(input),
+        || attention_fused_kernel(input, output),
         move |s| {
+            let grad = match output {
+                OutputLayout::Heads => s.grad.clone(),
+                OutputLayout::Merged => permute(&s.grad.reshape([b, lq, h, d])?, &[0, 2, 1, 3])?,
+            };
             let recomputed = FusedBackward { heads, scale, causal, mask: mask.clone() };
-            recomputed.grads([&s.inputs[0], &s.inputs[1], &s.inputs[2]], s.grad, s.needs, block_bytes)
+            recomputed.grads([&s.inputs[0], &s.inputs[1], &s.inputs[2]], &grad, s.needs, block_bytes)
         },
     )
 }
@@ -315,7 +339,7 @@ fn sum_grads(total: Option<Tensor>, part: Option<Tensor>) -> Result<Option<Tenso
     })
 }
 
-fn attention_fused_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
+fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> Result<Tensor> {
     check(input)?;
     if input.head_dim > MAX_HEAD_DIM {
         return Err(Error::InvalidArgument {
@@ -325,8 +349,12 @@ fn attention_fused_kernel(input: &AttentionInput<'_>) -> Result<Tensor> {
     }
     let m = mask_strides(input)?;
     let (b, h, lq, d) = (input.batch, input.heads, input.query.len, input.head_dim);
-    let out = Tensor::empty(input.query.tensor.gpu(), [b, h, lq, d], DType::F32)?;
-    let o = HeadLayout::bhld(h, lq, d).strides;
+    let gpu = input.query.tensor.gpu();
+    let (out, o) = match output {
+        OutputLayout::Heads => (Tensor::empty(gpu, [b, h, lq, d], DType::F32)?, HeadLayout::bhld(h, lq, d)),
+        OutputLayout::Merged => (Tensor::empty(gpu, [b, lq, h * d], DType::F32)?, HeadLayout::blhd(h, lq, d)),
+    };
+    let o = o.strides;
     let params = Params::new()
         .counts(&[b, h, lq, input.key.len, d])?
         .float(input.scale)

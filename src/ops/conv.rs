@@ -50,13 +50,49 @@ impl Conv2dOptions {
     }
 }
 
-/// The fused epilogue of a convolution.
+/// The fused epilogue of a convolution: act(conv + bias + sample_bias) + residual, stored NCHW or
+/// channels last. Every part is optional; fused parts save one dispatch each.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Epilogue<'a> {
     /// One value per output channel.
     pub bias: Option<&'a Tensor>,
-    /// Applied after the bias.
+    /// One value per (sample, output channel), [N, Cout]: a ResNet's projected time embedding.
+    pub sample_bias: Option<&'a Tensor>,
+    /// Applied after the biases.
     pub activation: Activation,
+    /// Added last, shaped like the output: a residual connection.
+    pub residual: Option<&'a Tensor>,
+    /// Output [N, Ho·Wo, Cout] (each pixel a token, channels fastest) instead of
+    /// [N, Cout, Ho, Wo]: a transformer's input projection without a permute after it.
+    pub channels_last: bool,
+}
+
+impl Epilogue<'_> {
+    /// Whether anything beyond the bias and the activation is asked for (the parts that only
+    /// `conv2d`'s kernels fuse).
+    fn has_extras(&self) -> bool {
+        self.sample_bias.is_some() || self.residual.is_some() || self.channels_last
+    }
+
+    /// The extras applied by separate ops to `out`, the convolution with its bias (and nothing
+    /// else) applied: the recorded form, whose backward each op supplies.
+    fn apply_separately(&self, out: Tensor) -> Result<Tensor> {
+        let [n, c, h, w] = [out.dims()[0], out.dims()[1], out.dims()[2], out.dims()[3]];
+        let mut out = match self.sample_bias {
+            Some(sample_bias) => out.add(&sample_bias.reshape([n, c, 1, 1])?)?,
+            None => out,
+        };
+        if self.activation != Activation::Identity {
+            out = out.activate(self.activation)?;
+        }
+        if self.channels_last {
+            out = permute(&out, &[0, 2, 3, 1])?.reshape([n, h * w, c])?;
+        }
+        match self.residual {
+            Some(residual) => out.add(residual),
+            None => Ok(out),
+        }
+    }
 }
 
 fn invalid(why: String) -> Error {
@@ -136,15 +172,46 @@ fn check_common(
     Ok(())
 }
 
+/// Checks the extras of `epilogue` against the output [N, Cout, Ho, Wo] they apply to.
+fn check_extras(epilogue: &Epilogue<'_>, [n, cout, ho, wo]: [usize; 4]) -> Result<()> {
+    if let Some(sample_bias) = epilogue.sample_bias {
+        if sample_bias.numel() != n * cout {
+            return Err(Error::ShapeMismatch {
+                op: "conv2d sample bias",
+                lhs: sample_bias.shape().clone(),
+                rhs: Shape::new([n, cout]),
+                why: "the sample bias needs one value per sample and output channel".into(),
+            });
+        }
+    }
+    if let Some(residual) = epilogue.residual {
+        let want = if epilogue.channels_last { Shape::new([n, ho * wo, cout]) } else { Shape::new([n, cout, ho, wo]) };
+        if residual.numel() != want.numel() {
+            return Err(Error::ShapeMismatch {
+                op: "conv2d residual",
+                lhs: residual.shape().clone(),
+                rhs: want,
+                why: "the residual must be shaped like the output".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
 fn bindings<'a>(
     out: &'a Tensor,
     x: &'a Tensor,
     weight: &'a Tensor,
     epilogue: &Epilogue<'a>,
 ) -> Vec<(u32, &'a wgpu::Buffer)> {
-    // The kernel never reads binding 4 without BIAS, but its layout still has the slot.
+    // The kernels never read a binding whose part is off, but their layouts still have the slot.
     let bias = epilogue.bias.unwrap_or(x);
     vec![(1, out.buffer()), (2, x.buffer()), (3, weight.buffer()), (4, bias.buffer())]
+}
+
+/// Bindings 7 and 8 of `conv2d`'s kernels: the sample bias and the residual (x where absent).
+fn extra_bindings<'a>(x: &'a Tensor, epilogue: &Epilogue<'a>) -> [(u32, &'a wgpu::Buffer); 2] {
+    [(7, epilogue.sample_bias.unwrap_or(x).buffer()), (8, epilogue.residual.unwrap_or(x).buffer())]
 }
 
 fn constants(epilogue: &Epilogue<'_>) -> [(&'static str, f64); 4] {
@@ -156,11 +223,26 @@ fn constants(epilogue: &Epilogue<'_>) -> [(&'static str, f64); 4] {
     ]
 }
 
+/// The override constants of `conv2d`'s extras.
+fn extra_constants(epilogue: &Epilogue<'_>) -> [(&'static str, f64); 3] {
+    let flag = |on: bool| if on { 1.0 } else { 0.0 };
+    [
+        ("SAMPLE_BIAS", flag(epilogue.sample_bias.is_some())),
+        ("RESIDUAL", flag(epilogue.residual.is_some())),
+        ("CHANNELS_LAST", flag(epilogue.channels_last)),
+    ]
+}
+
 /// Inputs of a convolution op for recording: x, weight and the bias when there is one.
 fn conv_inputs<'a>(x: &'a Tensor, weight: &'a Tensor, epilogue: &Epilogue<'a>) -> Vec<&'a Tensor> {
     let mut inputs = vec![x, weight];
     inputs.extend(epilogue.bias);
     inputs
+}
+
+/// Every tensor `epilogue` reads besides the bias, for the tracking check.
+fn extra_inputs<'a>(epilogue: &Epilogue<'a>) -> impl Iterator<Item = &'a Tensor> {
+    epilogue.sample_bias.into_iter().chain(epilogue.residual)
 }
 
 /// The bias gradient: the output gradient summed over samples and pixels.
@@ -169,26 +251,24 @@ fn bias_grad(grad: &Tensor) -> Result<Tensor> {
     grad.reshape([d[0], d[1], d[2] * d[3]])?.sum(2, false)?.sum(0, false)
 }
 
-/// Runs a convolution `forward` under recording with its activation as a separate op, so the
-/// activation's backward sees the pre-activation.
+/// Runs a convolution `forward` under recording with the epilogue past its bias as separate ops,
+/// so the activation's backward sees the pre-activation and each extra has its own backward.
 fn tracked_conv(
     inputs: &[&Tensor],
     epilogue: &Epilogue<'_>,
     forward: impl FnOnce(&Epilogue<'_>) -> Result<Tensor>,
     rule: impl FnOnce(crate::autograd::Saved<'_>) -> Result<Vec<Option<Tensor>>> + Send + 'static,
 ) -> Result<Tensor> {
-    let linear_part = Epilogue { bias: epilogue.bias, activation: Activation::Identity };
+    let linear_part = Epilogue { bias: epilogue.bias, ..Epilogue::default() };
     let out = record("conv", inputs, || forward(&linear_part), rule)?;
-    match epilogue.activation {
-        Activation::Identity => Ok(out),
-        activation => out.activate(activation),
-    }
+    epilogue.apply_separately(out)
 }
 
 /// Convolution of x [N, Cin, H, W] with weight [Cout, Cin / groups, KH, KW] (torch's conv2d).
 pub fn conv2d(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
     let inputs = conv_inputs(x, weight, epilogue);
-    if !is_tracking(&inputs) {
+    let every_input: Vec<&Tensor> = inputs.iter().copied().chain(extra_inputs(epilogue)).collect();
+    if !is_tracking(&every_input) {
         return conv2d_kernel(x, weight, options, epilogue);
     }
     let o = *options;
@@ -304,10 +384,17 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
     let (Some(ho), Some(wo)) = (ho, wo) else {
         return Err(invalid(format!("a {kh}x{kw} kernel does not fit the padded {h}x{w} input ({options:?})")));
     };
-    let out = Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?;
+    check_extras(epilogue, [n, cout, ho, wo])?;
+    let out = if epilogue.channels_last {
+        Tensor::empty(x.gpu(), [n, ho * wo, cout], DType::F32)?
+    } else {
+        Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?
+    };
     let params = Params::new().counts(&geometry(x, cin, cout, (kh, kw), (ho, wo), options).words)?;
     let mut bindings = bindings(&out, x, weight, epilogue);
+    bindings.extend(extra_bindings(x, epilogue));
     let mut constants = constants(epilogue).to_vec();
+    constants.extend(extra_constants(epilogue));
     let (kernel, block) = match x.gpu().kernel_form() {
         KernelForm::Portable => (CONV2D, (4 * WG_X, 4 * WG_Y)),
         KernelForm::Tiled => {
@@ -335,7 +422,8 @@ pub fn conv_transpose2d(
     epilogue: &Epilogue<'_>,
 ) -> Result<Tensor> {
     let inputs = conv_inputs(x, weight, epilogue);
-    if !is_tracking(&inputs) {
+    let every_input: Vec<&Tensor> = inputs.iter().copied().chain(extra_inputs(epilogue)).collect();
+    if !is_tracking(&every_input) && !epilogue.has_extras() {
         return conv_transpose2d_kernel(x, weight, options, epilogue);
     }
     let o = Conv2dOptions { output_padding: (0, 0), ..*options };

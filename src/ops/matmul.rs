@@ -1,4 +1,5 @@
-//! Batched matrix multiply with transposed operands and a fused bias + activation epilogue.
+//! Batched matrix multiply with transposed operands and a fused epilogue: bias (per column or
+//! per row), activation and a residual add.
 
 use super::activation::Activation;
 use super::layout::broadcast_to;
@@ -26,15 +27,28 @@ pub struct MatmulOptions<'a> {
     pub transpose_b: bool,
     /// Factor on the product (default 1).
     pub alpha: f32,
-    /// Added to every row of the result; length N.
+    /// Added to every row of the result (length N), or with `bias_rows` to every column (length M).
     pub bias: Option<&'a Tensor>,
-    /// Applied last.
+    /// The bias holds one value per row of the result: C = W Xᵀ with channels as rows, e.g. a
+    /// 1×1 projection written straight back to [channels, pixels].
+    pub bias_rows: bool,
+    /// Applied after the bias.
     pub activation: Activation,
+    /// Added last, shaped like the result: a residual connection.
+    pub residual: Option<&'a Tensor>,
 }
 
 impl Default for MatmulOptions<'_> {
     fn default() -> Self {
-        Self { transpose_a: false, transpose_b: false, alpha: 1.0, bias: None, activation: Activation::Identity }
+        Self {
+            transpose_a: false,
+            transpose_b: false,
+            alpha: 1.0,
+            bias: None,
+            bias_rows: false,
+            activation: Activation::Identity,
+            residual: None,
+        }
     }
 }
 
@@ -127,17 +141,8 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
     a.expect_dtype("matmul", DType::F32)?;
     b.expect_dtype("matmul", DType::F32)?;
     let StridedProduct { batch, m, n, k, a: la, b: lb } = *product;
-    if let Some(bias) = options.bias {
-        if bias.numel() != n {
-            return Err(Error::ShapeMismatch {
-                op: "matmul bias",
-                lhs: bias.shape().clone(),
-                rhs: Shape::new([n]),
-                why: "the bias needs one value per output column".into(),
-            });
-        }
-    }
     let batches = batch[0] * batch[1];
+    check_epilogue(options, batches, m, n)?;
     let out = Tensor::empty(a.gpu(), [batches, m, n], DType::F32)?;
     if batches == 0 || m == 0 || n == 0 {
         return Ok(out);
@@ -147,14 +152,18 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
         .counts(&[la.row_stride, la.col_stride, la.batch_strides[0], la.batch_strides[1]])?
         .counts(&[lb.row_stride, lb.col_stride, lb.batch_strides[0], lb.batch_strides[1]])?
         .float(options.alpha);
-    // The kernel never reads binding 4 without BIAS, but its layout still has the slot.
+    // The kernel never reads the bias or residual slot with that part off, but its layout has them.
     let bias = options.bias.unwrap_or(a);
-    let mut bindings = vec![(1, out.buffer()), (4, bias.buffer())];
+    let residual = options.residual.unwrap_or(a);
+    let mut bindings = vec![(1, out.buffer()), (4, bias.buffer()), (7, residual.buffer())];
+    let flag = |on: bool| if on { 1.0 } else { 0.0 };
     let mut constants = vec![
         ("WG_X", WG_X as f64),
         ("WG_Y", WG_Y as f64),
         ("ACT", options.activation.code() as f64),
-        ("BIAS", if options.bias.is_some() { 1.0 } else { 0.0 }),
+        ("BIAS", flag(options.bias.is_some())),
+        ("BIAS_ROWS", flag(options.bias_rows)),
+        ("RESIDUAL", flag(options.residual.is_some())),
     ];
     let kernel = match a.gpu().kernel_form() {
         KernelForm::Portable => {
@@ -181,20 +190,51 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
     Ok(out)
 }
 
+/// Checks the bias and residual of `options` against a result of `batches` M x N matrices.
+fn check_epilogue(options: &MatmulOptions<'_>, batches: usize, m: usize, n: usize) -> Result<()> {
+    if let Some(bias) = options.bias {
+        let (len, along) = if options.bias_rows { (m, "row") } else { (n, "column") };
+        if bias.numel() != len {
+            return Err(Error::ShapeMismatch {
+                op: "matmul bias",
+                lhs: bias.shape().clone(),
+                rhs: Shape::new([len]),
+                why: format!("the bias needs one value per output {along}"),
+            });
+        }
+    }
+    if let Some(residual) = options.residual {
+        if residual.numel() != batches * m * n {
+            return Err(Error::ShapeMismatch {
+                op: "matmul residual",
+                lhs: residual.shape().clone(),
+                rhs: Shape::new([batches, m, n]),
+                why: "the residual must be shaped like the result".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// a @ b over the last two axes, with leading batch axes broadcast (numpy's matmul rules).
 pub fn matmul(a: &Tensor, b: &Tensor) -> Result<Tensor> {
     matmul_with(a, b, &MatmulOptions::default())
 }
 
-/// [`matmul`] with transposes, scaling, bias and activation. While recording, the activation
-/// runs as its own op so that its backward sees the pre-activation.
+/// [`matmul`] with transposes, scaling, bias, activation and residual. While recording, the
+/// activation, a per-row bias and the residual run as their own ops so that each backward sees
+/// its own input.
 pub fn matmul_with(a: &Tensor, b: &Tensor, options: &MatmulOptions<'_>) -> Result<Tensor> {
     let mut inputs = vec![a, b];
     inputs.extend(options.bias);
-    if !is_tracking(&inputs) {
+    let tracking = is_tracking(&inputs) || options.residual.is_some_and(|r| is_tracking(&[r]));
+    if !tracking {
         return matmul_kernel(a, b, options);
     }
-    let linear_part = MatmulOptions { activation: Activation::Identity, ..*options };
+    let column_bias = if options.bias_rows { None } else { options.bias };
+    let linear_part = MatmulOptions { activation: Activation::Identity, bias: column_bias, residual: None, ..*options };
+    let mut inputs = vec![a, b];
+    inputs.extend(column_bias);
     let (ta, tb, alpha) = (options.transpose_a, options.transpose_b, options.alpha);
     let product = record(
         "matmul",
@@ -215,9 +255,17 @@ pub fn matmul_with(a: &Tensor, b: &Tensor, options: &MatmulOptions<'_>) -> Resul
             Ok(vec![da, db, Some(g.clone())])
         },
     )?;
-    match options.activation {
-        Activation::Identity => Ok(product),
-        activation => product.activate(activation),
+    let product = match options.bias {
+        Some(bias) if options.bias_rows => product.add(&bias.reshape([bias.numel(), 1])?)?,
+        _ => product,
+    };
+    let product = match options.activation {
+        Activation::Identity => product,
+        activation => product.activate(activation)?,
+    };
+    match options.residual {
+        Some(residual) => product.add(&residual.reshape(product.shape().clone())?),
+        None => Ok(product),
     }
 }
 

@@ -7,6 +7,7 @@ pub mod attention_edit;
 pub mod augment;
 pub mod conv;
 pub mod elementwise;
+pub mod gated;
 pub mod index;
 pub mod layout;
 pub mod matmul;

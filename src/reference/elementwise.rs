@@ -188,3 +188,9 @@ pub fn unary_derivative(op: UnaryOp, x: f32) -> f32 {
         UnaryOp::Cos => -x.sin(),
     }) as f32
 }
+
+/// The gated activation over rows of `2 * half` values: value · act(gate) per row (the `gated`
+/// kernel's twin).
+pub fn gated(h: &[f32], half: usize, activation: Activation) -> Vec<f32> {
+    h.chunks(2 * half).flat_map(|row| (0..half).map(move |j| row[j] * activate(activation, row[half + j]))).collect()
+}

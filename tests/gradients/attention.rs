@@ -2,7 +2,8 @@
 //! layouts, masks, causal masking and one tensor used as Q, K and V.
 
 use lfvoid::ops::attention::{
-    attention_fused, attention_fused_in_blocks, attention_materialised, AttentionInput, HeadLayout, Heads,
+    attention_fused, attention_fused_in_blocks, attention_fused_merged, attention_materialised, AttentionInput,
+    HeadLayout, Heads,
 };
 use lfvoid::Tensor;
 
@@ -39,6 +40,9 @@ fn fused_and_materialised_paths() {
             let mask = masked.then_some(&mask);
             check(&format!("fused causal={causal} mask={masked}"), &inputs, SMOOTH, |t| {
                 attention_fused(&input(&t[0], &t[1], &t[2], mask, causal))
+            });
+            check(&format!("fused, heads merged, causal={causal} mask={masked}"), &inputs, SMOOTH, |t| {
+                attention_fused_merged(&input(&t[0], &t[1], &t[2], mask, causal))
             });
             let inputs = [Input::new(&[2, 4, 6], 4), Input::new(&[2, 5, 6], 5), Input::new(&[2, 5, 6], 6)];
             check(&format!("materialised causal={causal} mask={masked}"), &inputs, SMOOTH, |t| {

@@ -61,9 +61,19 @@ fn conv_net() {
     ];
     check("conv net", &inputs, SMOOTH, |t| {
         let o = Conv2dOptions { stride: (2, 2), ..Default::default() };
-        let h = conv2d(&t[0], &t[1], &o, &Epilogue { bias: Some(&t[2]), activation: Activation::Silu })?;
+        let h = conv2d(
+            &t[0],
+            &t[1],
+            &o,
+            &Epilogue { bias: Some(&t[2]), activation: Activation::Silu, ..Epilogue::default() },
+        )?;
         let h = group_norm(&h, 2, 1e-5, Some(Affine { weight: &t[3], bias: &t[4] }))?;
-        let h = conv2d(&h, &t[5], &Conv2dOptions::same(1), &Epilogue { bias: None, activation: Activation::Tanh })?;
+        let h = conv2d(
+            &h,
+            &t[5],
+            &Conv2dOptions::same(1),
+            &Epilogue { bias: None, activation: Activation::Tanh, ..Epilogue::default() },
+        )?;
         let h = pool2d(&h, PoolKind::Average, &Pool2dOptions { kernel: (2, 2), stride: (2, 2), padding: (0, 0) })?;
         log_softmax(&linear(&h.reshape([2, 16])?, &t[6], None, Activation::Identity)?)
     });

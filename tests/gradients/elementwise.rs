@@ -71,3 +71,14 @@ fn where_routes_gradients_to_the_chosen_side() {
         where_(&condition, &t[1], &t[2])?.add(&t[0])
     });
 }
+
+#[test]
+fn gated_activation_for_every_activation() {
+    use lfvoid::ops::gated::gated_activation;
+    for activation in Activation::ALL {
+        // Gates away from the kinks at 0; a batch axis in front of rows of 2 x 3.
+        check(&format!("gated {activation:?}"), &[away_from_zero(&[2, 3, 6], 21)], SMOOTH, |x| {
+            gated_activation(&x[0], activation)
+        });
+    }
+}

@@ -31,3 +31,21 @@ fn batched_with_bias_and_activation() {
     let inputs = [Input::new(&[9, 13], 6), Input::new(&[4, 13], 7), Input::new(&[4], 8)];
     check("linear silu", &inputs, SMOOTH, |t| linear(&t[0], &t[1], Some(&t[2]), Activation::Silu));
 }
+
+#[test]
+fn row_bias_and_residual() {
+    // A weight [4, 6] against tokens [2, 5, 6] read transposed: C [2, 4, 5] + bias per row + R.
+    let inputs =
+        [Input::new(&[4, 6], 11), Input::new(&[2, 5, 6], 12), Input::new(&[4], 13), Input::new(&[2, 4, 5], 14)];
+    check("row bias, silu, residual", &inputs, SMOOTH, |t| {
+        let options = MatmulOptions {
+            transpose_b: true,
+            bias: Some(&t[2]),
+            bias_rows: true,
+            activation: Activation::Silu,
+            residual: Some(&t[3]),
+            ..Default::default()
+        };
+        matmul_with(&t[0], &t[1], &options)
+    });
+}

@@ -1,6 +1,9 @@
-//! Fused and materialised attention against the reference, in both head layouts, with masks.
+//! Fused and materialised attention against the reference, in both head layouts, with masks;
+//! the fused kernel also with its heads merged on output.
 
-use lfvoid::ops::attention::{attention_fused, attention_materialised, causal_mask, AttentionInput, HeadLayout, Heads};
+use lfvoid::ops::attention::{
+    attention_fused, attention_fused_merged, attention_materialised, causal_mask, AttentionInput, HeadLayout, Heads,
+};
 use lfvoid::reference;
 use lfvoid::reference::attention::HeadDims;
 use lfvoid::Tensor;
@@ -57,6 +60,10 @@ fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd:
     let fused = attention_fused(&input).unwrap();
     assert_eq!(fused.dims(), &[b, h, lq, d]);
     assert_close(&format!("fused {what}"), &fused.to_vec_f32().unwrap(), &want, 0.0, ATOL);
+    let merged = attention_fused_merged(&input).unwrap();
+    assert_eq!(merged.dims(), &[b, lq, h * d]);
+    let want_merged = to_blhd(&want, b, h, lq, d);
+    assert_close(&format!("fused, heads merged, {what}"), &merged.to_vec_f32().unwrap(), &want_merged, 0.0, ATOL);
     let (out, probs) = attention_materialised(&input).unwrap();
     assert_eq!(probs.dims(), &[b, h, lq, lk]);
     assert_close(&format!("materialised {what}"), &out.to_vec_f32().unwrap(), &want, 0.0, ATOL);

@@ -1,11 +1,12 @@
-//! conv2d in both kernel forms (stride, padding, dilation, groups, bias + activation) and
-//! conv_transpose2d.
+//! conv2d in both kernel forms (stride, padding, dilation, groups, bias + activation, the fused
+//! sample bias, residual and channels-last output) and conv_transpose2d.
 
 use lfvoid::gpu::KernelForm;
 use lfvoid::ops::conv::{conv2d, conv_transpose2d, Conv2dOptions, Epilogue};
 use lfvoid::ops::Activation;
 use lfvoid::reference::conv::{self as reference, ConvDims};
 use lfvoid::reference::elementwise::activate;
+use lfvoid::reference::layout::permute;
 use lfvoid::Gpu;
 use proptest::prelude::*;
 
@@ -22,7 +23,8 @@ fn check(gpu: &Gpu, input: [usize; 4], cout: usize, kernel: (usize, usize), opti
     let wt = data(weight.iter().product(), (cout * 3 + kernel.0) as u64);
     let bias = data(cout, 99);
     let bias_tensor = tensor(&bias, &[cout]);
-    let epilogue = Epilogue { bias: with_bias.then_some(&bias_tensor), activation: Activation::Silu };
+    let epilogue =
+        Epilogue { bias: with_bias.then_some(&bias_tensor), activation: Activation::Silu, ..Epilogue::default() };
     let got = conv2d(&tensor(&x, &input), &tensor(&wt, &weight), &options, &epilogue).unwrap();
     let (want, dims) = reference::conv2d(&x, &wt, with_bias.then_some(&bias[..]), ConvDims { input, weight }, &options);
     let want: Vec<f32> = want.iter().map(|&v| activate(Activation::Silu, v)).collect();
@@ -51,6 +53,47 @@ fn awkward_shapes() {
     }
 }
 
+/// The epilogue's extras: act(conv + bias + sample_bias) + residual, NCHW or channels last, on
+/// a grouped strided convolution whose output (2 samples x 2 groups of 5 channels x 6 x 5
+/// pixels) fills no tile.
+#[test]
+fn fused_epilogue_extras() {
+    let (input, weight, options) = (
+        [2, 4, 11, 9],
+        [10, 2, 3, 3],
+        Conv2dOptions { stride: (2, 2), padding: (1, 1), groups: 2, ..Default::default() },
+    );
+    let (x, wt, bias, sample_bias) = (data(2 * 4 * 11 * 9, 1), data(10 * 2 * 9, 2), data(10, 3), data(2 * 10, 4));
+    let (conv, dims) = reference::conv2d(&x, &wt, Some(&bias), ConvDims { input, weight }, &options);
+    let [n, c, h, w] = [dims[0], dims[1], dims[2], dims[3]];
+    let pre: Vec<f32> = conv.iter().enumerate().map(|(i, v)| v + sample_bias[i / (h * w)]).collect();
+    let activated: Vec<f32> = pre.iter().map(|&v| activate(Activation::Silu, v)).collect();
+    for gpu in forms() {
+        let tensor = |values: &[f32], dims: &[usize]| tensor_on(&gpu, values, dims);
+        let (xt, wt_t, bias_t, sample_t) =
+            (tensor(&x, &input), tensor(&wt, &weight), tensor(&bias, &[c]), tensor(&sample_bias, &[n, c]));
+        for channels_last in [false, true] {
+            let laid_out =
+                if channels_last { permute(&activated, &[n, c, h, w], &[0, 2, 3, 1]) } else { activated.clone() };
+            let residual = data(laid_out.len(), 5);
+            let residual_t = tensor(&residual, &[laid_out.len()]);
+            let want: Vec<f32> = laid_out.iter().zip(&residual).map(|(v, r)| v + r).collect();
+            let epilogue = Epilogue {
+                bias: Some(&bias_t),
+                sample_bias: Some(&sample_t),
+                activation: Activation::Silu,
+                residual: Some(&residual_t),
+                channels_last,
+            };
+            let got = conv2d(&xt, &wt_t, &options, &epilogue).unwrap();
+            let shape: Vec<usize> = if channels_last { vec![n, h * w, c] } else { vec![n, c, h, w] };
+            assert_eq!(got.dims(), shape.as_slice());
+            let what = format!("{:?}: fused extras, channels_last {channels_last}", gpu.kernel_form());
+            assert_close(&what, &got.to_vec_f32().unwrap(), &want, 1e-6, tolerance(2 * 9));
+        }
+    }
+}
+
 fn check_transpose(input: [usize; 4], cout_g: usize, kernel: (usize, usize), options: Conv2dOptions) {
     let [_, cin, h, _] = input;
     let weight = [cin, cout_g, kernel.0, kernel.1];
@@ -58,7 +101,7 @@ fn check_transpose(input: [usize; 4], cout_g: usize, kernel: (usize, usize), opt
     let wt = data(weight.iter().product(), (cout_g + kernel.1) as u64);
     let bias = data(cout_g * options.groups, 7);
     let bias_tensor = tensor(&bias, &[bias.len()]);
-    let epilogue = Epilogue { bias: Some(&bias_tensor), activation: Activation::Identity };
+    let epilogue = Epilogue { bias: Some(&bias_tensor), activation: Activation::Identity, ..Epilogue::default() };
     let got = conv_transpose2d(&tensor(&x, &input), &tensor(&wt, &weight), &options, &epilogue).unwrap();
     let (want, dims) = reference::conv_transpose2d(&x, &wt, Some(&bias), ConvDims { input, weight }, &options);
     assert_eq!(got.dims(), dims.as_slice());

@@ -122,3 +122,24 @@ fn grids_past_65535_workgroups_cover_every_element() {
     let wrong = got.iter().enumerate().find(|(i, &v)| v != x[*i] * 2.0 + 1.0);
     assert!(wrong.is_none(), "first wrong element: {wrong:?}");
 }
+
+/// The gated activation against its twin: rows of odd halves, one row, a half of 1 and a
+/// 70,001-element output (past one grid row of workgroups), for every activation.
+#[test]
+fn gated_activation_matches_reference() {
+    use lfvoid::ops::gated::gated_activation;
+    for (rows, half) in [(1, 1), (3, 5), (1, 77), (7, 10_001)] {
+        let h = data(rows * 2 * half, (rows + half) as u64);
+        let t = tensor(&h, &[rows, 2 * half]);
+        for activation in Activation::ALL {
+            let got = gated_activation(&t, activation).unwrap();
+            assert_eq!(got.dims(), &[rows, half]);
+            let want = reference::gated(&h, half, activation);
+            let what = format!("gated {activation:?} rows={rows} half={half}");
+            assert_close(&what, &got.to_vec_f32().unwrap(), &want, TRANSCENDENTAL_RTOL, ERF_ATOL);
+        }
+    }
+    let odd = tensor(&data(6, 1), &[2, 3]);
+    let error = gated_activation(&odd, Activation::GeluErf).unwrap_err().to_string();
+    assert!(error.contains("even width"), "{error}");
+}

@@ -189,3 +189,47 @@ proptest! {
         check(&gpu().with_kernel_form(form), batch, m, n, k, ta, tb);
     }
 }
+
+/// The epilogue's bias per row and residual: C = act(A Bᵀ + bias_rows) + R, as a 1×1 projection
+/// of tokens back to [channels, pixels] runs it, with the weight broadcast over the batch, on
+/// shapes below and past the tile, in both forms.
+#[test]
+fn row_bias_and_residual() {
+    for gpu in forms() {
+        for (batch, m, n, k) in [(1, 1, 1, 1), (2, 5, 7, 3), (3, 65, 67, 40), (1, 64, 130, 320)] {
+            let (a, b, bias) = (data(m * k, 1), data(batch * n * k, 2), data(m, 3));
+            let residual = data(batch * m * n, 4);
+            let b_t: Vec<f32> = reference::matmul::transpose(&b, batch, n, k);
+            let a_batched: Vec<f32> = (0..batch).flat_map(|_| a.clone()).collect();
+            let product = reference::matmul::matmul(&a_batched, &b_t, batch, m, n, k);
+            let want: Vec<f32> = product
+                .iter()
+                .enumerate()
+                .map(|(i, v)| reference::elementwise::activate(Activation::Relu, v + bias[(i / n) % m]) + residual[i])
+                .collect();
+            let (at, bt) = (tensor_on(&gpu, &a, &[m, k]), tensor_on(&gpu, &b, &[batch, n, k]));
+            let (bias_t, residual_t) = (tensor_on(&gpu, &bias, &[m]), tensor_on(&gpu, &residual, &[batch, m, n]));
+            let options = MatmulOptions {
+                transpose_b: true,
+                bias: Some(&bias_t),
+                bias_rows: true,
+                activation: Activation::Relu,
+                residual: Some(&residual_t),
+                ..Default::default()
+            };
+            let got = matmul_with(&at, &bt, &options).unwrap();
+            assert_eq!(got.dims(), &[batch, m, n]);
+            let what = format!("{:?}: row bias + residual [{batch}] {m}x{k} @ {k}x{n}", gpu.kernel_form());
+            assert_close(&what, &got.to_vec_f32().unwrap(), &want, 0.0, tolerance(k));
+        }
+    }
+    let gpu = gpu();
+    let (a, b) = (tensor_on(gpu, &data(6, 1), &[2, 3]), tensor_on(gpu, &data(12, 2), &[4, 3]));
+    let wrong = tensor_on(gpu, &data(4, 3), &[4]);
+    let options = MatmulOptions { transpose_b: true, bias: Some(&wrong), bias_rows: true, ..Default::default() };
+    let error = matmul_with(&a, &b, &options).unwrap_err().to_string();
+    assert!(error.contains("per output row"), "{error}");
+    let options = MatmulOptions { transpose_b: true, residual: Some(&wrong), ..Default::default() };
+    let error = matmul_with(&a, &b, &options).unwrap_err().to_string();
+    assert!(error.contains("shaped like the result"), "{error}");
+}

@@ -4,7 +4,10 @@
 use crate::diffusion::control::{AttentionHook, Location};
 use crate::diffusion::multi_head::multi_head_attention;
 use crate::nn::{Conv2d, GroupNorm, LayerNorm, Linear, Weights};
-use crate::ops::layout::{narrow, permute};
+use crate::ops::conv::Epilogue;
+use crate::ops::gated::gated_activation;
+use crate::ops::layout::permute;
+use crate::ops::matmul::{matmul_with, MatmulOptions};
 use crate::ops::Activation;
 use crate::{Result, Tensor};
 
@@ -53,19 +56,20 @@ impl Attention {
         self.to_out.forward(&multi_head_attention(&q, &k, &v, self.heads, false)?)
     }
 
-    /// x [B, h·w, query_dim] attending to `context` (cross-attention) or to itself, asking `hook`.
+    /// `residual` plus x [B, h·w, query_dim] attending to `context` (cross-attention) or to
+    /// itself, asking `hook`; the residual add runs in to_out's kernel.
     pub fn forward_hooked(
         &self,
         x: &Tensor,
         context: Option<&Tensor>,
+        residual: &Tensor,
         hook: &mut AttentionHook<'_>,
-        at: Location,
-        res: (usize, usize),
+        site: (Location, (usize, usize)),
     ) -> Result<Tensor> {
         let source = context.unwrap_or(x);
         let (q, k, v) = (self.to_q.forward(x)?, self.to_k.forward(source)?, self.to_v.forward(source)?);
-        let site = hook.site(at, context.is_some(), res, self.heads);
-        self.to_out.forward(&hook.attend(&site, &q, &k, &v)?)
+        let site = hook.site(site.0, context.is_some(), site.1, self.heads);
+        self.to_out.forward_residual(&hook.attend(&site, &q, &k, &v)?, residual)
     }
 }
 
@@ -73,7 +77,6 @@ impl Attention {
 struct GegluFeedForward {
     proj: Linear,
     out: Linear,
-    inner: usize,
 }
 
 impl GegluFeedForward {
@@ -82,15 +85,13 @@ impl GegluFeedForward {
         Ok(Self {
             proj: Linear::load(&mut w.at("net.0.proj"), dim, 2 * inner, true)?,
             out: Linear::load(&mut w.at("net.2"), inner, dim, true)?,
-            inner,
         })
     }
 
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let h = self.proj.forward(x)?;
-        let value = narrow(&h, -1, 0, self.inner)?;
-        let gate = narrow(&h, -1, self.inner, self.inner)?.activate(Activation::GeluErf)?;
-        self.out.forward(&value.mul(&gate)?)
+    /// `residual` plus the feed-forward of x; the add runs in the last layer's kernel.
+    fn forward(&self, x: &Tensor, residual: &Tensor) -> Result<Tensor> {
+        let gated = gated_activation(&self.proj.forward(x)?, Activation::GeluErf)?;
+        self.out.forward_residual(&gated, residual)
     }
 }
 
@@ -132,9 +133,9 @@ impl BasicTransformerBlock {
         at: Location,
         res: (usize, usize),
     ) -> Result<Tensor> {
-        let x = x.add(&self.attn1.forward_hooked(&self.norm1.forward(x)?, None, hook, at, res)?)?;
-        let x = x.add(&self.attn2.forward_hooked(&self.norm2.forward(&x)?, Some(context), hook, at, res)?)?;
-        x.add(&self.ff.forward(&self.norm3.forward(&x)?)?)
+        let x = self.attn1.forward_hooked(&self.norm1.forward(x)?, None, x, hook, (at, res))?;
+        let x = self.attn2.forward_hooked(&self.norm2.forward(&x)?, Some(context), &x, hook, (at, res))?;
+        self.ff.forward(&self.norm3.forward(&x)?, &x)
     }
 }
 
@@ -193,21 +194,40 @@ impl Transformer2DModel {
         })
     }
 
-    /// x [B, C, h, w] with text embeddings [B, 77, context_dim] -> [B, C, h, w].
+    /// x [B, C, h, w] with text embeddings [B, 77, context_dim] -> [B, C, h, w]. SD 1.x's 1×1
+    /// projections run as kernels that read and write the feature map's layout directly: proj_in
+    /// writes tokens, proj_out reads them and adds the input.
     pub fn forward(&self, x: &Tensor, context: &Tensor, hook: &mut AttentionHook<'_>, at: Location) -> Result<Tensor> {
         let [b, c, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];
         let normed = self.norm.forward(x)?;
         let tokens = |t: &Tensor| permute(t, &[0, 2, 3, 1])?.reshape([b, h * w, c]);
-        let map = |t: &Tensor| permute(&t.reshape([b, h, w, c])?, &[0, 3, 1, 2]);
         let inner = match &self.proj_in {
-            Projection::Conv(conv) => tokens(&conv.forward(&normed)?)?,
+            Projection::Conv(conv) => {
+                conv.forward_fused(&normed, Epilogue { channels_last: true, ..Epilogue::default() })?
+            }
             Projection::Linear(linear) => linear.forward(&tokens(&normed)?)?,
         };
         let inner = self.block.forward(&inner, context, hook, at, (h, w))?;
-        let out = match &self.proj_out {
-            Projection::Conv(conv) => conv.forward(&map(&inner)?)?,
-            Projection::Linear(linear) => map(&linear.forward(&inner)?)?,
-        };
-        out.add(x)
+        match &self.proj_out {
+            Projection::Conv(conv) => project_tokens_back(conv, &inner, x),
+            Projection::Linear(linear) => {
+                permute(&linear.forward(&inner)?.reshape([b, h, w, c])?, &[0, 3, 1, 2])?.add(x)
+            }
+        }
     }
+}
+
+/// `x` plus a 1×1 convolution of `tokens` [B, h·w, C] read as the feature map [B, C, h, w] they
+/// came from: W tokensᵀ per sample, with the bias per row and the residual in the kernel.
+fn project_tokens_back(conv: &Conv2d, tokens: &Tensor, x: &Tensor) -> Result<Tensor> {
+    let [c_out, c_in] = [conv.weight.dims()[0], conv.weight.dims()[1]];
+    let weight = conv.weight.reshape([c_out, c_in])?;
+    let options = MatmulOptions {
+        transpose_b: true,
+        bias: conv.bias.as_ref(),
+        bias_rows: true,
+        residual: Some(x),
+        ..Default::default()
+    };
+    matmul_with(&weight, tokens, &options)?.reshape(x.shape().clone())
 }

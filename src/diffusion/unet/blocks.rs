@@ -125,12 +125,12 @@ impl Layers {
         &self,
         j: usize,
         h: &Tensor,
-        temb: &Tensor,
+        activated_temb: &Tensor,
         context: &Tensor,
         hook: &mut AttentionHook<'_>,
         at: Location,
     ) -> Result<Tensor> {
-        let h = self.resnets[j].forward(h, Some(temb))?;
+        let h = self.resnets[j].forward(h, Some(activated_temb))?;
         match self.attentions.get(j) {
             Some(attention) => attention.forward(&h, context, hook, Location { layer: j, ..at }),
             None => Ok(h),
@@ -140,8 +140,8 @@ impl Layers {
 
 /// The U-Net's inputs shared by every block in one evaluation.
 pub struct BlockInput<'t, 'h, 'a> {
-    /// Time embedding [B, T].
-    pub temb: &'t Tensor,
+    /// SiLU of the time embedding, [B, T]: what every ResNet projects.
+    pub activated_temb: &'t Tensor,
     /// Text embeddings [B, 77, D].
     pub context: &'t Tensor,
     /// The attention controller.
@@ -189,7 +189,7 @@ impl DownBlock {
         let at = Location { place: Place::Down, block: self.index, layer: 0 };
         let mut h = h.clone();
         for j in 0..self.layers.resnets.len() {
-            h = self.layers.layer(j, &h, input.temb, input.context, input.hook, at)?;
+            h = self.layers.layer(j, &h, input.activated_temb, input.context, input.hook, at)?;
             skips.push(h.clone());
         }
         if let Some(down) = &self.downsampler {
@@ -235,7 +235,7 @@ impl UpBlock {
                 why: "ran out of skip connections; the down and up blocks do not match".into(),
             })?;
             h = concat(&[&h, &skip], 1)?;
-            h = self.layers.layer(j, &h, input.temb, input.context, input.hook, at)?;
+            h = self.layers.layer(j, &h, input.activated_temb, input.context, input.hook, at)?;
         }
         match &self.upsampler {
             Some(up) => up.forward(&h),
@@ -272,13 +272,13 @@ impl UNetMidBlock2DCrossAttn {
 
     /// [B, C, h, w] -> [B, C, h, w].
     pub fn forward(&self, h: &Tensor, input: &mut BlockInput<'_, '_, '_>) -> Result<Tensor> {
-        let h = self.resnet_in.forward(h, Some(input.temb))?;
+        let h = self.resnet_in.forward(h, Some(input.activated_temb))?;
         let h = self.attention.forward(
             &h,
             input.context,
             input.hook,
             Location { place: Place::Mid, block: 0, layer: 0 },
         )?;
-        self.resnet_out.forward(&h, Some(input.temb))
+        self.resnet_out.forward(&h, Some(input.activated_temb))
     }
 }

@@ -39,9 +39,10 @@ impl TimestepEmbedding {
         })
     }
 
-    /// The sinusoidal table of `timesteps` [B, in_dim] -> [B, dim].
-    pub fn forward(&self, table: &Tensor) -> Result<Tensor> {
-        self.linear_2.forward(&self.linear_1.forward_with(table, Activation::Silu)?)
+    /// SiLU of the embedding of the sinusoidal table [B, in_dim] -> [B, dim]: the ResNets read
+    /// the embedding only through SiLU, which runs in linear_2's kernel.
+    pub fn forward_activated(&self, table: &Tensor) -> Result<Tensor> {
+        self.linear_2.forward_with(&self.linear_1.forward_with(table, Activation::Silu)?, Activation::Silu)
     }
 }
 

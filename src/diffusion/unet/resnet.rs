@@ -1,7 +1,7 @@
 //! diffusers `ResnetBlock2D`, shared by the U-Net (with a time embedding) and the VAE (without).
 
 use crate::nn::{Conv2d, Conv2dShape, GroupNorm, Linear, Weights};
-use crate::ops::conv::Conv2dOptions;
+use crate::ops::conv::{Conv2dOptions, Epilogue};
 use crate::ops::Activation;
 use crate::{Result, Tensor};
 
@@ -66,25 +66,27 @@ impl ResnetBlock2D {
         })
     }
 
-    /// x [B, in, H, W] (and the time embedding [B, T] where the block has a projection) ->
-    /// [B, out, H, W].
-    pub fn forward(&self, x: &Tensor, temb: Option<&Tensor>) -> Result<Tensor> {
-        let mut h = self.conv1.forward(&self.norm1.forward_with(x, Activation::Silu)?)?;
-        if let (Some(proj), Some(temb)) = (&self.time_emb_proj, temb) {
-            let t = proj.forward(&temb.activate(Activation::Silu)?)?;
-            let (b, c) = (t.dims()[0], t.dims()[1]);
-            h = h.add(&t.reshape([b, c, 1, 1])?)?;
-        }
-        let h = self.conv2.forward(&self.norm2.forward_with(&h, Activation::Silu)?)?;
+    /// x [B, in, H, W] (and SiLU of the time embedding, [B, T], where the block has a
+    /// projection: every ResNet of a U-Net call projects the same activated embedding, so the
+    /// U-Net activates it once) -> [B, out, H, W]. The time embedding's add and the shortcut's
+    /// add run inside the convolutions' kernels.
+    pub fn forward(&self, x: &Tensor, activated_temb: Option<&Tensor>) -> Result<Tensor> {
+        let projected = match (&self.time_emb_proj, activated_temb) {
+            (Some(proj), Some(temb)) => Some(proj.forward(temb)?),
+            _ => None,
+        };
+        let normed = self.norm1.forward_with(x, Activation::Silu)?;
+        let h =
+            self.conv1.forward_fused(&normed, Epilogue { sample_bias: projected.as_ref(), ..Epilogue::default() })?;
         let shortcut = match &self.conv_shortcut {
             Some(conv) => conv.forward(x)?,
             None => x.clone(),
         };
-        let out = shortcut.add(&h)?;
+        let normed = self.norm2.forward_with(&h, Activation::Silu)?;
         if self.output_scale_factor == 1.0 {
-            Ok(out)
+            self.conv2.forward_fused(&normed, Epilogue { residual: Some(&shortcut), ..Epilogue::default() })
         } else {
-            out.scale(1.0 / self.output_scale_factor)
+            shortcut.add(&self.conv2.forward(&normed)?)?.scale(1.0 / self.output_scale_factor)
         }
     }
 }

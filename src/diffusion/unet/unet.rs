@@ -162,8 +162,8 @@ impl UNet2DConditionModel {
         };
         let c0 = self.config.block_out_channels[0];
         let table = timestep_table(sample.gpu(), &timesteps, c0, self.config.flip_sin_to_cos, self.config.freq_shift)?;
-        let temb = self.time_embedding.forward(&table)?;
-        let mut input = BlockInput { temb: &temb, context, hook };
+        let activated_temb = self.time_embedding.forward_activated(&table)?;
+        let mut input = BlockInput { activated_temb: &activated_temb, context, hook };
 
         let mut h = self.conv_in.forward(sample)?;
         let mut skips = vec![h.clone()];

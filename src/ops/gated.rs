@@ -1,0 +1,63 @@
+//! Gated activations: value · act(gate) where the last axis holds the value half, then the gate
+//! half (diffusers' GEGLU with GELU), as one kernel instead of two slices, an activation and a
+//! product.
+
+use super::activation::Activation;
+use super::params::Params;
+use crate::autograd::record;
+use crate::gpu::{Grid, Kernel, Shader};
+use crate::{DType, Error, Result, Tensor};
+
+const GATED: Kernel = Kernel::new(Shader::Elementwise, "gated");
+const GATED_BACKWARD: Kernel = Kernel::new(Shader::Elementwise, "gated_backward");
+const WG: u64 = 256;
+
+/// h [..., 2·D] -> [..., D]: h[..., :D] · act(h[..., D:]), with its backward.
+pub fn gated_activation(h: &Tensor, activation: Activation) -> Result<Tensor> {
+    h.expect_dtype("gated activation", DType::F32)?;
+    let width = h.dims().last().copied().unwrap_or(0);
+    if width % 2 != 0 || width == 0 {
+        return Err(Error::InvalidArgument {
+            op: "gated activation",
+            why: format!("the last axis of {} must hold a value half and a gate half (an even width)", h.shape()),
+        });
+    }
+    let half = width / 2;
+    record(
+        "gated_activation",
+        &[h],
+        || {
+            let mut dims = h.dims().to_vec();
+            *dims.last_mut().expect("rank checked above") = half;
+            let out = Tensor::empty(h.gpu(), dims, DType::F32)?;
+            dispatch(GATED, &out, h, None, half, activation)?;
+            Ok(out)
+        },
+        move |s| {
+            let dh = Tensor::empty(s.inputs[0].gpu(), s.inputs[0].shape().clone(), DType::F32)?;
+            dispatch(GATED_BACKWARD, &dh, &s.inputs[0], Some(s.grad), half, activation)?;
+            Ok(vec![Some(dh)])
+        },
+    )
+}
+
+/// One `gated` or `gated_backward` dispatch over `out`'s elements.
+fn dispatch(
+    kernel: Kernel,
+    out: &Tensor,
+    h: &Tensor,
+    grad: Option<&Tensor>,
+    half: usize,
+    activation: Activation,
+) -> Result<()> {
+    let params = Params::new().count(out.numel())?.count(half)?;
+    let mut bindings = vec![(1, out.buffer()), (2, h.buffer())];
+    bindings.extend(grad.map(|g| (3, g.buffer())));
+    out.gpu().dispatch(
+        kernel,
+        &[("OP", activation.code() as f64)],
+        params.words(),
+        &bindings,
+        Grid::covering(out.numel() as u64, WG),
+    )
+}
