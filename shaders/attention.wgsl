@@ -134,3 +134,170 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
         dst[at + 3u] = out.w;
     }
 }
+
+// The fused backward: the gradients of Q, K and V from the output gradient G (binding 8,
+// contiguous [B, H, Lq, D]) without any [Lq, Lk] map, recomputing the probabilities
+// P = exp(s - max) / normaliser one logit at a time. `attention_backward_query` (one thread per
+// query) makes a first pass for the softmax statistics and D = sum_j P dP (dP = G . V_j), a second
+// for dQ = scale sum_j P (dP - D) K_j, and stores (max, normaliser, D) per query row (binding 9).
+// One thread per key then sums over the queries that see it: `attention_backward_value`
+// dV = sum_i P G_i, `attention_backward_key` dK = scale sum_i P (dP - D_i) Q_i (two kernels so
+// that neither binds more than eight storage buffers). Each gradient is written to `dst`
+// through its operand's own strides, in a tensor shaped like that operand.
+//
+// params: as the forward's (the o_* words unused).
+
+@group(0) @binding(8) var<storage, read> out_grad: array<f32>;
+@group(0) @binding(9) var<storage, read_write> row_stats: array<f32>;
+
+@compute @workgroup_size(64)
+fn attention_backward_query(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                            @builtin(local_invocation_index) lid: u32) {
+    let r = query_row(wid, nwg, lid);
+    if (!r.valid) { return; }
+    let d = params[4];
+    let scale = bitcast<f32>(params[5]);
+    let row = (wid.x + wid.y * nwg.x) * WG + lid;
+    var q: array<f32, MAX_D>;
+    var g: array<f32, MAX_D>;
+    var dq: array<f32, MAX_D>;
+    for (var c = 0u; c < d; c++) {
+        q[c] = query[r.q_base + c] * scale;
+        g[c] = out_grad[row * d + c];
+        dq[c] = 0.0;
+    }
+    var running_max = -3.4028235e38;
+    var normaliser = 0.0;
+    var weighted = 0.0;
+    for (var j = 0u; j < r.keys; j++) {
+        let k_row = r.k_base + j * params[11];
+        let v_row = r.v_base + j * params[14];
+        var s = 0.0;
+        var dp = 0.0;
+        for (var c = 0u; c < d; c++) {
+            s += q[c] * key[k_row + c];
+            dp += g[c] * value[v_row + c];
+        }
+        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+        let w = online_update(s, &running_max, &normaliser);
+        weighted = weighted * w.x + w.y * dp;
+    }
+    let mean_dp = weighted / normaliser;
+    for (var j = 0u; j < r.keys; j++) {
+        let k_row = r.k_base + j * params[11];
+        let v_row = r.v_base + j * params[14];
+        var s = 0.0;
+        var dp = 0.0;
+        for (var c = 0u; c < d; c++) {
+            s += q[c] * key[k_row + c];
+            dp += g[c] * value[v_row + c];
+        }
+        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+        let ds = exp(s - running_max) / normaliser * (dp - mean_dp) * scale;
+        for (var c = 0u; c < d; c++) { dq[c] += ds * key[k_row + c]; }
+    }
+    for (var c = 0u; c < d; c++) { dst[r.q_base + c] = dq[c]; }
+    row_stats[3u * row] = running_max;
+    row_stats[3u * row + 1u] = normaliser;
+    row_stats[3u * row + 2u] = mean_dp;
+}
+
+// One key's place: which (batch, head, key) it is, where its K and V rows start, and the first
+// query that sees it.
+struct KeyColumn {
+    valid: bool,
+    kj: u32,
+    head: u32,
+    k_row: u32,
+    v_row: u32,
+    first: u32,
+}
+
+fn key_column(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> KeyColumn {
+    let heads = params[1];
+    let lk = params[3];
+    let slot = (wid.x + wid.y * nwg.x) * WG + lid;
+    var c: KeyColumn;
+    c.valid = slot < params[0] * heads * lk;
+    c.kj = slot % lk;
+    c.head = slot / lk;
+    let h = c.head % heads;
+    let b = c.head / heads;
+    c.k_row = b * params[9] + h * params[10] + c.kj * params[11];
+    c.v_row = b * params[12] + h * params[13] + c.kj * params[14];
+    c.first = 0u;
+    if (CAUSAL) { c.first = c.kj; }
+    return c;
+}
+
+// Query i's statistics row, where its Q row starts, and the logit s it gives key `c` (scaled,
+// masked, summed in the forward's order so that P matches the statistics).
+struct QueryLogit {
+    row: u32,
+    q_row: u32,
+    s: f32,
+}
+
+fn query_logit(c: KeyColumn, i: u32, k: ptr<function, array<f32, MAX_D>>) -> QueryLogit {
+    let heads = params[1];
+    let h = c.head % heads;
+    let b = c.head / heads;
+    let scale = bitcast<f32>(params[5]);
+    var l: QueryLogit;
+    l.row = c.head * params[2] + i;
+    l.q_row = b * params[6] + h * params[7] + i * params[8];
+    var s = 0.0;
+    for (var d = 0u; d < params[4]; d++) { s += query[l.q_row + d] * scale * (*k)[d]; }
+    if (HAS_MASK) { s += mask[b * params[18] + h * params[19] + i * params[20] + c.kj * params[21]]; }
+    l.s = s;
+    return l;
+}
+
+fn probability(l: QueryLogit) -> f32 {
+    return exp(l.s - row_stats[3u * l.row]) / row_stats[3u * l.row + 1u];
+}
+
+@compute @workgroup_size(64)
+fn attention_backward_value(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                            @builtin(local_invocation_index) lid: u32) {
+    let col = key_column(wid, nwg, lid);
+    if (!col.valid) { return; }
+    let d = params[4];
+    var k: array<f32, MAX_D>;
+    var dv: array<f32, MAX_D>;
+    for (var c = 0u; c < d; c++) {
+        k[c] = key[col.k_row + c];
+        dv[c] = 0.0;
+    }
+    for (var i = col.first; i < params[2]; i++) {
+        let l = query_logit(col, i, &k);
+        let p = probability(l);
+        for (var c = 0u; c < d; c++) { dv[c] += p * out_grad[l.row * d + c]; }
+    }
+    for (var c = 0u; c < d; c++) { dst[col.v_row + c] = dv[c]; }
+}
+
+@compute @workgroup_size(64)
+fn attention_backward_key(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+                          @builtin(local_invocation_index) lid: u32) {
+    let col = key_column(wid, nwg, lid);
+    if (!col.valid) { return; }
+    let d = params[4];
+    let scale = bitcast<f32>(params[5]);
+    var k: array<f32, MAX_D>;
+    var v: array<f32, MAX_D>;
+    var dk: array<f32, MAX_D>;
+    for (var c = 0u; c < d; c++) {
+        k[c] = key[col.k_row + c];
+        v[c] = value[col.v_row + c];
+        dk[c] = 0.0;
+    }
+    for (var i = col.first; i < params[2]; i++) {
+        let l = query_logit(col, i, &k);
+        var dp = 0.0;
+        for (var c = 0u; c < d; c++) { dp += out_grad[l.row * d + c] * v[c]; }
+        let ds = probability(l) * (dp - row_stats[3u * l.row + 2u]) * scale;
+        for (var c = 0u; c < d; c++) { dk[c] += ds * query[l.q_row + c]; }
+    }
+    for (var c = 0u; c < d; c++) { dst[col.k_row + c] = dk[c]; }
+}

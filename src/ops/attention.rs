@@ -3,7 +3,7 @@
 //! attention controller can read or edit them before they multiply V).
 
 use super::elementwise::{binary, BinaryOp};
-use super::layout::{gather_strided, gather_strided_from, narrow, permute, scatter_strided, write_strided_into};
+use super::layout::{gather_strided, permute, scatter_strided};
 use super::matmul::{matmul_with, strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
 use super::params::Params;
 use super::softmax::{softmax, softmax_backward};
@@ -208,22 +208,16 @@ fn score_grads(
 }
 
 /// softmax(Q K^T scale + mask) V without materialising the probabilities; output [B, H, Lq, D].
-/// Its backward recomputes the probabilities (nothing but the inputs is kept) by blocks of
-/// queries of at most [`MAP_BLOCK_BYTES`]; the mask gets no gradient.
+/// Its backward recomputes each probability from its logit (nothing but the inputs is kept and
+/// no [Lq, Lk] map is ever made); the mask gets no gradient.
 pub fn attention_fused(input: &AttentionInput<'_>) -> Result<Tensor> {
-    attention_fused_in_blocks(input, MAP_BLOCK_BYTES)
-}
-
-/// [`attention_fused`] whose backward recomputes the probabilities by blocks of queries whose
-/// [B, H, rows, Lk] map takes at most `block_bytes` (at least one query per block).
-pub fn attention_fused_in_blocks(input: &AttentionInput<'_>, block_bytes: usize) -> Result<Tensor> {
-    fused_with_output(input, block_bytes, OutputLayout::Heads)
+    fused_with_output(input, OutputLayout::Heads)
 }
 
 /// [`attention_fused`] with the heads merged as a projection reads them: output [B, Lq, H·D],
 /// written in that layout by the kernel, so no permute follows the attention.
 pub fn attention_fused_merged(input: &AttentionInput<'_>) -> Result<Tensor> {
-    fused_with_output(input, MAP_BLOCK_BYTES, OutputLayout::Merged)
+    fused_with_output(input, OutputLayout::Merged)
 }
 
 /// How the fused kernel lays out its output.
@@ -235,7 +229,7 @@ enum OutputLayout {
     Merged,
 }
 
-fn fused_with_output(input: &AttentionInput<'_>, block_bytes: usize, output: OutputLayout) -> Result<Tensor> {
+fn fused_with_output(input: &AttentionInput<'_>, output: OutputLayout) -> Result<Tensor> {
     let (b, h, d) = (input.batch, input.heads, input.head_dim);
     let heads = [&input.query, &input.key, &input.value].map(|x| HeadsOf::new(x, b, h, d));
     let (scale, causal, mask) = (input.scale, input.causal, input.mask.map(Tensor::detach));
@@ -251,16 +245,19 @@ fn fused_with_output(input: &AttentionInput<'_>, block_bytes: usize, output: Out
                 OutputLayout::Merged => permute(&s.grad.reshape([b, lq, h, d])?, &[0, 2, 1, 3])?,
             };
             let recomputed = FusedBackward { heads, scale, causal, mask: mask.clone() };
-            recomputed.grads([&s.inputs[0], &s.inputs[1], &s.inputs[2]], &grad, s.needs, block_bytes)
+            recomputed.grads([&s.inputs[0], &s.inputs[1], &s.inputs[2]], &grad, s.needs)
         },
     )
 }
 
-/// Bytes a block of queries' recomputed attention map may take in the fused attention's
-/// backward: its probabilities, their gradient and the scores' gradient exist one block at a
-/// time, so no map outgrows an adapter's binding limit (128 MiB on the software adapter; one
-/// 4096-query map of 8 heads is 512 MiB) and the backward holds at most a few blocks.
+/// Bytes one block of a materialised attention map may take where a caller splits the map by
+/// blocks of queries (the VAE's 512-wide head): no map then outgrows an adapter's binding limit
+/// (128 MiB on the software adapter; one 4096-query map of 8 heads is 512 MiB).
 pub const MAP_BLOCK_BYTES: usize = 32 << 20;
+
+const ATTENTION_BACKWARD_QUERY: Kernel = Kernel::new(Shader::Attention, "attention_backward_query");
+const ATTENTION_BACKWARD_KEY: Kernel = Kernel::new(Shader::Attention, "attention_backward_key");
+const ATTENTION_BACKWARD_VALUE: Kernel = Kernel::new(Shader::Attention, "attention_backward_value");
 
 /// What the fused attention's backward recomputes from: the operands' layouts and the call's
 /// scale, causality and mask.
@@ -272,71 +269,68 @@ struct FusedBackward {
 }
 
 impl FusedBackward {
-    /// The gradients of q, k and v (where `needs` says) from the output gradient `grad`
-    /// [B, H, Lq, D], recomputing the probabilities by blocks of queries whose map takes at
-    /// most `block_bytes` (one block with a mask or causality, whose query positions matter).
-    fn grads(
-        &self,
-        [query, key, value]: [&Tensor; 3],
-        grad: &Tensor,
-        needs: &[bool],
-        block_bytes: usize,
-    ) -> Result<Vec<Option<Tensor>>> {
+    /// The gradients of q, k and v (where `needs` says; q's statistics pass always runs) from
+    /// the output gradient `grad` [B, H, Lq, D], by kernels that recompute each probability from
+    /// its logit, so nothing larger than the operands is ever allocated.
+    fn grads(&self, [query, key, value]: [&Tensor; 3], grad: &Tensor, needs: &[bool]) -> Result<Vec<Option<Tensor>>> {
         let [q, k, v] = &self.heads;
-        let row_bytes = q.batch * q.heads * k.len * std::mem::size_of::<f32>();
-        let rows = match (self.causal, &self.mask) {
-            (false, None) => (block_bytes / row_bytes.max(1)).clamp(1, q.len.max(1)),
-            _ => q.len.max(1),
+        let input = AttentionInput {
+            batch: q.batch,
+            heads: q.heads,
+            head_dim: q.dim,
+            query: Heads { tensor: query, layout: q.layout, len: q.len },
+            key: Heads { tensor: key, layout: k.layout, len: k.len },
+            value: Heads { tensor: value, layout: v.layout, len: v.len },
+            scale: self.scale,
+            mask: self.mask.as_ref(),
+            causal: self.causal,
         };
-        let (mut dq, mut dk, mut dv) = (None::<Tensor>, None::<Tensor>, None::<Tensor>);
-        let whole = rows >= q.len;
-        if needs[0] && !whole {
-            dq = Some(Tensor::zeros(query.gpu(), query.shape().clone(), DType::F32)?);
-        }
-        for start in (0..q.len.max(1)).step_by(rows) {
-            let len = rows.min(q.len - start);
-            let [sb, sh, sl] = q.layout.strides;
-            let (block, block_heads) = if whole {
-                (query.clone(), *q)
-            } else {
-                let dims = [q.batch, q.heads, len, q.dim];
-                let block = gather_strided_from(query, start * sl, &dims, &[sb, sh, sl, 1])?;
-                (block, HeadsOf { layout: HeadLayout::bhld(q.heads, len, q.dim), len, ..*q })
-            };
-            let recomputed = AttentionInput {
-                batch: q.batch,
-                heads: q.heads,
-                head_dim: q.dim,
-                query: Heads { tensor: &block, layout: block_heads.layout, len },
-                key: Heads { tensor: key, layout: k.layout, len: k.len },
-                value: Heads { tensor: value, layout: v.layout, len: v.len },
-                scale: self.scale,
-                mask: self.mask.as_ref(),
-                causal: self.causal,
-            };
-            let p = attention_probabilities(&recomputed)?;
-            let block_grad = if whole { grad.clone() } else { narrow(grad, 2, start, len)? };
-            let (dp, dv_block) = attend_grads(&p, &block_grad, value, v, needs[2])?;
-            let [dq_block, dk_block] =
-                score_grads(&p, &dp, [&block, key], [&block_heads, k], self.scale, [needs[0], needs[1]])?;
-            match (&dq, dq_block) {
-                (Some(total), Some(part)) => write_strided_into(&part, total, start * sl, &[sb, sh, sl, 1])?,
-                (None, part) => dq = part,
-                _ => {}
+        check(&input)?;
+        let gpu = query.gpu();
+        let (b, h) = (q.batch, q.heads);
+        let params = Params::new()
+            .counts(&[b, h, q.len, k.len, q.dim])?
+            .float(self.scale)
+            .counts(&q.layout.strides)?
+            .counts(&k.layout.strides)?
+            .counts(&v.layout.strides)?
+            .counts(&[0, 0, 0])?
+            .counts(&mask_strides(&input)?)?;
+        let constants = [
+            ("HAS_MASK", if self.mask.is_some() { 1.0 } else { 0.0 }),
+            ("CAUSAL", if self.causal { 1.0 } else { 0.0 }),
+        ];
+        // Without HAS_MASK the kernels never read binding 5, but their layouts still have the slot.
+        let mask = self.mask.as_ref().unwrap_or(query);
+        let stats = Tensor::empty(gpu, [b * h * q.len.max(1), 3], DType::F32)?;
+        let dq = Tensor::zeros(gpu, query.shape().clone(), DType::F32)?;
+        let shared =
+            [(2, query.buffer()), (3, key.buffer()), (5, mask.buffer()), (8, grad.buffer()), (9, stats.buffer())];
+        let run = |kernel: Kernel, out: &Tensor, rows: usize, with_value: bool| -> Result<()> {
+            let mut bindings = vec![(1, out.buffer())];
+            bindings.extend(shared);
+            if with_value {
+                bindings.push((4, value.buffer()));
             }
-            dk = sum_grads(dk, dk_block)?;
-            dv = sum_grads(dv, dv_block)?;
-        }
-        Ok(vec![dq, dk, dv])
+            gpu.dispatch(kernel, &constants, params.words(), &bindings, Grid::covering(rows as u64, 64))
+        };
+        run(ATTENTION_BACKWARD_QUERY, &dq, b * h * q.len, true)?;
+        let dk = needs[1]
+            .then(|| -> Result<Tensor> {
+                let dk = Tensor::zeros(gpu, key.shape().clone(), DType::F32)?;
+                run(ATTENTION_BACKWARD_KEY, &dk, b * h * k.len, true)?;
+                Ok(dk)
+            })
+            .transpose()?;
+        let dv = needs[2]
+            .then(|| -> Result<Tensor> {
+                let dv = Tensor::zeros(gpu, value.shape().clone(), DType::F32)?;
+                run(ATTENTION_BACKWARD_VALUE, &dv, b * h * k.len, false)?;
+                Ok(dv)
+            })
+            .transpose()?;
+        Ok(vec![needs[0].then_some(dq), dk, dv])
     }
-}
-
-/// The sum of two optional gradients.
-fn sum_grads(total: Option<Tensor>, part: Option<Tensor>) -> Result<Option<Tensor>> {
-    Ok(match (total, part) {
-        (Some(total), Some(part)) => Some(binary(&total, &part, BinaryOp::Add)?),
-        (total, part) => total.or(part),
-    })
 }
 
 fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> Result<Tensor> {

@@ -272,36 +272,14 @@ pub fn unpack_u8(gpu: &Gpu, bytes: &[u8], shape: impl Into<Shape>) -> Result<Ten
 
 /// The elements of `x`'s buffer at `strides` over `dims`, as a contiguous tensor (untracked).
 pub(crate) fn gather_strided(x: &Tensor, dims: &[usize], strides: &[usize]) -> Result<Tensor> {
-    gather_strided_from(x, 0, dims, strides)
-}
-
-/// [`gather_strided`] starting `offset` elements into `x`'s buffer (untracked).
-pub(crate) fn gather_strided_from(x: &Tensor, offset: usize, dims: &[usize], strides: &[usize]) -> Result<Tensor> {
     let out = Tensor::empty(x.gpu(), dims.to_vec(), x.dtype())?;
     let dst_strides = out.shape().strides();
     copy_region(
         x,
         &out,
-        Region { dims, src_offset: offset, src_strides: strides, dst_offset: 0, dst_strides: &dst_strides },
+        Region { dims, src_offset: 0, src_strides: strides, dst_offset: 0, dst_strides: &dst_strides },
     )?;
     Ok(out)
-}
-
-/// Writes contiguous `values` into `dst`'s buffer from `offset` at `strides` (untracked): the
-/// adjoint of [`gather_strided_from`] when the regions written do not overlap.
-pub(crate) fn write_strided_into(values: &Tensor, dst: &Tensor, offset: usize, strides: &[usize]) -> Result<()> {
-    let src_strides = values.shape().strides();
-    copy_region(
-        values,
-        dst,
-        Region {
-            dims: values.dims(),
-            src_offset: 0,
-            src_strides: &src_strides,
-            dst_offset: offset,
-            dst_strides: strides,
-        },
-    )
 }
 
 /// The adjoint of [`gather_strided`]: a zero tensor of `shape` with contiguous `values` written

@@ -48,3 +48,37 @@ pub fn attention(
     }
     (out, probs)
 }
+
+/// The gradients (dq, dk, dv) of [`attention`]'s output for the output gradient `grad`
+/// [B·H, Lq, D]: dS = P ∘ (dP − rowsum(dP ∘ P)) with dP = grad vᵀ, dq = scale dS k,
+/// dk = scale dSᵀ q, dv = Pᵀ grad, in f64.
+pub fn attention_backward(
+    (q, k, v): (&[f32], &[f32], &[f32]),
+    grad: &[f32],
+    dims: HeadDims,
+    scale: f32,
+    mask: Option<&[f32]>,
+) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+    let HeadDims { bh, lq, lk, d } = dims;
+    let (_, probs) = attention(q, k, v, dims, scale, mask);
+    let (mut dq, mut dk, mut dv) = (vec![0f64; bh * lq * d], vec![0f64; bh * lk * d], vec![0f64; bh * lk * d]);
+    let at = |x: &[f32], i: usize| f64::from(x[i]);
+    for z in 0..bh {
+        for i in 0..lq {
+            let g = |c: usize| at(grad, (z * lq + i) * d + c);
+            let p = |j: usize| at(&probs, (z * lq + i) * lk + j);
+            let dp: Vec<f64> = (0..lk).map(|j| (0..d).map(|c| g(c) * at(v, (z * lk + j) * d + c)).sum()).collect();
+            let mean: f64 = (0..lk).map(|j| p(j) * dp[j]).sum();
+            for j in 0..lk {
+                let ds = p(j) * (dp[j] - mean) * f64::from(scale);
+                for c in 0..d {
+                    dq[(z * lq + i) * d + c] += ds * at(k, (z * lk + j) * d + c);
+                    dk[(z * lk + j) * d + c] += ds * at(q, (z * lq + i) * d + c);
+                    dv[(z * lk + j) * d + c] += p(j) * g(c);
+                }
+            }
+        }
+    }
+    let narrow = |x: Vec<f64>| x.into_iter().map(|v| v as f32).collect();
+    (narrow(dq), narrow(dk), narrow(dv))
+}

@@ -2,8 +2,7 @@
 //! layouts, masks, causal masking and one tensor used as Q, K and V.
 
 use lfvoid::ops::attention::{
-    attention_fused, attention_fused_in_blocks, attention_fused_merged, attention_materialised, AttentionInput,
-    HeadLayout, Heads,
+    attention_fused, attention_fused_merged, attention_materialised, AttentionInput, HeadLayout, Heads,
 };
 use lfvoid::Tensor;
 
@@ -57,21 +56,6 @@ fn fused_and_materialised_paths() {
 fn self_attention_on_one_tensor() {
     check("q = k = v", &[Input::new(&[2, 5, 6], 7)], SMOOTH, |t| {
         attention_fused(&input(&t[0], &t[0], &t[0], None, false))
-    });
-}
-
-#[test]
-fn fused_backward_by_query_blocks() {
-    // One query's map is batch 2 x heads 2 x 5 keys x 4 bytes = 80 bytes: blocks of 2, 2 and 1
-    // of the 5 queries, and of one query each, against finite differences.
-    for block_bytes in [160, 80] {
-        let inputs = [Input::new(&[2, 5, 6], 11), Input::new(&[2, 5, 6], 12), Input::new(&[2, 5, 6], 13)];
-        check(&format!("fused in {block_bytes}-byte blocks"), &inputs, SMOOTH, |t| {
-            attention_fused_in_blocks(&input(&t[0], &t[1], &t[2], None, false), block_bytes)
-        });
-    }
-    check("one tensor as q, k and v, in blocks", &[Input::new(&[2, 5, 6], 14)], SMOOTH, |t| {
-        attention_fused_in_blocks(&input(&t[0], &t[0], &t[0], None, false), 160)
     });
 }
 

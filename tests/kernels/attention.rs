@@ -119,3 +119,65 @@ proptest! {
         check(b, h, lq, lk, d, masked, blhd);
     }
 }
+
+/// The fused backward's gradients differ from the f64 reference by the logits' f32 rounding
+/// carried through sums over up to 300 keys or queries: measured at most 4.8e-7 (the causal
+/// case's dv, whose entries reach 1.7); 5e-6 absolute leaves a tenfold margin.
+const GRAD_ATOL: f32 = 5e-6;
+
+/// One fused call's dq, dk and dv ([B, H, Lq, Lk, D]) for an output gradient against the reference, in either
+/// head layout, with an explicit mask or causality (checked against the same mask made explicit).
+fn check_backward([b, h, lq, lk, d]: [usize; 5], masked: bool, blhd: bool, causal: bool) {
+    let (q, k, v, g) =
+        (data(b * h * lq * d, 11), data(b * h * lk * d, 12), data(b * h * lk * d, 13), data(b * h * lq * d, 14));
+    let mask: Vec<f32> = if causal {
+        (0..lq * lk).map(|i| if i % lk <= i / lk { 0.0 } else { -1e9 }).collect()
+    } else {
+        data(lq * lk, 15).iter().enumerate().map(|(i, m)| if *m > 0.6 && i % lk != 0 { -1e9 } else { *m }).collect()
+    };
+    let full_mask: Vec<f32> = (0..b * h).flat_map(|_| mask.clone()).collect();
+    let scale = 1.0 / (d as f32).sqrt();
+    let dims = HeadDims { bh: b * h, lq, lk, d };
+    let explicit = (masked || causal).then_some(&full_mask[..]);
+    let (dq, dk, dv) = reference::attention::attention_backward((&q, &k, &v), &g, dims, scale, explicit);
+    let upload = |x: &[f32], l: usize| -> (Tensor, HeadLayout) {
+        if blhd {
+            (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]).requires_grad(), HeadLayout::blhd(h, l, d))
+        } else {
+            (tensor(x, &[b, h, l, d]).requires_grad(), HeadLayout::bhld(h, l, d))
+        }
+    };
+    let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
+    let mask_tensor = tensor(&mask, &[lq, lk]);
+    let input = AttentionInput {
+        batch: b,
+        heads: h,
+        head_dim: d,
+        query: Heads { tensor: &qt, layout: ql, len: lq },
+        key: Heads { tensor: &kt, layout: kl, len: lk },
+        value: Heads { tensor: &vt, layout: vl, len: lk },
+        scale,
+        mask: (masked && !causal).then_some(&mask_tensor),
+        causal,
+    };
+    let grads = attention_fused(&input).unwrap().backward_with(&tensor(&g, &[b, h, lq, d])).unwrap();
+    let what = format!("b{b} h{h} lq{lq} lk{lk} d{d} mask={masked} blhd={blhd} causal={causal}");
+    for (name, t, want, l) in [("dq", &qt, dq, lq), ("dk", &kt, dk, lk), ("dv", &vt, dv, lk)] {
+        let want = if blhd { to_blhd(&want, b, h, l, d) } else { want };
+        let got = grads.get(t).expect("a gradient").to_vec_f32().unwrap();
+        assert_close(&format!("fused backward {name} {what}"), &got, &want, 0.0, GRAD_ATOL);
+    }
+}
+
+#[test]
+fn fused_backward_matches_reference() {
+    for blhd in [false, true] {
+        check_backward([1, 1, 1, 1, 1], false, blhd, false);
+        check_backward([2, 3, 17, 77, 40], true, blhd, false);
+        check_backward([1, 2, 65, 33, 64], false, blhd, false);
+        check_backward([7, 2, 5, 3, 3], true, blhd, false);
+        check_backward([1, 1, 300, 100, 8], false, blhd, false);
+        check_backward([1, 2, 9, 7, 256], false, blhd, false);
+        check_backward([2, 3, 19, 19, 16], false, blhd, true);
+    }
+}
