@@ -23,7 +23,7 @@ use lfvoid::diffusion::control::{
     PromptTokens, Site, StructureMode,
 };
 use lfvoid::diffusion::tokenizer::ClipTokenizer;
-use lfvoid::reference::attention_edit::BoxCells;
+use lfvoid::ops::edit_args::BoxCells;
 use lfvoid::Tensor;
 use serde_json::Value;
 

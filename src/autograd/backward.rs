@@ -6,9 +6,9 @@ use std::sync::Arc;
 
 use super::gradients::Gradients;
 use super::mode::no_grad;
-use super::node::{Node, Saved, State, TensorId};
 use crate::ops::layout::full;
 use crate::ops::reduce::sum_to_shape;
+use crate::tensor::{Node, Saved, State, TensorId};
 use crate::{Error, Result, Tensor};
 
 /// Backward passes.

@@ -2,7 +2,7 @@
 
 use std::collections::HashMap;
 
-use super::node::TensorId;
+use crate::tensor::TensorId;
 use crate::Tensor;
 
 /// Gradients of a loss with respect to the leaves (tensors marked with `requires_grad`) it

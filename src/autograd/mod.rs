@@ -11,7 +11,8 @@ mod gradients;
 mod mode;
 mod node;
 
+pub(crate) use crate::tensor::Saved;
+pub use crate::tensor::TensorId;
 pub use gradients::Gradients;
 pub use mode::{is_grad_enabled, no_grad};
-pub use node::TensorId;
-pub(crate) use node::{is_tracking, no_backward, record, Node, Saved};
+pub(crate) use node::{is_tracking, no_backward, record};

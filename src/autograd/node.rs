@@ -1,69 +1,9 @@
-//! The recorded graph: each tracked tensor owns a node; an op's node holds its inputs and the rule
-//! that turns the output's gradient into the inputs' gradients.
-
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+//! Recording: an op on tracked inputs runs untracked and its result gets a node holding the
+//! inputs and the backward rule ([`crate::tensor::Node`]).
 
 use super::mode::{is_grad_enabled, no_grad};
+use crate::tensor::{InputGrads, Node, Recorded, Saved};
 use crate::{Error, Result, Tensor};
-
-/// The identity of a tracked tensor: clones and the gradient store agree on it, a reshape or any
-/// other op makes a new one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct TensorId(u64);
-
-impl TensorId {
-    fn fresh() -> Self {
-        static NEXT: AtomicU64 = AtomicU64::new(1);
-        Self(NEXT.fetch_add(1, Ordering::Relaxed))
-    }
-}
-
-/// What a backward rule gets: the output's gradient, the op's inputs and output (untracked), and
-/// which inputs need a gradient (a rule may skip the others).
-pub(crate) struct Saved<'a> {
-    pub grad: &'a Tensor,
-    pub inputs: &'a [Tensor],
-    pub output: &'a Tensor,
-    pub needs: &'a [bool],
-}
-
-/// One gradient per input (`None`: no gradient flows there). A gradient may have the output's
-/// broadcast shape: the engine sums it back to the input's shape.
-pub(crate) type InputGrads = Vec<Option<Tensor>>;
-type Rule = Box<dyn FnOnce(Saved<'_>) -> Result<InputGrads> + Send>;
-
-pub(crate) struct Recorded {
-    pub op: &'static str,
-    pub inputs: Vec<Tensor>,
-    pub output: Tensor,
-    pub rule: Rule,
-}
-
-pub(crate) enum State {
-    /// A tensor marked with `requires_grad`: its gradient is kept in the store.
-    Leaf,
-    /// The result of an op, not yet differentiated.
-    Op(Recorded),
-    /// The result of an op whose graph a backward pass has already consumed.
-    Freed(&'static str),
-}
-
-/// A tracked tensor's place in the graph.
-pub struct Node {
-    pub(crate) id: TensorId,
-    pub(crate) state: Mutex<State>,
-}
-
-impl Node {
-    pub(crate) fn leaf() -> Arc<Self> {
-        Arc::new(Self { id: TensorId::fresh(), state: Mutex::new(State::Leaf) })
-    }
-
-    pub(crate) fn lock(&self) -> std::sync::MutexGuard<'_, State> {
-        self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
-    }
-}
 
 /// Whether an op on `inputs` would be recorded now.
 pub(crate) fn is_tracking(inputs: &[&Tensor]) -> bool {
@@ -92,8 +32,7 @@ where
         output: output.detach(),
         rule: Box::new(rule),
     };
-    let node = Arc::new(Node { id: TensorId::fresh(), state: Mutex::new(State::Op(recorded)) });
-    Ok(output.detach().with_node(node))
+    Ok(output.detach().with_node(Node::of_op(recorded)))
 }
 
 /// The rule of an op that has no backward yet: differentiating through it is a typed error.

@@ -1,11 +1,11 @@
 //! Attention-map editing on the GPU, one kernel pass per edited call: prompt-to-prompt's cross
 //! replacement with reweighting and self-attention injection, Directed Diffusion, and LocalBlend's
-//! map sums and latent blend. The arguments and the plain-Rust twins are in
+//! map sums and latent blend. The arguments are in [`super::edit_args`], the plain-Rust twins in
 //! [`crate::reference::attention_edit`].
 
+use super::edit_args::{BlendDims, CrossEdit, ProbsDims};
 use super::params::Params;
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::reference::attention_edit::{BlendDims, CrossEdit, ProbsDims};
 use crate::{DType, Error, Result, Tensor};
 
 const EDIT_CROSS: Kernel = Kernel::new(Shader::AttentionEdit, "edit_cross");

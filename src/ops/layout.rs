@@ -310,3 +310,21 @@ pub(crate) fn scatter_strided(values: &Tensor, shape: &Shape, strides: &[usize])
     )?;
     Ok(out)
 }
+
+impl Tensor {
+    /// The same data under another shape with the same element count.
+    pub fn reshape(&self, shape: impl Into<Shape>) -> Result<Self> {
+        let shape = shape.into();
+        if shape.numel() != self.numel() {
+            return Err(Error::ShapeMismatch {
+                op: "reshape",
+                lhs: self.shape().clone(),
+                rhs: shape,
+                why: "a reshape keeps the element count".into(),
+            });
+        }
+        // The gradient of a view is the output's gradient under the input's shape, which the
+        // engine's shape fitting does on its own.
+        record("reshape", &[self], || Ok(self.detach().with_shape(shape)), |s| Ok(vec![Some(s.grad.clone())]))
+    }
+}

@@ -6,6 +6,7 @@ pub mod attention;
 pub mod attention_edit;
 pub mod augment;
 pub mod conv;
+pub mod edit_args;
 pub mod elementwise;
 pub mod gated;
 pub mod index;

@@ -1,15 +1,17 @@
 //! Tensors: a shape, an element type and a pooled GPU buffer. Row-major and contiguous; reshape
 //! is a view, every other change of layout is a copy kernel (see [`crate::ops::layout`]).
 
+mod node;
 mod shape;
 mod storage;
 
 use std::sync::Arc;
 
+pub use node::TensorId;
+pub(crate) use node::{InputGrads, Node, Recorded, Saved, State};
 pub use shape::Shape;
 use storage::Storage;
 
-use crate::autograd::{record, Node, TensorId};
 use crate::{Error, Gpu, Result};
 
 /// Element types a tensor can hold.
@@ -122,27 +124,6 @@ impl Tensor {
         self.storage.gpu().read_buffer(self.buffer(), bytes)
     }
 
-    /// The same data under another shape with the same element count.
-    pub fn reshape(&self, shape: impl Into<Shape>) -> Result<Self> {
-        let shape = shape.into();
-        if shape.numel() != self.numel() {
-            return Err(Error::ShapeMismatch {
-                op: "reshape",
-                lhs: self.shape.clone(),
-                rhs: shape,
-                why: "a reshape keeps the element count".into(),
-            });
-        }
-        // The gradient of a view is the output's gradient under the input's shape, which the
-        // engine's shape fitting does on its own.
-        record(
-            "reshape",
-            &[self],
-            || Ok(Self { shape, dtype: self.dtype, storage: self.storage.clone(), node: None }),
-            |s| Ok(vec![Some(s.grad.clone())]),
-        )
-    }
-
     /// The same tensor as a new leaf of the autograd graph: ops on it record, and a backward
     /// pass through them leaves its gradient in the store.
     pub fn requires_grad(&self) -> Self {
@@ -166,6 +147,11 @@ impl Tensor {
 
     pub(crate) fn node(&self) -> Option<&Arc<Node>> {
         self.node.as_ref()
+    }
+
+    /// The same storage under `shape`, untracked: a view whose element count the caller checked.
+    pub(crate) fn with_shape(self, shape: Shape) -> Self {
+        Self { shape, ..self }
     }
 
     pub(crate) fn with_node(self, node: Arc<Node>) -> Self {

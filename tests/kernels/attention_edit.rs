@@ -2,7 +2,8 @@
 //! (and one without guidance), heads 1 and 3, odd query counts, Lk 77 and 13.
 
 use lfvoid::ops::attention_edit::{blend_accumulate, edit_cross, inject_self, local_blend};
-use lfvoid::reference::attention_edit::{self as reference, BlendDims, BoxCells, CrossEdit, Directed, ProbsDims};
+use lfvoid::ops::edit_args::{BlendDims, BoxCells, CrossEdit, Directed, ProbsDims};
+use lfvoid::reference::attention_edit as reference;
 
 use crate::common::{assert_close, data, tensor};
 

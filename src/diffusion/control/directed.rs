@@ -7,7 +7,7 @@ use super::steps::as_written;
 use super::words::PromptTokens;
 use super::{BoundingBox, DirectedSpec};
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
-use crate::reference::attention_edit::BoxCells;
+use crate::ops::edit_args::BoxCells;
 
 /// Checks a structure edit: box edges finite, in [0, 1] and increasing; token indices below 77;
 /// a finite weakening factor.

@@ -5,18 +5,20 @@
 use std::collections::BTreeMap;
 use std::ops::Range;
 
+use super::align::refine_map;
 use super::directed::{box_cells, gaussian, strength, token_mask, validate};
 use super::effective::{EffectiveAppearance, EffectiveBlend, EffectiveEdit, EffectiveStructure};
 use super::error::EditError;
 use super::local_blend::{LocalBlend, THRESHOLD};
 use super::mapper::{MapperKind, TokenMap};
+use super::replace::replace_map;
 use super::reweight::token_weights;
 use super::steps::fraction_of;
 use super::words::PromptTokens;
 use super::{AttentionControl, BoundingBox, DirectedSpec, EditSpec, Site, StructureMode};
 use crate::diffusion::tokenizer::{ClipTokenizer, CONTEXT_LENGTH};
 use crate::ops::attention_edit::{edit_cross, inject_self, probs_dims};
-use crate::reference::attention_edit::{BoxCells, CrossEdit, Directed};
+use crate::ops::edit_args::{BoxCells, CrossEdit, Directed};
 use crate::{Error, Gpu, Result, Tensor};
 
 /// Self-attention maps with more queries than this are never injected (a 64×64 map is gigabytes;
@@ -80,7 +82,7 @@ impl EditController {
         let source = PromptTokens::new(tokenizer, &spec.source_prompt)?;
         let targets =
             spec.target_prompts.iter().map(|p| PromptTokens::new(tokenizer, p)).collect::<Result<Vec<_>, _>>()?;
-        let maps = targets.iter().map(|t| TokenMap::choose(&source, t)).collect::<Result<Vec<_>, _>>()?;
+        let maps = targets.iter().map(|t| token_map(&source, t)).collect::<Result<Vec<_>, _>>()?;
         let mapper = Tensor::from_f32(
             gpu,
             &maps.iter().flat_map(|m| m.weights.iter().copied()).collect::<Vec<_>>(),
@@ -314,5 +316,15 @@ impl AttentionControl for EditController {
             Mode::Appearance(Appearance { blend: Some(blend), .. }) => blend.end_step(step, latents),
             _ => Ok(()),
         }
+    }
+}
+
+/// The token map of `target` on `source`: Replace when the prompts have the same number of words,
+/// Refine otherwise.
+fn token_map(source: &PromptTokens, target: &PromptTokens) -> Result<TokenMap, EditError> {
+    if source.words.len() == target.words.len() {
+        replace_map(source, target)
+    } else {
+        Ok(refine_map(source, target))
     }
 }

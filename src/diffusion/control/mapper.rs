@@ -2,10 +2,6 @@
 //! (source token, target token) pair and, per target token, whether it takes the mapped maps at
 //! all (alpha 1) or keeps its own (alpha 0).
 
-use super::align::refine_map;
-use super::error::EditError;
-use super::replace::replace_map;
-use super::words::PromptTokens;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
 
 /// Which mapper an edit uses for a target prompt.
@@ -41,14 +37,5 @@ impl TokenMap {
     pub(super) fn link(&mut self, source: usize, target: usize, weight: f32) {
         self.weights[source * CONTEXT_LENGTH + target] = weight;
         self.alpha[target] = 1.0;
-    }
-
-    /// Replace when the prompts have the same number of words, Refine otherwise.
-    pub fn choose(source: &PromptTokens, target: &PromptTokens) -> Result<Self, EditError> {
-        if source.words.len() == target.words.len() {
-            replace_map(source, target)
-        } else {
-            Ok(refine_map(source, target))
-        }
     }
 }
