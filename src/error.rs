@@ -165,6 +165,69 @@ pub enum Error {
         /// What failed and how to fix it.
         why: String,
     },
+
+    /// A weight file could not be opened or mapped into memory.
+    #[error("cannot read {path}: {source}; check that the path exists and is readable")]
+    ReadWeights {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's reason.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A `.safetensors` file could not be parsed.
+    #[error("{path} is not a valid safetensors file ({message}); download or save it again")]
+    CorruptWeights {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+
+    /// A tensor is stored in a dtype that is not a float.
+    #[error(
+        "{path}: tensor `{key}` has dtype {dtype}; only F32, F16 and BF16 weights are read; \
+         re-save the checkpoint with float weights"
+    )]
+    UnsupportedDtype {
+        /// The file.
+        path: PathBuf,
+        /// The tensor's key.
+        key: String,
+        /// The stored dtype.
+        dtype: String,
+    },
+
+    /// Two keys of one file map to the same weight name.
+    #[error(
+        "{path}: the {what} weight `{key}` appears twice (once under a prefix, once without); \
+         keep one of them"
+    )]
+    DuplicateWeight {
+        /// The file.
+        path: PathBuf,
+        /// The model the weights belong to (e.g. "text encoder").
+        what: String,
+        /// The weight name after mapping.
+        key: String,
+    },
+
+    /// A model was built but its weights hold tensors it never used.
+    #[error(
+        "the {what} weights ({path}) hold {count} tensor(s) the model did not use (first ones: \
+         {keys:?}); the config describes a smaller model than the checkpoint"
+    )]
+    UnusedWeights {
+        /// The model the weights belong to (e.g. "U-Net").
+        what: String,
+        /// The file the weights came from.
+        path: PathBuf,
+        /// How many keys were left over.
+        count: usize,
+        /// The first leftover keys, sorted.
+        keys: Vec<String>,
+    },
 }
 
 /// Result with lfvoid's [`Error`].

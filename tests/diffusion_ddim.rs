@@ -6,15 +6,15 @@ use std::path::{Path, PathBuf};
 
 use lfvoid::diffusion::config::{BetaSchedule, DdimConfig, PredictionType, StableDiffusionConfig, TimestepSpacing};
 use lfvoid::diffusion::ddim::DdimScheduler;
-use lfvoid::diffusion::weights::{read_float_tensors, HostTensor};
 use lfvoid::diffusion::DiffusionError;
+use lfvoid::nn::{read_tensors, HostTensor};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/sd").join(name)
 }
 
 fn golden(name: &str) -> (BTreeMap<String, HostTensor>, serde_json::Value) {
-    let tensors = read_float_tensors(&fixture(name).join("golden.safetensors"), |k| k.starts_with("ddim.")).unwrap();
+    let tensors = read_tensors(&fixture(name).join("golden.safetensors"), |k| k.starts_with("ddim.")).unwrap().tensors;
     let json = std::fs::read_to_string(fixture(name).join("golden.json")).unwrap();
     (tensors, serde_json::from_str(&json).unwrap())
 }

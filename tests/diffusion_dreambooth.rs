@@ -24,7 +24,8 @@ use lfvoid::diffusion::dreambooth::{
 use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::diffusion::unet::UNet2DConditionModel;
 use lfvoid::diffusion::vae::AutoencoderKL;
-use lfvoid::diffusion::weights::{load_component, Component, WeightStore};
+use lfvoid::diffusion::weights::{load_component, Component};
+use lfvoid::nn::WeightStore;
 use lfvoid::nn::{Init, ParamStore, Weights};
 use lfvoid::{DType, Tensor};
 

@@ -65,7 +65,10 @@ fn corrupt_weight_file_names_the_file() {
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
     let error = load_error(dir.path());
-    assert!(matches!(error, RunError::Load(DiffusionError::CorruptWeights { .. })), "{error:?}");
+    assert!(
+        matches!(error, RunError::Load(DiffusionError::Weights(lfvoid::Error::CorruptWeights { .. }))),
+        "{error:?}"
+    );
     assert!(error.to_string().contains(&file.display().to_string()), "{error}");
 }
 
@@ -166,9 +169,8 @@ fn init_latents_without_a_latents_tensor_are_refused() {
 fn weights_the_config_does_not_use_are_reported_with_their_keys() {
     use lfvoid::diffusion::clip_text::ClipTextModel;
     use lfvoid::diffusion::config::TextEncoderConfig;
-    use lfvoid::diffusion::upload::GpuWeights;
-    use lfvoid::diffusion::weights::{load_component, Component, HostTensor};
-    use lfvoid::nn::Weights;
+    use lfvoid::diffusion::weights::{load_component, Component};
+    use lfvoid::nn::{GpuWeights, HostTensor, Weights};
 
     let dir = fixture_dir("tiny-a");
     let config = TextEncoderConfig::from_file(&dir.join("text_encoder/config.json")).unwrap();
@@ -184,7 +186,7 @@ fn weights_the_config_does_not_use_are_reported_with_their_keys() {
     ClipTextModel::new(&mut Weights::new(&mut source), &config).unwrap();
     let error = source.finish().unwrap_err();
     assert!(
-        matches!(&error, DiffusionError::UnusedWeights { keys, .. } if keys == std::slice::from_ref(&extra)),
+        matches!(&error, lfvoid::Error::UnusedWeights { keys, .. } if keys == std::slice::from_ref(&extra)),
         "{error:?}"
     );
 }

@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 use half::{bf16, f16};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::config::{StableDiffusionConfig, UNetConfig, VaeConfig};
-use lfvoid::diffusion::weights::{
-    load_component, weight_file, Component, HostTensor, StableDiffusionWeights, WeightStore,
-};
+use lfvoid::diffusion::weights::{load_component, weight_file, Component, StableDiffusionWeights};
 use lfvoid::diffusion::DiffusionError;
+use lfvoid::nn::{HostTensor, WeightStore};
+use lfvoid::Error;
 use safetensors::tensor::TensorView;
 use safetensors::Dtype;
 
@@ -56,7 +56,7 @@ fn component_file(root: &Path, component: Component) -> PathBuf {
 /// Every tensor of `a` equals the one of `b` under the same name, and neither has extra names.
 fn assert_same_tensors(a: &WeightStore, b: &WeightStore) {
     let (keys_a, keys_b): (Vec<&str>, Vec<&str>) = (a.keys().collect(), b.keys().collect());
-    assert_eq!(keys_a, keys_b, "{} key sets differ", a.component());
+    assert_eq!(keys_a, keys_b, "{} key sets differ", a.what());
     let (mut a, mut b) = (a.clone(), b.clone());
     for key in keys_a {
         let shape = b.shape(key).unwrap().to_vec();
@@ -233,7 +233,10 @@ fn prefixed_and_plain_copies_of_one_key_are_an_error() {
         ],
     );
     let error = load_component(dir.path(), Component::TextEncoder, &quiet()).unwrap_err();
-    assert!(matches!(&error, DiffusionError::DuplicateWeight { key, .. } if key == "a.weight"), "{error}");
+    assert!(
+        matches!(&error, DiffusionError::Weights(Error::DuplicateWeight { key, .. }) if key == "a.weight"),
+        "{error}"
+    );
 }
 
 /// Folders written by diffusers < 0.14 name the VAE attention query/key/value/proj_attn.
@@ -299,47 +302,51 @@ fn missing_and_corrupt_files_are_typed_errors() {
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() - 10]).unwrap();
     let error = load_component(dir.path(), Component::Vae, &quiet()).unwrap_err();
-    assert!(matches!(error, DiffusionError::CorruptWeights { .. }), "truncated: {error}");
+    assert!(matches!(error, DiffusionError::Weights(Error::CorruptWeights { .. })), "truncated: {error}");
     std::fs::write(&file, b"not a safetensors file").unwrap();
     let error = load_component(dir.path(), Component::Vae, &quiet()).unwrap_err();
-    assert!(matches!(error, DiffusionError::CorruptWeights { .. }), "garbage: {error}");
+    assert!(matches!(error, DiffusionError::Weights(Error::CorruptWeights { .. })), "garbage: {error}");
 
     write_safetensors(&component_file(dir.path(), Component::Unet), &[Entry("steps", Dtype::I32, vec![1], vec![3.0])]);
     let error = load_component(dir.path(), Component::Unet, &quiet()).unwrap_err();
-    assert!(matches!(&error, DiffusionError::UnsupportedDtype { key, .. } if key == "steps"), "{error}");
+    assert!(
+        matches!(&error, DiffusionError::Weights(Error::UnsupportedDtype { key, .. }) if key == "steps"),
+        "{error}"
+    );
 }
 
 #[test]
 fn the_store_checks_shapes_and_reports_leftovers() {
-    let mut store = WeightStore::new(Component::Unet, "unet.safetensors");
+    let mut store = WeightStore::new(Component::Unet.to_string(), "unet.safetensors");
     let tensor = |n: usize| HostTensor { shape: vec![n], data: vec![0.0; n] };
     store.insert("down_blocks.0.resnets.0.conv1.bias", tensor(320)).unwrap();
     store.insert("down_blocks.0.resnets.0.norm1.bias", tensor(320)).unwrap();
     store.insert("conv_in.bias", tensor(320)).unwrap();
-    assert!(matches!(store.insert("conv_in.bias", tensor(1)), Err(DiffusionError::DuplicateWeight { .. })));
+    assert!(matches!(store.insert("conv_in.bias", tensor(1)), Err(Error::DuplicateWeight { .. })));
 
     let error = store.take("down_blocks.0.resnets.0.conv1.bias", &[640]).unwrap_err();
     match &error {
-        DiffusionError::WeightShape { key, expected, found, .. } => {
+        Error::WeightShape { name, expected, found } => {
             assert_eq!(
-                (key.as_str(), expected.as_slice(), found.as_slice()),
-                ("down_blocks.0.resnets.0.conv1.bias", [640].as_slice(), [320].as_slice())
+                (name.as_str(), expected.dims(), found.dims()),
+                ("down_blocks.0.resnets.0.conv1.bias in unet.safetensors", [640].as_slice(), [320].as_slice())
             );
         }
         other => panic!("unexpected {other}"),
     }
-    let mut block = store.scope("down_blocks.0");
-    let mut resnet = block.scope("resnets.0");
-    assert!(resnet.contains("conv1.bias") && !resnet.contains("conv_shortcut.weight"));
-    assert_eq!(resnet.take("conv1.bias", &[320]).unwrap().shape, [320]);
-    let error = resnet.take("conv2.bias", &[320]).unwrap_err();
-    assert!(
-        matches!(&error, DiffusionError::MissingWeight { key, .. } if key == "down_blocks.0.resnets.0.conv2.bias"),
-        "{error}"
-    );
+    assert!(store.contains("down_blocks.0.resnets.0.conv1.bias") && !store.contains("conv_shortcut.weight"));
+    assert_eq!(store.take("down_blocks.0.resnets.0.conv1.bias", &[320]).unwrap().shape, [320]);
+    let error = store.take("down_blocks.0.resnets.0.conv2.bias", &[320]).unwrap_err();
+    match &error {
+        Error::MissingWeight { name, hint } => {
+            assert_eq!(name, "down_blocks.0.resnets.0.conv2.bias");
+            assert!(hint.contains("unet.safetensors") && hint.contains("down_blocks.0.resnets.0.norm1.bias"), "{hint}");
+        }
+        other => panic!("unexpected {other}"),
+    }
 
     match store.finish() {
-        Err(DiffusionError::UnusedWeights { count, keys, .. }) => {
+        Err(Error::UnusedWeights { count, keys, .. }) => {
             assert_eq!(count, 2);
             assert_eq!(keys, ["conv_in.bias", "down_blocks.0.resnets.0.norm1.bias"]);
         }

@@ -129,14 +129,11 @@ fn training_resumes_exactly() {
 
 #[test]
 fn a_table_above_the_binding_limit_loads_in_row_blocks() {
-    use lfvoid::diffusion::component::Component;
-    use lfvoid::diffusion::upload::GpuWeights;
-    use lfvoid::diffusion::weights::{HostTensor, WeightStore};
-    use lfvoid::nn::{Embedding, Weights};
+    use lfvoid::nn::{Embedding, GpuWeights, HostTensor, WeightStore, Weights};
     // SD-1.5's token embedding: 49408 x 768 f32 is 151.8 MB.
     let (rows, width) = (49408, 768);
     let data: Vec<f32> = (0..rows * width).map(|i| (i % 9973) as f32).collect();
-    let mut store = WeightStore::new(Component::TextEncoder, "sd-1.5-shaped");
+    let mut store = WeightStore::new("text encoder", "sd-1.5-shaped");
     store.insert("weight", HostTensor { shape: vec![rows, width], data: data.clone() }).unwrap();
     let mut weights = GpuWeights::new(gpu(), store);
     let table = Embedding::load(&mut Weights::new(&mut weights), rows, width).unwrap();
@@ -149,4 +146,38 @@ fn a_table_above_the_binding_limit_loads_in_row_blocks() {
     let expected: Vec<f32> =
         picks.iter().flat_map(|&id| data[id as usize * width..(id as usize + 1) * width].to_vec()).collect();
     assert_eq!(looked_up, expected);
+}
+
+/// Parts load through prefixed views of one source: keys join with dots, a missing key is
+/// reported by its full name with the file and the nearest keys, and what no part asked for is
+/// listed at the end.
+#[test]
+fn nested_prefixes_reach_the_full_keys_of_an_uploaded_store() {
+    use lfvoid::nn::{GpuWeights, HostTensor, WeightStore, Weights};
+    let mut store = WeightStore::new("U-Net", "unet.safetensors");
+    let tensor = |values: &[f32]| HostTensor { shape: vec![values.len()], data: values.to_vec() };
+    store.insert("down_blocks.0.resnets.0.conv1.bias", tensor(&[1.0, 2.0])).unwrap();
+    store.insert("down_blocks.0.resnets.0.norm1.bias", tensor(&[3.0])).unwrap();
+    store.insert("conv_in.bias", tensor(&[4.0])).unwrap();
+    let mut source = GpuWeights::new(gpu(), store);
+    let mut root = Weights::new(&mut source);
+    let mut block = root.at("down_blocks.0");
+    let mut resnet = block.at(format_args!("resnets.{}", 0));
+    assert_eq!(resnet.key("conv1.bias"), "down_blocks.0.resnets.0.conv1.bias");
+    assert_eq!(resnet.get("conv1.bias", &[2]).unwrap().to_vec_f32().unwrap(), [1.0, 2.0]);
+    match resnet.get("conv2.bias", &[2]) {
+        Err(Error::MissingWeight { name, hint }) => {
+            assert_eq!(name, "down_blocks.0.resnets.0.conv2.bias");
+            assert!(hint.contains("unet.safetensors") && hint.contains("down_blocks.0.resnets.0.norm1.bias"), "{hint}");
+        }
+        other => panic!("expected a missing weight, got {:?}", other.map(|_| ())),
+    }
+    assert!(matches!(resnet.get("norm1.bias", &[2]), Err(Error::WeightShape { .. })));
+    assert_eq!(source.store().keys().collect::<Vec<_>>(), ["conv_in.bias", "down_blocks.0.resnets.0.norm1.bias"]);
+    match source.finish() {
+        Err(Error::UnusedWeights { count: 2, keys, .. }) => {
+            assert_eq!(keys, ["conv_in.bias", "down_blocks.0.resnets.0.norm1.bias"])
+        }
+        other => panic!("expected leftovers, got {other:?}"),
+    }
 }

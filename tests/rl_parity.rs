@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use lfvoid::nn::{read_tensors, ParamStore};
+use lfvoid::nn::{read_tensors, HostTensor, ParamStore};
 use lfvoid::rl::agent::{shift, Agent, AgentConfig, UpdateNoise};
 use lfvoid::rl::batch::GpuBatch;
 use lfvoid::rl::networks::NetworkConfig;
@@ -34,25 +34,25 @@ const STEP_ABSOLUTE: f32 = 1e-3 * 1e-4;
 const STEP_RELATIVE: f32 = 1e-3;
 
 struct Fixture {
-    tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    tensors: BTreeMap<String, HostTensor>,
     meta: serde_json::Value,
 }
 
 impl Fixture {
     fn load() -> Self {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/agent");
-        let tensors = read_tensors(&dir.join("update.safetensors")).expect("the agent fixture").tensors;
+        let tensors = read_tensors(&dir.join("update.safetensors"), |_| true).expect("the agent fixture").tensors;
         let meta = serde_json::from_str(&std::fs::read_to_string(dir.join("update.json")).unwrap()).unwrap();
         Self { tensors, meta }
     }
 
     fn values(&self, name: &str) -> &[f32] {
-        &self.tensors.get(name).unwrap_or_else(|| panic!("the fixture holds no `{name}`")).1
+        &self.tensors.get(name).unwrap_or_else(|| panic!("the fixture holds no `{name}`")).data
     }
 
     fn tensor(&self, gpu: &Gpu, name: &str) -> Tensor {
-        let (dims, values) = &self.tensors[name];
-        Tensor::from_f32(gpu, values, dims.as_slice()).unwrap()
+        let HostTensor { shape, data } = &self.tensors[name];
+        Tensor::from_f32(gpu, data, shape.as_slice()).unwrap()
     }
 
     fn pixels(&self, name: &str) -> Vec<u8> {

@@ -15,8 +15,7 @@ use crate::diffusion::config::{ClipConfig, Preprocess, TextPooling};
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::{ClipTokenizer, CONTEXT_LENGTH};
-use crate::diffusion::weights::read_float_tensors;
-use crate::nn::{HostWeights, Linear, Weights};
+use crate::nn::{read_tensors, GpuWeights, Linear, WeightStore, Weights};
 use crate::ops::layout::{concat, narrow};
 use crate::{Gpu, Result, Tensor};
 
@@ -52,12 +51,12 @@ impl ClipModel {
         let (config, preprocess) = read_clip_folder(dir)?;
         let tokenizer = ClipTokenizer::from_dir(dir)?;
         let path = dir.join(WEIGHTS);
-        let tensors = read_float_tensors(&path, |key| !key.ends_with("position_ids"))?;
-        let mut host = HostWeights::new(gpu);
-        for (name, tensor) in tensors {
-            host.insert(name, tensor.shape, tensor.data);
+        let mut store = WeightStore::new("CLIP", &path);
+        for (name, tensor) in read_tensors(&path, |key| !key.ends_with("position_ids"))?.tensors {
+            store.insert(name, tensor)?;
         }
-        let mut w = Weights::new(&mut host);
+        let mut source = GpuWeights::new(gpu, store);
+        let mut w = Weights::new(&mut source);
         let (text_width, vision_width) = (config.text.hidden_size, config.vision.hidden_size);
         let text_model = ClipTextModel::new(&mut w.at("text_model"), &config.text)?;
         let vision_model = ClipVisionModel::new(&mut w.at("vision_model"), &config.vision)?;
@@ -65,7 +64,7 @@ impl ClipModel {
         let visual_projection =
             Linear::load(&mut w.at("visual_projection"), vision_width, config.projection_dim, false)?;
         let logit_scale = w.get("logit_scale", &[])?.to_vec_f32()?[0];
-        let unused = host.unused();
+        let unused: Vec<&str> = source.store().keys().collect();
         if !unused.is_empty() {
             return Err(RunError::Request {
                 what: "--model",

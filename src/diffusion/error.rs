@@ -125,43 +125,6 @@ pub enum DiffusionError {
         suggested: PathBuf,
     },
 
-    /// A `.safetensors` file could not be parsed.
-    #[error("{path} is not a valid safetensors file ({message}); download it again")]
-    CorruptWeights {
-        /// The file.
-        path: PathBuf,
-        /// The parser's message.
-        message: String,
-    },
-
-    /// A tensor is stored in a dtype that is not a float.
-    #[error(
-        "{path}: tensor `{key}` has dtype {dtype}; only F32, F16 and BF16 weights are read; \
-         re-save the checkpoint with float weights"
-    )]
-    UnsupportedDtype {
-        /// The file.
-        path: PathBuf,
-        /// The tensor's key.
-        key: String,
-        /// The stored dtype.
-        dtype: String,
-    },
-
-    /// Two keys of one file map to the same weight name.
-    #[error(
-        "{path}: the {component} weight `{key}` appears twice (once under a prefix, once without); \
-         keep one of them"
-    )]
-    DuplicateWeight {
-        /// The file.
-        path: PathBuf,
-        /// The component.
-        component: Component,
-        /// The weight name after mapping.
-        key: String,
-    },
-
     /// A checkpoint key has no place in the component the name map assigns it to.
     #[error(
         "{path}: {count} key(s) have no Stable Diffusion 1.x meaning (first ones: {keys:?}); \
@@ -177,53 +140,10 @@ pub enum DiffusionError {
         keys: Vec<String>,
     },
 
-    /// The model asked for a weight that the checkpoint does not have.
-    #[error(
-        "the {component} weights ({path}) have no tensor `{key}`; the config does not match the \
-         checkpoint (check block_out_channels, layers_per_block and the block types)"
-    )]
-    MissingWeight {
-        /// The component.
-        component: Component,
-        /// The file the weights came from.
-        path: PathBuf,
-        /// The weight that was asked for.
-        key: String,
-    },
-
-    /// A weight exists but its shape is not what the config implies.
-    #[error(
-        "the {component} weight `{key}` ({path}) has shape {found:?} but the config needs \
-         {expected:?}; the config does not match the checkpoint"
-    )]
-    WeightShape {
-        /// The component.
-        component: Component,
-        /// The file the weights came from.
-        path: PathBuf,
-        /// The weight.
-        key: String,
-        /// The shape the model asked for.
-        expected: Vec<usize>,
-        /// The shape in the file.
-        found: Vec<usize>,
-    },
-
-    /// The model was built but the checkpoint holds weights it never used.
-    #[error(
-        "the {component} weights ({path}) hold {count} tensor(s) the model did not use (first ones: \
-         {keys:?}); the config describes a smaller model than the checkpoint"
-    )]
-    UnusedWeights {
-        /// The component.
-        component: Component,
-        /// The file the weights came from.
-        path: PathBuf,
-        /// How many keys were left over.
-        count: usize,
-        /// The first leftover keys, sorted.
-        keys: Vec<String>,
-    },
+    /// A weight file could not be read, or its tensors did not fit a store (the engine's
+    /// weight stack says which file and key).
+    #[error(transparent)]
+    Weights(#[from] crate::Error),
 
     /// A scheduler setting cannot produce a valid schedule.
     #[error("DDIM scheduler: {message}")]

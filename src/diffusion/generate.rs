@@ -11,7 +11,7 @@ use crate::diffusion::image::RgbImage;
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt};
-use crate::diffusion::weights::read_float_tensors;
+use crate::nn::read_tensors;
 use crate::{Gpu, Tensor};
 
 /// The tensor name of a latents file, read by `--init-latents` and written by `--save-latents`.
@@ -151,8 +151,9 @@ pub fn generate(
 
 /// Reads the tensor `latents` of a safetensors file onto `gpu` (any float dtype, as float32).
 pub fn read_init_latents(gpu: &Gpu, path: &Path) -> RunResult<Tensor> {
-    let tensors = read_float_tensors(path, |_| true)
-        .map_err(|e| RunError::InitLatents { path: path.to_path_buf(), message: e.to_string() })?;
+    let tensors = read_tensors(path, |_| true)
+        .map_err(|e| RunError::InitLatents { path: path.to_path_buf(), message: e.to_string() })?
+        .tensors;
     let names: Vec<&String> = tensors.keys().collect();
     let latents = tensors.get(LATENTS_KEY).ok_or_else(|| RunError::InitLatents {
         path: path.to_path_buf(),

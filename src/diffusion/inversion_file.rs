@@ -16,7 +16,7 @@ use crate::diffusion::inversion::{Inversion, InversionMethod};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
-use crate::diffusion::weights::read_float_tensors;
+use crate::nn::{read_tensors, HostTensors};
 use crate::ops::layout::{concat, narrow};
 use crate::{Gpu, Tensor};
 
@@ -177,10 +177,7 @@ impl InversionRecord {
     /// implementation writes them (see the module's doc), onto `gpu`.
     pub fn read(gpu: &Gpu, path: &Path) -> RunResult<Self> {
         let bad = |message: String| RunError::InversionFile { path: path.to_path_buf(), message };
-        let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
-        let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
-        let metadata = header.metadata().clone().unwrap_or_default();
-        let tensors = read_float_tensors(path, |_| true).map_err(|e| bad(e.to_string()))?;
+        let HostTensors { tensors, metadata } = read_tensors(path, |_| true).map_err(|e| bad(e.to_string()))?;
         let take = |name: &str| {
             tensors
                 .get(name)

@@ -28,7 +28,6 @@ pub mod pipeline;
 pub mod run_error;
 pub mod tokenizer;
 pub mod unet;
-pub mod upload;
 pub mod vae;
 pub mod weights;
 

@@ -14,10 +14,9 @@ use crate::diffusion::ddim_step::ddim_step;
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::{ClipTokenizer, CONTEXT_LENGTH};
 use crate::diffusion::unet::UNet2DConditionModel;
-use crate::diffusion::upload::GpuWeights;
 use crate::diffusion::vae::AutoencoderKL;
 use crate::diffusion::weights::StableDiffusionWeights;
-use crate::nn::Weights;
+use crate::nn::{GpuWeights, Weights};
 use crate::ops::layout::{broadcast_to, concat, narrow};
 use crate::ops::random::{random, Distribution, RandomKey};
 use crate::{Gpu, Tensor};
@@ -235,7 +234,7 @@ impl StableDiffusion {
         &self.vae
     }
 
-    /// The fingerprint of the U-Net's weights ([`crate::diffusion::weights::WeightStore::fingerprint`]):
+    /// The fingerprint of the U-Net's weights ([`crate::nn::WeightStore::fingerprint`]):
     /// files made with this model (inversions) record it.
     pub fn unet_fingerprint(&self) -> &str {
         &self.unet_fingerprint

@@ -1,27 +1,21 @@
-//! Stable Diffusion 1.x weights into CPU-side stores, one per component, keyed by diffusers'
-//! parameter names: from a diffusers folder as downloaded (one `.safetensors` per component) or
-//! from an original CompVis single-file checkpoint through a name map. Pickled `.bin`/`.ckpt`
-//! files are refused; every tensor becomes float32.
+//! Stable Diffusion 1.x weights into host-side stores ([`WeightStore`]), one per component,
+//! keyed by diffusers' parameter names: from a diffusers folder as downloaded (one
+//! `.safetensors` per component) or from an original CompVis single-file checkpoint through a
+//! name map. Pickled `.bin`/`.ckpt` files are refused; every tensor becomes float32. Files are
+//! read through the engine's one weight stack ([`crate::nn::SafetensorsFile`]).
 
 mod compvis;
-mod safetensors_file;
-mod store;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
 
-pub use store::{HostTensor, WeightScope, WeightStore};
-
 pub use crate::diffusion::component::Component;
 use crate::diffusion::config::{UNetConfig, VaeConfig};
 use crate::diffusion::error::{DiffusionError, Result};
+use crate::nn::weights::LISTED_KEYS;
+use crate::nn::{Route, Routed, SafetensorsFile, WeightStore};
 use compvis::CheckpointLayout;
-use safetensors_file::{read_routed, Route, Routed};
-
-/// How many keys an error lists by name (the count is always given).
-const LISTED_KEYS: usize = 10;
 
 /// The text encoder's position-id buffer (an `arange`, stored by older transformers): not a weight.
 const POSITION_IDS: &str = "embeddings.position_ids";
@@ -66,7 +60,8 @@ impl StableDiffusionWeights {
         }
         let layout =
             CheckpointLayout { unet_layers_per_block: unet.layers_per_block, vae_levels: vae.block_out_channels.len() };
-        let Routed { kept, unknown } = read_routed(path, progress, |key, shape| compvis::route(key, shape, layout))?;
+        let Routed { kept, unknown } =
+            SafetensorsFile::open(path)?.read(progress, |key, shape| compvis::route(key, shape, layout))?;
         if !unknown.is_empty() {
             return Err(DiffusionError::UnknownCheckpointKeys {
                 path: path.to_path_buf(),
@@ -74,10 +69,11 @@ impl StableDiffusionWeights {
                 keys: unknown.into_iter().take(LISTED_KEYS).collect(),
             });
         }
+        let store = |component: Component| WeightStore::new(component.to_string(), path);
         let mut weights = Self {
-            unet: WeightStore::new(Component::Unet, path),
-            vae: WeightStore::new(Component::Vae, path),
-            text_encoder: WeightStore::new(Component::TextEncoder, path),
+            unet: store(Component::Unet),
+            vae: store(Component::Vae),
+            text_encoder: store(Component::TextEncoder),
         };
         for ((component, name), tensor) in kept {
             weights.store_mut(component).insert(name, tensor)?;
@@ -107,7 +103,7 @@ impl StableDiffusionWeights {
 pub fn load_component(dir: &Path, component: Component, progress: &ProgressBar) -> Result<WeightStore> {
     let path = weight_file(&dir.join(component.dir_name()), component)?;
     let mut prefixed = false;
-    let routed = read_routed(&path, progress, |key, shape| {
+    let routed = SafetensorsFile::open(&path)?.read(progress, |key, shape| {
         let name = match component {
             Component::TextEncoder => {
                 let stripped = key.strip_prefix(TEXT_MODEL_PREFIX);
@@ -123,25 +119,15 @@ pub fn load_component(dir: &Path, component: Component, progress: &ProgressBar) 
         };
         Route::Keep { to: name, shape: shape.to_vec() }
     })?;
-    let mut store =
-        WeightStore::new(component, &path).with_stripped_prefix(if prefixed { TEXT_MODEL_PREFIX } else { "" });
+    let mut store = WeightStore::new(component.to_string(), &path).with_stripped_prefix(if prefixed {
+        TEXT_MODEL_PREFIX
+    } else {
+        ""
+    });
     for (name, tensor) in routed.kept {
         store.insert(name, tensor)?;
     }
     Ok(store)
-}
-
-/// Reads the float tensors of a `.safetensors` file whose names pass `keep` (e.g. a latents
-/// file, or reference outputs), as float32 by name.
-pub fn read_float_tensors(path: &Path, keep: impl Fn(&str) -> bool) -> Result<BTreeMap<String, HostTensor>> {
-    let routed = read_routed(path, &ProgressBar::hidden(), |key, shape| {
-        if keep(key) {
-            Route::Keep { to: key.to_string(), shape: shape.to_vec() }
-        } else {
-            Route::Skip
-        }
-    })?;
-    Ok(routed.kept.into_iter().collect())
 }
 
 /// Finds a component's `.safetensors` file (full precision first, then the fp16 variant);

@@ -9,10 +9,11 @@ use std::path::Path;
 
 use half::f16;
 use safetensors::tensor::TensorView;
-use safetensors::{Dtype, SafeTensors};
+use safetensors::Dtype;
 
 use super::optim::Optimizer;
 use super::store::{write_in_place, ParamStore};
+use super::weights::{read_tensors, HostTensor, HostTensors};
 use crate::{Error, Result, Shape, Tensor};
 
 /// The element type a checkpoint stores.
@@ -23,14 +24,6 @@ pub enum FileDType {
     F32,
     /// 16-bit floats: half the size, for shipping weights.
     F16,
-}
-
-/// Tensors read from a file: dims and f32 values by key, plus the file's metadata.
-pub struct HostTensors {
-    /// Dims and values by key.
-    pub tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
-    /// The header's string metadata.
-    pub metadata: HashMap<String, String>,
 }
 
 fn file_error(path: &Path, why: impl std::fmt::Display) -> Error {
@@ -73,30 +66,6 @@ fn write_bytes(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result
     lfvoid_envs::output::write_file(path, fill).map_err(|e| file_error(path, format!("cannot write: {e}")))
 }
 
-/// Reads every tensor of a safetensors file (F32, F16 or BF16) as f32.
-pub fn read_tensors(path: &Path) -> Result<HostTensors> {
-    let bytes = std::fs::read(path).map_err(|e| file_error(path, format!("cannot read: {e}")))?;
-    let (_, header) =
-        SafeTensors::read_metadata(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
-    let metadata = header.metadata().clone().unwrap_or_default();
-    let file =
-        SafeTensors::deserialize(&bytes).map_err(|e| file_error(path, format!("not a safetensors file: {e}")))?;
-    let mut tensors = BTreeMap::new();
-    for (name, view) in file.tensors() {
-        let data = view.data();
-        let values: Vec<f32> = match view.dtype() {
-            Dtype::F32 => data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
-            Dtype::F16 => data.chunks_exact(2).map(|b| f16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
-            Dtype::BF16 => data.chunks_exact(2).map(|b| half::bf16::from_le_bytes([b[0], b[1]]).to_f32()).collect(),
-            other => {
-                return Err(file_error(path, format!("tensor `{name}` is {other:?}; only F32, F16 and BF16 load")))
-            }
-        };
-        tensors.insert(name, (view.shape().to_vec(), values));
-    }
-    Ok(HostTensors { tensors, metadata })
-}
-
 /// The optimiser's keys in a checkpoint start with this.
 pub const OPTIMIZER_PREFIX: &str = "optimizer.";
 
@@ -122,9 +91,9 @@ pub fn save_checkpoint(
 /// given, the optimiser's state. Keys must match exactly: the error lists the missing and the
 /// unknown ones.
 pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut dyn Optimizer>) -> Result<()> {
-    let HostTensors { mut tensors, metadata } = read_tensors(path)?;
+    let HostTensors { mut tensors, metadata } = read_tensors(path, |_| true)?;
     let optimizer_keys: Vec<String> = tensors.keys().filter(|k| k.starts_with(OPTIMIZER_PREFIX)).cloned().collect();
-    let optimizer_state: BTreeMap<String, (Vec<usize>, Vec<f32>)> = optimizer_keys
+    let optimizer_state: BTreeMap<String, HostTensor> = optimizer_keys
         .iter()
         .filter_map(|k| tensors.remove_entry(k))
         .map(|(k, v)| (k[OPTIMIZER_PREFIX.len()..].to_string(), v))
@@ -139,16 +108,16 @@ pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut 
     if !missing.is_empty() || !unknown.is_empty() {
         return Err(Error::CheckpointKeys { path: path.to_path_buf(), missing, unknown });
     }
-    for (name, (dims, values)) in &tensors {
+    for (name, HostTensor { shape, data }) in &tensors {
         let param = params.get(name).expect("keys checked above");
-        if param.dims() != dims.as_slice() {
+        if param.dims() != shape.as_slice() {
             return Err(Error::WeightShape {
                 name: name.clone(),
                 expected: param.shape().clone(),
-                found: Shape::new(dims.clone()),
+                found: Shape::new(shape.clone()),
             });
         }
-        write_in_place(param, values);
+        write_in_place(param, data);
     }
     if let Some(optimizer) = optimizer {
         let steps = match metadata.get(&format!("{OPTIMIZER_PREFIX}steps")) {

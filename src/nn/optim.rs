@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 
 use super::store::ParamStore;
+use super::weights::HostTensor;
 use crate::autograd::{no_grad, Gradients};
 use crate::ops::elementwise::UnaryOp;
 use crate::ops::optim::{adam_update, sgd_update, AdamStep, SgdStep};
@@ -68,12 +69,7 @@ pub trait Optimizer {
     /// The state tensors by key.
     fn state_tensors(&self) -> BTreeMap<String, Tensor>;
     /// Replaces the state with one read from a checkpoint (keys must match the parameters).
-    fn restore(
-        &mut self,
-        params: &ParamStore,
-        steps: u64,
-        state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
-    ) -> Result<()>;
+    fn restore(&mut self, params: &ParamStore, steps: u64, state: BTreeMap<String, HostTensor>) -> Result<()>;
 }
 
 /// Adam's hyper-parameters (PyTorch's defaults but the rate).
@@ -128,27 +124,26 @@ const MOMENTUM: &str = "momentum_buffer.";
 fn restore_state(
     params: &ParamStore,
     prefixes: &[&str],
-    mut state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
+    mut state: BTreeMap<String, HostTensor>,
 ) -> Result<BTreeMap<String, Vec<Tensor>>> {
     let mut restored = BTreeMap::new();
     let mut missing = Vec::new();
     for (name, param) in params.iter() {
-        let found: Vec<Option<(Vec<usize>, Vec<f32>)>> =
-            prefixes.iter().map(|p| state.remove(&format!("{p}{name}"))).collect();
+        let found: Vec<Option<HostTensor>> = prefixes.iter().map(|p| state.remove(&format!("{p}{name}"))).collect();
         if found.iter().all(Option::is_none) {
             continue;
         }
         let mut tensors = Vec::new();
         for (prefix, entry) in prefixes.iter().zip(found) {
             match entry {
-                Some((dims, values)) if dims == param.dims() => {
-                    tensors.push(Tensor::from_f32(params.gpu(), &values, dims)?)
+                Some(HostTensor { shape, data }) if shape == param.dims() => {
+                    tensors.push(Tensor::from_f32(params.gpu(), &data, shape)?)
                 }
-                Some((dims, _)) => {
+                Some(HostTensor { shape, .. }) => {
                     return Err(Error::WeightShape {
                         name: format!("optimizer.{prefix}{name}"),
                         expected: param.shape().clone(),
-                        found: Shape::new(dims),
+                        found: Shape::new(shape),
                     })
                 }
                 None => missing.push(format!("optimizer.{prefix}{name}")),
@@ -206,12 +201,7 @@ impl Optimizer for Adam {
         out
     }
 
-    fn restore(
-        &mut self,
-        params: &ParamStore,
-        steps: u64,
-        state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
-    ) -> Result<()> {
+    fn restore(&mut self, params: &ParamStore, steps: u64, state: BTreeMap<String, HostTensor>) -> Result<()> {
         let restored = restore_state(params, &[EXP_AVG, EXP_AVG_SQ], state)?;
         self.moments = restored.into_iter().map(|(k, mut t)| (k, (t.remove(0), t.remove(0)))).collect();
         self.steps = steps;
@@ -280,12 +270,7 @@ impl Optimizer for Sgd {
         self.buffers.iter().map(|(k, v)| (format!("{MOMENTUM}{k}"), v.clone())).collect()
     }
 
-    fn restore(
-        &mut self,
-        params: &ParamStore,
-        steps: u64,
-        state: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
-    ) -> Result<()> {
+    fn restore(&mut self, params: &ParamStore, steps: u64, state: BTreeMap<String, HostTensor>) -> Result<()> {
         let restored = restore_state(params, &[MOMENTUM], state)?;
         self.buffers = restored.into_iter().map(|(k, mut t)| (k, t.remove(0))).collect();
         self.steps = steps;

@@ -1,9 +1,23 @@
 //! Where layers get their parameters: a source of named tensors, addressed with checkpoint key
 //! prefixes ("down_blocks.0.resnets.1" + "conv1.weight"), so a key can be grepped to its code.
+//!
+//! One stack for every model: safetensors files are mapped into memory and decoded to float32
+//! ([`SafetensorsFile`]), held on the host by name ([`WeightStore`]), and handed to layers
+//! through the [`WeightSource`] trait, either uploaded from a store ([`GpuWeights`]) or created
+//! trainable ([`crate::nn::ParamStore`]).
 
-use std::collections::{BTreeMap, BTreeSet};
+mod decode;
+mod safetensors_file;
+mod store;
+mod upload;
 
-use crate::{Error, Gpu, Result, Shape, Tensor};
+pub use safetensors_file::{read_tensors, HostTensors, Route, Routed, SafetensorsFile};
+pub use store::{HostTensor, WeightStore};
+pub use upload::GpuWeights;
+
+pub(crate) use store::LISTED_KEYS;
+
+use crate::{Result, Tensor};
 
 /// Anything that can hand out named tensors of a known shape: a loaded checkpoint, a parameter
 /// store being trained, a test's map.
@@ -51,54 +65,16 @@ impl<'a> Weights<'a> {
 
     /// The full key of `name` under this prefix.
     pub fn key(&self, name: &str) -> String {
-        if self.prefix.is_empty() {
-            name.to_string()
-        } else {
-            format!("{}.{name}", self.prefix)
-        }
+        join_key(&self.prefix, name)
     }
 }
 
-/// Named f32 arrays in host memory, uploaded when a layer asks for them; remembers which keys
-/// were used so that leftovers can be reported.
-pub struct HostWeights {
-    gpu: Gpu,
-    tensors: BTreeMap<String, (Vec<usize>, Vec<f32>)>,
-    used: BTreeSet<String>,
-}
-
-impl HostWeights {
-    /// An empty map on `gpu`.
-    pub fn new(gpu: &Gpu) -> Self {
-        Self { gpu: gpu.clone(), tensors: BTreeMap::new(), used: BTreeSet::new() }
-    }
-
-    /// Adds (or replaces) a tensor.
-    pub fn insert(&mut self, name: impl Into<String>, dims: Vec<usize>, data: Vec<f32>) {
-        self.tensors.insert(name.into(), (dims, data));
-    }
-
-    /// Keys no layer asked for: usually a sign of a config that does not match the checkpoint.
-    pub fn unused(&self) -> Vec<&str> {
-        self.tensors.keys().filter(|k| !self.used.contains(*k)).map(String::as_str).collect()
-    }
-}
-
-impl WeightSource for HostWeights {
-    fn tensor(&mut self, name: &str, shape: &[usize]) -> Result<Tensor> {
-        let (dims, data) = self.tensors.get(name).ok_or_else(|| Error::MissingWeight {
-            name: name.to_string(),
-            hint: nearest_keys(self.tensors.keys(), name),
-        })?;
-        if dims.as_slice() != shape {
-            return Err(Error::WeightShape {
-                name: name.to_string(),
-                expected: Shape::new(shape),
-                found: Shape::new(dims.clone()),
-            });
-        }
-        self.used.insert(name.to_string());
-        Tensor::from_f32(&self.gpu, data, shape)
+/// `prefix.name`, the way checkpoints spell nested keys; `name` alone under an empty prefix.
+pub fn join_key(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() {
+        name.to_string()
+    } else {
+        format!("{prefix}.{name}")
     }
 }
 
@@ -112,5 +88,16 @@ pub fn nearest_keys<'k>(keys: impl Iterator<Item = &'k String>, name: &str) -> S
         "the source is empty".to_string()
     } else {
         format!("nearest keys: {}", near.join(", "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_join_with_a_dot_and_an_empty_prefix_adds_nothing() {
+        assert_eq!(join_key("", "conv1.weight"), "conv1.weight");
+        assert_eq!(join_key("down_blocks.0", "resnets.1"), "down_blocks.0.resnets.1");
     }
 }

@@ -11,9 +11,8 @@ use crate::diffusion::clip_text::ClipTextModel;
 use crate::diffusion::component::Component;
 use crate::diffusion::config::{TextEncoderConfig, UNetConfig};
 use crate::diffusion::unet::UNet2DConditionModel;
-use crate::diffusion::weights::WeightStore;
 use crate::diffusion::RunResult;
-use crate::nn::{Init, ParamStore, Weights};
+use crate::nn::{Init, ParamStore, WeightStore, Weights};
 use crate::{Gpu, Tensor};
 
 /// The text encoder's parameters sit under this key prefix in the shared store (U-Net keys are

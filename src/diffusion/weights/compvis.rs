@@ -6,8 +6,8 @@
 //! levels run in the opposite order; the text encoder is transformers' CLIPTextModel under
 //! `cond_stage_model.transformer.`.
 
-use super::safetensors_file::Route;
 use super::Component;
+use crate::nn::Route;
 
 /// Top-level keys of the latent-diffusion wrapper that are the training noise schedule, not
 /// weights (the scheduler config carries the schedule).

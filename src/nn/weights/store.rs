@@ -1,11 +1,14 @@
-//! The CPU-side weight store of one component: checkpoint name → float32 tensor, handed out once
-//! each with a shape check, so that whatever the model never asked for can be reported.
+//! The host-side weight store: checkpoint name → float32 tensor, each handed out once with a
+//! shape check, so that whatever the model never asked for can be reported.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::{Component, LISTED_KEYS};
-use crate::diffusion::error::{DiffusionError, Result};
+use super::nearest_keys;
+use crate::{Error, Result, Shape};
+
+/// How many keys an error lists by name (the count is always given).
+pub(crate) const LISTED_KEYS: usize = 10;
 
 /// A float32 tensor in host memory, row-major, in PyTorch's layout (weights `[out, in, …]`).
 #[derive(Debug, Clone, PartialEq)]
@@ -16,20 +19,21 @@ pub struct HostTensor {
     pub data: Vec<f32>,
 }
 
-/// The weights of one component, keyed by diffusers' parameter names
-/// (e.g. `down_blocks.0.resnets.0.conv1.weight`).
+/// The weights of one model, keyed by its checkpoint's parameter names
+/// (e.g. `down_blocks.0.resnets.0.conv1.weight`), named in errors by what they belong to and
+/// the file they came from.
 #[derive(Debug, Clone)]
 pub struct WeightStore {
-    component: Component,
+    what: String,
     source: PathBuf,
     stripped_prefix: &'static str,
     tensors: BTreeMap<String, HostTensor>,
 }
 
 impl WeightStore {
-    /// An empty store for `component`, whose weights come from `source` (named in errors).
-    pub fn new(component: Component, source: impl Into<PathBuf>) -> Self {
-        Self { component, source: source.into(), stripped_prefix: "", tensors: BTreeMap::new() }
+    /// An empty store for the weights of `what` (e.g. "U-Net"), which come from `source`.
+    pub fn new(what: impl Into<String>, source: impl Into<PathBuf>) -> Self {
+        Self { what: what.into(), source: source.into(), stripped_prefix: "", tensors: BTreeMap::new() }
     }
 
     /// The store with a note that its file spelled every key with `prefix` in front, which the
@@ -48,15 +52,15 @@ impl WeightStore {
     pub fn insert(&mut self, key: impl Into<String>, tensor: HostTensor) -> Result<()> {
         let key = key.into();
         if self.tensors.contains_key(&key) {
-            return Err(DiffusionError::DuplicateWeight { path: self.source.clone(), component: self.component, key });
+            return Err(Error::DuplicateWeight { path: self.source.clone(), what: self.what.clone(), key });
         }
         self.tensors.insert(key, tensor);
         Ok(())
     }
 
-    /// The component these weights belong to.
-    pub fn component(&self) -> Component {
-        self.component
+    /// What these weights belong to.
+    pub fn what(&self) -> &str {
+        &self.what
     }
 
     /// The file the weights were read from.
@@ -105,34 +109,27 @@ impl WeightStore {
         self.tensors.keys().map(String::as_str)
     }
 
-    /// Removes and returns `key`, checking that its shape is `shape`; a missing key or another
-    /// shape is an error naming the key (and both shapes).
+    /// Removes and returns `key`, checking that its shape is `shape`; a missing key is an error
+    /// naming the file and the nearest keys, another shape one naming both shapes.
     pub fn take(&mut self, key: &str, shape: &[usize]) -> Result<HostTensor> {
+        let source = self.source.display();
         let found = match self.tensors.get(key) {
             None => {
-                return Err(DiffusionError::MissingWeight {
-                    component: self.component,
-                    path: self.source.clone(),
-                    key: key.to_string(),
+                return Err(Error::MissingWeight {
+                    name: key.to_string(),
+                    hint: format!("in {source}; {}", nearest_keys(self.tensors.keys(), key)),
                 })
             }
             Some(tensor) => &tensor.shape,
         };
         if found != shape {
-            return Err(DiffusionError::WeightShape {
-                component: self.component,
-                path: self.source.clone(),
-                key: key.to_string(),
-                expected: shape.to_vec(),
-                found: found.clone(),
+            return Err(Error::WeightShape {
+                name: format!("{key} in {source}"),
+                expected: Shape::new(shape),
+                found: Shape::new(found.clone()),
             });
         }
         Ok(self.tensors.remove(key).expect("present: looked up above"))
-    }
-
-    /// A view whose keys are relative to `prefix` (e.g. `"down_blocks.0"`), for building one part.
-    pub fn scope(&mut self, prefix: &str) -> WeightScope<'_> {
-        WeightScope { store: self, prefix: prefix.to_string() }
     }
 
     /// Ends loading: an error listing the tensors the model never took, if any.
@@ -140,45 +137,11 @@ impl WeightStore {
         if self.tensors.is_empty() {
             return Ok(());
         }
-        Err(DiffusionError::UnusedWeights {
-            component: self.component,
+        Err(Error::UnusedWeights {
+            what: self.what,
             path: self.source,
             count: self.tensors.len(),
             keys: self.tensors.into_keys().take(LISTED_KEYS).collect(),
         })
-    }
-}
-
-/// A [`WeightStore`] seen from inside one part: keys are joined to the scope's prefix with a dot.
-pub struct WeightScope<'a> {
-    store: &'a mut WeightStore,
-    prefix: String,
-}
-
-impl WeightScope<'_> {
-    /// The full key of `name` in this scope.
-    pub fn key(&self, name: &str) -> String {
-        if self.prefix.is_empty() {
-            name.to_string()
-        } else {
-            format!("{}.{name}", self.prefix)
-        }
-    }
-
-    /// [`WeightStore::take`] of `prefix.name`.
-    pub fn take(&mut self, name: &str, shape: &[usize]) -> Result<HostTensor> {
-        let key = self.key(name);
-        self.store.take(&key, shape)
-    }
-
-    /// Whether `prefix.name` is still in the store (for optional weights such as a conv_shortcut).
-    pub fn contains(&self, name: &str) -> bool {
-        self.store.contains(&self.key(name))
-    }
-
-    /// A narrower scope, `prefix.name`.
-    pub fn scope(&mut self, name: &str) -> WeightScope<'_> {
-        let prefix = self.key(name);
-        WeightScope { store: self.store, prefix }
     }
 }
