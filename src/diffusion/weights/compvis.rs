@@ -7,7 +7,7 @@
 //! `cond_stage_model.transformer.`.
 
 use super::Component;
-use crate::nn::Route;
+use crate::nn::{join_key, Route};
 
 /// Top-level keys of the latent-diffusion wrapper that are the training noise schedule, not
 /// weights (the scheduler config carries the schedule).
@@ -183,7 +183,7 @@ fn vae_name(key: &str, levels: usize) -> Option<(String, bool)> {
     if side != "encoder" && side != "decoder" {
         return None;
     }
-    let plain = |name: String| Some((format!("{side}.{name}"), false));
+    let plain = |name: String| Some((join_key(side, &name), false));
     if let Some(name) =
         rename_prefix(rest, &[("conv_in.", "conv_in."), ("conv_out.", "conv_out."), ("norm_out.", "conv_norm_out.")])
     {
