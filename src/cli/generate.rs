@@ -24,7 +24,7 @@ pub struct GenerateArgs {
     #[arg(long)]
     negative_prompt: Option<String>,
     /// DDIM steps.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_STEPS)]
     steps: usize,
     /// Classifier-free guidance scale (at most 1: no guidance).
     #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_GUIDANCE)]

@@ -24,7 +24,7 @@ pub struct Ip2pArgs {
     #[arg(long)]
     instruction: String,
     /// DDIM steps.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_STEPS)]
     steps: usize,
     /// Text guidance scale (at most 1: no guidance).
     #[arg(long, default_value_t = lfvoid::diffusion::DEFAULT_GUIDANCE)]

@@ -17,7 +17,7 @@ use crate::{Result, Tensor};
 pub struct EditRequest {
     /// The source prompt first, then the target prompts.
     pub prompts: Vec<String>,
-    /// DDIM steps; must be the inversion's (default 50).
+    /// DDIM steps; must be the inversion's (default [`crate::diffusion::DEFAULT_STEPS`]).
     pub steps: usize,
     /// Guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,

@@ -26,7 +26,7 @@ pub struct GenerateOptions {
     pub prompt: String,
     /// The negative prompt (default: none, i.e. the empty prompt).
     pub negative_prompt: Option<String>,
-    /// DDIM steps (default 50).
+    /// DDIM steps (default [`crate::diffusion::DEFAULT_STEPS`]).
     pub steps: usize,
     /// Guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,

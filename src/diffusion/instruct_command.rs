@@ -21,7 +21,7 @@ pub struct InstructOptions {
     pub image: PathBuf,
     /// What to change.
     pub instruction: String,
-    /// DDIM steps (default 50).
+    /// DDIM steps (default [`crate::diffusion::DEFAULT_STEPS`]).
     pub steps: usize,
     /// Text guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,

@@ -77,7 +77,7 @@ impl std::fmt::Display for InversionMethod {
 pub struct InversionSettings {
     /// The prompt describing the source images.
     pub prompt: String,
-    /// DDIM steps S (default 50).
+    /// DDIM steps S (default [`crate::diffusion::DEFAULT_STEPS`]).
     pub steps: usize,
     /// The guidance scale the null embeddings are fitted for (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
     pub guidance: f32,
@@ -91,7 +91,7 @@ impl Default for InversionSettings {
     fn default() -> Self {
         Self {
             prompt: String::new(),
-            steps: 50,
+            steps: crate::diffusion::DEFAULT_STEPS,
             guidance: crate::diffusion::DEFAULT_GUIDANCE,
             inner_steps: 10,
             method: InversionMethod::NullText,

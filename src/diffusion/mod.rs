@@ -33,5 +33,5 @@ pub mod weights;
 
 pub use error::{DiffusionError, Result};
 pub use instruct::DEFAULT_IMAGE_GUIDANCE;
-pub use pipeline::DEFAULT_GUIDANCE;
+pub use pipeline::{DEFAULT_GUIDANCE, DEFAULT_STEPS};
 pub use run_error::{RunError, RunResult};

@@ -36,6 +36,9 @@ pub struct StableDiffusion {
 /// The classifier-free guidance scale every command defaults to (7.5, diffusers' and the papers').
 pub const DEFAULT_GUIDANCE: f32 = 7.5;
 
+/// DDIM steps of sampling and inversion unless asked otherwise (diffusers' and the paper's 50).
+pub const DEFAULT_STEPS: usize = 50;
+
 /// What to sample.
 #[derive(Debug, Clone)]
 pub struct SampleRequest {
@@ -43,7 +46,7 @@ pub struct SampleRequest {
     pub prompts: Vec<String>,
     /// What to steer away from, for every image (None: the empty prompt, as diffusers).
     pub negative_prompt: Option<String>,
-    /// DDIM steps (default 50).
+    /// DDIM steps (default [`DEFAULT_STEPS`]).
     pub steps: usize,
     /// Classifier-free guidance scale; at most 1 turns guidance off (default [`DEFAULT_GUIDANCE`]).
     pub guidance: f32,
@@ -64,7 +67,7 @@ impl Default for SampleRequest {
         Self {
             prompts: Vec::new(),
             negative_prompt: None,
-            steps: 50,
+            steps: DEFAULT_STEPS,
             guidance: DEFAULT_GUIDANCE,
             eta: 0.0,
             seed: 0,

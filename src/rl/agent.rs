@@ -16,35 +16,45 @@ use crate::ops::random::{random, Distribution, RandomKey};
 use crate::philox::PhiloxStream;
 use crate::{Gpu, Result, Tensor};
 
-/// Everything the agent is made of besides its network sizes (DrQ-v2's defaults in brackets).
+/// Everything the agent is made of besides its network sizes (DrQ-v2's values in the `DRQ_V2_*`
+/// constants, which [`AgentConfig::drq_v2`] uses).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AgentConfig {
     /// Network sizes.
     pub networks: NetworkConfig,
-    /// Adam's learning rate for encoder, actor and critic (1e-4).
+    /// Adam's learning rate for encoder, actor and critic ([`Self::DRQ_V2_LR`]).
     pub lr: f32,
-    /// Target critic's soft-update rate (0.01).
+    /// Target critic's soft-update rate ([`Self::DRQ_V2_CRITIC_TAU`]).
     pub critic_tau: f32,
     /// Exploration standard deviation by agent steps ([`StdSchedule::default`]).
     pub stddev: StdSchedule,
-    /// Bound of the exploration noise in the updates (0.3).
+    /// Bound of the exploration noise in the updates ([`Self::DRQ_V2_STDDEV_CLIP`]).
     pub stddev_clip: f32,
-    /// Replicate padding of the random shift, pixels (4).
+    /// Replicate padding of the random shift, pixels ([`Self::DRQ_V2_SHIFT_PAD`]).
     pub shift_pad: usize,
     /// Seed of the parameter init.
     pub seed: u64,
 }
 
 impl AgentConfig {
+    /// DrQ-v2's learning rate.
+    pub const DRQ_V2_LR: f32 = 1e-4;
+    /// DrQ-v2's target-critic soft-update rate.
+    pub const DRQ_V2_CRITIC_TAU: f32 = 0.01;
+    /// DrQ-v2's bound of the exploration noise in the updates.
+    pub const DRQ_V2_STDDEV_CLIP: f32 = 0.3;
+    /// DrQ-v2's random-shift padding, pixels.
+    pub const DRQ_V2_SHIFT_PAD: usize = 4;
+
     /// DrQ-v2's settings for `networks`.
     pub fn drq_v2(networks: NetworkConfig, seed: u64) -> Self {
         Self {
             networks,
-            lr: 1e-4,
-            critic_tau: 0.01,
+            lr: Self::DRQ_V2_LR,
+            critic_tau: Self::DRQ_V2_CRITIC_TAU,
             stddev: StdSchedule::default(),
-            stddev_clip: 0.3,
-            shift_pad: 4,
+            stddev_clip: Self::DRQ_V2_STDDEV_CLIP,
+            shift_pad: Self::DRQ_V2_SHIFT_PAD,
             seed,
         }
     }

@@ -57,10 +57,10 @@ pub struct RunConfig {
     #[arg(long, default_value_t = 1)]
     pub num_envs: usize,
     /// Transitions per agent update.
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = LoopSettings::DRQ_V2_BATCH_SIZE)]
     pub batch_size: usize,
     /// Frames of uniform random actions before learning starts.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = LoopSettings::DRQ_V2_SEED_FRAMES)]
     pub seed_frames: u64,
     /// Frames between evaluations.
     #[arg(long, default_value_t = 10_000)]
@@ -107,10 +107,10 @@ pub struct RunConfig {
     #[arg(long, default_value_t = 84)]
     pub size: u32,
     /// Env steps per agent step.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = LoopSettings::DRQ_V2_ACTION_REPEAT)]
     pub action_repeat: usize,
     /// Frames per observation.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = LoopSettings::DRQ_V2_FRAME_STACK)]
     pub frame_stack: usize,
     /// Width of the actor's, critic's and classifiers' hidden layers.
     #[arg(long, default_value_t = NetworkConfig::DRQ_V2_HIDDEN_DIM)]

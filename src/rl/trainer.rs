@@ -102,18 +102,18 @@ impl Default for ClassifierSettings {
     }
 }
 
-/// The loop's settings (DrQ-v2's defaults in brackets).
+/// The loop's settings (DrQ-v2's values in the `DRQ_V2_*` constants, which the CLI defaults to).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LoopSettings {
-    /// Transitions per update (256).
+    /// Transitions per update ([`Self::DRQ_V2_BATCH_SIZE`]).
     pub batch_size: usize,
-    /// Frames of uniform random actions before learning starts (4000).
+    /// Frames of uniform random actions before learning starts ([`Self::DRQ_V2_SEED_FRAMES`]).
     pub seed_frames: u64,
     /// Agent steps per agent update ([`Self::DRQ_V2_UPDATE_EVERY_STEPS`]).
     pub update_every_steps: u64,
-    /// Env steps per agent step (2).
+    /// Env steps per agent step ([`Self::DRQ_V2_ACTION_REPEAT`]).
     pub action_repeat: usize,
-    /// Frames per observation (3).
+    /// Frames per observation ([`Self::DRQ_V2_FRAME_STACK`]).
     pub frame_stack: usize,
     /// Seed of every random draw of the loop.
     pub seed: u64,
@@ -122,6 +122,14 @@ pub struct LoopSettings {
 impl LoopSettings {
     /// DrQ-v2's agent steps per agent update.
     pub const DRQ_V2_UPDATE_EVERY_STEPS: u64 = 2;
+    /// DrQ-v2's transitions per update.
+    pub const DRQ_V2_BATCH_SIZE: usize = 256;
+    /// DrQ-v2's frames of random actions before learning (`num_seed_frames`).
+    pub const DRQ_V2_SEED_FRAMES: u64 = 4000;
+    /// DrQ-v2's env steps per agent step.
+    pub const DRQ_V2_ACTION_REPEAT: usize = 2;
+    /// DrQ-v2's frames per observation.
+    pub const DRQ_V2_FRAME_STACK: usize = 3;
 }
 
 /// Counters of a run, saved with its checkpoints.
