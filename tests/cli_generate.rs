@@ -67,14 +67,12 @@ fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
     println!("CLI final latents: relative max error {error:.3e}");
     assert!(error <= PIPELINE_TOLERANCE, "relative max error {error:e}");
 
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&out).unwrap()));
-    let reader = decoder.read_info().unwrap();
-    let info = reader.info();
+    let written = image::ImageReader::open(&out).unwrap().decode().unwrap();
     assert_eq!(
-        (info.width as u64, info.height as u64),
+        (u64::from(written.width()), u64::from(written.height())),
         (size["width"].as_u64().unwrap(), size["height"].as_u64().unwrap())
     );
-    assert_eq!(info.color_type, png::ColorType::Rgb);
+    assert_eq!(written.color(), image::ColorType::Rgb8);
 }
 
 #[test]

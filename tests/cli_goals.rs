@@ -40,9 +40,7 @@ fn sources() -> PathBuf {
 }
 
 fn png_size(path: &Path) -> (u32, u32) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let info = decoder.read_info().unwrap();
-    (info.info().width, info.info().height)
+    image::image_dimensions(path).unwrap()
 }
 
 #[test]

@@ -84,6 +84,17 @@ pub enum EnvError {
         /// What went wrong.
         source: std::io::Error,
     },
+    /// A folder being swapped into place could not be created, moved or removed (the I/O error
+    /// is the source).
+    #[error("could not {doing} the folder {path}; check that its parent folder is writable")]
+    Folder {
+        /// The step: create, move aside, move into place, remove.
+        doing: &'static str,
+        /// The folder.
+        path: PathBuf,
+        /// What went wrong.
+        source: std::io::Error,
+    },
     /// Encoding an image failed.
     #[error("encoding {path}: {message}")]
     Encode {

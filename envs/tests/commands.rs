@@ -9,10 +9,7 @@ use lfvoid_envs::policy::PolicyKind;
 use lfvoid_envs::{ActionMode, TaskKind};
 
 fn png_size(path: &std::path::Path) -> (u32, u32) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let reader = decoder.read_info().unwrap();
-    let info = reader.info();
-    (info.width, info.height)
+    image::image_dimensions(path).unwrap()
 }
 
 #[test]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 use safetensors::tensor::{Dtype, TensorView};
 
-use crate::diffusion::image::RgbImage;
+use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt};
@@ -136,7 +136,7 @@ pub fn generate(
     if let Some(path) = &options.save_latents {
         write_latents(path, &sample.latents)?;
     }
-    let images = RgbImage::from_decoded(&sd.decode(&sample.latents)?)?;
+    let images = from_decoded(&sd.decode(&sample.latents)?)?;
     let image = RgbImage::grid(&images)
         .ok_or(RunError::Request { what: "--batch", message: "no image was produced".into() })?;
     let png = image.to_png().map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;

@@ -6,8 +6,7 @@ use indicatif::ProgressBar;
 
 use crate::autograd::no_grad;
 use crate::diffusion::control::AttentionHook;
-use crate::diffusion::dreambooth::data::to_tensor;
-use crate::diffusion::image::RgbImage;
+use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::{DenoiseRequest, ImageCondition, NullContext, Sample, StableDiffusion};
 use crate::diffusion::run_error::RunResult;
 use crate::ops::layout::{concat, full, narrow};

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 
 use crate::diffusion::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
-use crate::diffusion::image::RgbImage;
+use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
@@ -78,7 +78,7 @@ pub fn instruct_pix2pix(
     if let Some(path) = &options.save_latents {
         write_latents(path, &sample.latents)?;
     }
-    let images = RgbImage::from_decoded(&sd.decode(&sample.latents)?)?;
+    let images = from_decoded(&sd.decode(&sample.latents)?)?;
     let png = images[0].to_png().map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;
     write_atomically(&options.out, &png)?;
     Ok(GenerateReport {

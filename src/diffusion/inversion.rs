@@ -9,7 +9,7 @@ use indicatif::ProgressBar;
 use crate::autograd::no_grad;
 use crate::diffusion::control::AttentionHook;
 use crate::diffusion::ddim_step::ddim_step;
-use crate::diffusion::image::RgbImage;
+use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::nn::{Adam, AdamConfig, Optimizer};
@@ -139,13 +139,7 @@ impl StableDiffusion {
             });
         }
         self.latent_size((h, w))?;
-        let mut data = Vec::with_capacity(images.len() * 3 * h * w);
-        for image in images {
-            for c in 0..3 {
-                data.extend(image.pixels.iter().skip(c).step_by(3).map(|&v| f32::from(v) / 127.5 - 1.0));
-            }
-        }
-        let pixels = Tensor::from_f32(self.gpu(), &data, [images.len(), 3, h, w])?;
+        let pixels = to_tensor(self.gpu(), images)?;
         Ok(no_grad(|| self.vae().encode(&pixels)?.mean.scale(self.config().vae.scaling_factor))?)
     }
 

@@ -8,7 +8,7 @@ use indicatif::ProgressBar;
 use crate::diffusion::control::{EditController, EditSpec, MapperKind};
 use crate::diffusion::edit::EditRequest;
 use crate::diffusion::generate::{write_atomically, write_latents};
-use crate::diffusion::image::RgbImage;
+use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::inversion_file::{model_name, InversionRecord};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
@@ -64,7 +64,7 @@ pub fn edit_inversion(
     let dispatched = sd.gpu().dispatch_count();
     let latents = sd.edit(&record.inversion, &request, Some(&mut controller), progress)?;
     let dispatches = sd.gpu().dispatch_count() - dispatched;
-    let decoded = RgbImage::from_decoded(&sd.decode(&narrow(&latents, 0, 0, 2)?)?)?;
+    let decoded = from_decoded(&sd.decode(&narrow(&latents, 0, 0, 2)?)?)?;
     let [source, target]: [RgbImage; 2] = decoded.try_into().expect("two branches decoded");
     Ok(EditedImages { target_latents: narrow(&latents, 0, 1, 1)?, target, source, mappers, dispatches })
 }

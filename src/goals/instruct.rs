@@ -5,7 +5,7 @@
 use indicatif::ProgressBar;
 use serde::{Deserialize, Serialize};
 
-use crate::diffusion::image::RgbImage;
+use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
@@ -56,6 +56,6 @@ pub fn instruct_goal(
         init_latents: None,
     };
     let sample = sd.instruct(&request, &ProgressBar::hidden())?;
-    let mut decoded = RgbImage::from_decoded(&sd.decode(&sample.latents)?)?;
+    let mut decoded = from_decoded(&sd.decode(&sample.latents)?)?;
     Ok(decoded.remove(0))
 }

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::font::register_font;
+use lfvoid_envs::output::RgbImage;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -262,19 +263,8 @@ pub fn draw(curves: &[Curve], axes: &Axes<'_>, out: &Path, size: (u32, u32)) -> 
             .map_err(|e| draw_error(&e))?;
         root.present().map_err(|e| draw_error(&e))?;
     }
-    let path = out.to_owned();
-    lfvoid_envs::output::write_atomically(out, |w| {
-        let mut encoder = png::Encoder::new(w, size.0, size.1);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder
-            .write_header()
-            .map_err(|e| lfvoid_envs::EnvError::Encode { path: path.clone(), message: e.to_string() })?;
-        writer
-            .write_image_data(&rgb)
-            .map_err(|e| lfvoid_envs::EnvError::Encode { path: path.clone(), message: e.to_string() })
-    })
-    .map_err(|e| draw_error(&e))
+    let image = RgbImage { width: size.0 as usize, height: size.1 as usize, pixels: rgb };
+    image.write_png(out).map_err(|e| draw_error(&e))
 }
 
 #[cfg(test)]

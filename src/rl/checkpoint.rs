@@ -1,10 +1,11 @@
 //! Checkpoints of a run: agent, target critic, ensemble, optimisers, random streams, counters,
 //! the replay buffer's bookkeeping (its frames stay in their mapped file, and the frames the run
 //! overwrites afterwards are kept in the folder's undo log) and the envs' running episodes (see
-//! [`super::open_episodes`]), written into a fresh folder that replaces the last one by renames,
-//! so a crash leaves one whole checkpoint. Taking one changes nothing in the run.
+//! [`super::open_episodes`]), written into a fresh folder that replaces the last one by renames
+//! ([`swap_in_folder`]), so a crash leaves one whole checkpoint. Taking one changes nothing in
+//! the run.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -14,7 +15,7 @@ use super::open_episodes::OpenEpisodeState;
 use super::replay::ReplayState;
 use super::trainer::{Counters, Streams, TrainMetrics, Trainer};
 use crate::nn::{load_checkpoint, save_checkpoint, FileDType, Optimizer, ParamStore};
-use lfvoid_envs::output::write_json;
+use lfvoid_envs::output::{start_partial_folder, swap_in_folder, write_json};
 
 /// The replay buffer's bookkeeping in a checkpoint folder.
 const REPLAY_STATE: &str = "replay.bin";
@@ -61,14 +62,7 @@ impl<E: PixelEnvs> Trainer<E> {
 
     /// Writes the checkpoint folder `dir`; the run goes on as if none was taken.
     pub fn save(&mut self, dir: &Path) -> RlResult<()> {
-        let partial = sibling(dir, "partial");
-        let old = sibling(dir, "old");
-        for stale in [&partial, &old] {
-            if stale.exists() {
-                std::fs::remove_dir_all(stale).map_err(|e| run_error(stale, format!("cannot remove: {e}")))?;
-            }
-        }
-        std::fs::create_dir_all(&partial).map_err(|e| run_error(&partial, format!("cannot create: {e}")))?;
+        let partial = start_partial_folder(dir)?;
         let state = LoopState {
             counters: self.counters,
             streams: self.streams,
@@ -80,13 +74,7 @@ impl<E: PixelEnvs> Trainer<E> {
         for (store, optimizer, name) in self.parts() {
             save_checkpoint(&partial.join(name), store, optimizer.map(|o| &*o), FileDType::F32)?;
         }
-        if dir.exists() {
-            std::fs::rename(dir, &old).map_err(|e| run_error(dir, format!("cannot move aside: {e}")))?;
-        }
-        std::fs::rename(&partial, dir).map_err(|e| run_error(dir, format!("cannot move into place: {e}")))?;
-        if old.exists() {
-            std::fs::remove_dir_all(&old).map_err(|e| run_error(&old, format!("cannot remove: {e}")))?;
-        }
+        swap_in_folder(dir)?;
         self.replay.protect(&dir.join(UNDO_LOG))?;
         self.last_checkpoint = Some(dir.to_owned());
         Ok(())
@@ -111,10 +99,4 @@ impl<E: PixelEnvs> Trainer<E> {
             self.resimulate(&state.open_episodes)
         }
     }
-}
-
-fn sibling(dir: &Path, suffix: &str) -> PathBuf {
-    let mut name = dir.file_name().unwrap_or_default().to_os_string();
-    name.push(format!(".{suffix}"));
-    dir.with_file_name(name)
 }

@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use lfvoid_envs::output::RgbImage;
 use lfvoid_envs::render::Renderer;
 use lfvoid_envs::{Env, EnvConfig};
 
@@ -101,37 +102,8 @@ fn manifest_files(path: &Path) -> RlResult<Vec<PathBuf>> {
 
 /// A PNG as planar RGB u8 [3, size, size], resized bilinearly (alpha dropped, grey expanded).
 fn read_png_resized(path: &Path, size: usize) -> RlResult<Vec<u8>> {
-    let not_image = |e: &dyn std::fmt::Display| goal_error(path, format!("not a readable PNG image: {e}"));
-    let file = std::fs::File::open(path).map_err(|e| goal_error(path, format!("cannot open: {e}")))?;
-    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
-    decoder.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
-    let mut reader = decoder.read_info().map_err(|e| not_image(&e))?;
-    let mut buffer = vec![0; reader.output_buffer_size().ok_or_else(|| not_image(&"too large"))?];
-    let info = reader.next_frame(&mut buffer).map_err(|e| not_image(&e))?;
-    let channels = info.color_type.samples();
-    let (w, h) = (info.width as usize, info.height as usize);
-    let pixel = |x: usize, y: usize, c: usize| -> f32 {
-        let base = (y * w + x) * channels;
-        let c = if channels < 3 { 0 } else { c };
-        buffer[base + c] as f32
-    };
-    let mut out = vec![0u8; 3 * size * size];
-    for c in 0..3 {
-        for oy in 0..size {
-            let sy = ((oy as f32 + 0.5) * h as f32 / size as f32 - 0.5).clamp(0.0, (h - 1) as f32);
-            let (y0, fy) = (sy.floor() as usize, sy.fract());
-            let y1 = (y0 + 1).min(h - 1);
-            for ox in 0..size {
-                let sx = ((ox as f32 + 0.5) * w as f32 / size as f32 - 0.5).clamp(0.0, (w - 1) as f32);
-                let (x0, fx) = (sx.floor() as usize, sx.fract());
-                let x1 = (x0 + 1).min(w - 1);
-                let top = pixel(x0, y0, c) * (1.0 - fx) + pixel(x1, y0, c) * fx;
-                let bottom = pixel(x0, y1, c) * (1.0 - fx) + pixel(x1, y1, c) * fx;
-                out[(c * size + oy) * size + ox] = (top * (1.0 - fy) + bottom * fy).round() as u8;
-            }
-        }
-    }
-    Ok(out)
+    let image = RgbImage::read_png(path).map_err(|why| goal_error(path, why))?;
+    Ok(image.resize_bilinear(size, size).planar().collect())
 }
 
 /// The real goals: `count` random initial states of `config`'s task (seeds from `first_seed`)

@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use super::atomic::write_atomically;
+use super::rgb::RgbImage;
 use crate::error::EnvError;
 use crate::render::{interleave, Frames};
 
@@ -17,17 +18,8 @@ fn encode_error(path: &Path) -> impl Fn(String) -> EnvError + '_ {
 
 /// Writes frame `i` of `frames` as an RGB PNG.
 pub fn write_png(path: &Path, frames: &Frames, i: usize) -> Result<(), EnvError> {
-    let rgb = frames.interleaved_rgb(i);
-    let (h, w) = (frames.shape[2] as u32, frames.shape[3] as u32);
-    let fail = encode_error(path);
-    write_atomically(path, |out| {
-        let mut encoder = png::Encoder::new(out, w, h);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().map_err(|e| fail(e.to_string()))?;
-        writer.write_image_data(&rgb).map_err(|e| fail(e.to_string()))?;
-        writer.finish().map_err(|e| fail(e.to_string()))
-    })
+    let (h, w) = (frames.shape[2], frames.shape[3]);
+    RgbImage::from_planar(frames.frame(i), w, h).write_png(path)
 }
 
 /// Writes a sequence of channel-planar [3, `size`, `size`] frames as a looping GIF.

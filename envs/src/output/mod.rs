@@ -1,18 +1,25 @@
-//! The file-writing jobs behind the `lfvoid env` commands: one rendered image, a resumable set of
-//! source images with their states, and policy rollouts as GIFs with metrics.
+//! The file-writing jobs behind the `lfvoid env` commands (one rendered image, a resumable set of
+//! source images with their states, and policy rollouts as GIFs with metrics), and the one home
+//! of file output for both crates: atomic files, folders swapped into place, RGB images and their
+//! PNG files, resizing.
 
 mod atomic;
 mod collect;
+mod folder;
 mod images;
 mod progress;
+mod resample;
+mod rgb;
 mod rollout;
 
 pub use atomic::{write_atomically, write_file, write_json};
 
 use atomic::create_parent;
 pub use collect::{collect, CollectRequest, CollectSummary};
+pub use folder::{partial_folder, start_partial_folder, swap_in_folder};
 pub use images::{write_gif, write_png};
 pub use progress::{bytes_counter, progress_bar, rate_bar};
+pub use rgb::RgbImage;
 pub use rollout::{rollout, RolloutRequest, RolloutSummary};
 
 use std::path::PathBuf;

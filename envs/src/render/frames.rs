@@ -42,11 +42,6 @@ impl Frames {
         let f = self.frame(i);
         [0, 1, 2].map(|c| f[(c * h + row) * w + col])
     }
-
-    /// Frame `i` interleaved as rows of RGB triples (the layout image encoders take).
-    pub fn interleaved_rgb(&self, i: usize) -> Vec<u8> {
-        interleave(self.frame(i))
-    }
 }
 
 /// A channel-planar [3, H, W] frame as rows of RGB triples.

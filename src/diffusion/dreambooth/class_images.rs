@@ -11,7 +11,7 @@ use super::error::{io_error, DreamBoothError, DreamBoothResult};
 use super::job::DreamBoothOptions;
 use crate::autograd::no_grad;
 use crate::diffusion::generate::write_atomically;
-use crate::diffusion::image::RgbImage;
+use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use crate::diffusion::RunError;
 
@@ -62,7 +62,7 @@ pub fn class_images(
             let sample = sd.sample(&request, None, &ProgressBar::hidden())?;
             sd.decode(&sample.latents)
         })?;
-        let image = RgbImage::from_decoded(&decoded)?.remove(0);
+        let image = from_decoded(&decoded)?.remove(0);
         let path = class_file(&dir, index);
         let png = image.to_png().map_err(|e| RunError::Write { path: path.clone(), message: e.to_string() })?;
         write_atomically(&path, &png)?;

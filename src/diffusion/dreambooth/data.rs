@@ -1,11 +1,9 @@
-//! Training images: PNG folders read, resized and centre-cropped to the training resolution, as
-//! [−1, 1] tensors for the VAE.
+//! Training images: PNG folders read, resized and centre-cropped to the training resolution.
 
 use std::path::{Path, PathBuf};
 
 use super::error::{io_error, DreamBoothError, DreamBoothResult};
 use crate::diffusion::image::RgbImage;
-use crate::{Gpu, Tensor};
 
 /// The files of `dir` in name order, hidden files (a leading dot) left out.
 pub fn image_files(dir: &Path) -> DreamBoothResult<Vec<PathBuf>> {
@@ -41,16 +39,4 @@ pub fn resize_and_crop(image: &RgbImage, size: usize) -> RgbImage {
         pixels.extend_from_slice(&scaled.pixels[row..row + size * 3]);
     }
     RgbImage { width: size, height: size, pixels }
-}
-
-/// Images of one size as a [N, 3, H, W] tensor in [−1, 1] (x / 127.5 − 1).
-pub fn to_tensor(gpu: &Gpu, images: &[RgbImage]) -> crate::Result<Tensor> {
-    let (w, h) = images.first().map_or((0, 0), |i| (i.width, i.height));
-    let mut data = Vec::with_capacity(images.len() * 3 * h * w);
-    for image in images {
-        for c in 0..3 {
-            data.extend(image.pixels.iter().skip(c).step_by(3).map(|&p| f32::from(p) / 127.5 - 1.0));
-        }
-    }
-    Tensor::from_f32(gpu, &data, [images.len(), 3, h, w])
 }

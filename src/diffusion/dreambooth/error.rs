@@ -11,6 +11,10 @@ pub enum DreamBoothError {
     #[error(transparent)]
     Run(#[from] RunError),
 
+    /// The output folder could not be started or swapped into place.
+    #[error(transparent)]
+    Output(#[from] lfvoid_envs::EnvError),
+
     /// The instance folder holds no image.
     #[error("--instance-images {dir}: no image found; put the object's PNG photos (any size) in it")]
     NoInstanceImages {

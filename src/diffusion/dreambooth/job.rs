@@ -7,19 +7,21 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 
 use super::class_images::{class_images, ClassImages};
-use super::data::{image_files, read_image, resize_and_crop, to_tensor};
+use super::data::{image_files, read_image, resize_and_crop};
 use super::error::{io_error, DreamBoothError, DreamBoothResult};
 use super::memory::MemoryBreakdown;
-use super::output::{copy_model, partial_dir, write_models, TrainLog};
+use super::output::{copy_model, write_models, TrainLog};
 use super::step::{DreamBoothTrainer, PromptInput, StepBatch, TrainerConfig};
 use super::trainable::TrainableModels;
 use crate::autograd::no_grad;
+use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::vae::LatentPosterior;
 use crate::diffusion::weights::{load_component, Component};
 use crate::ops::layout::concat;
 use crate::ops::random::{random, Distribution, RandomKey};
 use crate::Gpu;
+use lfvoid_envs::output::{partial_folder, start_partial_folder, swap_in_folder};
 
 /// Everything `lfvoid dreambooth` is asked to do.
 #[derive(Debug, Clone)]
@@ -105,7 +107,7 @@ fn check(options: &DreamBoothOptions) -> DreamBoothResult<()> {
 }
 
 /// Reads, resizes and crops every instance image.
-fn instance_images(dir: &Path, resolution: usize) -> DreamBoothResult<Vec<crate::diffusion::image::RgbImage>> {
+fn instance_images(dir: &Path, resolution: usize) -> DreamBoothResult<Vec<RgbImage>> {
     let files = image_files(dir)?;
     if files.is_empty() {
         return Err(DreamBoothError::NoInstanceImages { dir: dir.to_path_buf() });
@@ -155,7 +157,7 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
         prompts.extend(vec![options.class_prompt.clone(); options.batch]);
     }
 
-    let work = partial_dir(&options.out);
+    let work = partial_folder(&options.out);
     let config = TrainerConfig {
         lr: options.lr,
         prior_weight: prior.then_some(options.prior_weight),
@@ -179,7 +181,7 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
         log = TrainLog::read(&work, done)?;
         done
     } else {
-        std::fs::create_dir_all(&work).map_err(|e| io_error(&work, "create the folder", e))?;
+        start_partial_folder(&options.out)?;
         0
     };
 
@@ -223,8 +225,7 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
     if checkpoint.exists() {
         std::fs::remove_file(&checkpoint).map_err(|e| io_error(&checkpoint, "remove the checkpoint", e))?;
     }
-    std::fs::rename(&work, &options.out)
-        .map_err(|e| io_error(&options.out, "move the finished folder into place", e))?;
+    swap_in_folder(&options.out)?;
     Ok(DreamBoothReport {
         out: options.out.clone(),
         generated_class_images: generated,

@@ -1,9 +1,9 @@
-//! The output folder: built in OUT.partial (the trained U-Net and, when trained, text encoder,
-//! everything else of the base folder copied unchanged, the loss log, the last checkpoint) and
-//! renamed to OUT when complete.
+//! The output folder's contents: the trained U-Net and, when trained, text encoder, everything
+//! else of the base folder copied unchanged, and the loss log, written into the folder the job
+//! builds beside OUT and swaps in when complete ([`lfvoid_envs::output::swap_in_folder`]).
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use super::error::{io_error, DreamBoothResult};
 use super::step::StepReport;
@@ -15,13 +15,6 @@ use crate::Tensor;
 
 /// The loss log's file name inside the output.
 pub const TRAIN_LOG: &str = "train.jsonl";
-
-/// Where the output is built before it is renamed: OUT.partial beside it.
-pub fn partial_dir(out: &Path) -> PathBuf {
-    let mut name = out.file_name().unwrap_or_default().to_os_string();
-    name.push(".partial");
-    out.with_file_name(name)
-}
 
 /// One JSON line per step: step, loss, instance_loss, prior_loss, grad_norm.
 #[derive(Debug, Default)]
