@@ -40,14 +40,17 @@ pub fn start_partial_folder(target: &Path) -> Result<PathBuf, EnvError> {
 }
 
 /// Moves the finished [`partial_folder`] of `target` to `target`. A folder already at `target`
-/// is first renamed to TARGET.old and removed once the new one is in place (as is a TARGET.old
-/// an interrupted swap left), so at no moment is a half-written folder at `target`.
+/// is first renamed to TARGET.old (replacing a TARGET.old that an interrupted swap left) and
+/// removed once the new one is in place, so at no moment is a half-written folder at `target`.
+/// With no folder at `target`, TARGET.old is not touched: it is not this swap's.
 pub fn swap_in_folder(target: &Path) -> Result<(), EnvError> {
-    let (partial, old) = (partial_folder(target), sibling(target, "old"));
-    remove_if_present(&old)?;
-    if target.exists() {
-        fs::rename(target, &old).map_err(folder_error("move aside", target))?;
+    let partial = partial_folder(target);
+    if !target.exists() {
+        return fs::rename(&partial, target).map_err(folder_error("move into place", &partial));
     }
+    let old = sibling(target, "old");
+    remove_if_present(&old)?;
+    fs::rename(target, &old).map_err(folder_error("move aside", target))?;
     fs::rename(&partial, target).map_err(folder_error("move into place", &partial))?;
     remove_if_present(&old)
 }
@@ -74,13 +77,17 @@ mod tests {
     }
 
     #[test]
-    fn a_fresh_start_clears_an_interrupted_partial_folder() {
+    fn a_fresh_start_clears_an_interrupted_partial_folder_but_no_folder_of_another() {
         let root = std::env::temp_dir().join(format!("lfvoid-folder-stale-{}", std::process::id()));
         let target = root.join("out");
         fs::create_dir_all(root.join("out.partial")).unwrap();
         fs::write(root.join("out.partial").join("stale"), b"").unwrap();
+        fs::create_dir_all(root.join("out.old")).unwrap();
         let partial = start_partial_folder(&target).unwrap();
         assert_eq!(fs::read_dir(&partial).unwrap().count(), 0);
+        swap_in_folder(&target).unwrap();
+        assert!(target.is_dir() && !partial.exists());
+        assert!(root.join("out.old").is_dir(), "with no folder at the target, TARGET.old is left alone");
         fs::remove_dir_all(&root).unwrap();
     }
 }
