@@ -8,7 +8,7 @@ use indicatif::ProgressBar;
 
 use super::data::read_image;
 use super::error::{io_error, DreamBoothError, DreamBoothResult};
-use super::job::DreamBoothOptions;
+use super::options::DreamBoothOptions;
 use crate::autograd::no_grad;
 use crate::diffusion::generate::write_atomically;
 use crate::diffusion::image::{from_decoded, RgbImage};
