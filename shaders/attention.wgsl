@@ -150,6 +150,22 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
 @group(0) @binding(8) var<storage, read> out_grad: array<f32>;
 @group(0) @binding(9) var<storage, read_write> row_stats: array<f32>;
 
+// Key j's logit for query row `r` (its scaled query in `q`, summed in the forward's order) and
+// dP = G . V_j (the row's output gradient in `g`).
+fn logit_and_dp(r: QueryRow, j: u32, q: ptr<function, array<f32, MAX_D>>,
+                g: ptr<function, array<f32, MAX_D>>) -> vec2<f32> {
+    let k_row = r.k_base + j * params[11];
+    let v_row = r.v_base + j * params[14];
+    var s = 0.0;
+    var dp = 0.0;
+    for (var c = 0u; c < params[4]; c++) {
+        s += (*q)[c] * key[k_row + c];
+        dp += (*g)[c] * value[v_row + c];
+    }
+    if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+    return vec2<f32>(s, dp);
+}
+
 @compute @workgroup_size(64)
 fn attention_backward_query(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                             @builtin(local_invocation_index) lid: u32) {
@@ -170,30 +186,15 @@ fn attention_backward_query(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_
     var normaliser = 0.0;
     var weighted = 0.0;
     for (var j = 0u; j < r.keys; j++) {
-        let k_row = r.k_base + j * params[11];
-        let v_row = r.v_base + j * params[14];
-        var s = 0.0;
-        var dp = 0.0;
-        for (var c = 0u; c < d; c++) {
-            s += q[c] * key[k_row + c];
-            dp += g[c] * value[v_row + c];
-        }
-        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
-        let w = online_update(s, &running_max, &normaliser);
-        weighted = weighted * w.x + w.y * dp;
+        let sd = logit_and_dp(r, j, &q, &g);
+        let w = online_update(sd.x, &running_max, &normaliser);
+        weighted = weighted * w.x + w.y * sd.y;
     }
     let mean_dp = weighted / normaliser;
     for (var j = 0u; j < r.keys; j++) {
+        let sd = logit_and_dp(r, j, &q, &g);
+        let ds = exp(sd.x - running_max) / normaliser * (sd.y - mean_dp) * scale;
         let k_row = r.k_base + j * params[11];
-        let v_row = r.v_base + j * params[14];
-        var s = 0.0;
-        var dp = 0.0;
-        for (var c = 0u; c < d; c++) {
-            s += q[c] * key[k_row + c];
-            dp += g[c] * value[v_row + c];
-        }
-        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
-        let ds = exp(s - running_max) / normaliser * (dp - mean_dp) * scale;
         for (var c = 0u; c < d; c++) { dq[c] += ds * key[k_row + c]; }
     }
     for (var c = 0u; c < d; c++) { dst[r.q_base + c] = dq[c]; }

@@ -20,6 +20,15 @@ fn to_blhd(x: &[f32], b: usize, h: usize, l: usize, d: usize) -> Vec<f32> {
     reference::layout::permute(x, &[b, h, l, d], &[0, 2, 1, 3])
 }
 
+/// Reference heads [B·H, L, D] uploaded as [B, H, L, D] or, with `blhd`, as [B, L, H·D].
+fn upload_heads(x: &[f32], [b, h, l, d]: [usize; 4], blhd: bool) -> (Tensor, HeadLayout) {
+    if blhd {
+        (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]), HeadLayout::blhd(h, l, d))
+    } else {
+        (tensor(x, &[b, h, l, d]), HeadLayout::bhld(h, l, d))
+    }
+}
+
 fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd: bool) {
     let (q, k, v) = (data(b * h * lq * d, 1), data(b * h * lk * d, 2), data(b * h * lk * d, 3));
     // Large negative entries mask keys; key 0 stays visible so no row is fully masked (a fully
@@ -36,13 +45,7 @@ fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd:
         scale,
         masked.then_some(&full_mask[..]),
     );
-    let upload = |x: &[f32], l: usize| -> (Tensor, HeadLayout) {
-        if blhd {
-            (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]), HeadLayout::blhd(h, l, d))
-        } else {
-            (tensor(x, &[b, h, l, d]), HeadLayout::bhld(h, l, d))
-        }
-    };
+    let upload = |x: &[f32], l: usize| upload_heads(x, [b, h, l, d], blhd);
     let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
     let mask_tensor = tensor(&mask, &[lq, lk]);
     let input = AttentionInput {
@@ -125,8 +128,9 @@ proptest! {
 /// case's dv, whose entries reach 1.7); 5e-6 absolute leaves a tenfold margin.
 const GRAD_ATOL: f32 = 5e-6;
 
-/// One fused call's dq, dk and dv ([B, H, Lq, Lk, D]) for an output gradient against the reference, in either
-/// head layout, with an explicit mask or causality (checked against the same mask made explicit).
+/// One fused call's dq, dk and dv ([B, H, Lq, Lk, D]) for an output gradient against the
+/// reference, in either head layout, with a mask or causality (checked against the same mask made
+/// explicit).
 fn check_backward([b, h, lq, lk, d]: [usize; 5], masked: bool, blhd: bool, causal: bool) {
     let (q, k, v, g) =
         (data(b * h * lq * d, 11), data(b * h * lk * d, 12), data(b * h * lk * d, 13), data(b * h * lq * d, 14));
@@ -140,12 +144,9 @@ fn check_backward([b, h, lq, lk, d]: [usize; 5], masked: bool, blhd: bool, causa
     let dims = HeadDims { bh: b * h, lq, lk, d };
     let explicit = (masked || causal).then_some(&full_mask[..]);
     let (dq, dk, dv) = reference::attention::attention_backward((&q, &k, &v), &g, dims, scale, explicit);
-    let upload = |x: &[f32], l: usize| -> (Tensor, HeadLayout) {
-        if blhd {
-            (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]).requires_grad(), HeadLayout::blhd(h, l, d))
-        } else {
-            (tensor(x, &[b, h, l, d]).requires_grad(), HeadLayout::bhld(h, l, d))
-        }
+    let upload = |x: &[f32], l: usize| {
+        let (t, layout) = upload_heads(x, [b, h, l, d], blhd);
+        (t.requires_grad(), layout)
     };
     let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
     let mask_tensor = tensor(&mask, &[lq, lk]);
