@@ -6,9 +6,9 @@ use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use indicatif::ProgressBar;
-use lfvoid::diffusion::dreambooth::{DreamBoothTrainer, PromptInput, StepBatch, TrainableModels, TrainerConfig};
 use lfvoid::diffusion::pipeline::StableDiffusion;
 use lfvoid::diffusion::weights::{load_component, Component};
+use lfvoid::jobs::dreambooth::{DreamBoothTrainer, PromptInput, StepBatch, TrainableModels, TrainerConfig};
 use lfvoid::ops::random::{random, Distribution, RandomKey};
 use lfvoid::Gpu;
 

@@ -11,7 +11,7 @@ use std::time::Instant;
 use criterion::{criterion_group, criterion_main, Criterion};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::control::{AttentionHook, EditController, EditSpec};
-use lfvoid::diffusion::edit::EditRequest;
+use lfvoid::diffusion::edit_sampling::EditRequest;
 use lfvoid::diffusion::image::RgbImage;
 use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
 use lfvoid::diffusion::pipeline::StableDiffusion;

@@ -8,8 +8,9 @@
 //!   [`reference`](mod@reference) (plain-Rust implementations of every kernel, the ground truth the kernels are
 //!   tested against), [`diagnostics`] (`lfvoid info`'s self-check) and [`error`];
 //! - [`nn`]: layers named like checkpoint keys, weight sources, optimisers;
-//! - [`diffusion`]: Stable Diffusion 1.x, CLIP and InstructPix2Pix models and their jobs;
-//! - [`goals`]: goal generation as resumable jobs on files (invert, edit, goal sets);
+//! - [`diffusion`]: Stable Diffusion 1.x, CLIP and InstructPix2Pix models and their sampling loops;
+//! - [`jobs`]: the commands on files (generate, invert, edit, attention maps, InstructPix2Pix,
+//!   DreamBooth, and a task's resumable goal set);
 //! - [`rl`]: DrQ-v2 from goal images, the CLIP reward and the reward-curve check;
 //! - [`report`]: figures; [`demo`]: the method end to end on one task.
 
@@ -18,8 +19,8 @@ pub mod demo;
 pub mod diagnostics;
 pub mod diffusion;
 pub mod error;
-pub mod goals;
 pub mod gpu;
+pub mod jobs;
 pub mod nn;
 pub mod ops;
 pub mod philox;

@@ -111,7 +111,7 @@ fn tokenize_prints_the_golden_ids_and_warns_on_truncation() {
         let printed: Vec<u32> = serde_json::from_slice(&output.stdout).unwrap();
         assert_eq!(printed, ids[i * 77..(i + 1) * 77], "prompt {i}");
         let warned = String::from_utf8_lossy(&output.stderr).contains("tokens were dropped");
-        let cut = lfvoid::diffusion::generate::tokenize(&fixture_dir("tiny-a"), prompt.as_str().unwrap())
+        let cut = lfvoid::jobs::generate::tokenize(&fixture_dir("tiny-a"), prompt.as_str().unwrap())
             .unwrap()
             .truncation
             .is_some();

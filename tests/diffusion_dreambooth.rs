@@ -15,16 +15,16 @@ use indicatif::ProgressBar;
 use lfvoid::diffusion::clip_text::ClipTextModel;
 use lfvoid::diffusion::config::StableDiffusionConfig;
 use lfvoid::diffusion::control::AttentionHook;
-use lfvoid::diffusion::dreambooth::class_images::class_images;
-use lfvoid::diffusion::dreambooth::MemoryBreakdown;
-use lfvoid::diffusion::dreambooth::{
-    train, DreamBoothError, DreamBoothOptions, DreamBoothResult, DreamBoothTrainer, JobProgress, PromptInput,
-    StepBatch, TrainableModels, TrainerConfig, TEXT_ENCODER_PREFIX,
-};
 use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::diffusion::unet::UNet2DConditionModel;
 use lfvoid::diffusion::vae::AutoencoderKL;
 use lfvoid::diffusion::weights::{load_component, Component};
+use lfvoid::jobs::dreambooth::class_images::class_images;
+use lfvoid::jobs::dreambooth::MemoryBreakdown;
+use lfvoid::jobs::dreambooth::{
+    train, DreamBoothError, DreamBoothOptions, DreamBoothResult, DreamBoothTrainer, JobProgress, PromptInput,
+    StepBatch, TrainableModels, TrainerConfig, TEXT_ENCODER_PREFIX,
+};
 use lfvoid::nn::WeightStore;
 use lfvoid::nn::{Init, ParamStore, Weights};
 use lfvoid::{DType, Tensor};
@@ -247,7 +247,7 @@ fn options(instances: &Path, out: &Path) -> DreamBoothOptions {
     }
 }
 
-fn run(options: &DreamBoothOptions) -> DreamBoothResult<lfvoid::diffusion::dreambooth::DreamBoothReport> {
+fn run(options: &DreamBoothOptions) -> DreamBoothResult<lfvoid::jobs::dreambooth::DreamBoothReport> {
     let hidden = ProgressBar::hidden();
     train(gpu(), options, JobProgress { class_images: &hidden, steps: &hidden })
 }

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use diffusion_fixture::{model, relative_max_error, Golden};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::control::{BoundingBox, DirectedSpec, EditController, EditSpec, StructureMode};
-use lfvoid::diffusion::edit::EditRequest;
+use lfvoid::diffusion::edit_sampling::EditRequest;
 use lfvoid::diffusion::inversion::Inversion;
 use lfvoid::ops::layout::narrow;
 use lfvoid::Tensor;

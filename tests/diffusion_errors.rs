@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 
 use diffusion_fixture::{fixture_dir, gpu, Golden};
 use indicatif::ProgressBar;
-use lfvoid::diffusion::generate::{generate, tokenize, write_latents, GenerateOptions};
 use lfvoid::diffusion::pipeline::StableDiffusion;
 use lfvoid::diffusion::{DiffusionError, RunError};
+use lfvoid::jobs::generate::{generate, tokenize, write_latents, GenerateOptions};
 use lfvoid::Tensor;
 
 /// A writable copy of the tiny-a folder.

@@ -11,11 +11,11 @@ use diffusion_fixture::{gpu, model, relative_max_error, Golden};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::control::AttentionHook;
 use lfvoid::diffusion::ddim_step::ddim_step;
-use lfvoid::diffusion::edit::EditRequest;
+use lfvoid::diffusion::edit_sampling::EditRequest;
 use lfvoid::diffusion::image::RgbImage;
 use lfvoid::diffusion::inversion::{null_text_early_stop, Inversion, InversionMethod, InversionSettings};
-use lfvoid::diffusion::inversion_file::{InversionMeta, InversionRecord};
 use lfvoid::diffusion::RunError;
+use lfvoid::jobs::inversion_file::{InversionMeta, InversionRecord};
 use lfvoid::ops::layout::concat;
 use lfvoid::Tensor;
 

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use lfvoid::diffusion::dreambooth::{train, DreamBoothOptions, JobProgress};
 use lfvoid::gpu::Gpu;
+use lfvoid::jobs::dreambooth::{train, DreamBoothOptions, JobProgress};
 use lfvoid_envs::output::progress_bar;
 
 /// Arguments of `lfvoid dreambooth`.

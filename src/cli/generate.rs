@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use lfvoid::diffusion::generate::{generate, tokenize, GenerateOptions};
 use lfvoid::gpu::Gpu;
+use lfvoid::jobs::generate::{generate, tokenize, GenerateOptions};
 use lfvoid_envs::output::{bytes_counter, progress_bar};
 
 use super::goals::write_profile;

@@ -6,15 +6,15 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use lfvoid::diffusion::control::{BoundingBox, DirectedSpec, EditSpec, StructureMode};
-use lfvoid::diffusion::generate::Profile;
 use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
-use lfvoid::goals::attn_maps::{attn_maps, AttnMapsOptions};
-use lfvoid::goals::batch::{make_goals, GoalsOptions};
-use lfvoid::goals::edit::{edit, EditOptions};
-use lfvoid::goals::instruct::InstructGoals;
-use lfvoid::goals::invert::{invert, InvertOptions};
-use lfvoid::goals::presets::Preset;
 use lfvoid::gpu::Gpu;
+use lfvoid::jobs::attn_maps::{attn_maps, AttnMapsOptions};
+use lfvoid::jobs::edit::{edit, EditOptions};
+use lfvoid::jobs::generate::Profile;
+use lfvoid::jobs::goals::baseline::InstructGoals;
+use lfvoid::jobs::goals::batch::{make_goals, GoalsOptions};
+use lfvoid::jobs::goals::presets::Preset;
+use lfvoid::jobs::invert::{invert, InvertOptions};
 use lfvoid_envs::output::{bytes_counter, progress_bar};
 
 /// Arguments of `lfvoid invert`.

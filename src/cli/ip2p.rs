@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use lfvoid::diffusion::instruct_command::{instruct_pix2pix, InstructOptions};
 use lfvoid::gpu::Gpu;
+use lfvoid::jobs::ip2p::{instruct_pix2pix, InstructOptions};
 
 use super::goals::write_profile;
 use lfvoid_envs::output::{bytes_counter, progress_bar};

@@ -4,8 +4,8 @@
 
 use std::path::Path;
 
-use crate::diffusion::generate::write_atomically;
 use crate::diffusion::run_error::{RunError, RunResult};
+use crate::jobs::generate::write_atomically;
 
 /// The name the demo's README and manifests give the built-in model.
 pub const EMBEDDED_MODEL_NAME: &str = "tiny-a (random weights, built into lfvoid)";

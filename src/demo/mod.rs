@@ -22,10 +22,10 @@ pub use error::{DemoError, DemoResult};
 
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::{InversionMethod, InversionSettings};
-use crate::diffusion::inversion_file::inversion_path;
-use crate::goals::attn_maps::{attn_maps, AttnMapsOptions};
-use crate::goals::batch::{make_goals, GoalsOptions, GoalsReport};
-use crate::goals::presets::Preset;
+use crate::jobs::attn_maps::{attn_maps, AttnMapsOptions};
+use crate::jobs::goals::batch::{make_goals, GoalsOptions, GoalsReport};
+use crate::jobs::goals::presets::Preset;
+use crate::jobs::inversion_file::inversion_path;
 use crate::rl::reward_curve::{reward_curve, ClassifierTraining, CurveScorer, Negatives, RewardCurveRequest};
 use crate::Gpu;
 
@@ -198,7 +198,7 @@ fn shrink_sources(options: &DemoOptions, layout: &DemoLayout) -> DemoResult<()> 
     for stem in source_stems(options.task, options.sources) {
         let image = read_png(&layout.sources.join(format!("{stem}.png")))?;
         let small = image.resize(options.model_size, options.model_size);
-        crate::goals::edit::write_png(&layout.model_sources.join(format!("{stem}.png")), &small)?;
+        crate::jobs::edit::write_png(&layout.model_sources.join(format!("{stem}.png")), &small)?;
     }
     Ok(())
 }

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use super::{preset_of, DemoError, DemoLayout, DemoOptions, DemoResult, RewardCurveSummary, EMBEDDED_MODEL_NAME};
-use crate::diffusion::generate::write_atomically;
+use crate::jobs::generate::write_atomically;
 
 /// `path` relative to the demo folder, for the README's links.
 fn shown(path: &Path, out: &Path) -> String {

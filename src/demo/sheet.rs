@@ -114,6 +114,6 @@ pub fn write_summary(options: &DemoOptions, layout: &DemoLayout, curve: &RewardC
     ];
     let title = format!("lfvoid demo: {} task", options.task);
     let sheet = render(&title, &blocks).map_err(|message| DemoError::write(&layout.summary, message))?;
-    crate::goals::edit::write_png(&layout.summary, &sheet)?;
+    crate::jobs::edit::write_png(&layout.summary, &sheet)?;
     Ok(())
 }

@@ -1,8 +1,9 @@
 #![warn(missing_docs)]
 //! Stable Diffusion 1.x: configs, tokenizer, weight loading and the DDIM schedule on the CPU
-//! side; the text encoder, U-Net and VAE on the engine; the attention-control hook; the
-//! text-to-image pipeline and the `generate` command built on them; beside them a whole CLIP
-//! model (both towers) for the CLIP-score reward.
+//! side; the text encoder, U-Net and VAE on the engine; the attention-control hook; the sampling
+//! loops built on them (text to image, inversion, editing an inversion, InstructPix2Pix); beside
+//! them a whole CLIP model (both towers) for the CLIP-score reward. The commands that run these
+//! on files live in [`crate::jobs`].
 
 pub mod clip;
 pub mod clip_preprocess;
@@ -14,15 +15,11 @@ pub mod config;
 pub mod control;
 pub mod ddim;
 pub mod ddim_step;
-pub mod dreambooth;
-pub mod edit;
+pub mod edit_sampling;
 pub mod error;
-pub mod generate;
 pub mod image;
 pub mod instruct;
-pub mod instruct_command;
 pub mod inversion;
-pub mod inversion_file;
 pub mod multi_head;
 pub mod pipeline;
 pub mod run_error;

@@ -91,7 +91,7 @@ pub fn write(grid: &AttentionGrid, out: &Path) -> Result<(), String> {
     let (width, height, pixels) = render(grid)?;
     let image = crate::diffusion::image::RgbImage { width, height, pixels };
     let png = image.to_png().map_err(|e| e.to_string())?;
-    crate::diffusion::generate::write_atomically(out, &png).map_err(|e| e.to_string())
+    crate::jobs::generate::write_atomically(out, &png).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use lfvoid_envs::render::Renderer;
 use lfvoid_envs::{Env, EnvConfig};
 
 use super::error::{RlError, RlResult};
-use crate::goals::manifest::Manifest;
+use crate::jobs::goals::manifest::Manifest;
 
 /// Goal frames, planar RGB.
 pub struct GoalImages {

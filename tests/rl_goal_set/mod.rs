@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use lfvoid::diffusion::image::RgbImage;
-use lfvoid::goals::manifest::{GoalEntry, Manifest, MANIFEST};
+use lfvoid::jobs::goals::manifest::{GoalEntry, Manifest, MANIFEST};
 
 /// A goal set's folder as `lfvoid goals` writes it: `ok` sources with a full-size goal and one at
 /// the agent's size (`84/`, a different colour so the test sees which one was read), `failed`

@@ -13,14 +13,14 @@ use serde_json::json;
 use crate::diffusion::control::{EditController, EditSpec};
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::{null_text_early_stop, null_text_learning_rate, InversionSettings};
-use crate::diffusion::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
-use crate::goals::edit::{edit_inversion, write_png};
-use crate::goals::instruct::{check_instruct_model, instruct_goal, InstructGoals};
-use crate::goals::invert::read_source;
-use crate::goals::manifest::{GoalEntry, Manifest};
-use crate::goals::presets::Preset;
+use crate::jobs::edit::{edit_inversion, write_png};
+use crate::jobs::goals::baseline::{check_instruct_model, instruct_goal, InstructGoals};
+use crate::jobs::goals::manifest::{GoalEntry, Manifest};
+use crate::jobs::goals::presets::Preset;
+use crate::jobs::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
+use crate::jobs::invert::read_source;
 use crate::Gpu;
 
 /// The side of the goals the agent sees (DrQ-v2's 84×84 observations).

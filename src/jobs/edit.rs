@@ -6,12 +6,12 @@ use std::path::{Path, PathBuf};
 use indicatif::ProgressBar;
 
 use crate::diffusion::control::{EditController, EditSpec, MapperKind};
-use crate::diffusion::edit::EditRequest;
-use crate::diffusion::generate::{write_atomically, write_latents};
+use crate::diffusion::edit_sampling::EditRequest;
 use crate::diffusion::image::{from_decoded, RgbImage};
-use crate::diffusion::inversion_file::{model_name, InversionRecord};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
+use crate::jobs::generate::{write_atomically, write_latents};
+use crate::jobs::inversion_file::{model_name, InversionRecord};
 use crate::ops::layout::narrow;
 use crate::{Gpu, Tensor};
 

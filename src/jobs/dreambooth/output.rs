@@ -9,7 +9,7 @@ use super::error::{io_error, DreamBoothResult};
 use super::step::StepReport;
 use super::trainable::TrainableModels;
 use crate::diffusion::component::Component;
-use crate::diffusion::generate::write_atomically;
+use crate::jobs::generate::write_atomically;
 use crate::nn::{save_tensors, FileDType};
 use crate::Tensor;
 

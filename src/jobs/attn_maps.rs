@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 
 use crate::diffusion::control::{AttentionControl, Chain, EditController, EditSpec, PromptTokens, Site};
-use crate::diffusion::edit::EditRequest;
-use crate::diffusion::inversion_file::{model_name, InversionRecord};
+use crate::diffusion::edit_sampling::EditRequest;
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
+use crate::jobs::inversion_file::{model_name, InversionRecord};
 use crate::ops::layout::narrow;
 use crate::report::attention_maps::{write, AttentionGrid};
 use crate::{Gpu, Result, Tensor};

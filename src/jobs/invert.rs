@@ -7,9 +7,9 @@ use indicatif::ProgressBar;
 
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::InversionSettings;
-use crate::diffusion::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
+use crate::jobs::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::Gpu;
 
 /// Everything `lfvoid invert` is asked to do.

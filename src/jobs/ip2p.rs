@@ -5,11 +5,11 @@ use std::path::PathBuf;
 
 use indicatif::ProgressBar;
 
-use crate::diffusion::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
+use crate::jobs::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
 use crate::Gpu;
 
 /// Everything `lfvoid ip2p` is asked to do.

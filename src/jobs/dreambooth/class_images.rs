@@ -10,10 +10,10 @@ use super::data::read_image;
 use super::error::{io_error, DreamBoothError, DreamBoothResult};
 use super::options::DreamBoothOptions;
 use crate::autograd::no_grad;
-use crate::diffusion::generate::write_atomically;
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use crate::diffusion::RunError;
+use crate::jobs::generate::write_atomically;
 
 /// The class images of a run.
 pub struct ClassImages {

@@ -8,8 +8,8 @@ use crate::autograd::no_grad;
 use crate::diffusion::config::PredictionType;
 use crate::diffusion::control::AttentionHook;
 use crate::diffusion::ddim::DdimScheduler;
-use crate::diffusion::dreambooth::trainable::TrainableModels;
 use crate::diffusion::{RunError, RunResult};
+use crate::jobs::dreambooth::trainable::TrainableModels;
 use std::path::Path;
 
 use crate::nn::{clip_grad_norm, load_checkpoint, save_checkpoint, Adam, AdamConfig, FileDType, Optimizer};

@@ -11,11 +11,11 @@ use std::path::{Path, PathBuf};
 
 use safetensors::tensor::{Dtype, TensorView};
 
-use crate::diffusion::generate::write_atomically;
 use crate::diffusion::inversion::{Inversion, InversionMethod};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
+use crate::jobs::generate::write_atomically;
 use crate::nn::{read_tensors, HostTensors};
 use crate::ops::layout::{concat, narrow};
 use crate::{Gpu, Tensor};
