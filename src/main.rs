@@ -45,7 +45,7 @@ enum Command {
     Ip2p(cli::ip2p::Ip2pArgs),
     /// Invert source images: the starting noise and per-step null embeddings that regenerate
     /// each (DDIM + null-text inversion by default).
-    Invert(cli::goals::InvertArgs),
+    Invert(lfvoid::jobs::invert::InvertOptions),
     /// Edit an inverted image into a goal: prompt-to-prompt appearance edits, or with --box a
     /// P2P-DD structure edit moving --tokens into the box.
     Edit(cli::goals::EditArgs),
@@ -56,7 +56,7 @@ enum Command {
     AttnMaps(cli::goals::AttnMapsArgs),
     /// Fine-tune the U-Net on photos of an object (DreamBooth with prior preservation) into a
     /// new diffusers folder.
-    Dreambooth(cli::dreambooth::DreamBoothArgs),
+    Dreambooth(lfvoid::jobs::dreambooth::DreamBoothOptions),
     /// Print the 77 CLIP token ids of a prompt as a JSON array.
     Tokenize(cli::generate::TokenizeArgs),
     /// The tabletop tasks: render a state, collect source images, roll out a policy.

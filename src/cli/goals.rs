@@ -17,36 +17,6 @@ use lfvoid::jobs::goals::presets::Preset;
 use lfvoid::jobs::invert::{invert, InvertOptions};
 use lfvoid_envs::output::{bytes_counter, progress_bar};
 
-/// Arguments of `lfvoid invert`.
-#[derive(Args)]
-pub struct InvertArgs {
-    /// The diffusers folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/, scheduler/).
-    #[arg(long)]
-    model: PathBuf,
-    /// A source PNG; repeat for several, inverted as one batch (then --out is a folder).
-    #[arg(long = "image", required = true)]
-    images: Vec<PathBuf>,
-    /// The prompt describing the source image.
-    #[arg(long)]
-    prompt: String,
-    /// DDIM steps.
-    #[arg(long, default_value_t = InversionSettings::default().steps)]
-    steps: usize,
-    /// Guidance scale the null embeddings are fitted for.
-    #[arg(long, default_value_t = InversionSettings::default().guidance)]
-    guidance: f32,
-    /// Adam updates per step of null-text inversion at most.
-    #[arg(long, default_value_t = InversionSettings::default().inner_steps)]
-    inner_steps: usize,
-    /// null-text (the paper's), negative-prompt (no optimisation) or direct (the source branch
-    /// follows the inversion trajectory when editing).
-    #[arg(long, default_value_t = InversionSettings::default().method)]
-    method: InversionMethod,
-    /// The inversion file (.safetensors) for one image; a folder for several.
-    #[arg(long)]
-    out: PathBuf,
-}
-
 /// Writes a run's device counts to `path` when `--profile` gave one, and says so.
 pub fn write_profile(profile: &Profile, path: Option<&std::path::Path>) -> Result<()> {
     if let Some(path) = path {
@@ -57,19 +27,7 @@ pub fn write_profile(profile: &Profile, path: Option<&std::path::Path>) -> Resul
 }
 
 /// Runs `lfvoid invert`.
-pub fn run_invert(args: InvertArgs) -> Result<()> {
-    let options = InvertOptions {
-        model: args.model,
-        images: args.images,
-        settings: InversionSettings {
-            prompt: args.prompt,
-            steps: args.steps,
-            guidance: args.guidance,
-            inner_steps: args.inner_steps,
-            method: args.method,
-        },
-        out: args.out,
-    };
+pub fn run_invert(options: InvertOptions) -> Result<()> {
     let gpu = Gpu::from_env().context("opening the GPU")?;
     let (loading, progress) = (bytes_counter("loading"), progress_bar("inverting", "U-Net calls", 0));
     let report = invert(&gpu, &options, &loading, &progress)

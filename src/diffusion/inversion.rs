@@ -72,18 +72,27 @@ impl std::fmt::Display for InversionMethod {
     }
 }
 
-/// The settings of an inversion.
-#[derive(Debug, Clone, PartialEq)]
+/// Adam updates per step of null-text inversion at most, as the paper's code runs it.
+pub const DEFAULT_INNER_STEPS: usize = 10;
+
+/// The settings of an inversion; `lfvoid invert`'s flags are these fields.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct InversionSettings {
     /// The prompt describing the source images.
+    #[arg(long)]
     pub prompt: String,
-    /// DDIM steps S (default [`crate::diffusion::DEFAULT_STEPS`]).
+    /// DDIM steps.
+    #[arg(long, default_value_t = crate::diffusion::DEFAULT_STEPS)]
     pub steps: usize,
-    /// The guidance scale the null embeddings are fitted for (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
+    /// Guidance scale the null embeddings are fitted for.
+    #[arg(long, default_value_t = crate::diffusion::DEFAULT_GUIDANCE)]
     pub guidance: f32,
-    /// Adam updates per step of null-text inversion at most (default 10).
+    /// Adam updates per step of null-text inversion at most.
+    #[arg(long, default_value_t = DEFAULT_INNER_STEPS)]
     pub inner_steps: usize,
-    /// How the null embeddings are found (default null-text).
+    /// null-text (the paper's), negative-prompt (no optimisation) or direct (the source branch
+    /// follows the inversion trajectory when editing).
+    #[arg(long, default_value_t = InversionMethod::NullText)]
     pub method: InversionMethod,
 }
 
@@ -93,7 +102,7 @@ impl Default for InversionSettings {
             prompt: String::new(),
             steps: crate::diffusion::DEFAULT_STEPS,
             guidance: crate::diffusion::DEFAULT_GUIDANCE,
-            inner_steps: 10,
+            inner_steps: DEFAULT_INNER_STEPS,
             method: InversionMethod::NullText,
         }
     }

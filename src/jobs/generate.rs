@@ -17,34 +17,47 @@ use crate::{Gpu, Tensor};
 /// The tensor name of a latents file, read by `--init-latents` and written by `--save-latents`.
 pub const LATENTS_KEY: &str = "latents";
 
-/// Everything `lfvoid generate` is asked to do.
-#[derive(Debug, Clone)]
+/// Everything `lfvoid generate` is asked to do; the command's flags are these fields.
+#[derive(Debug, Clone, clap::Args)]
 pub struct GenerateOptions {
-    /// The diffusers SD 1.x folder.
+    /// The diffusers folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/, scheduler/).
+    #[arg(long)]
     pub model: PathBuf,
     /// The prompt, used for every image of the batch.
+    #[arg(long)]
     pub prompt: String,
-    /// The negative prompt (default: none, i.e. the empty prompt).
+    /// What to steer away from (default: the empty prompt).
+    #[arg(long)]
     pub negative_prompt: Option<String>,
-    /// DDIM steps (default [`crate::diffusion::DEFAULT_STEPS`]).
+    /// DDIM steps.
+    #[arg(long, default_value_t = crate::diffusion::DEFAULT_STEPS)]
     pub steps: usize,
-    /// Guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
+    /// Classifier-free guidance scale (at most 1: no guidance).
+    #[arg(long, default_value_t = crate::diffusion::DEFAULT_GUIDANCE)]
     pub guidance: f32,
-    /// Seed of the initial latents and of the η noise (default 0).
+    /// Seed of the initial latents and of the eta noise.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Image width in pixels (default 512).
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 512)]
     pub width: usize,
-    /// Image height in pixels (default 512).
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 512)]
     pub height: usize,
-    /// Images (default 1); more than one are written as a grid.
+    /// Images to generate (more than one are written as one grid).
+    #[arg(long, default_value_t = 1)]
     pub batch: usize,
-    /// DDIM η (default 0).
+    /// DDIM eta: 0 deterministic, 1 DDPM-like.
+    #[arg(long, default_value_t = 0.0)]
     pub eta: f32,
-    /// A safetensors file whose tensor `latents` [1 or batch, 4, h/8, w/8] is the initial noise.
+    /// safetensors file with one tensor `latents` [1 or batch, 4, height/8, width/8]: the initial noise, used as is.
+    #[arg(long)]
     pub init_latents: Option<PathBuf>,
-    /// Where to write the final latents (before decoding) as a safetensors file.
+    /// Write the final latents (before VAE decoding) to this safetensors file as `latents`.
+    #[arg(long)]
     pub save_latents: Option<PathBuf>,
     /// The PNG to write.
+    #[arg(long)]
     pub out: PathBuf,
 }
 

@@ -12,16 +12,21 @@ use crate::diffusion::run_error::{RunError, RunResult};
 use crate::jobs::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::Gpu;
 
-/// Everything `lfvoid invert` is asked to do.
-#[derive(Debug, Clone)]
+/// Everything `lfvoid invert` is asked to do; the command's flags are these fields.
+#[derive(Debug, Clone, clap::Args)]
 pub struct InvertOptions {
-    /// The diffusers SD 1.x folder.
+    /// The diffusers folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/, scheduler/).
+    #[arg(long)]
     pub model: PathBuf,
-    /// Source PNGs, all of one size.
+    /// A source PNG; repeat for several, all of one size, inverted as one batch (then --out is a folder).
+    #[arg(long = "image", required = true)]
     pub images: Vec<PathBuf>,
     /// Prompt, steps, guidance, inner steps and method.
+    #[command(flatten)]
     pub settings: InversionSettings,
-    /// The file to write for one image; for several, a folder that gets `<stem>.safetensors` each.
+    /// The inversion file (.safetensors) for one image; for several, a folder that gets
+    /// `<stem>.safetensors` each.
+    #[arg(long)]
     pub out: PathBuf,
 }
 

@@ -12,28 +12,38 @@ use crate::diffusion::run_error::{RunError, RunResult};
 use crate::jobs::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
 use crate::Gpu;
 
-/// Everything `lfvoid ip2p` is asked to do.
-#[derive(Debug, Clone)]
+/// Everything `lfvoid ip2p` is asked to do; the command's flags are these fields.
+#[derive(Debug, Clone, clap::Args)]
 pub struct InstructOptions {
-    /// The diffusers InstructPix2Pix folder (its U-Net reads 8 channels).
+    /// The diffusers InstructPix2Pix folder (its U-Net reads the noise and the image: in_channels 8).
+    #[arg(long)]
     pub model: PathBuf,
-    /// The source PNG; the output has its size.
+    /// The source PNG; its height and width must be multiples the model accepts (64 for SD 1.x).
+    #[arg(long)]
     pub image: PathBuf,
-    /// What to change.
+    /// What to change, e.g. "make the cube red".
+    #[arg(long)]
     pub instruction: String,
-    /// DDIM steps (default [`crate::diffusion::DEFAULT_STEPS`]).
+    /// DDIM steps.
+    #[arg(long, default_value_t = crate::diffusion::DEFAULT_STEPS)]
     pub steps: usize,
-    /// Text guidance scale (default [`crate::diffusion::DEFAULT_GUIDANCE`]).
+    /// Text guidance scale (at most 1: no guidance).
+    #[arg(long, default_value_t = crate::diffusion::DEFAULT_GUIDANCE)]
     pub guidance: f32,
-    /// Image guidance scale (default [`crate::diffusion::DEFAULT_IMAGE_GUIDANCE`]).
+    /// Image guidance scale: how closely to keep the source (below 1: no guidance).
+    #[arg(long, default_value_t = crate::diffusion::DEFAULT_IMAGE_GUIDANCE)]
     pub image_guidance: f32,
-    /// Seed of the initial latents (default 0).
+    /// Seed of the initial latents.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// A safetensors file whose tensor `latents` [1, 4, h/8, w/8] is the initial noise.
+    /// safetensors file with one tensor `latents` [1, 4, height/8, width/8]: the initial noise, used as is.
+    #[arg(long)]
     pub init_latents: Option<PathBuf>,
-    /// Where to write the final latents (before decoding) as a safetensors file.
+    /// Write the final latents (before VAE decoding) to this safetensors file as `latents`.
+    #[arg(long)]
     pub save_latents: Option<PathBuf>,
     /// The PNG to write.
+    #[arg(long)]
     pub out: PathBuf,
 }
 
