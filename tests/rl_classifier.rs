@@ -11,7 +11,7 @@ use lfvoid::rl::discriminator::EnsembleConfig;
 use lfvoid::rl::networks::NetworkConfig;
 use lfvoid::rl::replay::ReplayBuffer;
 use lfvoid::rl::reward::{ClassifierInput, RewardLabels};
-use lfvoid::rl::trainer::{ClassifierSettings, FailureEnds, LoopSettings, Trainer};
+use lfvoid::rl::trainer::{ClassifierSettings, DiscriminatorSetup, FailureEnds, LoopSettings, Trainer};
 use lfvoid::Gpu;
 use rl_point::{goal_images, PointEnvs, SIZE};
 
@@ -56,7 +56,12 @@ fn trainer(
         input,
         ..Default::default()
     };
-    let disc = Some((ensemble, goal_images(8, 1), goal_images(8, 2), classifier));
+    let disc = Some(DiscriminatorSetup {
+        ensemble,
+        positives: goal_images(8, 1),
+        held_out: goal_images(8, 2),
+        settings: classifier,
+    });
     Trainer::new(gpu, settings, agent, disc, replay, PointEnvs::new(NUM_ENVS)).unwrap()
 }
 
@@ -137,7 +142,8 @@ fn terminal_draws(gpu: &Gpu, failure_ends: Option<FailureEnds>, steps: usize) ->
         ReplayBuffer::in_memory(Trainer::<PointEnvs>::replay_config(&settings, [3, SIZE, SIZE], 1, 4_000), NUM_ENVS);
     let disc = failure_ends.map(|failure_ends| {
         let ensemble = EnsembleConfig { heads: 2, in_dim: 0, hidden_dim: 32, lr: 1e-3, seed: 5 };
-        (ensemble, goal_images(8, 1), goal_images(8, 2), ClassifierSettings { failure_ends, ..Default::default() })
+        let settings = ClassifierSettings { failure_ends, ..Default::default() };
+        DiscriminatorSetup { ensemble, positives: goal_images(8, 1), held_out: goal_images(8, 2), settings }
     });
     let envs = PointEnvs::new(NUM_ENVS).with_failure_region(0.3);
     let mut trainer = Trainer::new(gpu, settings, agent, disc, replay, envs).unwrap();

@@ -19,7 +19,7 @@ use lfvoid::rl::networks::NetworkConfig;
 use lfvoid::rl::replay::{ReplayBuffer, ReplayConfig, ReplaySampling};
 use lfvoid::rl::reward::RewardLabels;
 use lfvoid::rl::schedule::StdSchedule;
-use lfvoid::rl::trainer::{ClassifierSettings, LoopSettings, Trainer};
+use lfvoid::rl::trainer::{ClassifierSettings, DiscriminatorSetup, LoopSettings, Trainer};
 use lfvoid::Gpu;
 use rl_point::{goal_images, PointEnvs, SIZE};
 
@@ -94,8 +94,8 @@ fn train(gpu: &Gpu, frames: u64, discriminator: Option<RewardLabels>, seed: u64)
     let replay = ReplayBuffer::in_memory(config, NUM_ENVS);
     let disc = discriminator.map(|labels| {
         let ensemble = EnsembleConfig { heads: 4, in_dim: 0, hidden_dim: 64, lr: 1e-3, seed: 1 };
-        let classifier = ClassifierSettings { every_steps: 200, steps: 10, batch: 32, labels, ..Default::default() };
-        (ensemble, goal_images(64, 1), goal_images(16, 2), classifier)
+        let settings = ClassifierSettings { every_steps: 200, steps: 10, batch: 32, labels, ..Default::default() };
+        DiscriminatorSetup { ensemble, positives: goal_images(64, 1), held_out: goal_images(16, 2), settings }
     });
     let mut trainer =
         Trainer::new(gpu, s, agent(seed, s.frame_stack), disc, replay, repeated(NUM_ENVS, s.action_repeat)).unwrap();

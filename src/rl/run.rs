@@ -18,7 +18,7 @@ use super::eval::{evaluate, evaluation_seeds, Evaluation};
 use super::goals::{load_goals, real_goals};
 use super::replay::{ReplayBuffer, ReplayConfig};
 use super::reward::RewardKind;
-use super::trainer::{PromptReward, TrainMetrics, Trainer};
+use super::trainer::{DiscriminatorSetup, PromptReward, TrainMetrics, Trainer};
 use crate::Gpu;
 
 /// Positives rendered for `--reward real-goals` (the paper's goal-set size).
@@ -191,9 +191,9 @@ pub fn train(config: &RunConfig, out: &Path, resume: bool, gpu: &Gpu, stop: &Ato
     };
     let replay = ReplayBuffer::mapped(replay_config, config.num_envs, &files.replay)?;
     let discriminator = goals.map(|g| {
-        let (train, held_out) = g.split(HELD_OUT_EVERY, frame_len);
-        let (ensemble, classifier) = config.discriminator();
-        (ensemble, train, held_out, classifier)
+        let (positives, held_out) = g.split(HELD_OUT_EVERY, frame_len);
+        let (ensemble, settings) = config.discriminator();
+        DiscriminatorSetup { ensemble, positives, held_out, settings }
     });
     let mut trainer = Trainer::new(gpu, settings, config.agent(envs.action_dim()), discriminator, replay, envs)?;
     if let Some(reward) = prompt_reward {

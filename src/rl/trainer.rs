@@ -199,6 +199,19 @@ pub struct Discriminator {
     pub settings: ClassifierSettings,
 }
 
+/// What a run's discriminator starts from: the ensemble's sizes (its `in_dim` is set to the
+/// encoder's width), the goal frames it trains on and holds out, and its schedule.
+pub struct DiscriminatorSetup {
+    /// Sizes, learning rate and seed of the ensemble.
+    pub ensemble: EnsembleConfig,
+    /// Goal frames [P, C, H, W] for training.
+    pub positives: Vec<u8>,
+    /// Goal frames kept out of training, for the held-out accuracy.
+    pub held_out: Vec<u8>,
+    /// How often and on what it trains.
+    pub settings: ClassifierSettings,
+}
+
 /// The CLIP-score reward of a run (`--reward clip`): nothing trained, rewards at collection.
 pub struct PromptReward {
     /// The model and prompt.
@@ -241,26 +254,26 @@ const CLASSIFIER_SHIFT_STREAMS: u64 = 1 << 41;
 const ACCURACY_STREAMS: u64 = 1 << 42;
 
 impl<E: PixelEnvs> Trainer<E> {
-    /// A fresh run: the agent from `agent`, the discriminator (when given) with `ensemble` sizes
-    /// (its `in_dim` is set to the encoder's width), and every env reset.
+    /// A fresh run: the agent from `agent`, the discriminator when one is set up, and every env
+    /// reset.
     pub fn new(
         gpu: &Gpu,
         settings: LoopSettings,
         agent: AgentConfig,
-        discriminator: Option<(EnsembleConfig, Vec<u8>, Vec<u8>, ClassifierSettings)>,
+        discriminator: Option<DiscriminatorSetup>,
         replay: ReplayBuffer,
         envs: E,
     ) -> RlResult<Self> {
         let frame = envs.frame();
         let agent = Agent::new(gpu, agent)?;
         let discriminator = match discriminator {
-            Some((mut config, positives, held_out, classifier)) => {
-                config.in_dim = agent.encoder.repr_dim;
+            Some(DiscriminatorSetup { ensemble, positives, held_out, settings }) => {
+                let config = EnsembleConfig { in_dim: agent.encoder.repr_dim, ..ensemble };
                 Some(Discriminator {
-                    ensemble: Ensemble::new(gpu, config, 2 * classifier.batch)?,
+                    ensemble: Ensemble::new(gpu, config, 2 * settings.batch)?,
                     positives,
                     held_out,
-                    settings: classifier,
+                    settings,
                 })
             }
             None => None,
@@ -441,7 +454,16 @@ impl<E: PixelEnvs> Trainer<E> {
 
     /// One classifier round: `steps` mixup steps on random-shifted positives and recent negatives.
     pub fn classifier_round(&mut self) -> RlResult<()> {
-        let Some(d) = self.discriminator.as_ref() else { return Ok(()) };
+        let Some(mut d) = self.discriminator.take() else { return Ok(()) };
+        let result = self.classifier_steps(&mut d);
+        self.discriminator = Some(d);
+        result?;
+        self.counters.classifier_rounds += 1;
+        Ok(())
+    }
+
+    /// The mixup steps of one classifier round on `d`, held apart from the trainer meanwhile.
+    fn classifier_steps(&mut self, d: &mut Discriminator) -> RlResult<()> {
         let settings = d.settings;
         let frame_len = self.frame_len();
         let goals = d.positives.len() / frame_len;
@@ -449,7 +471,7 @@ impl<E: PixelEnvs> Trainer<E> {
         let rows = settings.batch;
         for step in 0..settings.steps as u64 {
             let picks: Vec<usize> = (0..rows).map(|_| self.streams.classifier.below(goals)).collect();
-            let positives = self.goal_stacks(&self.discriminator.as_ref().expect("checked").positives, &picks);
+            let positives = self.goal_stacks(&d.positives, &picks);
             let recent = self.replay.sample_recent(rows, settings.negative_fraction, &mut self.streams.classifier)?;
             let negatives = self.classifier_view(&recent);
             let key = |k: u64| RandomKey {
@@ -466,16 +488,13 @@ impl<E: PixelEnvs> Trainer<E> {
                 Ok(if settings.trains_encoder { f } else { f.detach() })
             };
             let (pos, neg) = (features(&positives, 0)?, features(&negatives, 1)?);
-            let heads = self.discriminator.as_ref().expect("checked").ensemble.config.heads;
-            let mixup = Mixup::draw(heads, 2 * rows, &mut self.streams.classifier);
-            let d = self.discriminator.as_mut().expect("checked");
+            let mixup = Mixup::draw(d.ensemble.config.heads, 2 * rows, &mut self.streams.classifier);
             let (loss, grads) = d.ensemble.train_step(&ClassifierBatch { positives: &pos, negatives: &neg }, &mixup)?;
             if settings.trains_encoder {
                 self.agent.encoder_optimizer.step(&self.agent.stores.encoder, &grads)?;
             }
             self.metrics.classifier_loss = self.check_finite("classifier loss", loss.to_scalar()?)?;
         }
-        self.counters.classifier_rounds += 1;
         Ok(())
     }
 
@@ -496,7 +515,6 @@ impl<E: PixelEnvs> Trainer<E> {
         let features = |bytes: &[u8]| -> Result<Tensor> {
             no_grad(|| self.agent.encoder.forward(&unpack_u8(&self.gpu, bytes, [count, c, h, w])?))
         };
-        let d = self.discriminator.as_ref().expect("checked above");
         Ok(Some((
             d.ensemble.accuracy(&features(&positives)?, true)?,
             d.ensemble.accuracy(&features(&negatives)?, false)?,
