@@ -85,17 +85,26 @@ fn run(root: &Arc<Node>, seed: Tensor) -> Result<Gradients> {
         let Some(grad) = grads.remove(&node.id) else { continue };
         let inputs: Vec<Tensor> = recorded.inputs.iter().map(Tensor::detach).collect();
         let needs: Vec<bool> = recorded.inputs.iter().map(Tensor::tracks_grad).collect();
-        let input_grads =
-            (recorded.rule)(Saved { grad: &grad, inputs: &inputs, output: &recorded.output, needs: &needs })?;
+        let mut leaf_grads = Vec::new();
+        let saved = Saved { grad: &grad, inputs: &inputs, output: &recorded.output, needs: &needs, leaf_grads: &mut leaf_grads };
+        let input_grads = (recorded.rule)(saved)?;
         for ((input, needed), input_grad) in recorded.inputs.iter().zip(needs).zip(input_grads) {
             let (Some(id), true, Some(input_grad)) = (input.id(), needed, input_grad) else { continue };
-            let input_grad = sum_to_shape(&input_grad, input.shape())?;
-            let total = match grads.remove(&id) {
-                Some(previous) => previous.add(&input_grad)?,
-                None => input_grad,
-            };
-            grads.insert(id, total);
+            accumulate(grads, id, sum_to_shape(&input_grad, input.shape())?)?;
+        }
+        for (id, leaf_grad) in leaf_grads {
+            accumulate(grads, id, leaf_grad)?;
         }
     }
     Ok(store)
+}
+
+/// Adds `grad` to what `grads` holds for `id` (a tensor used more than once sums its gradients).
+fn accumulate(grads: &mut HashMap<TensorId, Tensor>, id: TensorId, grad: Tensor) -> Result<()> {
+    let total = match grads.remove(&id) {
+        Some(previous) => previous.add(&grad)?,
+        None => grad,
+    };
+    grads.insert(id, total);
+    Ok(())
 }

@@ -40,6 +40,11 @@ impl Gradients {
         self.map.is_empty()
     }
 
+    /// Every (tensor identity, gradient) pair, consuming the store.
+    pub(crate) fn into_entries(self) -> impl Iterator<Item = (TensorId, Tensor)> {
+        self.map.into_iter()
+    }
+
     pub(crate) fn by_id(&mut self) -> &mut HashMap<TensorId, Tensor> {
         &mut self.map
     }

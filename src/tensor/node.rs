@@ -21,12 +21,15 @@ impl TensorId {
 }
 
 /// What a backward rule gets: the output's gradient, the op's inputs and output (untracked), and
-/// which inputs need a gradient (a rule may skip the others).
+/// which inputs need a gradient (a rule may skip the others). A rule that differentiates leaves
+/// which are not among its inputs (a checkpointed segment's parameters) adds their gradients to
+/// `leaf_grads`.
 pub(crate) struct Saved<'a> {
     pub grad: &'a Tensor,
     pub inputs: &'a [Tensor],
     pub output: &'a Tensor,
     pub needs: &'a [bool],
+    pub leaf_grads: &'a mut Vec<(TensorId, Tensor)>,
 }
 
 /// One gradient per input (`None`: no gradient flows there). A gradient may have the output's

@@ -4,6 +4,7 @@
 //! Each check runs its forward in f32 on the adapter `LFVOID_ADAPTER` picks.
 
 mod attention;
+mod checkpoint;
 mod common;
 mod composite;
 mod conv;
