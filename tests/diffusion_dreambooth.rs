@@ -89,13 +89,15 @@ fn base_tensor(unet: &mut WeightStore, encoder: &mut WeightStore, name: &str, di
     }
 }
 
-/// Runs the fixture `stem`'s step with the text encoder frozen or trained and compares it.
-fn one_step_matches(stem: &str, train_text_encoder: bool) {
+/// Runs the fixture `stem`'s step with the text encoder frozen or trained, and the U-Net's
+/// gradient checkpointing on or off, and compares it.
+fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool) {
     let dir = fixture_dir("tiny-a");
     let golden = Golden::read_files(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dreambooth"), stem);
     let sd = StableDiffusion::load(gpu(), &dir, &ProgressBar::hidden()).unwrap();
     let load = |component| load_component(&dir, component, &ProgressBar::hidden()).unwrap();
     let mut models = TrainableModels::new(gpu(), load(Component::Unet), &sd.config().unet).unwrap();
+    models.set_gradient_checkpointing(checkpointing);
     let json = |key: &str| golden.get(&[key]).as_f64().unwrap();
     let config = TrainerConfig {
         lr: json("lr") as f32,
@@ -182,12 +184,20 @@ fn one_step_matches(stem: &str, train_text_encoder: bool) {
 
 #[test]
 fn one_step_matches_pytorch() {
-    one_step_matches("step", false);
+    one_step_matches("step", false, false);
+}
+
+/// With gradient checkpointing the U-Net recomputes the same function, so the step still matches
+/// PyTorch's (which keeps its activations). What it keeps is measured in
+/// `tests/diffusion_checkpointing.rs`, alone in its binary so no other test's tensors count.
+#[test]
+fn one_step_with_gradient_checkpointing_matches_pytorch() {
+    one_step_matches("step", false, true);
 }
 
 #[test]
 fn one_step_training_the_text_encoder_matches_pytorch() {
-    one_step_matches("text_encoder_step", true);
+    one_step_matches("text_encoder_step", true, false);
 }
 
 /// tiny-a's image size: the smallest the VAE and U-Net take, quick on the software adapter.
@@ -241,6 +251,7 @@ fn options(instances: &Path, out: &Path) -> DreamBoothOptions {
         prior_weight: 1.0,
         train_text_encoder: false,
         seed: 3,
+        gradient_checkpointing: false,
         checkpoint_every: None,
         resume: false,
         out: out.to_path_buf(),
@@ -465,8 +476,10 @@ fn the_memory_breakdown_counts_a_gradient_and_two_moments_per_parameter_and_prin
 /// SD-1.5-shaped models with constant weights (the kept bytes do not depend on the values): what
 /// the text encoder and the U-Net's forward pass keep for the backward at batch 1 + 1 grows
 /// linearly with the pixels (the fused attention keeps no probabilities), which a third size
-/// checks; the fit then gives the memory of a 512 px run, printed with and without the text
-/// encoder trained.
+/// checks, with the U-Net's layers recorded and checkpointed; the fits then give the memory of a
+/// 512 px run, printed with and without the text encoder trained, as the job ran before (the
+/// frozen pipeline kept beside the trained copy, activations recorded) and as it runs with
+/// `--gradient-checkpointing` (the pipeline freed once its work is done).
 #[test]
 #[ignore = "SD-1.5-sized: about 4.5 GiB and minutes on the software adapter; run with --ignored"]
 fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
@@ -477,13 +490,14 @@ fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
     config.text_encoder.vocab_size = shorter;
     let constant = |_: &str, _: &[usize]| Init::Constant(0.01);
     let mut unet_params = ParamStore::new(gpu(), 0, constant);
-    let unet = UNet2DConditionModel::new(&mut Weights::new(&mut unet_params), &config.unet).unwrap();
+    let mut unet = UNet2DConditionModel::new(&mut Weights::new(&mut unet_params), &config.unet).unwrap();
     let mut encoder_params = ParamStore::new(gpu(), 0, constant);
     let encoder = ClipTextModel::new(&mut Weights::new(&mut encoder_params), &config.text_encoder).unwrap();
     let mut vae_params = ParamStore::new(gpu(), 0, constant);
     AutoencoderKL::new(&mut Weights::new(&mut vae_params), &config.vae).unwrap();
     let ids = Tensor::from_u32(gpu(), &[1; 2 * 77], [2, 77]).unwrap();
-    let kept = |pixels: usize| -> (u64, u64) {
+    let mut kept = |pixels: usize, checkpointing: bool| -> (u64, u64) {
+        unet.set_gradient_checkpointing(checkpointing);
         let live = || gpu().memory().live_bytes;
         let before = live();
         let context = encoder.forward(&ids).unwrap();
@@ -497,32 +511,58 @@ fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
         (text, unet_kept)
     };
     let sizes = [64, 128, 192];
-    let measured: Vec<(u64, u64)> = sizes.iter().map(|&p| kept(p)).collect();
-    for (size, (text, unet_kept)) in sizes.iter().zip(&measured) {
-        println!("{size} px: text encoder keeps {text} B, U-Net keeps {unet_kept} B");
-    }
     let pixels = |i: usize| (sizes[i] * sizes[i]) as f64;
-    let slope = |i: usize, j: usize| (measured[j].1 - measured[i].1) as f64 / (pixels(j) - pixels(i));
-    let (small, large) = (slope(0, 1), slope(1, 2));
-    println!(
-        "U-Net: {small:.0} B per pixel from {} to {} px, {large:.0} from {} to {} px",
-        sizes[0], sizes[1], sizes[1], sizes[2]
-    );
-    // Only the spatial tensors grow with the size, but the pool rounds every buffer up to a size
-    // class (at most 12.5% more), so the slopes agree only within that.
-    let error = (large - small).abs() / large;
-    assert!(error < 0.125, "the kept bytes are not linear in the pixels ({error:.2e})");
-    let at = |p: f64| measured[2].1 as f64 + large * (p - pixels(2));
-    let text = measured[0].0;
-    assert_eq!(measured.iter().map(|m| m.0).max(), Some(text), "the text encoder keeps the same at every size");
-    let unet_512 = at(512.0 * 512.0) as u64;
+    let mut at_512 = |checkpointing: bool| -> (u64, u64) {
+        let measured: Vec<(u64, u64)> = sizes.iter().map(|&p| kept(p, checkpointing)).collect();
+        for (size, (text, unet_kept)) in sizes.iter().zip(&measured) {
+            println!(
+                "{size} px, checkpointing {checkpointing}: text encoder keeps {text} B, U-Net keeps {unet_kept} B"
+            );
+        }
+        let slope = |i: usize, j: usize| (measured[j].1 - measured[i].1) as f64 / (pixels(j) - pixels(i));
+        let (small, large) = (slope(0, 1), slope(1, 2));
+        println!(
+            "U-Net: {small:.0} B per pixel from {} to {} px, {large:.0} from {} to {} px",
+            sizes[0], sizes[1], sizes[1], sizes[2]
+        );
+        // Only the spatial tensors grow with the size, but the pool rounds every buffer up to a
+        // size class (at most 12.5% more), so the slopes agree only within that.
+        let error = (large - small).abs() / large;
+        assert!(error < 0.125, "the kept bytes are not linear in the pixels ({error:.2e})");
+        let text = measured[0].0;
+        assert_eq!(measured.iter().map(|m| m.0).max(), Some(text), "the text encoder keeps the same at every size");
+        ((measured[2].1 as f64 + large * (512.0 * 512.0 - pixels(2))) as u64, text)
+    };
+    let (recorded, text) = at_512(false);
+    let (checkpointed, _) = at_512(true);
+    assert!(checkpointed * 4 < recorded, "checkpointing keeps {checkpointed} B at 512 px, recording {recorded} B");
     let encoder_numel = encoder_params.numel() + (vocab - shorter) * config.text_encoder.hidden_size;
     let unet_numel = unet_params.numel();
     println!("parameters: U-Net {unet_numel}, text encoder {encoder_numel}, VAE {}", vae_params.numel());
     let pipeline = 4 * (unet_numel + encoder_numel + vae_params.numel()) as u64;
-    let frozen = MemoryBreakdown::new(pipeline + 4 * unet_numel as u64, unet_numel, unet_512);
     let both = unet_numel + encoder_numel;
-    let trained = MemoryBreakdown::new(pipeline + 4 * both as u64, both, unet_512 + text);
-    println!("SD-1.5 at 512 px, batch 1 + 1, text encoder frozen: {frozen}");
-    println!("SD-1.5 at 512 px, batch 1 + 1, text encoder trained: {trained}");
+    let rows = [
+        (
+            "frozen pipeline kept, activations recorded, text encoder frozen",
+            pipeline + 4 * unet_numel as u64,
+            unet_numel,
+            recorded,
+        ),
+        (
+            "frozen pipeline kept, activations recorded, text encoder trained",
+            pipeline + 4 * both as u64,
+            both,
+            recorded + text,
+        ),
+        (
+            "pipeline freed, gradient checkpointing, text encoder frozen",
+            4 * unet_numel as u64,
+            unet_numel,
+            checkpointed,
+        ),
+        ("pipeline freed, gradient checkpointing, text encoder trained", 4 * both as u64, both, checkpointed + text),
+    ];
+    for (what, weights, trained, activations) in rows {
+        println!("SD-1.5 at 512 px, batch 1 + 1, {what}: {}", MemoryBreakdown::new(weights, trained, activations));
+    }
 }

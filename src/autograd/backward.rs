@@ -86,7 +86,13 @@ fn run(root: &Arc<Node>, seed: Tensor) -> Result<Gradients> {
         let inputs: Vec<Tensor> = recorded.inputs.iter().map(Tensor::detach).collect();
         let needs: Vec<bool> = recorded.inputs.iter().map(Tensor::tracks_grad).collect();
         let mut leaf_grads = Vec::new();
-        let saved = Saved { grad: &grad, inputs: &inputs, output: &recorded.output, needs: &needs, leaf_grads: &mut leaf_grads };
+        let saved = Saved {
+            grad: &grad,
+            inputs: &inputs,
+            output: &recorded.output,
+            needs: &needs,
+            leaf_grads: &mut leaf_grads,
+        };
         let input_grads = (recorded.rule)(saved)?;
         for ((input, needed), input_grad) in recorded.inputs.iter().zip(needs).zip(input_grads) {
             let (Some(id), true, Some(input_grad)) = (input.id(), needed, input_grad) else { continue };

@@ -118,6 +118,11 @@ impl<'a> AttentionHook<'a> {
         Self { control, step, num_steps, cond_start }
     }
 
+    /// Whether a controller is attached (it may want probabilities at any layer).
+    pub fn has_control(&self) -> bool {
+        self.control.is_some()
+    }
+
     /// The site of a call at `at`.
     pub fn site(&self, at: Location, cross: bool, res: (usize, usize), heads: usize) -> Site {
         Site { step: self.step, num_steps: self.num_steps, at, cross, res, heads, cond_start: self.cond_start }

@@ -2,6 +2,9 @@
 //! `UNetMidBlock2DCrossAttn`, `CrossAttnUpBlock2D`, `UpBlock2D` (one type here: a block with or
 //! without transformers), and the resamplers `Downsample2D`, `Upsample2D`.
 
+use std::sync::Arc;
+
+use crate::autograd::checkpoint;
 use crate::diffusion::control::{AttentionHook, Location, Place};
 use crate::nn::{Conv2d, Conv2dShape, Weights};
 use crate::ops::conv::Conv2dOptions;
@@ -93,10 +96,10 @@ impl BlockContext {
 }
 
 /// Layers of one down or up block: `resnets.{j}`, each followed by `attentions.{j}` when the block
-/// has attention.
+/// has attention. Shared, so that a checkpointed layer's recomputation can hold them.
 struct Layers {
-    resnets: Vec<ResnetBlock2D>,
-    attentions: Vec<Transformer2DModel>,
+    resnets: Vec<Arc<ResnetBlock2D>>,
+    attentions: Vec<Arc<Transformer2DModel>>,
 }
 
 impl Layers {
@@ -110,31 +113,51 @@ impl Layers {
         in_channels: impl Fn(usize) -> usize,
     ) -> Result<Self> {
         let resnets = (0..count)
-            .map(|j| ResnetBlock2D::new(&mut w.at(format!("resnets.{j}")), ctx.resnet(in_channels(j), out, 1.0)))
+            .map(|j| {
+                ResnetBlock2D::new(&mut w.at(format!("resnets.{j}")), ctx.resnet(in_channels(j), out, 1.0))
+                    .map(Arc::new)
+            })
             .collect::<Result<Vec<_>>>()?;
         let attentions = match heads {
             Some(heads) => (0..count)
-                .map(|j| Transformer2DModel::new(&mut w.at(format!("attentions.{j}")), ctx.transformer(out, heads)))
+                .map(|j| {
+                    Transformer2DModel::new(&mut w.at(format!("attentions.{j}")), ctx.transformer(out, heads))
+                        .map(Arc::new)
+                })
                 .collect::<Result<Vec<_>>>()?,
             None => Vec::new(),
         };
         Ok(Self { resnets, attentions })
     }
 
-    fn layer(
-        &self,
-        j: usize,
-        h: &Tensor,
-        activated_temb: &Tensor,
-        context: &Tensor,
-        hook: &mut AttentionHook<'_>,
-        at: Location,
-    ) -> Result<Tensor> {
-        let h = self.resnets[j].forward(h, Some(activated_temb))?;
-        match self.attentions.get(j) {
-            Some(attention) => attention.forward(&h, context, hook, Location { layer: j, ..at }),
-            None => Ok(h),
-        }
+    fn layer(&self, j: usize, h: &Tensor, input: &mut BlockInput<'_, '_, '_>, at: Location) -> Result<Tensor> {
+        resnet_then_attention(&self.resnets[j], self.attentions.get(j), h, input, Location { layer: j, ..at })
+    }
+}
+
+/// A ResNet and the transformer after it (if any) on `h`; one checkpointed segment when
+/// `input.checkpoint` asks for it, as diffusers checkpoints each of a block's layers.
+fn resnet_then_attention(
+    resnet: &Arc<ResnetBlock2D>,
+    attention: Option<&Arc<Transformer2DModel>>,
+    h: &Tensor,
+    input: &mut BlockInput<'_, '_, '_>,
+    at: Location,
+) -> Result<Tensor> {
+    if input.checkpoint {
+        let (resnet, attention) = (resnet.clone(), attention.cloned());
+        return checkpoint("U-Net layer", &[h, input.activated_temb, input.context], move |x| {
+            let h = resnet.forward(&x[0], Some(&x[1]))?;
+            match &attention {
+                Some(attention) => attention.forward(&h, &x[2], &mut AttentionHook::none(), at),
+                None => Ok(h),
+            }
+        });
+    }
+    let h = resnet.forward(h, Some(input.activated_temb))?;
+    match attention {
+        Some(attention) => attention.forward(&h, input.context, input.hook, at),
+        None => Ok(h),
     }
 }
 
@@ -146,6 +169,9 @@ pub struct BlockInput<'t, 'h, 'a> {
     pub context: &'t Tensor,
     /// The attention controller.
     pub hook: &'h mut AttentionHook<'a>,
+    /// Whether each layer is a checkpointed segment (training with gradient checkpointing, no
+    /// controller): its activations are recomputed in the backward instead of kept.
+    pub checkpoint: bool,
 }
 
 /// diffusers `CrossAttnDownBlock2D` (with `heads`) or `DownBlock2D` (without), with a
@@ -189,7 +215,7 @@ impl DownBlock {
         let at = Location { place: Place::Down, block: self.index, layer: 0 };
         let mut h = h.clone();
         for j in 0..self.layers.resnets.len() {
-            h = self.layers.layer(j, &h, input.activated_temb, input.context, input.hook, at)?;
+            h = self.layers.layer(j, &h, input, at)?;
             skips.push(h.clone());
         }
         if let Some(down) = &self.downsampler {
@@ -235,7 +261,7 @@ impl UpBlock {
                 why: "ran out of skip connections; the down and up blocks do not match".into(),
             })?;
             h = concat(&[&h, &skip], 1)?;
-            h = self.layers.layer(j, &h, input.activated_temb, input.context, input.hook, at)?;
+            h = self.layers.layer(j, &h, input, at)?;
         }
         match &self.upsampler {
             Some(up) => up.forward(&h),
@@ -246,9 +272,9 @@ impl UpBlock {
 
 /// diffusers `UNetMidBlock2DCrossAttn`: ResNet, transformer, ResNet at the lowest resolution.
 pub struct UNetMidBlock2DCrossAttn {
-    resnet_in: ResnetBlock2D,
-    attention: Transformer2DModel,
-    resnet_out: ResnetBlock2D,
+    resnet_in: Arc<ResnetBlock2D>,
+    attention: Arc<Transformer2DModel>,
+    resnet_out: Arc<ResnetBlock2D>,
 }
 
 impl UNetMidBlock2DCrossAttn {
@@ -260,25 +286,20 @@ impl UNetMidBlock2DCrossAttn {
         heads: usize,
         output_scale_factor: f32,
     ) -> Result<Self> {
+        let resnet = |w: &mut Weights<'_>, name: &str| {
+            ResnetBlock2D::new(&mut w.at(name), ctx.resnet(channels, channels, output_scale_factor)).map(Arc::new)
+        };
         Ok(Self {
-            resnet_in: ResnetBlock2D::new(&mut w.at("resnets.0"), ctx.resnet(channels, channels, output_scale_factor))?,
-            attention: Transformer2DModel::new(&mut w.at("attentions.0"), ctx.transformer(channels, heads))?,
-            resnet_out: ResnetBlock2D::new(
-                &mut w.at("resnets.1"),
-                ctx.resnet(channels, channels, output_scale_factor),
-            )?,
+            resnet_in: resnet(w, "resnets.0")?,
+            attention: Arc::new(Transformer2DModel::new(&mut w.at("attentions.0"), ctx.transformer(channels, heads))?),
+            resnet_out: resnet(w, "resnets.1")?,
         })
     }
 
     /// [B, C, h, w] -> [B, C, h, w].
     pub fn forward(&self, h: &Tensor, input: &mut BlockInput<'_, '_, '_>) -> Result<Tensor> {
-        let h = self.resnet_in.forward(h, Some(input.activated_temb))?;
-        let h = self.attention.forward(
-            &h,
-            input.context,
-            input.hook,
-            Location { place: Place::Mid, block: 0, layer: 0 },
-        )?;
-        self.resnet_out.forward(&h, Some(input.activated_temb))
+        let at = Location { place: Place::Mid, block: 0, layer: 0 };
+        let h = resnet_then_attention(&self.resnet_in, Some(&self.attention), h, input, at)?;
+        resnet_then_attention(&self.resnet_out, None, &h, input, at)
     }
 }

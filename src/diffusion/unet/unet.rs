@@ -22,6 +22,7 @@ pub struct UNet2DConditionModel {
     up_blocks: Vec<UpBlock>,
     conv_norm_out: GroupNorm,
     conv_out: Conv2d,
+    gradient_checkpointing: bool,
 }
 
 /// The padding of the stride-2 downsampling convolutions (the only value the configs accept).
@@ -114,7 +115,16 @@ impl UNet2DConditionModel {
                 config.norm_eps,
             )?,
             conv_out: conv3x3(&mut w.at("conv_out"), channels[0], config.out_channels)?,
+            gradient_checkpointing: false,
         })
+    }
+
+    /// Turns gradient checkpointing on or off: while recording without an attention controller,
+    /// each ResNet with its transformer is one segment whose activations the backward recomputes
+    /// instead of keeping (diffusers' `enable_gradient_checkpointing`), for training in less
+    /// memory at the cost of about one more forward pass.
+    pub fn set_gradient_checkpointing(&mut self, enabled: bool) {
+        self.gradient_checkpointing = enabled;
     }
 
     /// The architecture.
@@ -163,7 +173,8 @@ impl UNet2DConditionModel {
         let c0 = self.config.block_out_channels[0];
         let table = timestep_table(sample.gpu(), &timesteps, c0, self.config.flip_sin_to_cos, self.config.freq_shift)?;
         let activated_temb = self.time_embedding.forward_activated(&table)?;
-        let mut input = BlockInput { activated_temb: &activated_temb, context, hook };
+        let checkpoint = self.gradient_checkpointing && !hook.has_control() && crate::autograd::is_grad_enabled();
+        let mut input = BlockInput { activated_temb: &activated_temb, context, hook, checkpoint };
 
         let mut h = self.conv_in.forward(sample)?;
         let mut skips = vec![h.clone()];

@@ -15,6 +15,7 @@ use super::output::{copy_model, write_models, TrainLog};
 use super::step::{DreamBoothTrainer, PromptInput, StepBatch, TrainerConfig};
 use super::trainable::TrainableModels;
 use crate::autograd::no_grad;
+use crate::diffusion::config::StableDiffusionConfig;
 use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::vae::LatentPosterior;
@@ -78,23 +79,34 @@ fn instance_images(dir: &Path, resolution: usize) -> DreamBoothResult<Vec<RgbIma
     files.iter().map(|f| Ok(resize_and_crop(&read_image(f)?, resolution))).collect()
 }
 
-/// The models `options` trains, loaded from its base folder, with the batch's `prompts` as they
-/// read them: token ids when the text encoder trains, else the frozen encoder's embeddings.
-fn trainable_models(
-    gpu: &Gpu,
+/// What the trained models read as the prompt: token ids when the text encoder trains, else
+/// the frozen encoder's embeddings, computed once.
+fn prompt_input(
     sd: &StableDiffusion,
     options: &DreamBoothOptions,
     prompts: &[String],
-) -> DreamBoothResult<(TrainableModels, PromptInput)> {
-    let weights = |component| load_component(&options.model, component, &ProgressBar::hidden());
-    let models = TrainableModels::new(gpu, weights(Component::Unet)?, &sd.config().unet)?;
+) -> DreamBoothResult<PromptInput> {
     if options.train_text_encoder {
-        let models = models.with_text_encoder(weights(Component::TextEncoder)?, &sd.config().text_encoder)?;
-        Ok((models, PromptInput::TokenIds(sd.prompt_ids(prompts)?)))
+        Ok(PromptInput::TokenIds(sd.prompt_ids(prompts)?))
     } else {
-        let embeddings = no_grad(|| sd.encode_prompts(prompts))?.hidden_states;
-        Ok((models, PromptInput::Embeddings(embeddings)))
+        Ok(PromptInput::Embeddings(no_grad(|| sd.encode_prompts(prompts))?.hidden_states))
     }
+}
+
+/// The trainable copies of the U-Net (and the text encoder when it trains), loaded afresh from
+/// the model folder with the architectures of `config`.
+fn trainable_models(
+    gpu: &Gpu,
+    config: &StableDiffusionConfig,
+    options: &DreamBoothOptions,
+) -> DreamBoothResult<TrainableModels> {
+    let weights = |component| load_component(&options.model, component, &ProgressBar::hidden());
+    let mut models = TrainableModels::new(gpu, weights(Component::Unet)?, &config.unet)?;
+    models.set_gradient_checkpointing(options.gradient_checkpointing);
+    if options.train_text_encoder {
+        models = models.with_text_encoder(weights(Component::TextEncoder)?, &config.text_encoder)?;
+    }
+    Ok(models)
 }
 
 /// Runs the whole job: see [`DreamBoothOptions`].
@@ -126,8 +138,13 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
         prior_weight: prior.then_some(options.prior_weight),
         ..TrainerConfig::default()
     };
-    let (models, prompts) = trainable_models(gpu, &sd, options, &prompts)?;
-    let mut trainer = DreamBoothTrainer::new(models, config);
+    let prompts = prompt_input(&sd, options, &prompts)?;
+    let (model_config, scheduler) = (sd.config().clone(), sd.scheduler().clone());
+    // The pipeline's frozen models have done their part (class images, latents, prompts): free
+    // them before the trainable copies load, so the run never holds two U-Nets.
+    drop(sd);
+    gpu.trim_memory();
+    let mut trainer = DreamBoothTrainer::new(trainable_models(gpu, &model_config, options)?, config);
     let weight_bytes = gpu.memory().live_bytes;
     let mut memory = None;
     let mut log = TrainLog::default();
@@ -148,8 +165,8 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
         0
     };
 
-    let scale = sd.config().vae.scaling_factor;
-    let train_steps = sd.scheduler().config().num_train_timesteps;
+    let scale = model_config.vae.scaling_factor;
+    let train_steps = scheduler.config().num_train_timesteps;
     progress.steps.set_length(options.steps as u64);
     progress.steps.set_position(start as u64);
     let mut final_loss = None;
@@ -170,7 +187,7 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
         let uniform = random(gpu, [picked.len()], Distribution::Uniform, key(2))?.to_vec_f32()?;
         let timesteps = uniform.iter().map(|u| ((u * train_steps as f32) as usize).min(train_steps - 1)).collect();
         let batch = StepBatch { latents, noise, timesteps, prompts: prompts.clone() };
-        let report = trainer.step(sd.scheduler(), &batch)?;
+        let report = trainer.step(&scheduler, &batch)?;
         log.push(step + 1, &report);
         memory.get_or_insert_with(|| {
             MemoryBreakdown::new(weight_bytes, trainer.models().params().numel(), report.activation_bytes)

@@ -13,8 +13,8 @@ const ADAM_MOMENTS: u64 = 2;
 /// Device memory of a run by kind, in bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MemoryBreakdown {
-    /// Weights of every model on the device: the pipeline's (VAE, text encoder, U-Net) and the
-    /// trainable copies.
+    /// Weights of every model on the device while training: the trainable copies (the
+    /// pipeline's frozen models are freed once the class images, latents and prompts are made).
     pub weights: u64,
     /// One gradient per trained parameter.
     pub gradients: u64,

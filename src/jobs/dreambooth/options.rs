@@ -43,6 +43,10 @@ pub struct DreamBoothOptions {
     /// it the text encoder is frozen and copied unchanged.
     #[arg(long)]
     pub train_text_encoder: bool,
+    /// Recompute each U-Net layer's activations in the backward instead of keeping them
+    /// (diffusers' `--gradient_checkpointing`): less memory, about a third more time per step.
+    #[arg(long)]
+    pub gradient_checkpointing: bool,
     /// Seed of class images, VAE samples, noise and timesteps.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -73,6 +73,12 @@ impl TrainableModels {
         Ok(self)
     }
 
+    /// Turns the U-Net's gradient checkpointing on or off (see
+    /// [`UNet2DConditionModel::set_gradient_checkpointing`]).
+    pub fn set_gradient_checkpointing(&mut self, enabled: bool) {
+        self.unet.set_gradient_checkpointing(enabled);
+    }
+
     /// Every trainable parameter: U-Net keys as diffusers names them, then the text encoder's
     /// under [`TEXT_ENCODER_PREFIX`].
     pub fn params(&self) -> &ParamStore {
