@@ -44,7 +44,8 @@ pub struct DreamBoothOptions {
     #[arg(long)]
     pub train_text_encoder: bool,
     /// Recompute each U-Net layer's activations in the backward instead of keeping them
-    /// (diffusers' `--gradient_checkpointing`): less memory, about a third more time per step.
+    /// (diffusers' `--gradient_checkpointing`): a fraction of the memory, for one more forward
+    /// pass of every layer per step.
     #[arg(long)]
     pub gradient_checkpointing: bool,
     /// Seed of class images, VAE samples, noise and timesteps.
