@@ -198,15 +198,7 @@ impl ConfigJson for ClipConfigJson {
 
     fn validate(&self, source_name: &str) -> Result<ClipConfig> {
         let v = Validator::new(source_name);
-        v.require_eq("model_type", &self.model_type, &"clip".to_string())?;
-        if let Some(architectures) = &self.architectures {
-            v.require(
-                architectures.iter().all(|a| a == "CLIPModel"),
-                "architectures",
-                architectures,
-                "[\"CLIPModel\"]",
-            )?;
-        }
+        v.model_class(&self.model_type, "clip", self.architectures.as_ref(), "CLIPModel")?;
         let text_source = format!("{source_name} (text_config)");
         let (raw_text, text) = parse_validated::<ClipTextConfigJson>(&self.text_config.to_string(), &text_source)?;
         let pooling = match raw_text.eos_token_id.as_u64() {
@@ -239,17 +231,10 @@ impl ConfigJson for ClipVisionConfigJson {
         let v = Validator::new(source_name);
         v.require_eq("model_type", &self.model_type, &"clip_vision_model".to_string())?;
         let hidden_size = v.positive("hidden_size", self.hidden_size)?;
-        let heads = v.positive("num_attention_heads", self.num_attention_heads)?;
-        v.require(hidden_size % heads == 0, "num_attention_heads", &heads, format!("a divisor of {hidden_size}"))?;
+        let heads = v.heads("num_attention_heads", self.num_attention_heads, hidden_size)?;
         let patch_size = v.positive("patch_size", self.patch_size)?;
         let image_size = v.positive("image_size", self.image_size)?;
         v.require(image_size % patch_size == 0, "image_size", &image_size, format!("a multiple of {patch_size}"))?;
-        v.require(
-            self.layer_norm_eps.is_finite() && self.layer_norm_eps > 0.0,
-            "layer_norm_eps",
-            &self.layer_norm_eps,
-            "a positive number",
-        )?;
         Ok(VisionConfig {
             hidden_size,
             intermediate_size: v.positive("intermediate_size", self.intermediate_size)?,
@@ -258,7 +243,7 @@ impl ConfigJson for ClipVisionConfigJson {
             num_channels: v.positive("num_channels", self.num_channels)?,
             image_size,
             patch_size,
-            layer_norm_eps: self.layer_norm_eps as f32,
+            layer_norm_eps: v.epsilon("layer_norm_eps", self.layer_norm_eps)?,
             activation: clip_activation(&v, &self.hidden_act)?,
         })
     }

@@ -121,6 +121,37 @@ impl<'a> Validator<'a> {
         }
     }
 
+    /// A transformers config's `model_type`, which must be `model_type`, and its optional
+    /// `architectures`, which must all name `class`.
+    pub(crate) fn model_class(
+        &self,
+        found_type: &String,
+        model_type: &str,
+        architectures: Option<&Vec<String>>,
+        class: &str,
+    ) -> Result<()> {
+        self.require_eq("model_type", found_type, &model_type.to_string())?;
+        match architectures {
+            Some(names) => {
+                self.require(names.iter().all(|a| a == class), "architectures", names, format!("[\"{class}\"]"))
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// An attention head count: positive and a divisor of the `width` it splits.
+    pub(crate) fn heads(&self, key: &str, heads: usize, width: usize) -> Result<usize> {
+        let heads = self.positive(key, heads)?;
+        self.require(width.is_multiple_of(heads), key, &heads, format!("a divisor of the width {width}"))?;
+        Ok(heads)
+    }
+
+    /// A norm's epsilon: finite and positive.
+    pub(crate) fn epsilon(&self, key: &str, value: f64) -> Result<f32> {
+        self.require(value.is_finite() && value > 0.0, key, &value, "a positive number")?;
+        Ok(value as f32)
+    }
+
     /// A count that must be at least one.
     pub(crate) fn positive(&self, key: &str, value: usize) -> Result<usize> {
         self.require(value > 0, key, &value, "a positive integer")?;

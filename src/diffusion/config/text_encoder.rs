@@ -155,35 +155,15 @@ impl ConfigJson for ClipTextConfigJson {
 
     fn validate(&self, source_name: &str) -> Result<TextEncoderConfig> {
         let v = Validator::new(source_name);
-        v.require_eq("model_type", &self.model_type, &"clip_text_model".to_string())?;
-        if let Some(architectures) = &self.architectures {
-            v.require(
-                architectures.iter().all(|a| a == "CLIPTextModel"),
-                "architectures",
-                architectures,
-                "[\"CLIPTextModel\"]",
-            )?;
-        }
+        v.model_class(&self.model_type, "clip_text_model", self.architectures.as_ref(), "CLIPTextModel")?;
         let activation = clip_activation(&v, &self.hidden_act)?;
         let hidden_size = v.positive("hidden_size", self.hidden_size)?;
-        let heads = v.positive("num_attention_heads", self.num_attention_heads)?;
-        v.require(
-            hidden_size % heads == 0,
-            "num_attention_heads",
-            &heads,
-            format!("a divisor of hidden_size {hidden_size}"),
-        )?;
+        let heads = v.heads("num_attention_heads", self.num_attention_heads, hidden_size)?;
         v.require(
             self.max_position_embeddings >= crate::diffusion::tokenizer::CONTEXT_LENGTH,
             "max_position_embeddings",
             &self.max_position_embeddings,
             "at least the 77-token context",
-        )?;
-        v.require(
-            self.layer_norm_eps.is_finite() && self.layer_norm_eps > 0.0,
-            "layer_norm_eps",
-            &self.layer_norm_eps,
-            "a positive number",
         )?;
         Ok(TextEncoderConfig {
             vocab_size: v.positive("vocab_size", self.vocab_size)?,
@@ -192,7 +172,7 @@ impl ConfigJson for ClipTextConfigJson {
             num_hidden_layers: v.positive("num_hidden_layers", self.num_hidden_layers)?,
             num_attention_heads: heads,
             max_position_embeddings: self.max_position_embeddings,
-            layer_norm_eps: self.layer_norm_eps as f32,
+            layer_norm_eps: v.epsilon("layer_norm_eps", self.layer_norm_eps)?,
             activation,
         })
     }
