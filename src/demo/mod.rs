@@ -13,7 +13,7 @@ mod sheet;
 use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
-use lfvoid_envs::output::{collect, progress_bar, write_png, CollectRequest};
+use lfvoid_envs::output::{collect, progress_bar, spinner, write_png, CollectRequest};
 use lfvoid_envs::render::Renderer;
 use lfvoid_envs::{Env, EnvConfig, TaskKind};
 
@@ -322,8 +322,7 @@ fn reward_curve_stage(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout) -> 
         size: REWARD_SIZE,
         out: layout.reward_curve.clone(),
     };
-    let bar = ProgressBar::new_spinner().with_message("reward curve: training the classifier, scoring trajectories");
-    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    let bar = spinner("reward curve: training the classifier, scoring trajectories");
     let curves = reward_curve(&request, gpu)?;
     bar.finish_with_message(format!("reward curve: AUC {:.2}", curves.auc));
     Ok(RewardCurveSummary {

@@ -18,7 +18,7 @@ use atomic::create_parent;
 pub use collect::{collect, CollectRequest, CollectSummary};
 pub use folder::{partial_folder, start_partial_folder, swap_in_folder};
 pub use images::{write_gif, write_png};
-pub use progress::{bytes_counter, progress_bar, rate_bar};
+pub use progress::{bytes_counter, progress_bar, rate_bar, spinner};
 pub use rgb::RgbImage;
 pub use rollout::{rollout, RolloutRequest, RolloutSummary};
 

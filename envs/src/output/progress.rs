@@ -20,6 +20,14 @@ pub fn bytes_counter(label: &str) -> ProgressBar {
     styled(0, &format!("{} {{bytes}}", escaped(label)))
 }
 
+/// A spinner ticking on its own with `message`, for a step that reports no count (e.g. training a
+/// classifier and scoring trajectories in one call).
+pub fn spinner(message: &str) -> ProgressBar {
+    let bar = ProgressBar::new_spinner().with_message(message.to_string());
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    bar
+}
+
 /// `label` with its braces doubled, so that it reads literally inside a template.
 fn escaped(label: &str) -> String {
     label.replace('{', "{{").replace('}', "}}")
