@@ -19,11 +19,12 @@ use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::diffusion::unet::UNet2DConditionModel;
 use lfvoid::diffusion::vae::AutoencoderKL;
 use lfvoid::diffusion::weights::{load_component, Component};
+use lfvoid::diffusion::DiffusionError;
 use lfvoid::jobs::dreambooth::class_images::class_images;
 use lfvoid::jobs::dreambooth::MemoryBreakdown;
 use lfvoid::jobs::dreambooth::{
-    train, DreamBoothError, DreamBoothOptions, DreamBoothResult, DreamBoothTrainer, JobProgress, PromptInput,
-    StepBatch, TrainableModels, TrainerConfig, TEXT_ENCODER_PREFIX,
+    train, DreamBoothOptions, DreamBoothTrainer, JobProgress, PromptInput, StepBatch, TrainableModels, TrainerConfig,
+    TEXT_ENCODER_PREFIX,
 };
 use lfvoid::nn::WeightStore;
 use lfvoid::nn::{Init, ParamStore, Weights};
@@ -247,7 +248,7 @@ fn options(instances: &Path, out: &Path) -> DreamBoothOptions {
     }
 }
 
-fn run(options: &DreamBoothOptions) -> DreamBoothResult<lfvoid::jobs::dreambooth::DreamBoothReport> {
+fn run(options: &DreamBoothOptions) -> Result<lfvoid::jobs::dreambooth::DreamBoothReport, DiffusionError> {
     let hidden = ProgressBar::hidden();
     train(gpu(), options, JobProgress { class_images: &hidden, steps: &hidden })
 }
@@ -341,7 +342,7 @@ fn a_run_resumed_from_a_checkpoint_matches_an_uninterrupted_one() {
     }
 }
 
-fn error_of(options: &DreamBoothOptions) -> DreamBoothError {
+fn error_of(options: &DreamBoothOptions) -> DiffusionError {
     match run(options) {
         Ok(_) => panic!("the run should fail"),
         Err(error) => error,
@@ -352,7 +353,7 @@ fn error_of(options: &DreamBoothOptions) -> DreamBoothError {
 fn an_empty_instance_folder_is_refused() {
     let empty = tempfile::tempdir().unwrap();
     let error = error_of(&options(empty.path(), &empty.path().join("out")));
-    assert!(matches!(error, DreamBoothError::NoInstanceImages { .. }), "{error}");
+    assert!(matches!(error, DiffusionError::NoInstanceImages { .. }), "{error}");
 }
 
 #[test]
@@ -360,7 +361,7 @@ fn a_file_that_is_not_an_image_is_refused_by_name() {
     let folder = tempfile::tempdir().unwrap();
     std::fs::write(folder.path().join("notes.txt"), "not a picture").unwrap();
     let error = error_of(&options(folder.path(), &folder.path().join("out")));
-    assert!(matches!(&error, DreamBoothError::NotAnImage { path, .. } if path.ends_with("notes.txt")), "{error}");
+    assert!(matches!(&error, DiffusionError::NotAnImage { path, .. } if path.ends_with("notes.txt")), "{error}");
 }
 
 #[test]
@@ -368,7 +369,7 @@ fn a_resolution_the_model_cannot_take_is_refused() {
     let folders = folders();
     let options = DreamBoothOptions { resolution: 60, ..trained_options("bad-resolution") };
     let error = error_of(&options);
-    assert!(matches!(error, DreamBoothError::Resolution { resolution: 60, multiple: 16, .. }), "{error}");
+    assert!(matches!(error, DiffusionError::Resolution { resolution: 60, multiple: 16, .. }), "{error}");
     assert!(!options.out.exists() && folders.root.path().exists());
 }
 
@@ -380,7 +381,7 @@ fn class_images_of_another_size_are_refused() {
     std::fs::copy(folders.instances.join("source0.png"), classes.join("class-0000.png")).unwrap();
     let options = DreamBoothOptions { class_dir: Some(classes), resolution: 32, ..trained_options("wrong-classes") };
     let error = error_of(&options);
-    assert!(matches!(error, DreamBoothError::ClassImageSize { width: 64, resolution: 32, .. }), "{error}");
+    assert!(matches!(error, DiffusionError::ClassImageSize { width: 64, resolution: 32, .. }), "{error}");
 }
 
 /// The tensor names of a safetensors file's bytes, sorted, without transformers' position-id

@@ -19,7 +19,7 @@ use lfvoid::diffusion::control::directed::{box_cells, gaussian, strength, token_
 use lfvoid::diffusion::control::replace::replace_map;
 use lfvoid::diffusion::control::steps::fraction_of;
 use lfvoid::diffusion::control::{
-    AttentionControl, BoundingBox, DirectedSpec, EditController, EditError, EditSpec, Location, MapperKind, Place,
+    AttentionControl, BoundingBox, DiffusionError, DirectedSpec, EditController, EditSpec, Location, MapperKind, Place,
     PromptTokens, Site, StructureMode,
 };
 use lfvoid::diffusion::tokenizer::ClipTokenizer;
@@ -233,7 +233,7 @@ fn structure(bbox: [f32; 4], tokens: Vec<usize>) -> EditSpec {
     }
 }
 
-fn error_of(spec: &EditSpec) -> EditError {
+fn error_of(spec: &EditSpec) -> DiffusionError {
     match EditController::new(spec, tokenizer(), gpu()) {
         Ok(_) => panic!("{spec:?} was accepted"),
         Err(e) => e,
@@ -281,7 +281,7 @@ fn replace_weights_multi_token_words_by_one_over_their_length() {
     assert_eq!(map.weights.iter().filter(|&&v| v != 0.0).count(), 1 + 9 + 67, "no other link");
     assert!(map.alpha.iter().all(|&a| a == 1.0));
     let err = replace_map(&tokens(SOURCE), &tokens("a cube")).unwrap_err();
-    assert!(matches!(err, EditError::WordCount { source_words: 7, target_words: 2, .. }), "{err}");
+    assert!(matches!(err, DiffusionError::WordCount { source_words: 7, target_words: 2, .. }), "{err}");
 }
 
 #[test]
@@ -459,7 +459,7 @@ fn invalid_settings_are_typed_errors_naming_the_value() {
     }
     let mut weaken = structure([0.1, 0.5, 0.0, 1.0], vec![2]);
     weaken.directed.as_mut().unwrap().weaken = f32::INFINITY;
-    assert!(matches!(error_of(&weaken), EditError::NotFinite { .. }));
+    assert!(matches!(error_of(&weaken), DiffusionError::NotFinite { .. }));
     let unknown = error_of(&EditSpec {
         reweight: vec![("nothing".into(), 3.0)],
         ..appearance(&["a green cube on a white table"])

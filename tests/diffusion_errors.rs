@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use diffusion_fixture::{fixture_dir, gpu, Golden};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::pipeline::StableDiffusion;
-use lfvoid::diffusion::{DiffusionError, RunError};
+use lfvoid::diffusion::{DiffusionError};
 use lfvoid::jobs::generate::{generate, tokenize, write_latents, GenerateOptions};
 use lfvoid::Tensor;
 
@@ -32,11 +32,11 @@ fn copy_of_tiny_a() -> tempfile::TempDir {
     dir
 }
 
-fn load(dir: &Path) -> Result<StableDiffusion, RunError> {
+fn load(dir: &Path) -> Result<StableDiffusion, DiffusionError> {
     StableDiffusion::load(gpu(), dir, &ProgressBar::hidden())
 }
 
-fn load_error(dir: &Path) -> RunError {
+fn load_error(dir: &Path) -> DiffusionError {
     match load(dir) {
         Ok(_) => panic!("loading {} should fail", dir.display()),
         Err(e) => e,
@@ -54,7 +54,7 @@ fn missing_weight_file_names_the_folder() {
     let dir = copy_of_tiny_a();
     std::fs::remove_file(dir.path().join("unet/diffusion_pytorch_model.safetensors")).unwrap();
     let error = load_error(dir.path());
-    assert!(matches!(error, RunError::Load(DiffusionError::MissingWeightFile { .. })), "{error:?}");
+    assert!(matches!(error, DiffusionError::Load(DiffusionError::MissingWeightFile { .. })), "{error:?}");
     assert!(error.to_string().contains(&dir.path().join("unet").display().to_string()), "{error}");
 }
 
@@ -66,7 +66,7 @@ fn corrupt_weight_file_names_the_file() {
     std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
     let error = load_error(dir.path());
     assert!(
-        matches!(error, RunError::Load(DiffusionError::Weights(lfvoid::Error::CorruptWeights { .. }))),
+        matches!(error, DiffusionError::Load(DiffusionError::Weights(lfvoid::Error::CorruptWeights { .. }))),
         "{error:?}"
     );
     assert!(error.to_string().contains(&file.display().to_string()), "{error}");
@@ -78,7 +78,7 @@ fn unsupported_config_value_names_the_key() {
     edit_json(&dir.path().join("unet/config.json"), "act_fn", "gelu".into());
     let error = load_error(dir.path());
     assert!(
-        matches!(&error, RunError::Load(DiffusionError::UnsupportedConfig { key, .. }) if key == "act_fn"),
+        matches!(&error, DiffusionError::Load(DiffusionError::UnsupportedConfig { key, .. }) if key == "act_fn"),
         "{error:?}"
     );
 }
@@ -88,7 +88,7 @@ fn config_that_does_not_match_the_weights_names_the_missing_key_and_file() {
     let dir = copy_of_tiny_a();
     edit_json(&dir.path().join("unet/config.json"), "layers_per_block", 2.into());
     let error = load_error(dir.path());
-    assert!(matches!(error, RunError::Engine(lfvoid::Error::MissingWeight { .. })), "{error:?}");
+    assert!(matches!(error, DiffusionError::Engine(lfvoid::Error::MissingWeight { .. })), "{error:?}");
     let message = error.to_string();
     assert!(
         message.contains("down_blocks.0.resnets.1") && message.contains("diffusion_pytorch_model.safetensors"),
@@ -111,7 +111,7 @@ fn prompt_over_77_tokens_is_reported_by_tokenize_and_refused_by_the_pipeline() {
     let sd = diffusion_fixture::model("tiny-a");
     assert!(sd.encode_prompts(&["a cube".to_string()]).is_ok());
     let error = sd.encode_prompts(&["a cube".to_string(), long.to_string()]).unwrap_err();
-    let RunError::PromptTooLong { prompt, truncation: refused } = &error else { panic!("{error:?}") };
+    let DiffusionError::PromptTooLong { prompt, truncation: refused } = &error else { panic!("{error:?}") };
     assert_eq!((prompt.as_str(), *refused), (long, truncation));
     let message = error.to_string();
     assert!(
@@ -148,7 +148,7 @@ fn init_latents_of_the_wrong_shape_are_refused_and_nothing_is_written() {
     let out = dir.path().join("out.png");
     let hidden = ProgressBar::hidden();
     let error = generate(gpu(), &options(dir.path(), out.clone(), Some(init.clone())), &hidden, &hidden).unwrap_err();
-    assert!(matches!(error, RunError::InitLatents { .. }), "{error:?}");
+    assert!(matches!(error, DiffusionError::InitLatents { .. }), "{error:?}");
     let message = error.to_string();
     assert!(message.contains(&init.display().to_string()) && message.contains("[1 or 1, 4, 8, 8]"), "{message}");
     assert!(!out.exists() && !dir.path().join("latents.safetensors").exists(), "no output on error");
@@ -162,7 +162,7 @@ fn init_latents_without_a_latents_tensor_are_refused() {
     let hidden = ProgressBar::hidden();
     let error =
         generate(gpu(), &options(dir.path(), dir.path().join("out.png"), Some(init)), &hidden, &hidden).unwrap_err();
-    assert!(matches!(error, RunError::InitLatents { .. }), "{error:?}");
+    assert!(matches!(error, DiffusionError::InitLatents { .. }), "{error:?}");
 }
 
 #[test]

@@ -14,7 +14,7 @@ use lfvoid::diffusion::ddim_step::ddim_step;
 use lfvoid::diffusion::edit_sampling::EditRequest;
 use lfvoid::diffusion::image::RgbImage;
 use lfvoid::diffusion::inversion::{null_text_early_stop, Inversion, InversionMethod, InversionSettings};
-use lfvoid::diffusion::RunError;
+use lfvoid::diffusion::DiffusionError;
 use lfvoid::jobs::inversion_file::{InversionMeta, InversionRecord};
 use lfvoid::ops::layout::concat;
 use lfvoid::Tensor;
@@ -147,14 +147,14 @@ fn inversion_files_round_trip_and_refuse_another_model_or_step_count() {
     assert_eq!(read.meta.check_fits(&path, sd, "tiny-a", settings.steps).unwrap(), None, "no warning");
 
     let error = read.meta.check_fits(&path, sd, "tiny-a", settings.steps + 1).unwrap_err();
-    assert!(matches!(error, RunError::InversionFile { .. }), "{error:?}");
+    assert!(matches!(error, DiffusionError::InversionFile { .. }), "{error:?}");
     assert!(error.to_string().contains(&format!("--steps {}", settings.steps)), "{error}");
     let error = read.meta.check_fits(&path, model("tiny-b"), "tiny-b", settings.steps).unwrap_err();
     let message = error.to_string();
     assert!(message.contains("tiny-a") && message.contains("tiny-b"), "names both models: {message}");
 
     std::fs::write(&path, b"not safetensors").unwrap();
-    assert!(matches!(InversionRecord::read(gpu(), &path).unwrap_err(), RunError::InversionFile { .. }));
+    assert!(matches!(InversionRecord::read(gpu(), &path).unwrap_err(), DiffusionError::InversionFile { .. }));
 }
 
 #[test]

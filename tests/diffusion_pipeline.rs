@@ -7,7 +7,7 @@ mod diffusion_fixture;
 use diffusion_fixture::{model, relative_max_error};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::pipeline::SampleRequest;
-use lfvoid::diffusion::RunError;
+use lfvoid::diffusion::DiffusionError;
 
 const CONFIG: &str = "tiny-a";
 
@@ -60,6 +60,6 @@ fn image_sizes_the_models_cannot_halve_are_refused() {
     let multiple = sd.vae_scale_factor() * sd.unet().size_multiple();
     let bad = SampleRequest { size: (64, 64 + multiple / 2), ..request(1, 0.0, 7.5) };
     let error = sd.sample(&bad, None, &ProgressBar::hidden()).unwrap_err();
-    assert!(matches!(error, RunError::Request { what: "image size", .. }), "{error:?}");
+    assert!(matches!(error, DiffusionError::Request { what: "image size", .. }), "{error:?}");
     assert!(error.to_string().contains(&format!("multiples of {multiple} on each side")), "{error}");
 }

@@ -2,6 +2,10 @@
 
 use std::path::PathBuf;
 
+/// The cause carried by an error whose source may be one of several libraries' errors (an
+/// encoder's, wgpu's), or our own account where no library error exists.
+pub type Cause = Box<dyn std::error::Error + Send + Sync>;
+
 /// Errors from building, stepping, rendering and writing environments.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
@@ -72,10 +76,10 @@ pub enum EnvError {
     NoAdapter,
     /// The adapter refused a device.
     #[error("could not open a wgpu device: {0}")]
-    RequestDevice(String),
-    /// Reading a rendered frame back failed.
+    RequestDevice(#[source] wgpu::RequestDeviceError),
+    /// Reading a rendered frame back failed (polling, mapping or the map callback).
     #[error("reading rendered frames back from the GPU failed: {0}")]
-    Readback(String),
+    Readback(#[source] Cause),
     /// A file or folder could not be read or written (the I/O error is the source).
     #[error("could not write {path}")]
     Io {
@@ -95,13 +99,46 @@ pub enum EnvError {
         /// What went wrong.
         source: std::io::Error,
     },
-    /// Encoding an image failed.
-    #[error("encoding {path}: {message}")]
-    Encode {
-        /// The image being written.
+    /// A file to read could not be opened.
+    #[error("{}: cannot open: {source}", path.display())]
+    Open {
+        /// The file.
         path: PathBuf,
-        /// The encoder's message.
-        message: String,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+    /// A file that should hold a PNG image could not be decoded as one.
+    #[error("{}: not a readable PNG ({source})", path.display())]
+    NotPng {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's error.
+        source: image::ImageError,
+    },
+    /// Encoding an image or a JSON file failed.
+    #[error("encoding {}: {source}", path.display())]
+    Encode {
+        /// The file being written.
+        path: PathBuf,
+        /// The encoder's error, or what the encoder cannot take.
+        source: Cause,
+    },
+    /// Drawing a figure (curves, a grid of maps, a sheet) failed.
+    #[error("drawing {}: {source}", path.display())]
+    Draw {
+        /// The PNG the figure was for.
+        path: PathBuf,
+        /// The plotting library's error.
+        source: Cause,
+    },
+    /// No font to label figures with.
+    #[error(
+        "no font found at {}; install one (Debian: apt-get install fonts-dejavu-core)",
+        paths.join(", ")
+    )]
+    NoFont {
+        /// Where one was looked for.
+        paths: &'static [&'static str],
     },
     /// An output path that names an existing folder.
     #[error("{0} is a folder: name the file to write, e.g. {0}/image.png")]

@@ -14,5 +14,5 @@ pub fn headless_device() -> Result<(wgpu::Device, wgpu::Queue), EnvError> {
     };
     let adapter = request(false).or_else(|_| request(true)).map_err(|_| EnvError::NoAdapter)?;
     let descriptor = wgpu::DeviceDescriptor { label: Some("lfvoid-envs headless device"), ..Default::default() };
-    pollster::block_on(adapter.request_device(&descriptor)).map_err(|e| EnvError::RequestDevice(e.to_string()))
+    pollster::block_on(adapter.request_device(&descriptor)).map_err(EnvError::RequestDevice)
 }

@@ -37,7 +37,7 @@ mod world;
 pub use action::{checked_action, ActionMode, MAX_STEP_METRES, MAX_TURN_RADIANS};
 pub use env::{Env, EnvConfig, EnvState, EpisodeEnd, StepInfo, Transition, SUBSTEPS};
 pub use episodes::{run_episodes, EpisodeMetrics};
-pub use error::EnvError;
+pub use error::{Cause, EnvError};
 pub use render::CameraView;
 pub use task::{RewardTerms, TaskKind};
 pub use vec_env::{next_episode_seed, VecEnv, VecStep};

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use lfvoid::report::curves::{curves, draw, Metric};
+use lfvoid::report::curves::{draw, Metric};
+use lfvoid::rl::learning_curves::curves;
 
 /// Arguments of `lfvoid plot`.
 #[derive(clap::Args)]

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 use crate::jobs::generate::write_atomically;
 
 /// The name the demo's README and manifests give the built-in model.
@@ -33,12 +33,11 @@ const FILES: [(&str, &[u8]); 12] = [
 ];
 
 /// Writes the built-in model as a diffusers folder at `dir` (files already there are rewritten).
-pub fn write_embedded_model(dir: &Path) -> RunResult<()> {
+pub fn write_embedded_model(dir: &Path) -> Result<(), DiffusionError> {
     for (name, bytes) in FILES {
         let path = dir.join(name);
         if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent)
-                .map_err(|e| RunError::Write { path: parent.to_path_buf(), message: e.to_string() })?;
+            std::fs::create_dir_all(parent).map_err(DiffusionError::write(parent))?;
         }
         write_atomically(&path, bytes)?;
     }

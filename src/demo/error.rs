@@ -2,7 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::diffusion::run_error::RunError;
+use lfvoid_envs::{Cause, EnvError};
+
+use crate::diffusion::DiffusionError;
 use crate::rl::error::RlError;
 
 /// Everything that can stop a demo, by stage.
@@ -10,11 +12,11 @@ use crate::rl::error::RlError;
 pub enum DemoError {
     /// Rendering the task failed.
     #[error("rendering the task: {0}")]
-    Env(#[from] lfvoid_envs::EnvError),
+    Env(#[from] EnvError),
 
     /// Loading the model, inverting or editing failed.
     #[error(transparent)]
-    Goals(#[from] RunError),
+    Goals(#[from] DiffusionError),
 
     /// Training or scoring the reward classifier failed.
     #[error("the reward curve: {0}")]
@@ -39,28 +41,23 @@ pub enum DemoError {
     },
 
     /// A file the demo wrote earlier cannot be read back.
-    #[error("reading {path}: {message}")]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        message: String,
-    },
+    #[error("reading {0}")]
+    Read(#[source] EnvError),
 
     /// An output cannot be written.
-    #[error("cannot write {path}: {message}; check that the folder is writable")]
+    #[error("cannot write {}: {source}; check that the folder is writable", path.display())]
     Write {
         /// The file or folder.
         path: PathBuf,
-        /// Why.
-        message: String,
+        /// The file system's or the figure's error.
+        source: Cause,
     },
 }
 
 impl DemoError {
-    /// A failed write of `path`.
-    pub fn write(path: &Path, error: impl std::fmt::Display) -> Self {
-        Self::Write { path: path.to_path_buf(), message: error.to_string() }
+    /// A failed write of `path`, as a `map_err` argument.
+    pub fn write<E: Into<Cause>>(path: &Path) -> impl Fn(E) -> Self + '_ {
+        move |source| Self::Write { path: path.to_path_buf(), source: source.into() }
     }
 }
 

@@ -178,7 +178,7 @@ fn render_sources(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout) -> Demo
         camera: None,
     };
     collect(&request, gpu.device(), gpu.queue())?;
-    std::fs::create_dir_all(&layout.real_goals).map_err(|e| DemoError::write(&layout.real_goals, e))?;
+    std::fs::create_dir_all(&layout.real_goals).map_err(DemoError::write(&layout.real_goals))?;
     let bar = stage_bar("real goals", "images", options.sources);
     let mut renderer = Renderer::new(gpu.device(), gpu.queue(), SOURCE_SIZE)?;
     let config = EnvConfig::new(options.task);
@@ -194,7 +194,7 @@ fn render_sources(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout) -> Demo
 
 /// The sources resized (area averaging) to the side the model edits.
 fn shrink_sources(options: &DemoOptions, layout: &DemoLayout) -> DemoResult<()> {
-    std::fs::create_dir_all(&layout.model_sources).map_err(|e| DemoError::write(&layout.model_sources, e))?;
+    std::fs::create_dir_all(&layout.model_sources).map_err(DemoError::write(&layout.model_sources))?;
     for stem in source_stems(options.task, options.sources) {
         let image = read_png(&layout.sources.join(format!("{stem}.png")))?;
         let small = image.resize(options.model_size, options.model_size);
@@ -204,7 +204,7 @@ fn shrink_sources(options: &DemoOptions, layout: &DemoLayout) -> DemoResult<()> 
 }
 
 fn read_png(path: &Path) -> DemoResult<RgbImage> {
-    RgbImage::read_png(path).map_err(|message| DemoError::Read { path: path.to_path_buf(), message })
+    RgbImage::read_png(path).map_err(DemoError::Read)
 }
 
 /// Inverts and edits every source with the task's preset, then draws the first edit's maps.
@@ -265,7 +265,7 @@ fn attention_side(model_size: usize) -> usize {
 pub fn run_demo(gpu: &Gpu, options: &DemoOptions) -> DemoResult<DemoReport> {
     checked(options)?;
     let layout = DemoLayout::new(&options.out, options.model_size);
-    std::fs::create_dir_all(&options.out).map_err(|e| DemoError::write(&options.out, e))?;
+    std::fs::create_dir_all(&options.out).map_err(DemoError::write(&options.out))?;
     let model = match &options.model {
         Some(model) => model.clone(),
         None => {

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use lfvoid_envs::EnvError;
 use plotters::prelude::*;
 
 use super::{source_stems, DemoError, DemoLayout, DemoOptions, DemoResult, RewardCurveSummary};
@@ -27,7 +28,7 @@ struct Block {
 }
 
 fn read(path: &Path) -> DemoResult<RgbImage> {
-    RgbImage::read_png(path).map_err(|message| DemoError::Read { path: path.to_path_buf(), message })
+    RgbImage::read_png(path).map_err(DemoError::Read)
 }
 
 /// `image` scaled to fit `width` × `height`, keeping its aspect (area averaging when shrinking).
@@ -46,7 +47,8 @@ fn blit(sheet: &mut RgbImage, image: &RgbImage, x0: usize, y0: usize) {
 }
 
 /// The sheet of `blocks` under `title`, as 8-bit RGB.
-fn render(title: &str, blocks: &[Block]) -> Result<RgbImage, String> {
+/// `out` is the PNG it is for, named in drawing errors.
+fn render(title: &str, blocks: &[Block], out: &Path) -> Result<RgbImage, EnvError> {
     let row_width = |b: &Block| b.images.iter().map(|i| i.width + GAP).sum::<usize>() + GAP;
     let width = blocks.iter().map(row_width).max().unwrap_or(0).max(MIN_WIDTH);
     let row_height = |b: &Block| b.images.iter().map(|i| i.height).max().unwrap_or(0);
@@ -66,12 +68,13 @@ fn render(title: &str, blocks: &[Block]) -> Result<RgbImage, String> {
     }
     register_font()?;
     {
+        let failed = |e: DrawingAreaErrorKind<_>| EnvError::Draw { path: out.to_path_buf(), source: e.into() };
         let root = BitMapBackend::with_buffer(&mut sheet.pixels, (width as u32, height as u32)).into_drawing_area();
         for (text, (x, y), size) in labels {
             let font = ("sans-serif", size).into_font().color(&BLACK);
-            root.draw_text(&text, &font, (x as i32, y as i32)).map_err(|e| e.to_string())?;
+            root.draw_text(&text, &font, (x as i32, y as i32)).map_err(failed)?;
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present().map_err(failed)?;
     }
     Ok(sheet)
 }
@@ -113,7 +116,7 @@ pub fn write_summary(options: &DemoOptions, layout: &DemoLayout, curve: &RewardC
         },
     ];
     let title = format!("lfvoid demo: {} task", options.task);
-    let sheet = render(&title, &blocks).map_err(|message| DemoError::write(&layout.summary, message))?;
+    let sheet = render(&title, &blocks, &layout.summary).map_err(DemoError::write(&layout.summary))?;
     crate::jobs::edit::write_png(&layout.summary, &sheet)?;
     Ok(())
 }

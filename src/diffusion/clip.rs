@@ -13,8 +13,8 @@ use crate::diffusion::clip_vision::ClipVisionModel;
 use crate::diffusion::config::clip::read_clip_folder;
 use crate::diffusion::config::{ClipConfig, Preprocess, TextPooling};
 use crate::diffusion::image::RgbImage;
-use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::{ClipTokenizer, CONTEXT_LENGTH};
+use crate::diffusion::DiffusionError;
 use crate::nn::{read_tensors, GpuWeights, Linear, WeightStore, Weights};
 use crate::ops::layout::{concat, narrow};
 use crate::{Gpu, Result, Tensor};
@@ -47,7 +47,7 @@ pub struct ClipScores {
 impl ClipModel {
     /// Loads the folder `dir` onto `gpu`. Keys the model does not use are an error (the config
     /// describes another model than the weights).
-    pub fn load(gpu: &Gpu, dir: &Path) -> RunResult<Self> {
+    pub fn load(gpu: &Gpu, dir: &Path) -> Result<Self, DiffusionError> {
         let (config, preprocess) = read_clip_folder(dir)?;
         let tokenizer = ClipTokenizer::from_dir(dir)?;
         let path = dir.join(WEIGHTS);
@@ -66,7 +66,7 @@ impl ClipModel {
         let logit_scale = w.get("logit_scale", &[])?.to_vec_f32()?[0];
         let unused: Vec<&str> = source.store().keys().collect();
         if !unused.is_empty() {
-            return Err(RunError::Request {
+            return Err(DiffusionError::Request {
                 what: "--model",
                 message: format!(
                     "{} holds weights the config does not use ({}); the config.json belongs to another model",
@@ -109,19 +109,19 @@ impl ClipModel {
     }
 
     /// The 77 token ids of each prompt, padded with the end token.
-    pub fn token_ids(&self, prompts: &[String]) -> RunResult<Vec<Vec<u32>>> {
+    pub fn token_ids(&self, prompts: &[String]) -> Result<Vec<Vec<u32>>, DiffusionError> {
         prompts.iter().map(|p| Ok(self.tokenizer.encode(p)?.ids)).collect()
     }
 
     /// The pixel values [N, 3, S, S] the folder's preprocessing makes of `images`.
-    pub fn pixel_values(&self, images: &[RgbImage]) -> RunResult<Tensor> {
+    pub fn pixel_values(&self, images: &[RgbImage]) -> Result<Tensor, DiffusionError> {
         let size = self.config.vision.image_size;
         let mut values = Vec::with_capacity(images.len() * 3 * size * size);
         for image in images {
             values.extend(pixel_values(image, &self.preprocess)?);
         }
         if values.len() != images.len() * 3 * size * size {
-            return Err(RunError::Request {
+            return Err(DiffusionError::Request {
                 what: "preprocessor_config.json",
                 message: format!("its crop is not the vision tower's {size}×{size} input; give the folder's own"),
             });
@@ -152,7 +152,7 @@ impl ClipModel {
     }
 
     /// Every image against every prompt.
-    pub fn score(&self, images: &[RgbImage], prompts: &[String]) -> RunResult<ClipScores> {
+    pub fn score(&self, images: &[RgbImage], prompts: &[String]) -> Result<ClipScores, DiffusionError> {
         let image = unit_rows(&self.image_embeds(&self.pixel_values(images)?)?)?;
         let text = unit_rows(&self.text_embeds(&self.token_ids(prompts)?)?)?;
         let cosine: Vec<Vec<f32>> =

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use crate::autograd::no_grad;
 use crate::diffusion::clip::ClipModel;
 use crate::diffusion::clip_preprocess::{resample_matrix, shortest_edge_size};
-use crate::diffusion::run_error::RunResult;
+use crate::diffusion::DiffusionError;
 use crate::ops::matmul::matmul;
 use crate::{Error, Result, Tensor};
 
@@ -30,7 +30,7 @@ pub struct ClipScorer {
 
 impl ClipScorer {
     /// A scorer of `prompt` with `model`.
-    pub fn new(model: Arc<ClipModel>, prompt: &str) -> RunResult<Self> {
+    pub fn new(model: Arc<ClipModel>, prompt: &str) -> Result<Self, DiffusionError> {
         let gpu = model.gpu();
         let embeds = model.text_embeds(&model.token_ids(&[prompt.to_string()])?)?.to_vec_f32()?;
         let norm = embeds.iter().map(|v| v * v).sum::<f32>().sqrt();

@@ -8,7 +8,7 @@ use crate::autograd::no_grad;
 use crate::diffusion::control::{AttentionControl, Chain, Site};
 use crate::diffusion::inversion::Inversion;
 use crate::diffusion::pipeline::{DenoiseRequest, NullContext, StableDiffusion};
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 use crate::ops::layout::{broadcast_to, concat, narrow};
 use crate::{Result, Tensor};
 
@@ -34,14 +34,14 @@ impl StableDiffusion {
         request: &EditRequest,
         control: Option<&mut dyn AttentionControl>,
         progress: &ProgressBar,
-    ) -> RunResult<Tensor> {
+    ) -> Result<Tensor, DiffusionError> {
         let branches = request.prompts.len();
         if branches == 0 {
-            return Err(RunError::Request { what: "prompts", message: "no source prompt given".into() });
+            return Err(DiffusionError::Request { what: "prompts", message: "no source prompt given".into() });
         }
         let steps = request.steps;
         if inversion.null_embeddings.len() != steps {
-            return Err(RunError::Request {
+            return Err(DiffusionError::Request {
                 what: "--steps",
                 message: format!(
                     "{steps} steps for an inversion of {} steps; use --steps {}",

@@ -22,13 +22,11 @@ pub mod instruct;
 pub mod inversion;
 pub mod multi_head;
 pub mod pipeline;
-pub mod run_error;
 pub mod tokenizer;
 pub mod unet;
 pub mod vae;
 pub mod weights;
 
-pub use error::{DiffusionError, Result};
+pub use error::{Cause, DiffusionError, Result};
 pub use instruct::DEFAULT_IMAGE_GUIDANCE;
 pub use pipeline::{DEFAULT_GUIDANCE, DEFAULT_STEPS};
-pub use run_error::{RunError, RunResult};

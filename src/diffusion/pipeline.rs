@@ -11,11 +11,11 @@ use crate::diffusion::config::StableDiffusionConfig;
 use crate::diffusion::control::{AttentionControl, AttentionHook};
 use crate::diffusion::ddim::DdimScheduler;
 use crate::diffusion::ddim_step::ddim_step;
-use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::{ClipTokenizer, CONTEXT_LENGTH};
 use crate::diffusion::unet::UNet2DConditionModel;
 use crate::diffusion::vae::AutoencoderKL;
 use crate::diffusion::weights::StableDiffusionWeights;
+use crate::diffusion::DiffusionError;
 use crate::nn::{GpuWeights, Weights};
 use crate::ops::layout::{broadcast_to, concat, narrow};
 use crate::ops::random::{random, Distribution, RandomKey};
@@ -88,10 +88,10 @@ pub enum NullContext<'a> {
 
 impl<'a> NullContext<'a> {
     /// The context of sampling step `step`.
-    pub fn at(self, step: usize) -> RunResult<&'a Tensor> {
+    pub fn at(self, step: usize) -> Result<&'a Tensor, DiffusionError> {
         match self {
             Self::Shared(context) => Ok(context),
-            Self::PerStep(contexts) => contexts.get(step).ok_or_else(|| RunError::Request {
+            Self::PerStep(contexts) => contexts.get(step).ok_or_else(|| DiffusionError::Request {
                 what: "null embeddings",
                 message: format!(
                     "{} per-step embeddings for a run that reached step {step}; give one per step",
@@ -161,7 +161,7 @@ impl StableDiffusion {
     /// Loads a diffusers SD 1.x folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/,
     /// scheduler/) onto `gpu`; `progress` counts weight bytes read. Weights the configs do not
     /// use are an error.
-    pub fn load(gpu: &Gpu, dir: &Path, progress: &ProgressBar) -> RunResult<Self> {
+    pub fn load(gpu: &Gpu, dir: &Path, progress: &ProgressBar) -> Result<Self, DiffusionError> {
         let (config, tokenizer) = Self::read_configs(dir)?;
         let weights = StableDiffusionWeights::from_dir(dir, progress)?;
         Self::from_weights(gpu, config, tokenizer, weights)
@@ -174,13 +174,13 @@ impl StableDiffusion {
         checkpoint: &Path,
         config_dir: &Path,
         progress: &ProgressBar,
-    ) -> RunResult<Self> {
+    ) -> Result<Self, DiffusionError> {
         let (config, tokenizer) = Self::read_configs(config_dir)?;
         let weights = StableDiffusionWeights::from_single_file(checkpoint, &config.unet, &config.vae, progress)?;
         Self::from_weights(gpu, config, tokenizer, weights)
     }
 
-    fn read_configs(dir: &Path) -> RunResult<(StableDiffusionConfig, ClipTokenizer)> {
+    fn read_configs(dir: &Path) -> Result<(StableDiffusionConfig, ClipTokenizer), DiffusionError> {
         let config = StableDiffusionConfig::from_dir(dir)?;
         config.check_components_fit(&dir.join("unet").join("config.json").display().to_string())?;
         Ok((config, ClipTokenizer::from_dir(&dir.join("tokenizer"))?))
@@ -192,7 +192,7 @@ impl StableDiffusion {
         config: StableDiffusionConfig,
         tokenizer: ClipTokenizer,
         weights: StableDiffusionWeights,
-    ) -> RunResult<Self> {
+    ) -> Result<Self, DiffusionError> {
         let mut source = GpuWeights::new(gpu, weights.text_encoder);
         let text_encoder = ClipTextModel::new(&mut Weights::new(&mut source), &config.text_encoder)?;
         source.finish()?;
@@ -256,12 +256,12 @@ impl StableDiffusion {
     /// Tokenizes `prompts` to ids (u32) [N, 77] (what a text encoder being trained reads). A
     /// prompt longer than the text encoder's context is refused rather than cut: its dropped
     /// words would silently be missing from the image and from every edit that names them.
-    pub fn prompt_ids(&self, prompts: &[String]) -> RunResult<Tensor> {
+    pub fn prompt_ids(&self, prompts: &[String]) -> Result<Tensor, DiffusionError> {
         let mut ids = Vec::with_capacity(prompts.len() * CONTEXT_LENGTH);
         for prompt in prompts {
             let tokens = self.tokenizer.encode(prompt)?;
             if let Some(truncation) = tokens.truncation {
-                return Err(RunError::PromptTooLong { prompt: prompt.clone(), truncation });
+                return Err(DiffusionError::PromptTooLong { prompt: prompt.clone(), truncation });
             }
             ids.extend_from_slice(&tokens.ids);
         }
@@ -270,15 +270,15 @@ impl StableDiffusion {
 
     /// Tokenizes and encodes `prompts` to [N, 77, D]; over-long prompts are refused as in
     /// [`Self::prompt_ids`].
-    pub fn encode_prompts(&self, prompts: &[String]) -> RunResult<PromptEmbeddings> {
+    pub fn encode_prompts(&self, prompts: &[String]) -> Result<PromptEmbeddings, DiffusionError> {
         Ok(PromptEmbeddings { hidden_states: self.text_encoder.forward(&self.prompt_ids(prompts)?)? })
     }
 
     /// The latent (height, width) of an image size, checked against the models' multiples.
-    pub fn latent_size(&self, size: (usize, usize)) -> RunResult<(usize, usize)> {
+    pub fn latent_size(&self, size: (usize, usize)) -> Result<(usize, usize), DiffusionError> {
         let multiple = self.vae_scale_factor() * self.unet.size_multiple();
         if size.0 == 0 || size.1 == 0 || !size.0.is_multiple_of(multiple) || !size.1.is_multiple_of(multiple) {
-            return Err(RunError::Request {
+            return Err(DiffusionError::Request {
                 what: "image size",
                 message: format!(
                     "{}×{} (height × width) pixels does not fit this model; use multiples of {multiple} on each side (the VAE scale factor times the U-Net's downsampling)",
@@ -290,17 +290,22 @@ impl StableDiffusion {
     }
 
     /// The latents' shape [B, C, h, w] for `batch` images of `size` (height, width) pixels.
-    pub fn latents_shape(&self, batch: usize, size: (usize, usize)) -> RunResult<[usize; 4]> {
+    pub fn latents_shape(&self, batch: usize, size: (usize, usize)) -> Result<[usize; 4], DiffusionError> {
         let (h, w) = self.latent_size(size)?;
         Ok([batch, self.config.vae.latent_channels, h, w])
     }
 
     /// x_T of `shape` [B, C, h, w]: `given` [1 or B, C, h, w] broadcast, or drawn from `seed`.
-    pub fn initial_latents(&self, given: Option<&Tensor>, shape: [usize; 4], seed: u64) -> RunResult<Tensor> {
+    pub fn initial_latents(
+        &self,
+        given: Option<&Tensor>,
+        shape: [usize; 4],
+        seed: u64,
+    ) -> Result<Tensor, DiffusionError> {
         match given {
             Some(given) => {
                 if !latents_fit(given.dims(), &shape) {
-                    return Err(RunError::LatentsShape {
+                    return Err(DiffusionError::LatentsShape {
                         found: given.shape().clone(),
                         expected: format!("[1 or {}, {}, {}, {}]", shape[0], shape[1], shape[2], shape[3]),
                     });
@@ -320,10 +325,13 @@ impl StableDiffusion {
         request: &SampleRequest,
         control: Option<&mut dyn AttentionControl>,
         progress: &ProgressBar,
-    ) -> RunResult<Sample> {
+    ) -> Result<Sample, DiffusionError> {
         let batch = request.prompts.len();
         if batch == 0 {
-            return Err(RunError::Request { what: "prompts", message: "no prompt given; give at least one".into() });
+            return Err(DiffusionError::Request {
+                what: "prompts",
+                message: "no prompt given; give at least one".into(),
+            });
         }
         let cond = self.encode_prompts(&request.prompts)?;
         let uncond = if request.guidance > 1.0 {
@@ -359,7 +367,7 @@ impl StableDiffusion {
         cond: &Tensor,
         guidance: f32,
         hook: &mut AttentionHook<'_>,
-    ) -> RunResult<Tensor> {
+    ) -> Result<Tensor, DiffusionError> {
         match uncond.filter(|_| guidance > 1.0) {
             Some(uncond) => {
                 let batch = latents.dims()[0];
@@ -382,7 +390,7 @@ impl StableDiffusion {
         run: DenoiseRequest<'_>,
         mut control: Option<&mut dyn AttentionControl>,
         progress: &ProgressBar,
-    ) -> RunResult<Tensor> {
+    ) -> Result<Tensor, DiffusionError> {
         self.check_image_condition(run.image.as_ref())?;
         let timesteps = self.scheduler.timesteps(run.steps)?;
         let batch = run.latents.dims()[0];
@@ -424,7 +432,7 @@ impl StableDiffusion {
     }
 
     /// The U-Net reads a source image's latents exactly when it is an InstructPix2Pix U-Net.
-    fn check_image_condition(&self, image: Option<&ImageCondition<'_>>) -> RunResult<()> {
+    fn check_image_condition(&self, image: Option<&ImageCondition<'_>>) -> Result<(), DiffusionError> {
         let needed = self.config.image_channels();
         if image.map_or(0, |i| i.latents.dims().get(1).copied().unwrap_or(0)) == needed {
             return Ok(());
@@ -442,11 +450,11 @@ impl StableDiffusion {
                 self.config.unet.in_channels
             )
         };
-        Err(RunError::Request { what: "--model", message })
+        Err(DiffusionError::Request { what: "--model", message })
     }
 
     /// Decodes latents [B, 4, h, w] (as sampled, i.e. scaled) to images [B, 3, H, W] in about [-1, 1].
-    pub fn decode(&self, latents: &Tensor) -> RunResult<Tensor> {
+    pub fn decode(&self, latents: &Tensor) -> Result<Tensor, DiffusionError> {
         Ok(self.vae.decode(&latents.scale(1.0 / self.config.vae.scaling_factor)?)?)
     }
 }

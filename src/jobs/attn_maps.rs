@@ -8,7 +8,7 @@ use indicatif::ProgressBar;
 use crate::diffusion::control::{AttentionControl, Chain, EditController, EditSpec, PromptTokens, Site};
 use crate::diffusion::edit_sampling::EditRequest;
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 use crate::jobs::inversion_file::{model_name, InversionRecord};
 use crate::ops::layout::narrow;
 use crate::report::attention_maps::{write, AttentionGrid};
@@ -88,7 +88,7 @@ pub fn attn_maps(
     options: &AttnMapsOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> RunResult<Option<String>> {
+) -> Result<Option<String>, DiffusionError> {
     let record = InversionRecord::read(gpu, &options.inversion)?;
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
     let spec = &options.spec;
@@ -102,7 +102,7 @@ pub fn attn_maps(
         sd.edit(&record.inversion, &request, Some(&mut chain), progress)?;
     }
     if recorder.steps.iter().all(Vec::is_empty) {
-        return Err(RunError::Request {
+        return Err(DiffusionError::Request {
             what: "--res",
             message: format!(
                 "the U-Net has no cross-attention at {0}x{0}; give a side it has (the latent side divided by 1, 2, 4 or 8)",
@@ -131,6 +131,6 @@ pub fn attn_maps(
         })
         .collect();
     let grid = AttentionGrid { words: words.into_iter().map(|(w, _)| w).collect(), steps, res: (h, w), maps };
-    write(&grid, &options.out).map_err(|message| RunError::Write { path: options.out.clone(), message })?;
+    write(&grid, &options.out)?;
     Ok(warning)
 }

@@ -9,8 +9,8 @@ use safetensors::tensor::{Dtype, TensorView};
 
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
-use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt};
+use crate::diffusion::DiffusionError;
 use crate::nn::read_tensors;
 use crate::{Gpu, Tensor};
 
@@ -88,9 +88,8 @@ impl Profile {
     }
 
     /// Writes the counts as JSON to `path`, whole or not at all.
-    pub fn write(&self, path: &Path) -> RunResult<()> {
-        let json = serde_json::to_vec_pretty(self)
-            .map_err(|e| RunError::Write { path: path.to_path_buf(), message: e.to_string() })?;
+    pub fn write(&self, path: &Path) -> Result<(), DiffusionError> {
+        let json = serde_json::to_vec_pretty(self).map_err(DiffusionError::write(path))?;
         write_atomically(path, &json)
     }
 }
@@ -102,9 +101,9 @@ pub fn generate(
     options: &GenerateOptions,
     load_progress: &ProgressBar,
     step_progress: &ProgressBar,
-) -> RunResult<GenerateReport> {
+) -> Result<GenerateReport, DiffusionError> {
     if options.batch == 0 {
-        return Err(RunError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
+        return Err(DiffusionError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
     }
     let init_latents = match &options.init_latents {
         Some(path) => Some(read_init_latents(gpu, path)?),
@@ -123,12 +122,13 @@ pub fn generate(
     };
     let dispatched = gpu.dispatch_count();
     let sample = sd.sample(&request, None, step_progress).map_err(|error| match (error, &options.init_latents) {
-        (RunError::LatentsShape { found, expected }, Some(path)) => RunError::InitLatents {
+        (DiffusionError::LatentsShape { found, expected }, Some(path)) => DiffusionError::InitLatents {
             path: path.clone(),
-            message: format!(
+            source: format!(
                 "shape {found} does not fit --batch {} at {}×{} pixels: expected {expected}",
                 options.batch, options.width, options.height
-            ),
+            )
+            .into(),
         },
         (error, _) => error,
     })?;
@@ -138,8 +138,8 @@ pub fn generate(
     }
     let images = from_decoded(&sd.decode(&sample.latents)?)?;
     let image = RgbImage::grid(&images)
-        .ok_or(RunError::Request { what: "--batch", message: "no image was produced".into() })?;
-    let png = image.to_png().map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;
+        .ok_or(DiffusionError::Request { what: "--batch", message: "no image was produced".into() })?;
+    let png = image.to_png().map_err(DiffusionError::write(&options.out))?;
     write_atomically(&options.out, &png)?;
     Ok(GenerateReport {
         scheduler_note: sd.config().scheduler_origin.note(),
@@ -150,41 +150,39 @@ pub fn generate(
 }
 
 /// Reads the tensor `latents` of a safetensors file onto `gpu` (any float dtype, as float32).
-pub fn read_init_latents(gpu: &Gpu, path: &Path) -> RunResult<Tensor> {
+pub fn read_init_latents(gpu: &Gpu, path: &Path) -> Result<Tensor, DiffusionError> {
     let tensors = read_tensors(path, |_| true)
-        .map_err(|e| RunError::InitLatents { path: path.to_path_buf(), message: e.to_string() })?
+        .map_err(|e| DiffusionError::InitLatents { path: path.to_path_buf(), source: e.into() })?
         .tensors;
     let names: Vec<&String> = tensors.keys().collect();
-    let latents = tensors.get(LATENTS_KEY).ok_or_else(|| RunError::InitLatents {
+    let latents = tensors.get(LATENTS_KEY).ok_or_else(|| DiffusionError::InitLatents {
         path: path.to_path_buf(),
-        message: format!("no tensor named `{LATENTS_KEY}` (found {names:?})"),
+        source: format!("no tensor named `{LATENTS_KEY}` (found {names:?})").into(),
     })?;
     if latents.shape.len() != 4 {
-        return Err(RunError::InitLatents {
+        return Err(DiffusionError::InitLatents {
             path: path.to_path_buf(),
-            message: format!("`{LATENTS_KEY}` has shape {:?}, not 4 axes", latents.shape),
+            source: format!("`{LATENTS_KEY}` has shape {:?}, not 4 axes", latents.shape).into(),
         });
     }
     Ok(Tensor::from_f32(gpu, &latents.data, latents.shape.clone())?)
 }
 
 /// Writes `latents` as a safetensors file with one float32 tensor named `latents`.
-pub fn write_latents(path: &Path, latents: &Tensor) -> RunResult<()> {
+pub fn write_latents(path: &Path, latents: &Tensor) -> Result<(), DiffusionError> {
     let data = latents.to_vec_f32()?;
     let bytes: &[u8] = bytemuck::cast_slice(&data);
-    let write_error = |message: String| RunError::Write { path: path.to_path_buf(), message };
-    let view = TensorView::new(Dtype::F32, latents.dims().to_vec(), bytes).map_err(|e| write_error(e.to_string()))?;
-    let file = safetensors::tensor::serialize([(LATENTS_KEY, view)], None).map_err(|e| write_error(e.to_string()))?;
+    let view = TensorView::new(Dtype::F32, latents.dims().to_vec(), bytes).map_err(DiffusionError::write(path))?;
+    let file = safetensors::tensor::serialize([(LATENTS_KEY, view)], None).map_err(DiffusionError::write(path))?;
     write_atomically(path, &file)
 }
 
 /// Writes `bytes` to `path` whole or not at all (a synced temporary file beside it, renamed).
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> RunResult<()> {
-    lfvoid_envs::output::write_file(path, |w| w.write_all(bytes))
-        .map_err(|e| RunError::Write { path: path.to_path_buf(), message: e.to_string() })
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), DiffusionError> {
+    lfvoid_envs::output::write_file(path, |w| w.write_all(bytes)).map_err(DiffusionError::write(path))
 }
 
 /// The 77 token ids of `prompt` with the tokenizer of the model folder `model`.
-pub fn tokenize(model: &Path, prompt: &str) -> RunResult<TokenizedPrompt> {
+pub fn tokenize(model: &Path, prompt: &str) -> Result<TokenizedPrompt, DiffusionError> {
     Ok(ClipTokenizer::from_dir(&model.join("tokenizer"))?.encode(prompt)?)
 }

@@ -13,8 +13,8 @@ use safetensors::tensor::{Dtype, TensorView};
 
 use crate::diffusion::inversion::{Inversion, InversionMethod};
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::run_error::{RunError, RunResult};
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
+use crate::diffusion::DiffusionError;
 use crate::jobs::generate::write_atomically;
 use crate::nn::{read_tensors, HostTensors};
 use crate::ops::layout::{concat, narrow};
@@ -64,7 +64,7 @@ impl InversionMeta {
         steps: usize,
         guidance: f32,
         method: InversionMethod,
-    ) -> RunResult<Self> {
+    ) -> Result<Self, DiffusionError> {
         let made = Provenance {
             prompt: prompt.to_string(),
             guidance,
@@ -84,8 +84,9 @@ impl InversionMeta {
         sd: &StableDiffusion,
         model: &str,
         steps: usize,
-    ) -> RunResult<Option<String>> {
-        let mismatch = |message: String| Err(RunError::InversionFile { path: path.to_path_buf(), message });
+    ) -> Result<Option<String>, DiffusionError> {
+        let mismatch =
+            |message: String| Err(DiffusionError::InversionFile { path: path.to_path_buf(), source: message.into() });
         let wrong_steps = || {
             mismatch(format!(
                 "it was made for {} steps, not {steps}; pass --steps {} or invert again with --steps {steps}",
@@ -129,8 +130,7 @@ pub struct InversionRecord {
 
 impl InversionRecord {
     /// Writes the record to `path` whole or not at all.
-    pub fn write(&self, path: &Path) -> RunResult<()> {
-        let write_error = |message: String| RunError::Write { path: path.to_path_buf(), message };
+    pub fn write(&self, path: &Path) -> Result<(), DiffusionError> {
         let inv = &self.inversion;
         let mut tensors: Vec<(&str, Tensor)> = vec![
             (LATENT_T, inv.latent_t.clone()),
@@ -145,15 +145,15 @@ impl InversionRecord {
         let data: Vec<(&str, Vec<usize>, Vec<f32>)> = tensors
             .iter()
             .map(|(name, t)| Ok((*name, t.dims().to_vec(), t.to_vec_f32()?)))
-            .collect::<RunResult<_>>()?;
+            .collect::<Result<_, DiffusionError>>()?;
         let views = data
             .iter()
             .map(|(name, dims, values)| {
                 TensorView::new(Dtype::F32, dims.clone(), bytemuck::cast_slice(values))
                     .map(|view| (*name, view))
-                    .map_err(|e| write_error(e.to_string()))
+                    .map_err(DiffusionError::write(path))
             })
-            .collect::<RunResult<Vec<_>>>()?;
+            .collect::<Result<Vec<_>, DiffusionError>>()?;
         let metadata = self.meta.made.as_ref().map(|made| -> HashMap<String, String> {
             [
                 ("format", INVERSION_FORMAT.to_string()),
@@ -169,15 +169,16 @@ impl InversionRecord {
             .map(|(k, v)| (k.to_string(), v))
             .collect()
         });
-        let bytes = safetensors::tensor::serialize(views, metadata).map_err(|e| write_error(e.to_string()))?;
+        let bytes = safetensors::tensor::serialize(views, metadata).map_err(DiffusionError::write(path))?;
         write_atomically(path, &bytes)
     }
 
     /// Reads a record written by [`InversionRecord::write`], or the tensors alone as another
     /// implementation writes them (see the module's doc), onto `gpu`.
-    pub fn read(gpu: &Gpu, path: &Path) -> RunResult<Self> {
-        let bad = |message: String| RunError::InversionFile { path: path.to_path_buf(), message };
-        let HostTensors { tensors, metadata } = read_tensors(path, |_| true).map_err(|e| bad(e.to_string()))?;
+    pub fn read(gpu: &Gpu, path: &Path) -> Result<Self, DiffusionError> {
+        let bad = |message: String| DiffusionError::InversionFile { path: path.to_path_buf(), source: message.into() };
+        let HostTensors { tensors, metadata } = read_tensors(path, |_| true)
+            .map_err(|e| DiffusionError::InversionFile { path: path.to_path_buf(), source: e.into() })?;
         let take = |name: &str| {
             tensors
                 .get(name)
@@ -237,12 +238,16 @@ impl InversionRecord {
 }
 
 /// The metadata of a file lfvoid wrote; `bad` makes the error naming the file.
-fn read_meta(metadata: &HashMap<String, String>, bad: &dyn Fn(String) -> RunError) -> RunResult<InversionMeta> {
+fn read_meta(
+    metadata: &HashMap<String, String>,
+    bad: &dyn Fn(String) -> DiffusionError,
+) -> Result<InversionMeta, DiffusionError> {
     let field = |key: &str| {
         metadata.get(key).cloned().ok_or_else(|| bad(format!("no `{key}` in the metadata; is it an inversion file?")))
     };
-    let number =
-        |key: &str| -> RunResult<f64> { field(key)?.parse::<f64>().map_err(|e| bad(format!("metadata `{key}`: {e}"))) };
+    let number = |key: &str| -> Result<f64, DiffusionError> {
+        field(key)?.parse::<f64>().map_err(|e| bad(format!("metadata `{key}`: {e}")))
+    };
     let method_name = field("method")?;
     let method = InversionMethod::from_name(&method_name).ok_or_else(|| {
         bad(format!("unknown method `{method_name}` in the metadata; known: null-text, negative-prompt, direct"))

@@ -8,7 +8,7 @@ use indicatif::ProgressBar;
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::InversionSettings;
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 use crate::jobs::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::Gpu;
 
@@ -39,23 +39,20 @@ pub struct InvertReport {
 }
 
 /// Reads a source PNG, naming the file in the error.
-pub fn read_source(path: &Path) -> RunResult<RgbImage> {
-    RgbImage::read_png(path).map_err(|message| RunError::Request {
-        what: "--image",
-        message: format!("{}: {message}; give an 8-bit PNG", path.display()),
-    })
+pub fn read_source(path: &Path) -> Result<RgbImage, DiffusionError> {
+    RgbImage::read_png(path).map_err(|source| DiffusionError::SourceImage { flag: "--image", source })
 }
 
 /// Where each image's inversion goes: `out` itself for one image, `out/<stem>.safetensors` for
 /// several (two images with one stem are an error).
-pub fn output_paths(images: &[PathBuf], out: &Path) -> RunResult<Vec<PathBuf>> {
+pub fn output_paths(images: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, DiffusionError> {
     if images.len() == 1 && !out.is_dir() {
         return Ok(vec![out.to_path_buf()]);
     }
     let paths: Vec<PathBuf> = images.iter().map(|image| inversion_path(out, image)).collect();
     for (i, path) in paths.iter().enumerate() {
         if paths[..i].contains(path) {
-            return Err(RunError::Request {
+            return Err(DiffusionError::Request {
                 what: "--image",
                 message: format!("two images would both write {}; give images with distinct names", path.display()),
             });
@@ -71,19 +68,18 @@ pub fn invert(
     options: &InvertOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> RunResult<InvertReport> {
+) -> Result<InvertReport, DiffusionError> {
     if options.images.is_empty() {
-        return Err(RunError::Request { what: "--image", message: "no image given; pass --image PNG".into() });
+        return Err(DiffusionError::Request { what: "--image", message: "no image given; pass --image PNG".into() });
     }
     let paths = output_paths(&options.images, &options.out)?;
-    let images = options.images.iter().map(|p| read_source(p)).collect::<RunResult<Vec<_>>>()?;
+    let images = options.images.iter().map(|p| read_source(p)).collect::<Result<Vec<_>, DiffusionError>>()?;
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
     let s = &options.settings;
     let meta = InversionMeta::new(&sd, &model_name(&options.model), &s.prompt, s.steps, s.guidance, s.method)?;
     let inversions = sd.invert(&images, s, progress)?;
     if paths.len() > 1 {
-        std::fs::create_dir_all(&options.out)
-            .map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;
+        std::fs::create_dir_all(&options.out).map_err(DiffusionError::write(&options.out))?;
     }
     let mut mean_losses = Vec::new();
     for (inversion, path) in inversions.into_iter().zip(&paths) {

@@ -5,11 +5,12 @@ use std::path::PathBuf;
 
 use indicatif::ProgressBar;
 
-use crate::diffusion::image::{from_decoded, RgbImage};
+use crate::diffusion::image::from_decoded;
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 use crate::jobs::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
+use crate::jobs::invert::read_source;
 use crate::Gpu;
 
 /// Everything `lfvoid ip2p` is asked to do.
@@ -44,11 +45,8 @@ pub fn instruct_pix2pix(
     options: &InstructOptions,
     load_progress: &ProgressBar,
     step_progress: &ProgressBar,
-) -> RunResult<GenerateReport> {
-    let image = RgbImage::read_png(&options.image).map_err(|message| RunError::Request {
-        what: "--image",
-        message: format!("{}: {message}; give an 8-bit PNG", options.image.display()),
-    })?;
+) -> Result<GenerateReport, DiffusionError> {
+    let image = read_source(&options.image)?;
     let init_latents = match &options.init_latents {
         Some(path) => Some(read_init_latents(gpu, path)?),
         None => None,
@@ -65,12 +63,13 @@ pub fn instruct_pix2pix(
     };
     let dispatched = gpu.dispatch_count();
     let sample = sd.instruct(&request, step_progress).map_err(|error| match (error, &options.init_latents) {
-        (RunError::LatentsShape { found, expected }, Some(path)) => RunError::InitLatents {
+        (DiffusionError::LatentsShape { found, expected }, Some(path)) => DiffusionError::InitLatents {
             path: path.clone(),
-            message: format!(
+            source: format!(
                 "shape {found} does not fit the {}×{} source image: expected {expected}",
                 request.image.width, request.image.height
-            ),
+            )
+            .into(),
         },
         (error, _) => error,
     })?;
@@ -79,7 +78,7 @@ pub fn instruct_pix2pix(
         write_latents(path, &sample.latents)?;
     }
     let images = from_decoded(&sd.decode(&sample.latents)?)?;
-    let png = images[0].to_png().map_err(|e| RunError::Write { path: options.out.clone(), message: e.to_string() })?;
+    let png = images[0].to_png().map_err(DiffusionError::write(&options.out))?;
     write_atomically(&options.out, &png)?;
     Ok(GenerateReport {
         scheduler_note: sd.config().scheduler_origin.note(),

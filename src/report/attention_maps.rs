@@ -6,6 +6,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use lfvoid_envs::EnvError;
+
 use super::font::register_font;
 
 /// Side of one map tile in pixels.
@@ -40,11 +42,12 @@ fn heat(v: f32) -> [u8; 3] {
     [mix(0), mix(1), mix(2)]
 }
 
-/// The figure as 8-bit RGB pixels (width, height, pixels).
-pub fn render(grid: &AttentionGrid) -> Result<(usize, usize, Vec<u8>), String> {
+/// The figure for the PNG `out` as 8-bit RGB pixels (width, height, pixels).
+pub fn render(grid: &AttentionGrid, out: &Path) -> Result<(usize, usize, Vec<u8>), EnvError> {
     let (rows, cols) = (grid.steps.len(), grid.words.len());
     if grid.maps.len() != rows || grid.maps.iter().any(|r| r.len() != cols) {
-        return Err(format!("{} rows of maps for {rows} steps and {cols} words", grid.maps.len()));
+        let why = format!("{} rows of maps for {rows} steps and {cols} words", grid.maps.len());
+        return Err(EnvError::Draw { path: out.to_path_buf(), source: why.into() });
     }
     let (h, w) = grid.res;
     let width = LEFT + cols * (TILE + GAP);
@@ -53,7 +56,8 @@ pub fn render(grid: &AttentionGrid) -> Result<(usize, usize, Vec<u8>), String> {
     for (r, row) in grid.maps.iter().enumerate() {
         for (c, map) in row.iter().enumerate() {
             if map.len() != h * w {
-                return Err(format!("map of {} values at {h}x{w}", map.len()));
+                let why = format!("map of {} values at {h}x{w}", map.len());
+                return Err(EnvError::Draw { path: out.to_path_buf(), source: why.into() });
             }
             let peak = map.iter().fold(0f32, |m, v| m.max(*v));
             let (x0, y0) = (LEFT + c * (TILE + GAP), TOP + r * (TILE + GAP));
@@ -69,11 +73,11 @@ pub fn render(grid: &AttentionGrid) -> Result<(usize, usize, Vec<u8>), String> {
     }
     register_font()?;
     {
+        let failed = |e: DrawingAreaErrorKind<_>| EnvError::Draw { path: out.to_path_buf(), source: e.into() };
         let root = BitMapBackend::with_buffer(&mut pixels, (width as u32, height as u32)).into_drawing_area();
         let font = ("sans-serif", 13).into_font().color(&BLACK);
-        let draw = |text: &str, at: (usize, usize)| {
-            root.draw_text(text, &font, (at.0 as i32, at.1 as i32)).map_err(|e| e.to_string())
-        };
+        let draw =
+            |text: &str, at: (usize, usize)| root.draw_text(text, &font, (at.0 as i32, at.1 as i32)).map_err(failed);
         for (c, word) in grid.words.iter().enumerate() {
             let shown: String = word.chars().take(9).collect();
             draw(&shown, (LEFT + c * (TILE + GAP) + 2, 8))?;
@@ -81,17 +85,15 @@ pub fn render(grid: &AttentionGrid) -> Result<(usize, usize, Vec<u8>), String> {
         for (r, step) in grid.steps.iter().enumerate() {
             draw(&format!("step {step}"), (4, TOP + r * (TILE + GAP) + TILE / 2 - 6))?;
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present().map_err(failed)?;
     }
     Ok((width, height, pixels))
 }
 
 /// Renders `grid` and writes it to the PNG `out`, whole or not at all.
-pub fn write(grid: &AttentionGrid, out: &Path) -> Result<(), String> {
-    let (width, height, pixels) = render(grid)?;
-    let image = crate::diffusion::image::RgbImage { width, height, pixels };
-    let png = image.to_png().map_err(|e| e.to_string())?;
-    crate::jobs::generate::write_atomically(out, &png).map_err(|e| e.to_string())
+pub fn write(grid: &AttentionGrid, out: &Path) -> Result<(), EnvError> {
+    let (width, height, pixels) = render(grid, out)?;
+    crate::diffusion::image::RgbImage { width, height, pixels }.write_png(out)
 }
 
 #[cfg(test)]

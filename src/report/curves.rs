@@ -1,12 +1,14 @@
 //! Learning curves: one evaluation metric against frames for several runs, runs of one
 //! configuration (differing only in seed) drawn as their mean with a 95% confidence band, one
 //! colour per configuration (and any other mean-and-band curves, such as reward curves). Drawn with plotters into an RGB buffer and written as a PNG.
+//! The curves of run folders are read by [`crate::rl::learning_curves`]; a figure's errors are
+//! the envs crate's ([`EnvError`]), whose output module writes every image.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use super::font::register_font;
 use lfvoid_envs::output::RgbImage;
+use lfvoid_envs::EnvError;
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -38,30 +40,6 @@ impl Metric {
             Metric::MeanReturn => "mean_return",
         }
     }
-}
-
-/// What can go wrong drawing curves.
-#[derive(Debug, thiserror::Error)]
-pub enum PlotError {
-    /// A run folder lacks a readable eval.jsonl or config.json.
-    #[error("{path}: {why}")]
-    Run {
-        /// The file.
-        path: PathBuf,
-        /// What is wrong and how to fix it.
-        why: String,
-    },
-    /// No font to label the axes with (the message says where it was looked for).
-    #[error("{0}")]
-    NoFont(String),
-    /// Drawing or writing the figure failed.
-    #[error("drawing {path}: {why}")]
-    Draw {
-        /// The PNG.
-        path: PathBuf,
-        /// The cause.
-        why: String,
-    },
 }
 
 /// One curve: x, mean and the 95% interval's half-width, and how many series it averages.
@@ -133,94 +111,14 @@ fn t95(dof: usize) -> f64 {
     }
 }
 
-fn run_error(path: &Path, why: impl std::fmt::Display) -> PlotError {
-    PlotError::Run { path: path.to_owned(), why: why.to_string() }
-}
-
-/// The label of a run: its config.json settings but seed and frames, or the folder name.
-fn configuration(run: &Path) -> Result<String, PlotError> {
-    let path = run.join("config.json");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| run_error(&path, format!("cannot read: {e}; is this a run folder?")))?;
-    let json: serde_json::Value = serde_json::from_str(&text).map_err(|e| run_error(&path, e))?;
-    let serde_json::Value::Object(map) = json else { return Err(run_error(&path, "not a run config")) };
-    let task = map.get("task").and_then(|v| v.as_str()).unwrap_or("?").to_owned();
-    let reward = map.get("reward").and_then(|v| v.as_str()).unwrap_or("?").to_owned();
-    let rest: Vec<String> = map
-        .iter()
-        .filter(|(k, _)| {
-            !["seed", "frames", "task", "reward", "log_every", "eval_every", "checkpoint_every"].contains(&k.as_str())
-        })
-        .map(|(k, v)| format!("{k}={v}"))
-        .collect();
-    // What the reward learns from: the goal set's path or the CLIP prompt.
-    let text = |key: &str| map.get(key).and_then(|v| v.as_str());
-    let source = match reward.as_str() {
-        "goals" => text("goals").map(|g| format!(" {g}")),
-        "clip" => text("prompt").map(|p| format!(" \"{p}\"")),
-        _ => None,
-    };
-    // Runs that differ in more than the seed get distinct labels; the short form leads.
-    Ok(format!("{task} {reward}{} [{}]", source.unwrap_or_default(), short_hash(&rest.join(","))))
-}
-
-fn short_hash(text: &str) -> String {
-    let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3));
-    format!("{:06x}", h & 0xff_ffff)
-}
-
-/// (frames, value) of `metric` in a run's eval.jsonl.
-fn series(run: &Path, metric: Metric) -> Result<Vec<(u64, f64)>, PlotError> {
-    let path = run.join("eval.jsonl");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| run_error(&path, format!("cannot read: {e}; has the run evaluated yet?")))?;
-    text.lines()
-        .filter(|l| !l.trim().is_empty())
-        .map(|line| {
-            let v: serde_json::Value = serde_json::from_str(line).map_err(|e| run_error(&path, e))?;
-            let frames = v.get("frames").and_then(|f| f.as_u64());
-            let value = v.get(metric.key()).and_then(|f| f.as_f64());
-            frames.zip(value).ok_or_else(|| run_error(&path, format!("a line lacks frames or {}", metric.key())))
-        })
-        .collect()
-}
-
-/// The curves of `runs` grouped by configuration, points where every run of the group evaluated.
-pub fn curves(runs: &[PathBuf], metric: Metric) -> Result<Vec<Curve>, PlotError> {
-    let mut groups: BTreeMap<String, Vec<Vec<(u64, f64)>>> = BTreeMap::new();
-    for run in runs {
-        groups.entry(configuration(run)?).or_default().push(series(run, metric)?);
-    }
-    Ok(groups
-        .into_iter()
-        .map(|(label, members)| {
-            let mut by_frames: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
-            for member in &members {
-                for &(f, v) in member {
-                    by_frames.entry(f).or_default().push(v);
-                }
-            }
-            let points = by_frames
-                .into_iter()
-                .filter(|(_, values)| values.len() == members.len())
-                .map(|(f, values)| {
-                    let (mean, half) = mean_band(&values);
-                    (f, mean, half)
-                })
-                .collect();
-            Curve { label, points, members: (members.len(), "run", "runs") }
-        })
-        .collect())
-}
-
 /// Draws `curves` on `axes` into the PNG `out` (width x height pixels).
-pub fn draw(curves: &[Curve], axes: &Axes<'_>, out: &Path, size: (u32, u32)) -> Result<(), PlotError> {
-    register_font().map_err(PlotError::NoFont)?;
-    let draw_error = |e: &dyn std::fmt::Display| PlotError::Draw { path: out.to_owned(), why: e.to_string() };
+pub fn draw(curves: &[Curve], axes: &Axes<'_>, out: &Path, size: (u32, u32)) -> Result<(), EnvError> {
+    register_font()?;
+    let draw_error = |e: DrawingAreaErrorKind<_>| EnvError::Draw { path: out.to_owned(), source: e.into() };
     let mut rgb = vec![255u8; (size.0 * size.1 * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| draw_error(&e))?;
+        root.fill(&WHITE).map_err(draw_error)?;
         let points = curves.iter().flat_map(|c| c.points.iter());
         let max_frames = points.clone().map(|p| p.0).max().unwrap_or(1).max(1);
         let (lo, hi) = axes.y_range.unwrap_or_else(|| {
@@ -232,14 +130,14 @@ pub fn draw(curves: &[Curve], axes: &Axes<'_>, out: &Path, size: (u32, u32)) -> 
             .x_label_area_size(40)
             .y_label_area_size(70)
             .build_cartesian_2d(0u64..max_frames, lo..hi)
-            .map_err(|e| draw_error(&e))?;
+            .map_err(draw_error)?;
         chart
             .configure_mesh()
             .x_desc(axes.x)
             .y_desc(axes.y)
             .y_label_formatter(&|v| tick_label(*v, hi - lo))
             .draw()
-            .map_err(|e| draw_error(&e))?;
+            .map_err(draw_error)?;
         for (i, curve) in curves.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
             let band: Vec<(u64, f64)> = curve
@@ -248,10 +146,10 @@ pub fn draw(curves: &[Curve], axes: &Axes<'_>, out: &Path, size: (u32, u32)) -> 
                 .map(|p| (p.0, p.1 + p.2))
                 .chain(curve.points.iter().rev().map(|p| (p.0, p.1 - p.2)))
                 .collect();
-            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2)))).map_err(|e| draw_error(&e))?;
+            chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2)))).map_err(draw_error)?;
             chart
                 .draw_series(LineSeries::new(curve.points.iter().map(|p| (p.0, p.1)), colour.stroke_width(2)))
-                .map_err(|e| draw_error(&e))?
+                .map_err(draw_error)?
                 .label(curve.legend())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         }
@@ -260,11 +158,11 @@ pub fn draw(curves: &[Curve], axes: &Axes<'_>, out: &Path, size: (u32, u32)) -> 
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
-            .map_err(|e| draw_error(&e))?;
-        root.present().map_err(|e| draw_error(&e))?;
+            .map_err(draw_error)?;
+        root.present().map_err(draw_error)?;
     }
     let image = RgbImage { width: size.0 as usize, height: size.1 as usize, pixels: rgb };
-    image.write_png(out).map_err(|e| draw_error(&e))
+    image.write_png(out)
 }
 
 #[cfg(test)]
@@ -287,22 +185,5 @@ mod tests {
         assert_eq!(curve(1).legend(), "led true (1 run)");
         assert_eq!(curve(3).legend(), "led true (3 runs)");
         assert_eq!(Metric::SuccessRate.axes().y_range, Some((0.0, 1.0)));
-    }
-
-    #[test]
-    fn labels_name_the_goal_set_or_the_prompt_a_reward_learns_from() {
-        let dir = tempfile::tempdir().unwrap();
-        let label = |name: &str, config: serde_json::Value| {
-            let run = dir.path().join(name);
-            std::fs::create_dir_all(&run).unwrap();
-            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
-            configuration(&run).unwrap()
-        };
-        let ip2p = label("a", serde_json::json!({"task": "led", "reward": "goals", "goals": "goals/led-ip2p"}));
-        let lfvoid = label("b", serde_json::json!({"task": "led", "reward": "goals", "goals": "goals/led-lfvoid"}));
-        let clip = label("c", serde_json::json!({"task": "led", "reward": "clip", "prompt": "a green light"}));
-        assert!(ip2p.starts_with("led goals goals/led-ip2p ["), "{ip2p}");
-        assert!(lfvoid.starts_with("led goals goals/led-lfvoid ["), "{lfvoid}");
-        assert!(clip.starts_with("led clip \"a green light\" ["), "{clip}");
     }
 }

@@ -2,8 +2,6 @@
 
 use std::path::PathBuf;
 
-use super::replay::ReplayError;
-
 /// Errors of the RL side.
 #[derive(Debug, thiserror::Error)]
 pub enum RlError {
@@ -13,9 +11,43 @@ pub enum RlError {
     /// An env failed.
     #[error(transparent)]
     Env(#[from] lfvoid_envs::EnvError),
-    /// The replay buffer failed.
-    #[error(transparent)]
-    Replay(#[from] ReplayError),
+    /// The replay buffer's frames file could not be created, mapped or flushed.
+    #[error("{path}: {source}; check that the run folder is writable and the disk has room")]
+    ReplayIo {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A checkpoint's replay file is not one this version wrote whole.
+    #[error("{path}: {why}; the checkpoint is damaged or from another version, so start a fresh run")]
+    ReplayDamaged {
+        /// The file.
+        path: PathBuf,
+        /// What does not add up.
+        why: &'static str,
+    },
+    /// An episode is longer than the whole replay buffer.
+    #[error("an episode of {slots} frames does not fit a replay capacity of {capacity}; raise --replay-capacity")]
+    EpisodeTooLong {
+        /// Frames in the episode.
+        slots: usize,
+        /// The buffer's capacity in frames.
+        capacity: usize,
+    },
+    /// Data of the wrong size for the replay buffer's shapes.
+    #[error("replay: {what} has {got} values but the buffer's shapes need {expected}")]
+    ReplayShape {
+        /// Which argument.
+        what: &'static str,
+        /// What the shapes imply.
+        expected: usize,
+        /// What was given.
+        got: usize,
+    },
+    /// A replay push for an env without an open episode, or sampling from an empty buffer.
+    #[error("replay: {0}")]
+    ReplayUsage(&'static str),
     /// A loss became NaN or infinite.
     #[error(
         "the {what} is {value} at agent step {step}; the run stopped. Resume from {checkpoint} \
@@ -46,7 +78,7 @@ pub enum RlError {
         path: PathBuf,
         /// What went wrong (boxed: the diffusion jobs' error is large, and every RL result
         /// would carry its size).
-        source: Box<crate::diffusion::run_error::RunError>,
+        source: Box<crate::diffusion::DiffusionError>,
     },
     /// A run folder's files could not be read or written.
     #[error("{path}: {why}")]

@@ -102,7 +102,7 @@ fn manifest_files(path: &Path) -> RlResult<Vec<PathBuf>> {
 
 /// A PNG as planar RGB u8 [3, size, size], resized bilinearly (alpha dropped, grey expanded).
 fn read_png_resized(path: &Path, size: usize) -> RlResult<Vec<u8>> {
-    let image = RgbImage::read_png(path).map_err(|why| goal_error(path, why))?;
+    let image = RgbImage::read_png(path).map_err(|e| goal_error(path, e.to_string()))?;
     Ok(image.resize_bilinear(size, size).planar().collect())
 }
 

@@ -16,6 +16,7 @@
 //!   [`clip_reward`]: the CLIP-score baseline reward of an observation and the task prompt.
 //! - [`eval`]: whole evaluation episodes from a fixed seed list.
 //! - [`reward_curve`]: the paper's check that a learned reward rises along solved episodes.
+//! - [`learning_curves`]: the curves of run folders (`lfvoid plot`).
 
 pub mod agent;
 pub mod batch;
@@ -28,6 +29,7 @@ pub mod env;
 pub mod error;
 pub mod eval;
 pub mod goals;
+pub mod learning_curves;
 pub mod networks;
 pub mod open_episodes;
 pub mod replay;

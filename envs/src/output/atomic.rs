@@ -75,7 +75,7 @@ pub fn create_dir(dir: &Path) -> Result<(), EnvError> {
 pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), EnvError> {
     write_atomically(path, |w| {
         serde_json::to_writer_pretty(&mut *w, value)
-            .map_err(|e| EnvError::Encode { path: path.to_owned(), message: e.to_string() })?;
+            .map_err(|e| EnvError::Encode { path: path.to_owned(), source: e.into() })?;
         w.write_all(b"\n").map_err(io_error(path))
     })
 }

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use super::atomic::write_atomically;
 use super::rgb::RgbImage;
-use crate::error::EnvError;
+use crate::error::{Cause, EnvError};
 use crate::render::{interleave, Frames};
 
 /// GIF frame delay, hundredths of a second (one 20 Hz control step: 5).
@@ -12,8 +12,8 @@ const GIF_DELAY: u16 = 5;
 /// NeuQuant speed for GIF palettes (1 best, 30 fastest).
 const GIF_QUANTISER_SPEED: i32 = 10;
 
-fn encode_error(path: &Path) -> impl Fn(String) -> EnvError + '_ {
-    move |message| EnvError::Encode { path: path.to_owned(), message }
+fn encode_error<E: Into<Cause>>(path: &Path) -> impl Fn(E) -> EnvError + '_ {
+    move |source| EnvError::Encode { path: path.to_owned(), source: source.into() }
 }
 
 /// Writes frame `i` of `frames` as an RGB PNG.
@@ -24,16 +24,19 @@ pub fn write_png(path: &Path, frames: &Frames, i: usize) -> Result<(), EnvError>
 
 /// Writes a sequence of channel-planar [3, `size`, `size`] frames as a looping GIF.
 pub fn write_gif<'a>(path: &Path, episode: impl IntoIterator<Item = &'a [u8]>, size: usize) -> Result<(), EnvError> {
-    let fail = encode_error(path);
-    let side = u16::try_from(size).map_err(|_| fail(format!("{size} pixels is too large for a GIF")))?;
+    let side = u16::try_from(size).map_err(|_| EnvError::Encode {
+        path: path.to_owned(),
+        source: format!("{size} pixels is too large for a GIF").into(),
+    })?;
     write_atomically(path, |out| {
-        let mut encoder = gif::Encoder::new(out, side, side, &[]).map_err(|e| fail(e.to_string()))?;
-        encoder.set_repeat(gif::Repeat::Infinite).map_err(|e| fail(e.to_string()))?;
+        let fail = encode_error(path);
+        let mut encoder = gif::Encoder::new(out, side, side, &[]).map_err(&fail)?;
+        encoder.set_repeat(gif::Repeat::Infinite).map_err(&fail)?;
         for planar in episode {
             let rgb = interleave(planar);
             let mut frame = gif::Frame::from_rgb_speed(side, side, &rgb, GIF_QUANTISER_SPEED);
             frame.delay = GIF_DELAY;
-            encoder.write_frame(&frame).map_err(|e| fail(e.to_string()))?;
+            encoder.write_frame(&frame).map_err(&fail)?;
         }
         Ok(())
     })

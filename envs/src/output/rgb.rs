@@ -74,15 +74,16 @@ impl RgbImage {
     /// Writes the image as a PNG to `path`, whole or not at all ([`write_atomically`]).
     pub fn write_png(&self, path: &Path) -> Result<(), EnvError> {
         write_atomically(path, |out| {
-            self.encode_png(out).map_err(|e| EnvError::Encode { path: path.to_owned(), message: e.to_string() })
+            self.encode_png(out).map_err(|e| EnvError::Encode { path: path.to_owned(), source: e.into() })
         })
     }
 
     /// Reads a PNG as 8-bit RGB: alpha dropped, grey repeated over the three channels, palettes
-    /// expanded, 16-bit samples rounded to 8 bits. The error says why the file could not be read.
-    pub fn read_png(path: &Path) -> Result<RgbImage, String> {
-        let not_png = |e: ImageError| format!("not a readable PNG ({e})");
-        let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    /// expanded, 16-bit samples rounded to 8 bits. The error names the file and why it could not
+    /// be read.
+    pub fn read_png(path: &Path) -> Result<RgbImage, EnvError> {
+        let not_png = |source| EnvError::NotPng { path: path.to_owned(), source };
+        let file = std::fs::File::open(path).map_err(|source| EnvError::Open { path: path.to_owned(), source })?;
         let decoder = PngDecoder::new(std::io::BufReader::new(file)).map_err(not_png)?;
         let rgb = DynamicImage::from_decoder(decoder).map_err(not_png)?.into_rgb8();
         let (width, height) = (rgb.width() as usize, rgb.height() as usize);
@@ -92,6 +93,8 @@ impl RgbImage {
 
 #[cfg(test)]
 mod tests {
+    use std::error::Error;
+
     use super::*;
 
     fn image(width: usize, height: usize) -> RgbImage {
@@ -108,7 +111,9 @@ mod tests {
         assert_eq!(RgbImage::read_png(&path).unwrap(), written);
         assert_eq!(std::fs::read(&path).unwrap(), written.to_png().unwrap());
         std::fs::write(&path, b"not a png").unwrap();
-        assert!(RgbImage::read_png(&path).unwrap_err().starts_with("not a readable PNG"));
+        let error = RgbImage::read_png(&path).unwrap_err();
+        assert!(matches!(error, EnvError::NotPng { .. }), "{error}");
+        assert!(error.to_string().ends_with(&format!("a.png: not a readable PNG ({})", error.source().unwrap())));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

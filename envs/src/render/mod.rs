@@ -261,13 +261,10 @@ impl Renderer {
         used.map_async(wgpu::MapMode::Read, move |result| {
             let _ = sender.send(result);
         });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| EnvError::Readback(e.to_string()))?;
-        receiver
-            .recv()
-            .map_err(|e| EnvError::Readback(e.to_string()))?
-            .map_err(|e| EnvError::Readback(e.to_string()))?;
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| EnvError::Readback(e.into()))?;
+        receiver.recv().map_err(|e| EnvError::Readback(e.into()))?.map_err(|e| EnvError::Readback(e.into()))?;
         {
-            let mapped = used.get_mapped_range().map_err(|e| EnvError::Readback(e.to_string()))?;
+            let mapped = used.get_mapped_range().map_err(|e| EnvError::Readback(e.into()))?;
             let plane = size * size;
             let (per_pass, cols) = (per_pass as usize, cols as usize);
             frames.pixels.par_chunks_mut(3 * plane).enumerate().for_each(|(i, out)| {

@@ -2,35 +2,35 @@
 //! of trailing end-of-text tokens are scaled down and a Gaussian is added (strengthening); every
 //! other entry is multiplied by a weakening factor.
 
-use super::error::EditError;
 use super::steps::as_written;
 use super::words::PromptTokens;
 use super::{BoundingBox, DirectedSpec};
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
+use crate::diffusion::DiffusionError;
 use crate::ops::edit_args::BoxCells;
 
 /// Checks a structure edit: box edges finite, in [0, 1] and increasing; token indices below 77;
 /// a finite weakening factor.
-pub fn validate(spec: &DirectedSpec) -> Result<(), EditError> {
+pub fn validate(spec: &DirectedSpec) -> Result<(), DiffusionError> {
     let BoundingBox { x0, x1, y0, y1 } = spec.bbox;
     for (edge, value) in [("x0", x0), ("x1", x1), ("y0", y0), ("y1", y1)] {
         if value.is_nan() {
-            return Err(EditError::NotFinite { name: format!("box edge {edge}"), value });
+            return Err(DiffusionError::NotFinite { name: format!("box edge {edge}"), value });
         }
         if !(0.0..=1.0).contains(&value) {
-            return Err(EditError::BoxOutside { edge, value });
+            return Err(DiffusionError::BoxOutside { edge, value });
         }
     }
     for (axis, lo, hi) in [("x", x0, x1), ("y", y0, y1)] {
         if lo >= hi {
-            return Err(EditError::BoxOrder { axis, lo, hi });
+            return Err(DiffusionError::BoxOrder { axis, lo, hi });
         }
     }
     if let Some(&index) = spec.tokens.iter().find(|&&i| i >= CONTEXT_LENGTH) {
-        return Err(EditError::TokenIndex { index });
+        return Err(DiffusionError::TokenIndex { index });
     }
     if !spec.weaken.is_finite() {
-        return Err(EditError::NotFinite { name: "the weakening factor".into(), value: spec.weaken });
+        return Err(DiffusionError::NotFinite { name: "the weakening factor".into(), value: spec.weaken });
     }
     Ok(())
 }

@@ -8,7 +8,6 @@ use std::ops::Range;
 use super::align::refine_map;
 use super::directed::{box_cells, gaussian, strength, token_mask, validate};
 use super::effective::{EffectiveAppearance, EffectiveBlend, EffectiveEdit, EffectiveStructure};
-use super::error::EditError;
 use super::local_blend::{LocalBlend, THRESHOLD};
 use super::mapper::{MapperKind, TokenMap};
 use super::replace::replace_map;
@@ -17,6 +16,7 @@ use super::steps::fraction_of;
 use super::words::PromptTokens;
 use super::{AttentionControl, BoundingBox, DirectedSpec, EditSpec, Site, StructureMode};
 use crate::diffusion::tokenizer::{ClipTokenizer, CONTEXT_LENGTH};
+use crate::diffusion::DiffusionError;
 use crate::ops::attention_edit::{edit_cross, inject_self, probs_dims};
 use crate::ops::edit_args::{BoxCells, CrossEdit, Directed};
 use crate::{Error, Gpu, Result, Tensor};
@@ -75,9 +75,9 @@ struct Structure {
 
 impl EditController {
     /// Checks `spec` (prompts, words, fractions, box, tokens) and uploads its tables to `gpu`.
-    pub fn new(spec: &EditSpec, tokenizer: &ClipTokenizer, gpu: &Gpu) -> Result<Self, EditError> {
+    pub fn new(spec: &EditSpec, tokenizer: &ClipTokenizer, gpu: &Gpu) -> Result<Self, DiffusionError> {
         if spec.target_prompts.is_empty() {
-            return Err(EditError::NoTargets);
+            return Err(DiffusionError::NoTargets);
         }
         let source = PromptTokens::new(tokenizer, &spec.source_prompt)?;
         let targets =
@@ -139,12 +139,12 @@ impl EditController {
 }
 
 /// Errors unless `value` is a finite fraction in [0, 1].
-fn step_fraction(name: &'static str, value: f32) -> Result<f32, EditError> {
+fn step_fraction(name: &'static str, value: f32) -> Result<f32, DiffusionError> {
     if value.is_nan() {
-        return Err(EditError::NotFinite { name: name.into(), value });
+        return Err(DiffusionError::NotFinite { name: name.into(), value });
     }
     if !(0.0..=1.0).contains(&value) {
-        return Err(EditError::StepFraction { name, value });
+        return Err(DiffusionError::StepFraction { name, value });
     }
     Ok(value)
 }
@@ -158,7 +158,7 @@ fn positions(mask: &[f32]) -> Vec<usize> {
 }
 
 /// The [T, 3, 77] token table: per target, alpha, weight and the strengthened mask.
-fn token_table(gpu: &Gpu, rows: impl Iterator<Item = [Vec<f32>; 3]>) -> Result<Tensor, EditError> {
+fn token_table(gpu: &Gpu, rows: impl Iterator<Item = [Vec<f32>; 3]>) -> Result<Tensor, DiffusionError> {
     let values: Vec<f32> = rows.flat_map(|row| row.into_iter().flatten()).collect();
     let targets = values.len() / (3 * CONTEXT_LENGTH);
     Ok(Tensor::from_f32(gpu, &values, [targets, 3, CONTEXT_LENGTH])?)
@@ -172,7 +172,7 @@ impl Appearance {
         targets: &[PromptTokens],
         maps: &[TokenMap],
         mapper: Tensor,
-    ) -> Result<(Self, Reweighted), EditError> {
+    ) -> Result<(Self, Reweighted), DiffusionError> {
         let cross = step_fraction("cross_steps", spec.cross_steps)?;
         let self_fraction = step_fraction("self_steps", spec.self_steps)?;
         let mut rows = Vec::with_capacity(targets.len());
@@ -247,13 +247,13 @@ impl Structure {
         targets: &[PromptTokens],
         maps: &[TokenMap],
         mapper: Tensor,
-    ) -> Result<Self, EditError> {
+    ) -> Result<Self, DiffusionError> {
         validate(directed)?;
         if !spec.reweight.is_empty() {
-            return Err(EditError::NotInStructureEdit { setting: "reweight" });
+            return Err(DiffusionError::NotInStructureEdit { setting: "reweight" });
         }
         if !spec.blend_words.is_empty() {
-            return Err(EditError::NotInStructureEdit { setting: "blend words" });
+            return Err(DiffusionError::NotInStructureEdit { setting: "blend words" });
         }
         let rows = targets
             .iter()
@@ -321,7 +321,7 @@ impl AttentionControl for EditController {
 
 /// The token map of `target` on `source`: Replace when the prompts have the same number of words,
 /// Refine otherwise.
-fn token_map(source: &PromptTokens, target: &PromptTokens) -> Result<TokenMap, EditError> {
+fn token_map(source: &PromptTokens, target: &PromptTokens) -> Result<TokenMap, DiffusionError> {
     if source.words.len() == target.words.len() {
         replace_map(source, target)
     } else {

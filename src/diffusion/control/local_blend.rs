@@ -9,11 +9,11 @@
 
 use std::collections::BTreeMap;
 
-use super::error::EditError;
 use super::steps::fraction_of;
 use super::words::PromptTokens;
 use super::{Place, Site};
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
+use crate::diffusion::DiffusionError;
 use crate::ops::attention_edit::{blend_accumulate, local_blend};
 use crate::{Error, Gpu, Result, Tensor};
 
@@ -39,13 +39,18 @@ pub struct LocalBlend {
 impl LocalBlend {
     /// Blending by `words` over `prompts` (source first) in a run of `num_steps`. Each word must
     /// occur in at least one prompt; a prompt with none of them adds nothing to the mask.
-    pub fn new(gpu: &Gpu, words: &[String], prompts: &[PromptTokens], num_steps: usize) -> Result<Self, EditError> {
+    pub fn new(
+        gpu: &Gpu,
+        words: &[String],
+        prompts: &[PromptTokens],
+        num_steps: usize,
+    ) -> Result<Self, DiffusionError> {
         let mut positions = vec![Vec::new(); prompts.len()];
         for word in words {
             let found: Vec<Vec<usize>> =
                 prompts.iter().map(|p| p.positions_of(word, "blend").unwrap_or_default()).collect();
             if found.iter().all(Vec::is_empty) {
-                return Err(EditError::UnknownWord {
+                return Err(DiffusionError::UnknownWord {
                     setting: "blend",
                     word: word.clone(),
                     prompt: prompts.iter().map(|p| p.prompt.as_str()).collect::<Vec<_>>().join(" | "),

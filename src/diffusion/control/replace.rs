@@ -5,15 +5,15 @@
 //! end-of-text padding after the words maps in order, shifted by the difference in length (the
 //! last source position serves where the source runs out).
 
-use super::error::EditError;
 use super::mapper::{MapperKind, TokenMap};
 use super::words::PromptTokens;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
+use crate::diffusion::DiffusionError;
 
 /// The Replace mapping of `target` onto `source`; errors when their word counts differ.
-pub fn replace_map(source: &PromptTokens, target: &PromptTokens) -> Result<TokenMap, EditError> {
+pub fn replace_map(source: &PromptTokens, target: &PromptTokens) -> Result<TokenMap, DiffusionError> {
     if source.words.len() != target.words.len() {
-        return Err(EditError::WordCount {
+        return Err(DiffusionError::WordCount {
             source_prompt: source.prompt.clone(),
             target_prompt: target.prompt.clone(),
             source_words: source.words.len(),

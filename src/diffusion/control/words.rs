@@ -4,8 +4,8 @@
 
 use std::ops::Range;
 
-use super::error::EditError;
 use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt, CONTEXT_LENGTH};
+use crate::diffusion::DiffusionError;
 
 /// One whitespace-separated word of a prompt.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -31,7 +31,7 @@ pub struct PromptTokens {
 
 impl PromptTokens {
     /// Tokenizes `prompt` and each of its words.
-    pub fn new(tokenizer: &ClipTokenizer, prompt: &str) -> Result<Self, EditError> {
+    pub fn new(tokenizer: &ClipTokenizer, prompt: &str) -> Result<Self, DiffusionError> {
         let encoded = tokenizer.encode(prompt)?;
         let eos = 1 + token_count(&encoded, tokenizer.eos_id()).min(CONTEXT_LENGTH - 2);
         let mut start = 1;
@@ -46,10 +46,10 @@ impl PromptTokens {
 
     /// The token positions of every occurrence of `word` in the prompt; `setting` names who asks,
     /// for the error when the word is absent or cut off.
-    pub fn positions_of(&self, word: &str, setting: &'static str) -> Result<Vec<usize>, EditError> {
+    pub fn positions_of(&self, word: &str, setting: &'static str) -> Result<Vec<usize>, DiffusionError> {
         let matches: Vec<&Word> = self.words.iter().filter(|w| w.text == word).collect();
         if matches.is_empty() {
-            return Err(EditError::UnknownWord {
+            return Err(DiffusionError::UnknownWord {
                 setting,
                 word: word.to_string(),
                 prompt: self.prompt.clone(),
@@ -58,7 +58,7 @@ impl PromptTokens {
         }
         let positions: Vec<usize> = matches.iter().flat_map(|w| w.positions.clone()).collect();
         if positions.is_empty() {
-            return Err(EditError::WordTruncated { setting, word: word.to_string(), prompt: self.prompt.clone() });
+            return Err(DiffusionError::WordTruncated { setting, word: word.to_string(), prompt: self.prompt.clone() });
         }
         Ok(positions)
     }

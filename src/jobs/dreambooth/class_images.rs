@@ -7,12 +7,11 @@ use std::path::PathBuf;
 use indicatif::ProgressBar;
 
 use super::data::read_image;
-use super::error::{io_error, DreamBoothError, DreamBoothResult};
 use super::options::DreamBoothOptions;
 use crate::autograd::no_grad;
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
-use crate::diffusion::RunError;
+use crate::diffusion::DiffusionError;
 use crate::jobs::generate::write_atomically;
 
 /// The class images of a run.
@@ -43,12 +42,12 @@ pub fn class_images(
     sd: &StableDiffusion,
     options: &DreamBoothOptions,
     progress: &ProgressBar,
-) -> DreamBoothResult<ClassImages> {
+) -> Result<ClassImages, DiffusionError> {
     let dir = class_dir(options);
     let size = options.resolution;
     let missing: Vec<usize> = (0..options.class_images).filter(|&i| !class_file(&dir, i).is_file()).collect();
     if !missing.is_empty() {
-        std::fs::create_dir_all(&dir).map_err(|e| io_error(&dir, "create the class folder", e))?;
+        std::fs::create_dir_all(&dir).map_err(DiffusionError::file(&dir, "create the class folder"))?;
     }
     progress.set_length(missing.len() as u64);
     for &index in &missing {
@@ -64,7 +63,7 @@ pub fn class_images(
         })?;
         let image = from_decoded(&decoded)?.remove(0);
         let path = class_file(&dir, index);
-        let png = image.to_png().map_err(|e| RunError::Write { path: path.clone(), message: e.to_string() })?;
+        let png = image.to_png().map_err(DiffusionError::write(&path))?;
         write_atomically(&path, &png)?;
         progress.inc(1);
     }
@@ -73,7 +72,7 @@ pub fn class_images(
         let path = class_file(&dir, index);
         let image = read_image(&path)?;
         if (image.width, image.height) != (size, size) {
-            return Err(DreamBoothError::ClassImageSize {
+            return Err(DiffusionError::ClassImageSize {
                 path,
                 width: image.width,
                 height: image.height,

@@ -2,15 +2,15 @@
 
 use std::path::{Path, PathBuf};
 
-use super::error::{io_error, DreamBoothError, DreamBoothResult};
 use crate::diffusion::image::RgbImage;
+use crate::diffusion::DiffusionError;
 
 /// The files of `dir` in name order, hidden files (a leading dot) left out.
-pub fn image_files(dir: &Path) -> DreamBoothResult<Vec<PathBuf>> {
-    let entries = std::fs::read_dir(dir).map_err(|e| io_error(dir, "read the folder", e))?;
+pub fn image_files(dir: &Path) -> Result<Vec<PathBuf>, DiffusionError> {
+    let entries = std::fs::read_dir(dir).map_err(DiffusionError::file(dir, "read the folder"))?;
     let mut files = Vec::new();
     for entry in entries {
-        let path = entry.map_err(|e| io_error(dir, "read the folder", e))?.path();
+        let path = entry.map_err(DiffusionError::file(dir, "read the folder"))?.path();
         let hidden = path.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with('.'));
         if path.is_file() && !hidden {
             files.push(path);
@@ -20,9 +20,9 @@ pub fn image_files(dir: &Path) -> DreamBoothResult<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// Reads a PNG, or a [`DreamBoothError::NotAnImage`] naming it.
-pub fn read_image(path: &Path) -> DreamBoothResult<RgbImage> {
-    RgbImage::read_png(path).map_err(|reason| DreamBoothError::NotAnImage { path: path.to_path_buf(), reason })
+/// Reads a PNG, or a [`DiffusionError::NotAnImage`] naming it.
+pub fn read_image(path: &Path) -> Result<RgbImage, DiffusionError> {
+    RgbImage::read_png(path).map_err(|source| DiffusionError::NotAnImage { path: path.to_path_buf(), source })
 }
 
 /// The image scaled so that its shorter side is `size`, then the centre `size` × `size`

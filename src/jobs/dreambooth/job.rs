@@ -8,7 +8,6 @@ use indicatif::ProgressBar;
 
 use super::class_images::{class_images, ClassImages};
 use super::data::{image_files, read_image, resize_and_crop};
-use super::error::{io_error, DreamBoothError, DreamBoothResult};
 use super::memory::MemoryBreakdown;
 use super::options::DreamBoothOptions;
 use super::output::{copy_model, write_models, TrainLog};
@@ -19,6 +18,7 @@ use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::vae::LatentPosterior;
 use crate::diffusion::weights::{load_component, Component};
+use crate::diffusion::DiffusionError;
 use crate::ops::layout::concat;
 use crate::ops::random::{random, Distribution, RandomKey};
 use crate::Gpu;
@@ -55,25 +55,29 @@ const STREAMS_PER_STEP: u64 = 3;
 /// The checkpoint inside the partial output folder.
 const CHECKPOINT: &str = "checkpoint.safetensors";
 
-fn check(options: &DreamBoothOptions) -> DreamBoothResult<()> {
+fn check(options: &DreamBoothOptions) -> Result<(), DiffusionError> {
     let positive = [("--steps", options.steps), ("--batch", options.batch), ("--resolution", options.resolution)];
     if let Some((flag, _)) = positive.iter().find(|(_, v)| *v == 0) {
-        return Err(DreamBoothError::Setting { flag, message: "0; use 1 or more".into() });
+        return Err(DiffusionError::Request { what: flag, message: "0; use 1 or more".into() });
     }
     if options.checkpoint_every == Some(0) {
-        return Err(DreamBoothError::Setting { flag: "--checkpoint-every", message: "0; use 1 or more".into() });
+        return Err(DiffusionError::Request { what: "--checkpoint-every", message: "0; use 1 or more".into() });
     }
     if options.out.exists() {
-        return Err(io_error(&options.out, "write the output", "it exists already; choose another --out or delete it"));
+        return Err(DiffusionError::Blocked {
+            path: options.out.clone(),
+            doing: "write the output",
+            why: "it exists already; choose another --out or delete it".into(),
+        });
     }
     Ok(())
 }
 
 /// Reads, resizes and crops every instance image.
-fn instance_images(dir: &Path, resolution: usize) -> DreamBoothResult<Vec<RgbImage>> {
+fn instance_images(dir: &Path, resolution: usize) -> Result<Vec<RgbImage>, DiffusionError> {
     let files = image_files(dir)?;
     if files.is_empty() {
-        return Err(DreamBoothError::NoInstanceImages { dir: dir.to_path_buf() });
+        return Err(DiffusionError::NoInstanceImages { dir: dir.to_path_buf() });
     }
     files.iter().map(|f| Ok(resize_and_crop(&read_image(f)?, resolution))).collect()
 }
@@ -85,7 +89,7 @@ fn trainable_models(
     sd: &StableDiffusion,
     options: &DreamBoothOptions,
     prompts: &[String],
-) -> DreamBoothResult<(TrainableModels, PromptInput)> {
+) -> Result<(TrainableModels, PromptInput), DiffusionError> {
     let weights = |component| load_component(&options.model, component, &ProgressBar::hidden());
     let models = TrainableModels::new(gpu, weights(Component::Unet)?, &sd.config().unet)?;
     if options.train_text_encoder {
@@ -98,21 +102,26 @@ fn trainable_models(
 }
 
 /// Runs the whole job: see [`DreamBoothOptions`].
-pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) -> DreamBoothResult<DreamBoothReport> {
+pub fn train(
+    gpu: &Gpu,
+    options: &DreamBoothOptions,
+    progress: JobProgress<'_>,
+) -> Result<DreamBoothReport, DiffusionError> {
     check(options)?;
     let instances = instance_images(&options.instance_images, options.resolution)?;
     let sd = StableDiffusion::load(gpu, &options.model, &ProgressBar::hidden())?;
     let multiple = sd.vae_scale_factor() * sd.unet().size_multiple();
     if !options.resolution.is_multiple_of(multiple) {
         let suggested = (options.resolution / multiple).max(1) * multiple;
-        return Err(DreamBoothError::Resolution { resolution: options.resolution, multiple, suggested });
+        return Err(DiffusionError::Resolution { resolution: options.resolution, multiple, suggested });
     }
     let ClassImages { images: classes, generated } = class_images(&sd, options, progress.class_images)?;
     let posteriors = no_grad(|| {
-        let encode = |image| -> DreamBoothResult<LatentPosterior> { Ok(sd.vae().encode(&to_tensor(gpu, &[image])?)?) };
-        let instances = instances.into_iter().map(encode).collect::<DreamBoothResult<Vec<_>>>()?;
-        let classes = classes.into_iter().map(encode).collect::<DreamBoothResult<Vec<_>>>()?;
-        Ok::<_, DreamBoothError>((instances, classes))
+        let encode =
+            |image| -> Result<LatentPosterior, DiffusionError> { Ok(sd.vae().encode(&to_tensor(gpu, &[image])?)?) };
+        let instances = instances.into_iter().map(encode).collect::<Result<Vec<_>, DiffusionError>>()?;
+        let classes = classes.into_iter().map(encode).collect::<Result<Vec<_>, DiffusionError>>()?;
+        Ok::<_, DiffusionError>((instances, classes))
     })?;
     let prior = !posteriors.1.is_empty();
     let mut prompts = vec![options.instance_prompt.clone(); options.batch];
@@ -133,11 +142,12 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
     let mut log = TrainLog::default();
     let checkpoint = work.join(CHECKPOINT);
     if work.exists() && !(options.resume && checkpoint.is_file()) {
-        return Err(io_error(
-            &work,
-            "start the run",
-            "an interrupted run left this folder; pass --resume to continue it (needs a checkpoint) or delete it",
-        ));
+        return Err(DiffusionError::Blocked {
+            path: work,
+            doing: "start the run",
+            why: "an interrupted run left this folder; pass --resume to continue it (needs a checkpoint) or delete it"
+                .into(),
+        });
     }
     let start = if options.resume && checkpoint.is_file() {
         let done = trainer.load_checkpoint(&checkpoint)?;
@@ -186,7 +196,7 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
     write_models(&work, trainer.models())?;
     copy_model(&options.model, &work, &trainer.models().components())?;
     if checkpoint.exists() {
-        std::fs::remove_file(&checkpoint).map_err(|e| io_error(&checkpoint, "remove the checkpoint", e))?;
+        std::fs::remove_file(&checkpoint).map_err(DiffusionError::file(&checkpoint, "remove the checkpoint"))?;
     }
     swap_in_folder(&options.out)?;
     Ok(DreamBoothReport {

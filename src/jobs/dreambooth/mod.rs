@@ -8,7 +8,6 @@
 
 pub mod class_images;
 pub mod data;
-pub mod error;
 pub mod job;
 pub mod memory;
 pub mod options;
@@ -16,7 +15,6 @@ pub mod output;
 pub mod step;
 pub mod trainable;
 
-pub use error::{DreamBoothError, DreamBoothResult};
 pub use job::{train, DreamBoothReport, JobProgress};
 pub use memory::MemoryBreakdown;
 pub use options::DreamBoothOptions;

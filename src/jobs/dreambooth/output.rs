@@ -5,10 +5,10 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use super::error::{io_error, DreamBoothResult};
 use super::step::StepReport;
 use super::trainable::TrainableModels;
 use crate::diffusion::component::Component;
+use crate::diffusion::DiffusionError;
 use crate::jobs::generate::write_atomically;
 use crate::nn::{save_tensors, FileDType};
 use crate::Tensor;
@@ -37,22 +37,22 @@ impl TrainLog {
 
     /// The first `steps` lines of the log in `dir` (a resumed run continues after them). The
     /// job writes the log before each checkpoint, so it holds at least the checkpoint's steps.
-    pub fn read(dir: &Path, steps: usize) -> DreamBoothResult<Self> {
+    pub fn read(dir: &Path, steps: usize) -> Result<Self, DiffusionError> {
         let path = dir.join(TRAIN_LOG);
-        let text = std::fs::read_to_string(&path).map_err(|e| io_error(&path, "read the loss log", e))?;
+        let text = std::fs::read_to_string(&path).map_err(DiffusionError::file(&path, "read the loss log"))?;
         let lines: Vec<String> = text.lines().take(steps).map(str::to_string).collect();
         if lines.len() < steps {
             let why = format!(
                 "it holds {} lines but the checkpoint is at step {steps}; delete the partial folder to start over",
                 lines.len()
             );
-            return Err(io_error(&path, "resume the loss log", why));
+            return Err(DiffusionError::Blocked { path, doing: "resume the loss log", why });
         }
         Ok(Self { lines })
     }
 
     /// Writes the log to `dir`/train.jsonl, whole or not at all.
-    pub fn write(&self, dir: &Path) -> DreamBoothResult<()> {
+    pub fn write(&self, dir: &Path) -> Result<(), DiffusionError> {
         let text: String = self.lines.iter().map(|l| format!("{l}\n")).collect();
         Ok(write_atomically(&dir.join(TRAIN_LOG), text.as_bytes())?)
     }
@@ -62,7 +62,7 @@ impl TrainLog {
 /// (diffusers' key names) and, when trained, the text encoder as
 /// `dir`/text_encoder/model.safetensors (transformers' key names, spelled as in the base
 /// folder), both float32.
-pub fn write_models(dir: &Path, models: &TrainableModels) -> DreamBoothResult<()> {
+pub fn write_models(dir: &Path, models: &TrainableModels) -> Result<(), DiffusionError> {
     write_component(dir, Component::Unet, &models.unet_tensors())?;
     if models.text_encoder().is_none() {
         return Ok(());
@@ -70,9 +70,9 @@ pub fn write_models(dir: &Path, models: &TrainableModels) -> DreamBoothResult<()
     write_component(dir, Component::TextEncoder, &models.text_encoder_tensors())
 }
 
-fn write_component(dir: &Path, component: Component, tensors: &BTreeMap<String, Tensor>) -> DreamBoothResult<()> {
+fn write_component(dir: &Path, component: Component, tensors: &BTreeMap<String, Tensor>) -> Result<(), DiffusionError> {
     let folder = dir.join(component.dir_name());
-    std::fs::create_dir_all(&folder).map_err(|e| io_error(&folder, "create the folder", e))?;
+    std::fs::create_dir_all(&folder).map_err(DiffusionError::file(&folder, "create the folder"))?;
     let path = folder.join(format!("{}.safetensors", component.file_stem()));
     let metadata = HashMap::from([("format".to_string(), "pt".to_string())]);
     Ok(save_tensors(&path, tensors, metadata, FileDType::F32)?)
@@ -80,7 +80,7 @@ fn write_component(dir: &Path, component: Component, tensors: &BTreeMap<String, 
 
 /// Copies every file of the base folder `model` into `dir` byte for byte, except the weight
 /// files of the `trained` components (replaced by the trained ones) and files already there.
-pub fn copy_model(model: &Path, dir: &Path, trained: &[Component]) -> DreamBoothResult<()> {
+pub fn copy_model(model: &Path, dir: &Path, trained: &[Component]) -> Result<(), DiffusionError> {
     let replaced = |path: &Path| {
         trained.iter().any(|component| {
             path.parent() == Some(model.join(component.dir_name()).as_path())
@@ -90,15 +90,15 @@ pub fn copy_model(model: &Path, dir: &Path, trained: &[Component]) -> DreamBooth
     copy_tree(model, dir, &replaced)
 }
 
-fn copy_tree(from: &Path, to: &Path, skip: &dyn Fn(&Path) -> bool) -> DreamBoothResult<()> {
-    std::fs::create_dir_all(to).map_err(|e| io_error(to, "create the folder", e))?;
-    for entry in std::fs::read_dir(from).map_err(|e| io_error(from, "read the folder", e))? {
-        let path = entry.map_err(|e| io_error(from, "read the folder", e))?.path();
+fn copy_tree(from: &Path, to: &Path, skip: &dyn Fn(&Path) -> bool) -> Result<(), DiffusionError> {
+    std::fs::create_dir_all(to).map_err(DiffusionError::file(to, "create the folder"))?;
+    for entry in std::fs::read_dir(from).map_err(DiffusionError::file(from, "read the folder"))? {
+        let path = entry.map_err(DiffusionError::file(from, "read the folder"))?.path();
         let target = to.join(path.file_name().unwrap_or_default());
         if path.is_dir() {
             copy_tree(&path, &target, skip)?;
         } else if !skip(&path) && !target.exists() {
-            std::fs::copy(&path, &target).map_err(|e| io_error(&target, "copy the base model's file", e))?;
+            std::fs::copy(&path, &target).map_err(DiffusionError::file(&target, "copy the base model's file"))?;
         }
     }
     Ok(())

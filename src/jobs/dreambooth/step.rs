@@ -8,7 +8,7 @@ use crate::autograd::no_grad;
 use crate::diffusion::config::PredictionType;
 use crate::diffusion::control::AttentionHook;
 use crate::diffusion::ddim::DdimScheduler;
-use crate::diffusion::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 use crate::jobs::dreambooth::trainable::TrainableModels;
 use std::path::Path;
 
@@ -84,13 +84,13 @@ pub fn forward_process(
     latents: &[f32],
     noise: &[f32],
     timesteps: &[usize],
-) -> RunResult<(Vec<f32>, Vec<f32>)> {
+) -> Result<(Vec<f32>, Vec<f32>), DiffusionError> {
     let alphas = scheduler.alphas_cumprod();
     let velocity = match scheduler.config().prediction_type {
         PredictionType::Epsilon => false,
         PredictionType::VPrediction => true,
         PredictionType::Sample => {
-            return Err(RunError::Request {
+            return Err(DiffusionError::Request {
                 what: "scheduler prediction_type",
                 message: "DreamBooth trains epsilon or v_prediction models; this folder's scheduler says \"sample\""
                     .into(),
@@ -98,7 +98,7 @@ pub fn forward_process(
         }
     };
     if timesteps.is_empty() || latents.len() != noise.len() || !latents.len().is_multiple_of(timesteps.len()) {
-        return Err(RunError::Request {
+        return Err(DiffusionError::Request {
             what: "training batch",
             message: format!(
                 "{} latents, {} noise values and {} timesteps; give equal-sized latents and noise with one timestep per example",
@@ -111,7 +111,7 @@ pub fn forward_process(
     let per = latents.len() / timesteps.len();
     let (mut noisy, mut target) = (Vec::with_capacity(latents.len()), Vec::with_capacity(latents.len()));
     for (i, &t) in timesteps.iter().enumerate() {
-        let alpha = *alphas.get(t).ok_or_else(|| RunError::Request {
+        let alpha = *alphas.get(t).ok_or_else(|| DiffusionError::Request {
             what: "training timestep",
             message: format!("{t} is past the schedule's {} steps", alphas.len()),
         })?;
@@ -131,15 +131,15 @@ fn mse(prediction: &Tensor, target: &Tensor) -> crate::Result<Tensor> {
 
 /// The text context [N, 77, D] of `prompts` for `models`: the given embeddings when the text
 /// encoder is frozen, the trained encoder's output (tracking gradients) when it is not.
-fn context(models: &TrainableModels, prompts: &PromptInput) -> RunResult<Tensor> {
+fn context(models: &TrainableModels, prompts: &PromptInput) -> Result<Tensor, DiffusionError> {
     match (prompts, models.text_encoder()) {
         (PromptInput::Embeddings(embeddings), None) => Ok(embeddings.clone()),
         (PromptInput::TokenIds(ids), Some(encoder)) => Ok(encoder.forward(ids)?),
-        (PromptInput::Embeddings(_), Some(_)) => Err(RunError::Request {
+        (PromptInput::Embeddings(_), Some(_)) => Err(DiffusionError::Request {
             what: "training batch",
             message: "text embeddings for a run that trains the text encoder; give the prompts' token ids".into(),
         }),
-        (PromptInput::TokenIds(_), None) => Err(RunError::Request {
+        (PromptInput::TokenIds(_), None) => Err(DiffusionError::Request {
             what: "training batch",
             message: "token ids for a run whose text encoder is frozen; give the prompts' text embeddings".into(),
         }),
@@ -181,7 +181,7 @@ impl DreamBoothTrainer {
 
     /// One step on `batch`: forward process, text encoding when the encoder trains, loss,
     /// backward, clipping over every parameter, AdamW update.
-    pub fn step(&mut self, scheduler: &DdimScheduler, batch: &StepBatch) -> RunResult<StepReport> {
+    pub fn step(&mut self, scheduler: &DdimScheduler, batch: &StepBatch) -> Result<StepReport, DiffusionError> {
         let (noisy, target) =
             forward_process(scheduler, &batch.latents.to_vec_f32()?, &batch.noise.to_vec_f32()?, &batch.timesteps)?;
         let gpu = batch.latents.gpu();
@@ -196,7 +196,7 @@ impl DreamBoothTrainer {
             Some(weight) => {
                 let n = batch.timesteps.len();
                 if !n.is_multiple_of(2) {
-                    return Err(RunError::Request {
+                    return Err(DiffusionError::Request {
                         what: "training batch",
                         message: format!(
                             "{n} examples with prior preservation; give instance and class examples in equal numbers"
@@ -217,7 +217,7 @@ impl DreamBoothTrainer {
         let mut grads = loss.backward()?;
         let grad_norm = clip_grad_norm(&mut grads, self.models.params(), self.config.max_grad_norm)?;
         self.optimizer.step(self.models.params(), &grads)?;
-        let scalar = |t: &Tensor| -> RunResult<f32> { Ok(no_grad(|| t.to_vec_f32())?[0]) };
+        let scalar = |t: &Tensor| -> Result<f32, DiffusionError> { Ok(no_grad(|| t.to_vec_f32())?[0]) };
         Ok(StepReport {
             loss: scalar(&loss)?,
             instance_loss: scalar(&instance)?,

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 
 /// How `lfvoid goals --method ip2p` edits a source.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,11 +23,11 @@ pub struct InstructGoals {
 }
 
 /// The model must be an InstructPix2Pix folder (its U-Net reads the source's latents).
-pub fn check_instruct_model(sd: &StableDiffusion) -> RunResult<()> {
+pub fn check_instruct_model(sd: &StableDiffusion) -> Result<(), DiffusionError> {
     if sd.config().image_channels() > 0 {
         return Ok(());
     }
-    Err(RunError::Request {
+    Err(DiffusionError::Request {
         what: "--model",
         message: format!(
             "--method ip2p needs an InstructPix2Pix folder (unet in_channels twice the latent channels); this U-Net \
@@ -45,7 +45,7 @@ pub fn instruct_goal(
     settings: &InstructGoals,
     steps: usize,
     guidance: f32,
-) -> RunResult<RgbImage> {
+) -> Result<RgbImage, DiffusionError> {
     let request = InstructRequest {
         image: source,
         instruction: settings.instruction.clone(),

@@ -5,6 +5,7 @@
 //! is recorded in the manifest and the job goes on.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use indicatif::ProgressBar;
@@ -14,7 +15,7 @@ use crate::diffusion::control::{EditController, EditSpec};
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::{null_text_early_stop, null_text_learning_rate, InversionSettings};
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 use crate::jobs::edit::{edit_inversion, write_png};
 use crate::jobs::goals::baseline::{check_instruct_model, instruct_goal, InstructGoals};
 use crate::jobs::goals::manifest::{GoalEntry, Manifest};
@@ -68,11 +69,11 @@ pub struct GoalsReport {
 }
 
 /// The source PNGs of `dir`, sorted by name, and the shard's share of them.
-pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> RunResult<Vec<PathBuf>> {
-    let bad = |message: String| RunError::Request { what: "--images", message };
+pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> Result<Vec<PathBuf>, DiffusionError> {
+    let bad = |message: String| DiffusionError::Request { what: "--images", message };
     let (k, n) = shard;
     if n == 0 || k >= n {
-        return Err(RunError::Request {
+        return Err(DiffusionError::Request {
             what: "--shard",
             message: format!("{k}/{n}: give k/n with 0 ≤ k < n (k is the array index, e.g. $SLURM_ARRAY_TASK_ID)"),
         });
@@ -92,7 +93,7 @@ pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> RunResult<Vec<PathBuf
 /// Every setting of a run, as the manifest records it: the settings asked for, and what they
 /// come to on this model (the DDIM timesteps, the edit's step windows, mappers and token
 /// positions), checked before any image is inverted.
-fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> RunResult<serde_json::Value> {
+fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> Result<serde_json::Value, DiffusionError> {
     let s = &options.inversion;
     if let Some(instruct) = &options.instruct {
         check_instruct_model(sd)?;
@@ -106,7 +107,7 @@ fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> RunResult<serde_j
         }));
     }
     if sd.config().image_channels() > 0 {
-        return Err(RunError::Request {
+        return Err(DiffusionError::Request {
             what: "--model",
             message: "an InstructPix2Pix folder edits by instruction: pass --method ip2p --instruction \"...\"".into(),
         });
@@ -140,9 +141,9 @@ pub fn make_goals(
     options: &GoalsOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> RunResult<GoalsReport> {
+) -> Result<GoalsReport, DiffusionError> {
     if options.batch == 0 {
-        return Err(RunError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
+        return Err(DiffusionError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
     }
     let sources = shard_sources(&options.images, options.shard)?;
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
@@ -156,12 +157,12 @@ pub fn make_goals(
     // The parameters as a manifest file gives them back: serde_json parses a number to within
     // an ulp of the f64 it wrote, so an earlier manifest is compared with this text read back.
     let written: serde_json::Value = serde_json::from_str(&manifest.parameters.to_string())
-        .map_err(|e| RunError::Request { what: "--out", message: format!("the run's settings as JSON: {e}") })?;
+        .map_err(|e| DiffusionError::Request { what: "--out", message: format!("the run's settings as JSON: {e}") })?;
     for (path, earlier) in Manifest::read_all(&options.out)? {
         if (&earlier.preset, &earlier.parameters, &earlier.unet_fingerprint)
             != (&manifest.preset, &written, &manifest.unet_fingerprint)
         {
-            return Err(RunError::Request {
+            return Err(DiffusionError::Request {
                 what: "--out",
                 message: format!(
                     "{} was made with other settings or another model ({} on {}); give a new --out, or the same settings",
@@ -176,7 +177,7 @@ pub fn make_goals(
     let out = &options.out;
     let inversions = options.instruct.is_none().then(|| out.join("inversions"));
     for dir in [out.clone(), out.join(AGENT_SIZE.to_string())].into_iter().chain(inversions) {
-        std::fs::create_dir_all(&dir).map_err(|e| RunError::Write { path: dir.clone(), message: e.to_string() })?;
+        std::fs::create_dir_all(&dir).map_err(DiffusionError::write(&dir))?;
     }
     let manifest_path = out.join(Manifest::file_name(options.shard));
     let finished = |source: &Path| {
@@ -230,39 +231,43 @@ fn goals_of_chunk(sd: &StableDiffusion, options: &GoalsOptions, chunk: &[PathBuf
             && m.made.as_ref().is_some_and(|made| made.prompt == s.prompt && made.guidance == s.guidance);
         (same && m.check_fits(&path, sd, &model_name(&options.model), s.steps).is_ok()).then_some(record)
     };
-    let mut records: Vec<RunResult<InversionRecord>> = Vec::with_capacity(chunk.len());
-    let mut to_invert = Vec::new();
-    for (i, source) in chunk.iter().enumerate() {
-        match cached(source) {
-            Some(record) => records.push(Ok(record)),
+    let slots: Vec<Slot> = chunk
+        .iter()
+        .map(|source| match cached(source) {
+            Some(record) => Slot::Done(Ok(record)),
             None => match read_source(source) {
-                Ok(image) => {
-                    to_invert.push((i, image));
-                    records.push(Err(RunError::Request { what: "inversion", message: "pending".into() }));
-                }
-                Err(error) => records.push(Err(error)),
+                Ok(image) => Slot::Invert(image),
+                Err(error) => Slot::Done(Err(error)),
             },
-        }
-    }
-    if !to_invert.is_empty() {
-        let images: Vec<RgbImage> = to_invert.iter().map(|(_, image)| image.clone()).collect();
-        let inverted = InversionMeta::new(sd, &model_name(&options.model), &s.prompt, s.steps, s.guidance, s.method)
-            .and_then(|meta| Ok((meta, sd.invert(&images, s, &ProgressBar::hidden())?)));
-        match inverted {
-            Ok((meta, inversions)) => {
-                for ((i, _), inversion) in to_invert.iter().zip(inversions) {
-                    let record = InversionRecord { inversion, meta: meta.clone() };
-                    records[*i] = record.write(&inversion_file(&chunk[*i])).map(|()| record);
+        })
+        .collect();
+    let images: Vec<RgbImage> = slots.iter().filter_map(Slot::image).cloned().collect();
+    let inverted = if images.is_empty() {
+        Ok(Vec::new())
+    } else {
+        InversionMeta::new(sd, &model_name(&options.model), &s.prompt, s.steps, s.guidance, s.method).and_then(|meta| {
+            let inversions = sd.invert(&images, s, &ProgressBar::hidden())?;
+            Ok(inversions.into_iter().map(|inversion| InversionRecord { inversion, meta: meta.clone() }).collect())
+        })
+    };
+    let mut inverted = inverted.map(Vec::into_iter).map_err(Arc::new);
+    let records: Vec<Result<InversionRecord, DiffusionError>> = slots
+        .into_iter()
+        .zip(chunk)
+        .map(|(slot, source)| match slot {
+            Slot::Done(record) => record,
+            Slot::Invert(_) => match &mut inverted {
+                Ok(records) => {
+                    let record = records.next().ok_or(DiffusionError::Request {
+                        what: "inversion",
+                        message: "the batch gave fewer inversions than images".into(),
+                    })?;
+                    record.write(&inversion_file(source)).map(|()| record)
                 }
-            }
-            Err(error) => {
-                let message = error.to_string();
-                for (i, _) in &to_invert {
-                    records[*i] = Err(RunError::Request { what: "inversion", message: message.clone() });
-                }
-            }
-        }
-    }
+                Err(error) => Err(DiffusionError::Batch { what: "inversion", source: Arc::clone(error) }),
+            },
+        })
+        .collect();
     let inversion_seconds = started.elapsed().as_secs_f64() / chunk.len() as f64;
     chunk
         .iter()
@@ -276,6 +281,24 @@ fn goals_of_chunk(sd: &StableDiffusion, options: &GoalsOptions, chunk: &[PathBuf
             record_goal(out, source, goal, inversion, inversion_seconds + started.elapsed().as_secs_f64())
         })
         .collect()
+}
+
+/// One source of a chunk on its way to an inversion record.
+enum Slot {
+    /// Read from the cache, or failed before it could be inverted.
+    Done(Result<InversionRecord, DiffusionError>),
+    /// Read, waiting for the chunk's one batched inversion.
+    Invert(RgbImage),
+}
+
+impl Slot {
+    /// The image waiting to be inverted, if any.
+    fn image(&self) -> Option<&RgbImage> {
+        match self {
+            Slot::Invert(image) => Some(image),
+            Slot::Done(_) => None,
+        }
+    }
 }
 
 /// Edits each source of one batch by its instruction (no inversion).
@@ -301,7 +324,7 @@ fn instructed_goals(
 fn record_goal(
     out: &Path,
     source: &Path,
-    goal: RunResult<RgbImage>,
+    goal: Result<RgbImage, DiffusionError>,
     inversion: Option<PathBuf>,
     seconds: f64,
 ) -> GoalEntry {

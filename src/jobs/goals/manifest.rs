@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::diffusion::run_error::{RunError, RunResult};
+use crate::diffusion::DiffusionError;
 
 /// The manifest of all shards together.
 pub const MANIFEST: &str = "manifest.json";
@@ -54,7 +54,7 @@ impl Manifest {
     }
 
     /// Every manifest in `dir` (the full one and each shard's), oldest knowledge first.
-    pub fn read_all(dir: &Path) -> RunResult<Vec<(PathBuf, Manifest)>> {
+    pub fn read_all(dir: &Path) -> Result<Vec<(PathBuf, Manifest)>, DiffusionError> {
         let mut paths: Vec<PathBuf> = match std::fs::read_dir(dir) {
             Ok(entries) => entries
                 .filter_map(|e| e.ok().map(|e| e.path()))
@@ -69,9 +69,11 @@ impl Manifest {
         paths
             .into_iter()
             .map(|path| {
-                let text = std::fs::read_to_string(&path)
-                    .map_err(|e| RunError::Request { what: "--out", message: format!("{}: {e}", path.display()) })?;
-                let manifest = serde_json::from_str(&text).map_err(|e| RunError::Request {
+                let text = std::fs::read_to_string(&path).map_err(|e| DiffusionError::Request {
+                    what: "--out",
+                    message: format!("{}: {e}", path.display()),
+                })?;
+                let manifest = serde_json::from_str(&text).map_err(|e| DiffusionError::Request {
                     what: "--out",
                     message: format!("{} is not a goal manifest ({e}); give another --out", path.display()),
                 })?;
@@ -81,8 +83,7 @@ impl Manifest {
     }
 
     /// Writes the manifest to `path` whole or not at all.
-    pub fn write(&self, path: &Path) -> RunResult<()> {
-        lfvoid_envs::output::write_json(path, self)
-            .map_err(|e| RunError::Write { path: path.to_path_buf(), message: e.to_string() })
+    pub fn write(&self, path: &Path) -> Result<(), DiffusionError> {
+        lfvoid_envs::output::write_json(path, self).map_err(DiffusionError::write(path))
     }
 }

@@ -15,7 +15,7 @@ mod storage;
 mod undo;
 
 use std::collections::VecDeque;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -24,51 +24,11 @@ pub use state::ReplayState;
 use storage::FrameStore;
 use undo::UndoLog;
 
-/// What went wrong with the replay buffer.
-#[derive(Debug, thiserror::Error)]
-pub enum ReplayError {
-    /// The frames file could not be created, mapped or flushed.
-    #[error("{path}: {source}; check that the run folder is writable and the disk has room")]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// A checkpoint's replay file is not one this version wrote whole.
-    #[error("{path}: {why}; the checkpoint is damaged or from another version, so start a fresh run")]
-    Damaged {
-        /// The file.
-        path: PathBuf,
-        /// What does not add up.
-        why: &'static str,
-    },
-    /// An episode is longer than the whole buffer.
-    #[error("an episode of {slots} frames does not fit a replay capacity of {capacity}; raise --replay-capacity")]
-    EpisodeTooLong {
-        /// Frames in the episode.
-        slots: usize,
-        /// The buffer's capacity in frames.
-        capacity: usize,
-    },
-    /// Data of the wrong size for the buffer's shapes.
-    #[error("replay: {what} has {got} values but the buffer's shapes need {expected}")]
-    Shape {
-        /// Which argument.
-        what: &'static str,
-        /// What the shapes imply.
-        expected: usize,
-        /// What was given.
-        got: usize,
-    },
-    /// A push for an env without an open episode, or sampling from an empty buffer.
-    #[error("replay: {0}")]
-    Usage(&'static str),
-}
+use crate::rl::error::RlError;
 
 /// The error of an I/O failure on `path`, as a `map_err` argument.
-fn io_at(path: &Path) -> impl Fn(std::io::Error) -> ReplayError + '_ {
-    move |source| ReplayError::Io { path: path.to_owned(), source }
+fn io_at(path: &Path) -> impl Fn(std::io::Error) -> RlError + '_ {
+    move |source| RlError::ReplayIo { path: path.to_owned(), source }
 }
 
 /// The buffer's shapes and return settings.
@@ -194,7 +154,7 @@ impl ReplayBuffer {
 
     /// An empty buffer whose frames live in the file `path` (created, or reused when it has the
     /// right size: [`ReplayBuffer::restore`] then says which frames are valid).
-    pub fn mapped(config: ReplayConfig, num_envs: usize, path: &Path) -> Result<Self, ReplayError> {
+    pub fn mapped(config: ReplayConfig, num_envs: usize, path: &Path) -> Result<Self, RlError> {
         let frames = FrameStore::mapped(path, config.capacity, config.frame_len())?;
         Ok(Self::with_store(config, num_envs, frames))
     }
@@ -240,9 +200,10 @@ impl ReplayBuffer {
     }
 
     /// Starts an episode for `env` from its first frame (dropping an unfinished one).
-    pub fn begin(&mut self, env: usize, frame: &[u8]) -> Result<(), ReplayError> {
+    pub fn begin(&mut self, env: usize, frame: &[u8]) -> Result<(), RlError> {
         self.check_len("frame", self.config.frame_len(), frame.len())?;
-        let slot = self.open.get_mut(env).ok_or(ReplayError::Usage("begin for an env the buffer was not made for"))?;
+        let slot =
+            self.open.get_mut(env).ok_or(RlError::ReplayUsage("begin for an env the buffer was not made for"))?;
         *slot = Some(OpenEpisode { frames: frame.to_vec(), ..Default::default() });
         Ok(())
     }
@@ -256,14 +217,14 @@ impl ReplayBuffer {
         reward: f32,
         next_frame: &[u8],
         end: Option<EpisodeEnd>,
-    ) -> Result<(), ReplayError> {
+    ) -> Result<(), RlError> {
         self.check_len("action", self.config.action_dim, action.len())?;
         self.check_len("frame", self.config.frame_len(), next_frame.len())?;
         let open = self
             .open
             .get_mut(env)
             .and_then(Option::as_mut)
-            .ok_or(ReplayError::Usage("push before begin: start each env's episode with its first frame"))?;
+            .ok_or(RlError::ReplayUsage("push before begin: start each env's episode with its first frame"))?;
         open.actions.extend_from_slice(action);
         open.rewards.push(reward);
         open.frames.extend_from_slice(next_frame);
@@ -284,11 +245,11 @@ impl ReplayBuffer {
         })
     }
 
-    fn store(&mut self, episode: OpenEpisode, end: EpisodeEnd) -> Result<(), ReplayError> {
+    fn store(&mut self, episode: OpenEpisode, end: EpisodeEnd) -> Result<(), RlError> {
         let (frame_len, capacity) = (self.config.frame_len(), self.config.capacity);
         let len = episode.rewards.len() + 1;
         if len > capacity {
-            return Err(ReplayError::EpisodeTooLong { slots: len, capacity });
+            return Err(RlError::EpisodeTooLong { slots: len, capacity });
         }
         let start = if self.head + len > capacity { 0 } else { self.head };
         let end_slot = start + len;
@@ -318,16 +279,16 @@ impl ReplayBuffer {
             .collect();
     }
 
-    fn check_len(&self, what: &'static str, expected: usize, got: usize) -> Result<(), ReplayError> {
+    fn check_len(&self, what: &'static str, expected: usize, got: usize) -> Result<(), RlError> {
         if expected == got {
             Ok(())
         } else {
-            Err(ReplayError::Shape { what, expected, got })
+            Err(RlError::ReplayShape { what, expected, got })
         }
     }
 
     /// The bookkeeping to save with a checkpoint; frames are made durable in their file.
-    pub fn state(&self) -> Result<ReplayState, ReplayError> {
+    pub fn state(&self) -> Result<ReplayState, RlError> {
         self.frames.flush()?;
         Ok(ReplayState {
             episodes: self.episodes.iter().copied().collect(),
@@ -340,7 +301,7 @@ impl ReplayBuffer {
     /// Guards the frames of the stored episodes with a fresh undo log at `path`, to call once the
     /// checkpoint holding [`ReplayBuffer::state`] is in place: until the next call, a frame about
     /// to be overwritten is saved there first, so a resume from that checkpoint finds it.
-    pub fn protect(&mut self, path: &Path) -> Result<(), ReplayError> {
+    pub fn protect(&mut self, path: &Path) -> Result<(), RlError> {
         let slots = self.episodes.iter().flat_map(|e| e.start..e.start + e.len);
         self.undo = Some(UndoLog::create(path, self.config.capacity, slots, self.config.frame_len())?);
         Ok(())
@@ -349,11 +310,11 @@ impl ReplayBuffer {
     /// Takes back a saved [`ReplayState`] over the same frames file, first writing back the frames
     /// the undo log at `undo` saved since (see [`ReplayBuffer::protect`]), then guarding them
     /// again with a fresh log there; open episodes are dropped.
-    pub fn restore(&mut self, state: ReplayState, undo: &Path) -> Result<(), ReplayError> {
+    pub fn restore(&mut self, state: ReplayState, undo: &Path) -> Result<(), RlError> {
         self.check_len("saved actions", self.actions.len(), state.actions.len())?;
         self.check_len("saved rewards", self.rewards.len(), state.rewards.len())?;
         if let Some(e) = state.episodes.iter().find(|e| e.len == 0 || e.start + e.len > self.config.capacity) {
-            return Err(ReplayError::Usage(if e.len == 0 {
+            return Err(RlError::ReplayUsage(if e.len == 0 {
                 "the saved state holds an empty episode; start a fresh run"
             } else {
                 "the saved state holds an episode past the buffer's end; resume with the same --replay-capacity"

@@ -1,8 +1,9 @@
 //! Sampling: transitions (by episode or uniformly) with their frame stacks and n-step returns, and observations
 //! from the most recent part of the buffer (the discriminator's negatives).
 
-use super::{Episode, EpisodeEnd, OpenEpisode, ReplayBuffer, ReplayError, ReplaySampling};
+use super::{Episode, EpisodeEnd, OpenEpisode, ReplayBuffer, ReplaySampling};
 use crate::philox::PhiloxStream;
+use crate::rl::error::RlError;
 
 /// A sampled batch, host side: u8 observations [B, stack * C, H, W] and the n-step pieces.
 #[derive(Debug, Clone, PartialEq)]
@@ -123,9 +124,9 @@ impl ReplayBuffer {
 
     /// `size` transitions drawn from the finished episodes and the open ones (see [`ReplaySampling`]); `with_step_obs` adds the
     /// observation after each step for rewards labelled at sample time.
-    pub fn sample(&self, size: usize, with_step_obs: bool, rng: &mut PhiloxStream) -> Result<Batch, ReplayError> {
+    pub fn sample(&self, size: usize, with_step_obs: bool, rng: &mut PhiloxStream) -> Result<Batch, RlError> {
         if self.is_empty() {
-            return Err(ReplayError::Usage("sampling from an empty buffer; collect episodes first"));
+            return Err(RlError::ReplayUsage("sampling from an empty buffer; collect episodes first"));
         }
         let (a, n, gamma) = (self.config.action_dim, self.config.n_step, self.config.discount);
         let stack_len = self.config.stack_len();
@@ -174,11 +175,11 @@ impl ReplayBuffer {
     /// `count` stacked observations drawn uniformly from the most recent episodes that together
     /// hold at least `fraction` of the frames (the open episodes, the newest, always among them;
     /// at least one episode): [count, stack * C, H, W].
-    pub fn sample_recent(&self, count: usize, fraction: f64, rng: &mut PhiloxStream) -> Result<Vec<u8>, ReplayError> {
+    pub fn sample_recent(&self, count: usize, fraction: f64, rng: &mut PhiloxStream) -> Result<Vec<u8>, RlError> {
         let window = self.recent_window(fraction);
         let total: usize = window.iter().map(|&e| self.frames_in(e)).sum();
         if total == 0 {
-            return Err(ReplayError::Usage("sampling from an empty buffer; collect episodes first"));
+            return Err(RlError::ReplayUsage("sampling from an empty buffer; collect episodes first"));
         }
         let mut out = Vec::with_capacity(count * self.config.stack_len());
         for _ in 0..count {

@@ -8,7 +8,8 @@
 
 use std::path::Path;
 
-use super::{io_at, Episode, EpisodeEnd, ReplayError};
+use super::{io_at, Episode, EpisodeEnd};
+use crate::rl::error::RlError;
 
 const MAGIC: &[u8; 10] = b"LFVREPLAY1";
 
@@ -21,8 +22,8 @@ pub struct ReplayState {
     pub(super) rewards: Vec<f32>,
 }
 
-fn corrupt(path: &Path, why: &'static str) -> ReplayError {
-    ReplayError::Damaged { path: path.to_owned(), why }
+fn corrupt(path: &Path, why: &'static str) -> RlError {
+    RlError::ReplayDamaged { path: path.to_owned(), why }
 }
 
 impl ReplayState {
@@ -42,13 +43,13 @@ impl ReplayState {
     }
 
     /// Writes the state to `path`, whole or not at all.
-    pub fn write(&self, path: &Path) -> Result<(), ReplayError> {
+    pub fn write(&self, path: &Path) -> Result<(), RlError> {
         let bytes = self.encode();
         lfvoid_envs::output::write_file(path, |w| w.write_all(&bytes)).map_err(io_at(path))
     }
 
     /// Reads a state written by [`ReplayState::write`].
-    pub fn read(path: &Path) -> Result<Self, ReplayError> {
+    pub fn read(path: &Path) -> Result<Self, RlError> {
         let bytes = std::fs::read(path).map_err(io_at(path))?;
         let body = bytes.strip_prefix(MAGIC.as_slice()).ok_or_else(|| corrupt(path, "no replay header"))?;
         if body.len() < 32 {

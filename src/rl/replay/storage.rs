@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use memmap2::MmapMut;
 
-use super::{io_at, ReplayError};
+use super::io_at;
+use crate::rl::error::RlError;
 
 /// Fixed-size frame slots.
 pub(crate) enum FrameStore {
@@ -29,7 +30,7 @@ impl FrameStore {
 
     /// `slots` frames of `frame_len` bytes in the file at `path`, created (sparse) or reopened
     /// with its contents when it has that size already.
-    pub(crate) fn mapped(path: &Path, slots: usize, frame_len: usize) -> Result<Self, ReplayError> {
+    pub(crate) fn mapped(path: &Path, slots: usize, frame_len: usize) -> Result<Self, RlError> {
         let io = io_at(path);
         let bytes = (slots as u64) * (frame_len as u64);
         let file = OpenOptions::new().read(true).write(true).create(true).truncate(false).open(path).map_err(&io)?;
@@ -69,11 +70,11 @@ impl FrameStore {
     }
 
     /// Makes written frames durable (a no-op in memory).
-    pub(crate) fn flush(&self) -> Result<(), ReplayError> {
+    pub(crate) fn flush(&self) -> Result<(), RlError> {
         match self {
             FrameStore::Memory(_) => Ok(()),
             FrameStore::Mapped { map, path } => {
-                map.flush().map_err(|source| ReplayError::Io { path: path.clone(), source })
+                map.flush().map_err(|source| RlError::ReplayIo { path: path.clone(), source })
             }
         }
     }

@@ -14,8 +14,9 @@ use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
+use super::io_at;
 use super::storage::FrameStore;
-use super::{io_at, ReplayError};
+use crate::rl::error::RlError;
 
 const MAGIC: &[u8; 8] = b"LFVUNDO1";
 
@@ -34,7 +35,7 @@ impl UndoLog {
         capacity: usize,
         slots: impl Iterator<Item = usize>,
         frame_len: usize,
-    ) -> Result<Self, ReplayError> {
+    ) -> Result<Self, RlError> {
         let mut file = File::create(path).map_err(io_at(path))?;
         file.write_all(MAGIC).map_err(io_at(path))?;
         file.write_all(&(frame_len as u64).to_le_bytes()).map_err(io_at(path))?;
@@ -52,7 +53,7 @@ impl UndoLog {
         len: usize,
         frames: &FrameStore,
         frame_len: usize,
-    ) -> Result<(), ReplayError> {
+    ) -> Result<(), RlError> {
         let mut wrote = false;
         for slot in start..start + len {
             if std::mem::take(&mut self.pending[slot]) {
@@ -69,14 +70,14 @@ impl UndoLog {
 }
 
 /// Writes the frames logged at `path` back into `frames`; a missing log is an empty one.
-pub(crate) fn apply(path: &Path, frames: &mut FrameStore, frame_len: usize) -> Result<(), ReplayError> {
+pub(crate) fn apply(path: &Path, frames: &mut FrameStore, frame_len: usize) -> Result<(), RlError> {
     let mut bytes = Vec::new();
     match OpenOptions::new().read(true).open(path) {
         Ok(mut file) => file.read_to_end(&mut bytes).map_err(io_at(path))?,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
         Err(e) => return Err(io_at(path)(e)),
     };
-    let damaged = |why: &'static str| ReplayError::Damaged { path: path.to_owned(), why };
+    let damaged = |why: &'static str| RlError::ReplayDamaged { path: path.to_owned(), why };
     let body = bytes.strip_prefix(MAGIC.as_slice()).ok_or_else(|| damaged("no undo-log header"))?;
     let (logged_len, records) = body.split_at_checked(8).ok_or_else(|| damaged("no frame length"))?;
     if u64::from_le_bytes(logged_len.try_into().expect("8 bytes")) != frame_len as u64 {

@@ -197,5 +197,5 @@ fn draw_curves(result: &RewardCurves, out: &Path) -> RlResult<()> {
         members: (result.trajectories.len(), "trajectory", "trajectories"),
     };
     let axes = Axes { x: "step", y: "reward - reward at step 0", y_range: None };
-    draw(&[curve], &axes, out, (960, 600)).map_err(|e| request_error(out, e.to_string()))
+    Ok(draw(&[curve], &axes, out, (960, 600))?)
 }
