@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
-use crate::tensor::Shape;
+pub use lfvoid_envs::Cause;
+
+use crate::tensor_meta::{DType, Shape};
 
 /// Everything that can go wrong in lfvoid's engine.
 #[derive(Debug, thiserror::Error)]
@@ -22,12 +24,12 @@ pub enum Error {
     },
 
     /// The adapter refused to create a device.
-    #[error("the adapter {adapter} could not open a device: {reason}")]
+    #[error("the adapter {adapter} could not open a device: {source}")]
     DeviceRequest {
         /// The adapter's name.
         adapter: String,
         /// wgpu's reason.
-        reason: String,
+        source: wgpu::RequestDeviceError,
     },
 
     /// An environment variable that selects a behaviour holds a value it does not accept.
@@ -53,12 +55,12 @@ pub enum Error {
     },
 
     /// The device reported an error (validation, out of memory, lost device).
-    #[error("GPU error during {during}: {reason}")]
+    #[error("GPU error during {during}: {source}")]
     Gpu {
         /// What the engine was doing.
         during: &'static str,
-        /// wgpu's message.
-        reason: String,
+        /// wgpu's error, or the message its error callback gave.
+        source: Cause,
     },
 
     /// Two shapes that must agree do not.
@@ -89,9 +91,9 @@ pub enum Error {
         /// The operation that was asked for.
         op: &'static str,
         /// The element type it needs.
-        expected: crate::tensor::DType,
+        expected: DType,
         /// The element type it was given.
-        got: crate::tensor::DType,
+        got: DType,
     },
 
     /// A tensor is larger than the device can bind or allocate.
@@ -177,12 +179,12 @@ pub enum Error {
     },
 
     /// A `.safetensors` file could not be parsed.
-    #[error("{path} is not a valid safetensors file ({message}); download or save it again")]
+    #[error("{path} is not a valid safetensors file ({source}); download or save it again")]
     CorruptWeights {
         /// The file.
         path: PathBuf,
-        /// The parser's message.
-        message: String,
+        /// The parser's error (with the tensor's name where one tensor is bad).
+        source: Cause,
     },
 
     /// A tensor is stored in a dtype that is not a float.

@@ -3,7 +3,7 @@
 //!
 //! Layers, bottom up:
 //! - the engine: [`gpu`] (device, pipelines, buffers, command recording, dispatch counts),
-//!   [`tensor`] (shaped GPU buffers), [`ops`] (WGSL kernels with typed fronts), [`autograd`]
+//!   [`tensor`] (shaped GPU buffers; their [`tensor_meta`], shape and element type, below the error), [`ops`] (WGSL kernels with typed fronts), [`autograd`]
 //!   (reverse-mode differentiation), [`philox`] (host random numbers bit-equal to the kernels'),
 //!   [`reference`](mod@reference) (plain-Rust implementations of every kernel, the ground truth the kernels are
 //!   tested against), [`diagnostics`] (`lfvoid info`'s self-check) and [`error`];
@@ -28,6 +28,7 @@ pub mod reference;
 pub mod report;
 pub mod rl;
 pub mod tensor;
+pub mod tensor_meta;
 
 pub use error::{Error, Result};
 pub use gpu::Gpu;

@@ -19,10 +19,11 @@ use lfvoid::diffusion::control::directed::{box_cells, gaussian, strength, token_
 use lfvoid::diffusion::control::replace::replace_map;
 use lfvoid::diffusion::control::steps::fraction_of;
 use lfvoid::diffusion::control::{
-    AttentionControl, BoundingBox, DiffusionError, DirectedSpec, EditController, EditSpec, Location, MapperKind, Place,
-    PromptTokens, Site, StructureMode,
+    AttentionControl, BoundingBox, DirectedSpec, EditController, EditSpec, Location, MapperKind, Place, PromptTokens,
+    Site, StructureMode,
 };
 use lfvoid::diffusion::tokenizer::ClipTokenizer;
+use lfvoid::diffusion::DiffusionError;
 use lfvoid::ops::edit_args::BoxCells;
 use lfvoid::Tensor;
 use serde_json::Value;

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use diffusion_fixture::{fixture_dir, gpu, Golden};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::pipeline::StableDiffusion;
-use lfvoid::diffusion::{DiffusionError};
+use lfvoid::diffusion::DiffusionError;
 use lfvoid::jobs::generate::{generate, tokenize, write_latents, GenerateOptions};
 use lfvoid::Tensor;
 
@@ -54,7 +54,7 @@ fn missing_weight_file_names_the_folder() {
     let dir = copy_of_tiny_a();
     std::fs::remove_file(dir.path().join("unet/diffusion_pytorch_model.safetensors")).unwrap();
     let error = load_error(dir.path());
-    assert!(matches!(error, DiffusionError::Load(DiffusionError::MissingWeightFile { .. })), "{error:?}");
+    assert!(matches!(error, DiffusionError::MissingWeightFile { .. }), "{error:?}");
     assert!(error.to_string().contains(&dir.path().join("unet").display().to_string()), "{error}");
 }
 
@@ -65,10 +65,7 @@ fn corrupt_weight_file_names_the_file() {
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
     let error = load_error(dir.path());
-    assert!(
-        matches!(error, DiffusionError::Load(DiffusionError::Weights(lfvoid::Error::CorruptWeights { .. }))),
-        "{error:?}"
-    );
+    assert!(matches!(error, DiffusionError::Engine(lfvoid::Error::CorruptWeights { .. })), "{error:?}");
     assert!(error.to_string().contains(&file.display().to_string()), "{error}");
 }
 
@@ -77,10 +74,7 @@ fn unsupported_config_value_names_the_key() {
     let dir = copy_of_tiny_a();
     edit_json(&dir.path().join("unet/config.json"), "act_fn", "gelu".into());
     let error = load_error(dir.path());
-    assert!(
-        matches!(&error, DiffusionError::Load(DiffusionError::UnsupportedConfig { key, .. }) if key == "act_fn"),
-        "{error:?}"
-    );
+    assert!(matches!(&error, DiffusionError::UnsupportedConfig { key, .. } if key == "act_fn"), "{error:?}");
 }
 
 #[test]

@@ -234,7 +234,7 @@ fn prefixed_and_plain_copies_of_one_key_are_an_error() {
     );
     let error = load_component(dir.path(), Component::TextEncoder, &quiet()).unwrap_err();
     assert!(
-        matches!(&error, DiffusionError::Weights(Error::DuplicateWeight { key, .. }) if key == "a.weight"),
+        matches!(&error, DiffusionError::Engine(Error::DuplicateWeight { key, .. }) if key == "a.weight"),
         "{error}"
     );
 }
@@ -302,17 +302,14 @@ fn missing_and_corrupt_files_are_typed_errors() {
     let bytes = std::fs::read(&file).unwrap();
     std::fs::write(&file, &bytes[..bytes.len() - 10]).unwrap();
     let error = load_component(dir.path(), Component::Vae, &quiet()).unwrap_err();
-    assert!(matches!(error, DiffusionError::Weights(Error::CorruptWeights { .. })), "truncated: {error}");
+    assert!(matches!(error, DiffusionError::Engine(Error::CorruptWeights { .. })), "truncated: {error}");
     std::fs::write(&file, b"not a safetensors file").unwrap();
     let error = load_component(dir.path(), Component::Vae, &quiet()).unwrap_err();
-    assert!(matches!(error, DiffusionError::Weights(Error::CorruptWeights { .. })), "garbage: {error}");
+    assert!(matches!(error, DiffusionError::Engine(Error::CorruptWeights { .. })), "garbage: {error}");
 
     write_safetensors(&component_file(dir.path(), Component::Unet), &[Entry("steps", Dtype::I32, vec![1], vec![3.0])]);
     let error = load_component(dir.path(), Component::Unet, &quiet()).unwrap_err();
-    assert!(
-        matches!(&error, DiffusionError::Weights(Error::UnsupportedDtype { key, .. }) if key == "steps"),
-        "{error}"
-    );
+    assert!(matches!(&error, DiffusionError::Engine(Error::UnsupportedDtype { key, .. }) if key == "steps"), "{error}");
 }
 
 #[test]

@@ -28,7 +28,7 @@ pub enum DiffusionError {
 
     /// A config file is not the JSON its class writes (syntax error or a value of the wrong type).
     #[error(
-        "{source_name} is not a valid {class} config: {message}; re-save it with \
+        "{source_name} is not a valid {class} config: {source}; re-save it with \
          `{class}.save_pretrained` or fix the value"
     )]
     ConfigSyntax {
@@ -36,8 +36,8 @@ pub enum DiffusionError {
         source_name: String,
         /// The diffusers/transformers class whose config it should be.
         class: &'static str,
-        /// The parser's message, with line and column.
-        message: String,
+        /// The parser's error, with line and column, or what the file holds instead.
+        source: Cause,
     },
 
     /// A config holds keys that the class never writes: the file belongs to another class or was
@@ -82,12 +82,12 @@ pub enum DiffusionError {
     },
 
     /// A prompt could not be tokenized.
-    #[error("cannot tokenize the prompt {prompt:?}: {message}; remove unusual characters from it")]
+    #[error("cannot tokenize the prompt {prompt:?}: {source}; remove unusual characters from it")]
     Encode {
         /// The prompt.
         prompt: String,
-        /// The tokenizer's message.
-        message: String,
+        /// The tokenizer's error.
+        source: Cause,
     },
 
     /// A single-file checkpoint lacks one of the three models.

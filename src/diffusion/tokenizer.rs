@@ -171,7 +171,7 @@ impl ClipTokenizer {
         let encoding = self
             .inner
             .encode(prompt, false)
-            .map_err(|e| DiffusionError::Encode { prompt: prompt.to_string(), message: e.to_string() })?;
+            .map_err(|source| DiffusionError::Encode { prompt: prompt.to_string(), source })?;
         let tokens = encoding.get_ids();
         let room = CONTEXT_LENGTH - 2;
         let kept = tokens.len().min(room);

@@ -91,7 +91,7 @@ impl Gpu {
             required_limits: adapter.limits(),
             ..Default::default()
         }))
-        .map_err(|e| Error::DeviceRequest { adapter: adapter_info.name.clone(), reason: e.to_string() })?;
+        .map_err(|source| Error::DeviceRequest { adapter: adapter_info.name.clone(), source })?;
         let device_error = Arc::new(Mutex::new(None));
         let sink = device_error.clone();
         device.on_uncaptured_error(Arc::new(move |error: wgpu::Error| {
@@ -266,7 +266,7 @@ impl Gpu {
         self.inner
             .device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu { during: "synchronize", reason: e.to_string() })?;
+            .map_err(|e| Error::Gpu { during: "synchronize", source: e.into() })?;
         self.check_device_error("synchronize")
     }
 
@@ -290,10 +290,9 @@ impl Gpu {
         self.synchronize()?;
         receiver
             .recv()
-            .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?
-            .map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?;
-        let view =
-            staging.get_mapped_range(..).map_err(|e| Error::Gpu { during: "readback", reason: e.to_string() })?;
+            .map_err(|e| Error::Gpu { during: "readback", source: e.into() })?
+            .map_err(|e| Error::Gpu { during: "readback", source: e.into() })?;
+        let view = staging.get_mapped_range(..).map_err(|e| Error::Gpu { during: "readback", source: e.into() })?;
         let data = view[..bytes as usize].to_vec();
         drop(view);
         staging.unmap();
@@ -302,7 +301,7 @@ impl Gpu {
 
     fn check_device_error(&self, during: &'static str) -> Result<()> {
         match self.inner.device_error.lock().expect("device error slot poisoned").take() {
-            Some(reason) => Err(Error::Gpu { during, reason }),
+            Some(reason) => Err(Error::Gpu { during, source: reason.into() }),
             None => Ok(()),
         }
     }

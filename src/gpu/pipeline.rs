@@ -46,7 +46,7 @@ impl PipelineCache {
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu {
                 during: "pipeline creation",
-                reason: format!("{}::{}: {error}", kernel.shader.file_name(), kernel.entry),
+                source: format!("{}::{}: {error}", kernel.shader.file_name(), kernel.entry).into(),
             });
         }
         let pipeline = Arc::new(pipeline);
@@ -68,7 +68,7 @@ impl PipelineCache {
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu {
                 during: "shader compilation",
-                reason: format!("{}: {error}", shader.file_name()),
+                source: format!("{}: {error}", shader.file_name()).into(),
             });
         }
         let module = Arc::new(module);

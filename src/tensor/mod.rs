@@ -7,30 +7,13 @@ mod storage;
 
 use std::sync::Arc;
 
+pub use crate::tensor_meta::DType;
 pub use node::TensorId;
 pub(crate) use node::{InputGrads, Node, Recorded, Saved, State};
 pub use shape::Shape;
 use storage::Storage;
 
 use crate::{Error, Gpu, Result};
-
-/// Element types a tensor can hold.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum DType {
-    /// 32-bit float: every activation and weight.
-    F32,
-    /// 32-bit unsigned integer: token ids, indices, argmax results.
-    U32,
-}
-
-impl DType {
-    /// Bytes per element.
-    pub fn size(self) -> usize {
-        match self {
-            DType::F32 | DType::U32 => 4,
-        }
-    }
-}
 
 /// A shaped GPU buffer. Cloning shares the buffer; dropping the last clone returns it to the pool.
 /// A tensor that tracks gradients also holds its place in the autograd graph.

@@ -1,41 +1,10 @@
-//! Tensor shapes: dimensions, element counts, row-major strides and broadcasting.
+//! Tensor shapes: the checks that can fail (axes, broadcasting), on the [`Shape`] of
+//! [`crate::tensor_meta`].
 
+pub use crate::tensor_meta::Shape;
 use crate::{Error, Result};
 
-/// The dimensions of a row-major tensor.
-#[derive(Debug, Clone, PartialEq, Eq, Hash, Default)]
-pub struct Shape(Vec<usize>);
-
 impl Shape {
-    /// A shape from its dimensions.
-    pub fn new(dims: impl Into<Vec<usize>>) -> Self {
-        Self(dims.into())
-    }
-
-    /// The dimensions.
-    pub fn dims(&self) -> &[usize] {
-        &self.0
-    }
-
-    /// Number of dimensions.
-    pub fn rank(&self) -> usize {
-        self.0.len()
-    }
-
-    /// Number of elements (1 for a scalar).
-    pub fn numel(&self) -> usize {
-        self.0.iter().product()
-    }
-
-    /// Row-major strides in elements.
-    pub fn strides(&self) -> Vec<usize> {
-        let mut strides = vec![1; self.0.len()];
-        for i in (0..self.0.len().saturating_sub(1)).rev() {
-            strides[i] = strides[i + 1] * self.0[i + 1];
-        }
-        strides
-    }
-
     /// Resolves a possibly negative axis (`-1` = last) against this rank.
     pub fn axis(&self, op: &'static str, axis: isize) -> Result<usize> {
         let rank = self.rank() as isize;
@@ -70,53 +39,7 @@ impl Shape {
                 }
             };
         }
-        Ok(Shape(dims))
-    }
-
-    /// Strides that read this shape as if it had been broadcast to `target` (0 where repeated).
-    pub fn broadcast_strides(&self, target: &Shape) -> Vec<usize> {
-        let own = self.strides();
-        let offset = target.rank() - self.rank();
-        (0..target.rank()).map(|i| if i < offset || self.0[i - offset] == 1 { 0 } else { own[i - offset] }).collect()
-    }
-
-    fn dim_from_end(&self, from_end: usize) -> usize {
-        if from_end < self.0.len() {
-            self.0[self.0.len() - 1 - from_end]
-        } else {
-            1
-        }
-    }
-}
-
-impl std::fmt::Display for Shape {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "[")?;
-        for (i, d) in self.0.iter().enumerate() {
-            if i > 0 {
-                write!(f, ", ")?;
-            }
-            write!(f, "{d}")?;
-        }
-        write!(f, "]")
-    }
-}
-
-impl From<&[usize]> for Shape {
-    fn from(dims: &[usize]) -> Self {
-        Self(dims.to_vec())
-    }
-}
-
-impl<const N: usize> From<[usize; N]> for Shape {
-    fn from(dims: [usize; N]) -> Self {
-        Self(dims.to_vec())
-    }
-}
-
-impl From<Vec<usize>> for Shape {
-    fn from(dims: Vec<usize>) -> Self {
-        Self(dims)
+        Ok(Shape::new(dims))
     }
 }
 

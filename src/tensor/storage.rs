@@ -24,7 +24,7 @@ impl Storage {
                 .buffer()
                 .slice(..)
                 .get_mapped_range_mut()
-                .map_err(|e| Error::Gpu { during: "upload", reason: e.to_string() })?;
+                .map_err(|e| Error::Gpu { during: "upload", source: e.into() })?;
             view.slice(..data.len()).copy_from_slice(data);
         }
         storage.buffer().unmap();

@@ -49,7 +49,7 @@ fn parse_config<T: ConfigJson>(text: &str, source_name: &str) -> Result<T> {
     let raw: T = serde_json::from_str(text).map_err(|e| DiffusionError::ConfigSyntax {
         source_name: source_name.to_string(),
         class: T::CLASS,
-        message: e.to_string(),
+        source: e.into(),
     })?;
     let unknown: Vec<String> =
         raw.other_keys().keys().filter(|key| !T::METADATA_KEYS.contains(&key.as_str())).cloned().collect();

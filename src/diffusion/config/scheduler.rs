@@ -8,7 +8,7 @@ use serde::Deserialize;
 use serde_json::Value;
 
 use super::json::{validated_from_json, ConfigJson, Validator};
-use crate::diffusion::error::{DiffusionError, Result};
+use crate::diffusion::error::{Cause, DiffusionError, Result};
 
 /// Scheduler classes whose configs hold a noise schedule DDIM runs as is: diffusers'
 /// `KarrasDiffusionSchedulers`, the classes `DDIMScheduler.from_config` declares compatible.
@@ -334,19 +334,19 @@ impl DdimConfig {
     /// lacks (or lists as defaults taken) get DDIM's defaults, and the other class's keys are
     /// ignored.
     pub fn read_json(text: &str, source_name: &str) -> Result<(Self, SchedulerOrigin)> {
-        let syntax = |message: String| DiffusionError::ConfigSyntax {
+        let syntax = |source: Cause| DiffusionError::ConfigSyntax {
             source_name: source_name.to_string(),
             class: DdimSchedulerJson::CLASS,
-            message,
+            source,
         };
-        let mut map = match serde_json::from_str::<Value>(text).map_err(|e| syntax(e.to_string()))? {
+        let mut map = match serde_json::from_str::<Value>(text).map_err(|e| syntax(e.into()))? {
             Value::Object(map) => map,
             _ => return Err(syntax("the file is not a JSON object".into())),
         };
         let class = match map.get("_class_name") {
             None => DdimSchedulerJson::CLASS.to_string(),
             Some(Value::String(class)) => class.clone(),
-            Some(other) => return Err(syntax(format!("`_class_name` is {other}, not a string"))),
+            Some(other) => return Err(syntax(format!("`_class_name` is {other}, not a string").into())),
         };
         if !CONVERTIBLE_SCHEDULERS.contains(&class.as_str()) {
             return Err(Validator::new(source_name).unsupported(
@@ -367,8 +367,7 @@ impl DdimConfig {
         let defaulted_keys =
             SCHEDULE_KEYS.iter().filter(|key| !map.contains_key(**key)).map(|key| key.to_string()).collect();
         map.insert("_class_name".into(), Value::String(DdimSchedulerJson::CLASS.into()));
-        let mut raw: DdimSchedulerJson =
-            serde_json::from_value(Value::Object(map)).map_err(|e| syntax(e.to_string()))?;
+        let mut raw: DdimSchedulerJson = serde_json::from_value(Value::Object(map)).map_err(|e| syntax(e.into()))?;
         let ignored_keys: Vec<String> = std::mem::take(&mut raw.other)
             .into_keys()
             .filter(|key| !DdimSchedulerJson::METADATA_KEYS.contains(&key.as_str()) && !key.starts_with('_'))

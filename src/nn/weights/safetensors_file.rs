@@ -11,6 +11,7 @@ use safetensors::SafeTensors;
 
 use super::decode::to_f32;
 use super::store::HostTensor;
+use crate::error::Cause;
 use crate::{Error, Result};
 
 /// Where a file's key goes.
@@ -69,7 +70,7 @@ impl SafetensorsFile {
 
     /// The header's string metadata (empty when it has none).
     pub fn metadata(&self) -> Result<HashMap<String, String>> {
-        let (_, header) = SafeTensors::read_metadata(&self.map).map_err(|e| self.corrupt(e.to_string()))?;
+        let (_, header) = SafeTensors::read_metadata(&self.map).map_err(|e| self.corrupt(e))?;
         Ok(header.metadata().clone().unwrap_or_default())
     }
 
@@ -85,7 +86,7 @@ impl SafetensorsFile {
             Some(_) => progress.inc_length(size),
             None => progress.set_length(size),
         }
-        let file = SafeTensors::deserialize(&self.map).map_err(|e| self.corrupt(e.to_string()))?;
+        let file = SafeTensors::deserialize(&self.map).map_err(|e| self.corrupt(e))?;
         let mut names = file.names();
         names.sort();
         let mut data_bytes = 0;
@@ -115,8 +116,8 @@ impl SafetensorsFile {
         Ok(Routed { kept, unknown })
     }
 
-    fn corrupt(&self, message: String) -> Error {
-        Error::CorruptWeights { path: self.path.clone(), message }
+    fn corrupt(&self, source: impl Into<Cause>) -> Error {
+        Error::CorruptWeights { path: self.path.clone(), source: source.into() }
     }
 }
 
