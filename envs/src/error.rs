@@ -100,7 +100,7 @@ pub enum EnvError {
         source: std::io::Error,
     },
     /// A file to read could not be opened.
-    #[error("{}: cannot open: {source}", path.display())]
+    #[error("{path}: cannot open: {source}")]
     Open {
         /// The file.
         path: PathBuf,
@@ -108,7 +108,7 @@ pub enum EnvError {
         source: std::io::Error,
     },
     /// A file that should hold a PNG image could not be decoded as one.
-    #[error("{}: not a readable PNG ({source})", path.display())]
+    #[error("{path}: not a readable PNG ({source})")]
     NotPng {
         /// The file.
         path: PathBuf,
@@ -116,7 +116,7 @@ pub enum EnvError {
         source: image::ImageError,
     },
     /// Encoding an image or a JSON file failed.
-    #[error("encoding {}: {source}", path.display())]
+    #[error("encoding {path}: {source}")]
     Encode {
         /// The file being written.
         path: PathBuf,
@@ -124,7 +124,7 @@ pub enum EnvError {
         source: Cause,
     },
     /// Drawing a figure (curves, a grid of maps, a sheet) failed.
-    #[error("drawing {}: {source}", path.display())]
+    #[error("drawing {path}: {source}")]
     Draw {
         /// The PNG the figure was for.
         path: PathBuf,

@@ -45,7 +45,7 @@ pub enum DemoError {
     Read(#[source] EnvError),
 
     /// An output cannot be written.
-    #[error("cannot write {}: {source}; check that the folder is writable", path.display())]
+    #[error("cannot write {path}: {source}; check that the folder is writable")]
     Write {
         /// The file or folder.
         path: PathBuf,

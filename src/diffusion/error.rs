@@ -176,9 +176,8 @@ pub enum DiffusionError {
 
     /// The initial-latents file is unreadable or holds the wrong tensor.
     #[error(
-        "init latents {}: {source}; give a safetensors file with one float32 tensor named \
-         `latents` of shape [1 or batch, 4, height/8, width/8]",
-        path.display()
+        "init latents {path}: {source}; give a safetensors file with one float32 tensor named \
+         `latents` of shape [1 or batch, 4, height/8, width/8]"
     )]
     InitLatents {
         /// The file.
@@ -188,7 +187,7 @@ pub enum DiffusionError {
     },
 
     /// An inversion file is unreadable, malformed, or made for another model or step count.
-    #[error("inversion {}: {source}", path.display())]
+    #[error("inversion {path}: {source}")]
     InversionFile {
         /// The file.
         path: PathBuf,
@@ -229,7 +228,7 @@ pub enum DiffusionError {
     },
 
     /// An output could not be written.
-    #[error("cannot write {}: {source}; check that the folder exists and is writable", path.display())]
+    #[error("cannot write {path}: {source}; check that the folder exists and is writable")]
     Write {
         /// The output file.
         path: PathBuf,
@@ -339,7 +338,7 @@ pub enum DiffusionError {
     },
 
     /// The instance folder holds no image.
-    #[error("--instance-images {}: no image found; put the object's PNG photos (any size) in it", dir.display())]
+    #[error("--instance-images {dir}: no image found; put the object's PNG photos (any size) in it")]
     NoInstanceImages {
         /// The folder.
         dir: PathBuf,
@@ -356,9 +355,8 @@ pub enum DiffusionError {
 
     /// A cached class image has another size than the training resolution.
     #[error(
-        "--class-dir: {} is {width}×{height} pixels but --resolution is {resolution}; \
-         use a class folder made at this resolution or empty it to regenerate",
-        path.display()
+        "--class-dir: {path} is {width}×{height} pixels but --resolution is {resolution}; \
+         use a class folder made at this resolution or empty it to regenerate"
     )]
     ClassImageSize {
         /// The file.
@@ -383,7 +381,7 @@ pub enum DiffusionError {
     },
 
     /// A file or folder of a job could not be read, written or removed.
-    #[error("{}: cannot {doing}: {source}", path.display())]
+    #[error("{path}: cannot {doing}: {source}")]
     File {
         /// The path.
         path: PathBuf,
@@ -394,7 +392,7 @@ pub enum DiffusionError {
     },
 
     /// What is on disk stops a job's step (an output that exists, a partial run).
-    #[error("{}: cannot {doing}: {why}", path.display())]
+    #[error("{path}: cannot {doing}: {why}")]
     Blocked {
         /// The path.
         path: PathBuf,
