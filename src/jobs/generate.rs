@@ -184,5 +184,5 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), DiffusionError>
 
 /// The 77 token ids of `prompt` with the tokenizer of the model folder `model`.
 pub fn tokenize(model: &Path, prompt: &str) -> Result<TokenizedPrompt, DiffusionError> {
-    Ok(ClipTokenizer::from_dir(&model.join("tokenizer"))?.encode(prompt)?)
+    ClipTokenizer::from_dir(&model.join("tokenizer"))?.encode(prompt)
 }

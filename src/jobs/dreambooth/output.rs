@@ -54,7 +54,7 @@ impl TrainLog {
     /// Writes the log to `dir`/train.jsonl, whole or not at all.
     pub fn write(&self, dir: &Path) -> Result<(), DiffusionError> {
         let text: String = self.lines.iter().map(|l| format!("{l}\n")).collect();
-        Ok(write_atomically(&dir.join(TRAIN_LOG), text.as_bytes())?)
+        write_atomically(&dir.join(TRAIN_LOG), text.as_bytes())
     }
 }
 
