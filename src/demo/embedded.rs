@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::generate::write_atomically;
 
 /// The name the demo's README and manifests give the built-in model.
@@ -33,7 +33,7 @@ const FILES: [(&str, &[u8]); 12] = [
 ];
 
 /// Writes the built-in model as a diffusers folder at `dir` (files already there are rewritten).
-pub fn write_embedded_model(dir: &Path) -> Result<(), DiffusionError> {
+pub fn write_embedded_model(dir: &Path) -> Result<()> {
     for (name, bytes) in FILES {
         let path = dir.join(name);
         if let Some(parent) = path.parent() {

@@ -8,7 +8,7 @@ use crate::autograd::no_grad;
 use crate::diffusion::control::AttentionHook;
 use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::{DenoiseRequest, ImageCondition, NullContext, Sample, StableDiffusion};
-use crate::diffusion::DiffusionError;
+use crate::diffusion::Result;
 use crate::ops::layout::{concat, full, narrow};
 use crate::Tensor;
 
@@ -38,7 +38,7 @@ impl StableDiffusion {
     /// The latents an InstructPix2Pix U-Net reads of `image` [1, C, h, w]: the VAE posterior's
     /// mode (its mean) of x = u8/127.5 − 1, without the scaling factor, as diffusers'
     /// `prepare_image_latents` does.
-    pub fn image_latents(&self, image: &RgbImage) -> Result<Tensor, DiffusionError> {
+    pub fn image_latents(&self, image: &RgbImage) -> Result<Tensor> {
         self.latent_size((image.height, image.width))?;
         let pixels = to_tensor(self.gpu(), std::slice::from_ref(image))?;
         Ok(no_grad(|| self.vae().encode(&pixels).map(|posterior| posterior.mean))?)
@@ -47,7 +47,7 @@ impl StableDiffusion {
     /// Edits `request.image` as `request.instruction` says; the empty prompt is the
     /// unconditional branch, as in diffusers without a negative prompt. The result's latents
     /// are scaled like every sample's ([`Self::decode`] reads them).
-    pub fn instruct(&self, request: &InstructRequest, progress: &ProgressBar) -> Result<Sample, DiffusionError> {
+    pub fn instruct(&self, request: &InstructRequest, progress: &ProgressBar) -> Result<Sample> {
         no_grad(|| {
             let image = self.image_latents(&request.image)?;
             let cond = self.encode_prompts(std::slice::from_ref(&request.instruction))?.hidden_states;
@@ -82,7 +82,7 @@ impl StableDiffusion {
         guidance: f32,
         image: ImageCondition<'_>,
         hook: &mut AttentionHook<'_>,
-    ) -> Result<Tensor, DiffusionError> {
+    ) -> Result<Tensor> {
         match uncond.filter(|_| guidance > 1.0 && image.guidance >= 1.0) {
             Some(uncond) => {
                 let batch = latents.dims()[0];

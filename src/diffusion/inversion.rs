@@ -11,7 +11,7 @@ use crate::diffusion::control::AttentionHook;
 use crate::diffusion::ddim_step::ddim_step;
 use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::nn::{Adam, AdamConfig, Optimizer};
 use crate::nn::{Init, ParamStore, WeightSource};
 use crate::ops::layout::{concat, narrow};
@@ -126,7 +126,7 @@ pub struct Inversion {
 impl StableDiffusion {
     /// The scaled latent means [B, C, h, w] of equal-sized images: x = u8/127.5 − 1, then the
     /// VAE posterior's mean × scaling_factor (the mean, not a draw, so an inversion is exact).
-    pub fn encode_images(&self, images: &[RgbImage]) -> Result<Tensor, DiffusionError> {
+    pub fn encode_images(&self, images: &[RgbImage]) -> Result<Tensor> {
         let first =
             images.first().ok_or(DiffusionError::Request { what: "images", message: "no image given".into() })?;
         let (w, h) = (first.width, first.height);
@@ -153,7 +153,7 @@ impl StableDiffusion {
         cond: &Tensor,
         steps: usize,
         progress: &ProgressBar,
-    ) -> Result<Vec<Tensor>, DiffusionError> {
+    ) -> Result<Vec<Tensor>> {
         let timesteps = self.scheduler().timesteps(steps)?;
         let mut latents = vec![z0.clone()];
         no_grad(|| {
@@ -176,7 +176,7 @@ impl StableDiffusion {
         images: &[RgbImage],
         settings: &InversionSettings,
         progress: &ProgressBar,
-    ) -> Result<Vec<Inversion>, DiffusionError> {
+    ) -> Result<Vec<Inversion>> {
         let batch = images.len();
         let z0 = self.encode_images(images)?;
         let prompts = vec![settings.prompt.clone(); batch];
@@ -220,7 +220,7 @@ impl StableDiffusion {
         empty: &Tensor,
         settings: &InversionSettings,
         progress: &ProgressBar,
-    ) -> Result<(Vec<Tensor>, Vec<Vec<f32>>), DiffusionError> {
+    ) -> Result<(Vec<Tensor>, Vec<Vec<f32>>)> {
         let steps = settings.steps;
         let timesteps = self.scheduler().timesteps(steps)?;
         let batch = cond.dims()[0];
@@ -233,7 +233,7 @@ impl StableDiffusion {
             let coefficients = self.scheduler().coefficients(t, steps, 0.0)?;
             let cond_eps = no_grad(|| self.predict_noise(&current, t, None, cond, 1.0, &mut AttentionHook::none()))?;
             let mut fits: Vec<NullFit> =
-                nulls.iter().map(|null| NullFit::new(self.gpu(), null, i)).collect::<Result<_, DiffusionError>>()?;
+                nulls.iter().map(|null| NullFit::new(self.gpu(), null, i)).collect::<Result<_>>()?;
             let mut active: Vec<usize> = (0..batch).collect();
             let mut last_loss = vec![0.0f32; batch];
             let mut updates = 0;
@@ -276,7 +276,7 @@ impl StableDiffusion {
             progress.inc((settings.inner_steps - updates) as u64);
             nulls = fits.iter().map(NullFit::snapshot).collect::<crate::Result<_>>()?;
             let uncond = concat(&nulls.iter().collect::<Vec<_>>(), 0)?;
-            current = no_grad(|| -> Result<Tensor, DiffusionError> {
+            current = no_grad(|| -> Result<Tensor> {
                 let eps = self.predict_noise(
                     &current,
                     t,
@@ -306,7 +306,7 @@ const NULL_EMBEDDING: &str = "null_embedding";
 
 impl NullFit {
     /// A copy of `start` [1, 77, D] to optimise at outer step `step`.
-    fn new(gpu: &Gpu, start: &Tensor, step: usize) -> Result<Self, DiffusionError> {
+    fn new(gpu: &Gpu, start: &Tensor, step: usize) -> Result<Self> {
         let mut params = ParamStore::new(gpu, 0, |_, _| Init::Constant(0.0));
         params.tensor(NULL_EMBEDDING, start.dims())?;
         params.write(NULL_EMBEDDING, &start.to_vec_f32()?)?;
@@ -319,7 +319,7 @@ impl NullFit {
     }
 
     /// One Adam update from `gradients`.
-    fn step(&mut self, gradients: &crate::autograd::Gradients) -> Result<(), DiffusionError> {
+    fn step(&mut self, gradients: &crate::autograd::Gradients) -> Result<()> {
         Ok(self.adam.step(&self.params, gradients)?)
     }
 

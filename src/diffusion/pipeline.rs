@@ -15,7 +15,7 @@ use crate::diffusion::tokenizer::{ClipTokenizer, CONTEXT_LENGTH};
 use crate::diffusion::unet::UNet2DConditionModel;
 use crate::diffusion::vae::AutoencoderKL;
 use crate::diffusion::weights::StableDiffusionWeights;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::nn::{GpuWeights, Weights};
 use crate::ops::layout::{broadcast_to, concat, narrow};
 use crate::ops::random::{random, Distribution, RandomKey};
@@ -88,7 +88,7 @@ pub enum NullContext<'a> {
 
 impl<'a> NullContext<'a> {
     /// The context of sampling step `step`.
-    pub fn at(self, step: usize) -> Result<&'a Tensor, DiffusionError> {
+    pub fn at(self, step: usize) -> Result<&'a Tensor> {
         match self {
             Self::Shared(context) => Ok(context),
             Self::PerStep(contexts) => contexts.get(step).ok_or_else(|| DiffusionError::Request {
@@ -161,7 +161,7 @@ impl StableDiffusion {
     /// Loads a diffusers SD 1.x folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/,
     /// scheduler/) onto `gpu`; `progress` counts weight bytes read. Weights the configs do not
     /// use are an error.
-    pub fn load(gpu: &Gpu, dir: &Path, progress: &ProgressBar) -> Result<Self, DiffusionError> {
+    pub fn load(gpu: &Gpu, dir: &Path, progress: &ProgressBar) -> Result<Self> {
         let (config, tokenizer) = Self::read_configs(dir)?;
         let weights = StableDiffusionWeights::from_dir(dir, progress)?;
         Self::from_weights(gpu, config, tokenizer, weights)
@@ -169,18 +169,13 @@ impl StableDiffusion {
 
     /// Loads an original CompVis single-file `.safetensors` checkpoint, with the configs and
     /// tokenizer of the diffusers folder `config_dir` (its weight files are not read).
-    pub fn load_single_file(
-        gpu: &Gpu,
-        checkpoint: &Path,
-        config_dir: &Path,
-        progress: &ProgressBar,
-    ) -> Result<Self, DiffusionError> {
+    pub fn load_single_file(gpu: &Gpu, checkpoint: &Path, config_dir: &Path, progress: &ProgressBar) -> Result<Self> {
         let (config, tokenizer) = Self::read_configs(config_dir)?;
         let weights = StableDiffusionWeights::from_single_file(checkpoint, &config.unet, &config.vae, progress)?;
         Self::from_weights(gpu, config, tokenizer, weights)
     }
 
-    fn read_configs(dir: &Path) -> Result<(StableDiffusionConfig, ClipTokenizer), DiffusionError> {
+    fn read_configs(dir: &Path) -> Result<(StableDiffusionConfig, ClipTokenizer)> {
         let config = StableDiffusionConfig::from_dir(dir)?;
         config.check_components_fit(&dir.join("unet").join("config.json").display().to_string())?;
         Ok((config, ClipTokenizer::from_dir(&dir.join("tokenizer"))?))
@@ -192,7 +187,7 @@ impl StableDiffusion {
         config: StableDiffusionConfig,
         tokenizer: ClipTokenizer,
         weights: StableDiffusionWeights,
-    ) -> Result<Self, DiffusionError> {
+    ) -> Result<Self> {
         let mut source = GpuWeights::new(gpu, weights.text_encoder);
         let text_encoder = ClipTextModel::new(&mut Weights::new(&mut source), &config.text_encoder)?;
         source.finish()?;
@@ -256,7 +251,7 @@ impl StableDiffusion {
     /// Tokenizes `prompts` to ids (u32) [N, 77] (what a text encoder being trained reads). A
     /// prompt longer than the text encoder's context is refused rather than cut: its dropped
     /// words would silently be missing from the image and from every edit that names them.
-    pub fn prompt_ids(&self, prompts: &[String]) -> Result<Tensor, DiffusionError> {
+    pub fn prompt_ids(&self, prompts: &[String]) -> Result<Tensor> {
         let mut ids = Vec::with_capacity(prompts.len() * CONTEXT_LENGTH);
         for prompt in prompts {
             let tokens = self.tokenizer.encode(prompt)?;
@@ -270,12 +265,12 @@ impl StableDiffusion {
 
     /// Tokenizes and encodes `prompts` to [N, 77, D]; over-long prompts are refused as in
     /// [`Self::prompt_ids`].
-    pub fn encode_prompts(&self, prompts: &[String]) -> Result<PromptEmbeddings, DiffusionError> {
+    pub fn encode_prompts(&self, prompts: &[String]) -> Result<PromptEmbeddings> {
         Ok(PromptEmbeddings { hidden_states: self.text_encoder.forward(&self.prompt_ids(prompts)?)? })
     }
 
     /// The latent (height, width) of an image size, checked against the models' multiples.
-    pub fn latent_size(&self, size: (usize, usize)) -> Result<(usize, usize), DiffusionError> {
+    pub fn latent_size(&self, size: (usize, usize)) -> Result<(usize, usize)> {
         let multiple = self.vae_scale_factor() * self.unet.size_multiple();
         if size.0 == 0 || size.1 == 0 || !size.0.is_multiple_of(multiple) || !size.1.is_multiple_of(multiple) {
             return Err(DiffusionError::Request {
@@ -290,18 +285,13 @@ impl StableDiffusion {
     }
 
     /// The latents' shape [B, C, h, w] for `batch` images of `size` (height, width) pixels.
-    pub fn latents_shape(&self, batch: usize, size: (usize, usize)) -> Result<[usize; 4], DiffusionError> {
+    pub fn latents_shape(&self, batch: usize, size: (usize, usize)) -> Result<[usize; 4]> {
         let (h, w) = self.latent_size(size)?;
         Ok([batch, self.config.vae.latent_channels, h, w])
     }
 
     /// x_T of `shape` [B, C, h, w]: `given` [1 or B, C, h, w] broadcast, or drawn from `seed`.
-    pub fn initial_latents(
-        &self,
-        given: Option<&Tensor>,
-        shape: [usize; 4],
-        seed: u64,
-    ) -> Result<Tensor, DiffusionError> {
+    pub fn initial_latents(&self, given: Option<&Tensor>, shape: [usize; 4], seed: u64) -> Result<Tensor> {
         match given {
             Some(given) => {
                 if !latents_fit(given.dims(), &shape) {
@@ -325,7 +315,7 @@ impl StableDiffusion {
         request: &SampleRequest,
         control: Option<&mut dyn AttentionControl>,
         progress: &ProgressBar,
-    ) -> Result<Sample, DiffusionError> {
+    ) -> Result<Sample> {
         let batch = request.prompts.len();
         if batch == 0 {
             return Err(DiffusionError::Request {
@@ -367,7 +357,7 @@ impl StableDiffusion {
         cond: &Tensor,
         guidance: f32,
         hook: &mut AttentionHook<'_>,
-    ) -> Result<Tensor, DiffusionError> {
+    ) -> Result<Tensor> {
         match uncond.filter(|_| guidance > 1.0) {
             Some(uncond) => {
                 let batch = latents.dims()[0];
@@ -390,7 +380,7 @@ impl StableDiffusion {
         run: DenoiseRequest<'_>,
         mut control: Option<&mut dyn AttentionControl>,
         progress: &ProgressBar,
-    ) -> Result<Tensor, DiffusionError> {
+    ) -> Result<Tensor> {
         self.check_image_condition(run.image.as_ref())?;
         let timesteps = self.scheduler.timesteps(run.steps)?;
         let batch = run.latents.dims()[0];
@@ -432,7 +422,7 @@ impl StableDiffusion {
     }
 
     /// The U-Net reads a source image's latents exactly when it is an InstructPix2Pix U-Net.
-    fn check_image_condition(&self, image: Option<&ImageCondition<'_>>) -> Result<(), DiffusionError> {
+    fn check_image_condition(&self, image: Option<&ImageCondition<'_>>) -> Result<()> {
         let needed = self.config.image_channels();
         if image.map_or(0, |i| i.latents.dims().get(1).copied().unwrap_or(0)) == needed {
             return Ok(());
@@ -454,7 +444,7 @@ impl StableDiffusion {
     }
 
     /// Decodes latents [B, 4, h, w] (as sampled, i.e. scaled) to images [B, 3, H, W] in about [-1, 1].
-    pub fn decode(&self, latents: &Tensor) -> Result<Tensor, DiffusionError> {
+    pub fn decode(&self, latents: &Tensor) -> Result<Tensor> {
         Ok(self.vae.decode(&latents.scale(1.0 / self.config.vae.scaling_factor)?)?)
     }
 }

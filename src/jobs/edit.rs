@@ -9,7 +9,7 @@ use crate::diffusion::control::{EditController, EditSpec, MapperKind};
 use crate::diffusion::edit_sampling::EditRequest;
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::generate::{write_atomically, write_latents};
 use crate::jobs::inversion_file::{model_name, InversionRecord};
 use crate::ops::layout::narrow;
@@ -56,7 +56,7 @@ pub fn edit_inversion(
     spec: &EditSpec,
     guidance: f32,
     progress: &ProgressBar,
-) -> Result<EditedImages, DiffusionError> {
+) -> Result<EditedImages> {
     let mut controller = EditController::new(spec, sd.tokenizer(), sd.gpu())?;
     let mappers = controller.mappers().to_vec();
     let prompts: Vec<String> = std::iter::once(&spec.source_prompt).chain(&spec.target_prompts).cloned().collect();
@@ -70,7 +70,7 @@ pub fn edit_inversion(
 }
 
 /// Writes `image` as a PNG at `path`, whole or not at all.
-pub fn write_png(path: &Path, image: &RgbImage) -> Result<(), DiffusionError> {
+pub fn write_png(path: &Path, image: &RgbImage) -> Result<()> {
     let png = image.to_png().map_err(DiffusionError::write(path))?;
     write_atomically(path, &png)
 }
@@ -83,7 +83,7 @@ pub fn edit(
     options: &EditOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> Result<(EditedImages, Vec<String>), DiffusionError> {
+) -> Result<(EditedImages, Vec<String>)> {
     let record = InversionRecord::read(gpu, &options.inversion)?;
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
     let warning =

@@ -10,7 +10,7 @@ use safetensors::tensor::{Dtype, TensorView};
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt};
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::nn::read_tensors;
 use crate::{Gpu, Tensor};
 
@@ -88,7 +88,7 @@ impl Profile {
     }
 
     /// Writes the counts as JSON to `path`, whole or not at all.
-    pub fn write(&self, path: &Path) -> Result<(), DiffusionError> {
+    pub fn write(&self, path: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(DiffusionError::write(path))?;
         write_atomically(path, &json)
     }
@@ -101,7 +101,7 @@ pub fn generate(
     options: &GenerateOptions,
     load_progress: &ProgressBar,
     step_progress: &ProgressBar,
-) -> Result<GenerateReport, DiffusionError> {
+) -> Result<GenerateReport> {
     if options.batch == 0 {
         return Err(DiffusionError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
     }
@@ -150,7 +150,7 @@ pub fn generate(
 }
 
 /// Reads the tensor `latents` of a safetensors file onto `gpu` (any float dtype, as float32).
-pub fn read_init_latents(gpu: &Gpu, path: &Path) -> Result<Tensor, DiffusionError> {
+pub fn read_init_latents(gpu: &Gpu, path: &Path) -> Result<Tensor> {
     let tensors = read_tensors(path, |_| true)
         .map_err(|e| DiffusionError::InitLatents { path: path.to_path_buf(), source: e.into() })?
         .tensors;
@@ -169,7 +169,7 @@ pub fn read_init_latents(gpu: &Gpu, path: &Path) -> Result<Tensor, DiffusionErro
 }
 
 /// Writes `latents` as a safetensors file with one float32 tensor named `latents`.
-pub fn write_latents(path: &Path, latents: &Tensor) -> Result<(), DiffusionError> {
+pub fn write_latents(path: &Path, latents: &Tensor) -> Result<()> {
     let data = latents.to_vec_f32()?;
     let bytes: &[u8] = bytemuck::cast_slice(&data);
     let view = TensorView::new(Dtype::F32, latents.dims().to_vec(), bytes).map_err(DiffusionError::write(path))?;
@@ -178,11 +178,11 @@ pub fn write_latents(path: &Path, latents: &Tensor) -> Result<(), DiffusionError
 }
 
 /// Writes `bytes` to `path` whole or not at all (a synced temporary file beside it, renamed).
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), DiffusionError> {
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     lfvoid_envs::output::write_file(path, |w| w.write_all(bytes)).map_err(DiffusionError::write(path))
 }
 
 /// The 77 token ids of `prompt` with the tokenizer of the model folder `model`.
-pub fn tokenize(model: &Path, prompt: &str) -> Result<TokenizedPrompt, DiffusionError> {
+pub fn tokenize(model: &Path, prompt: &str) -> Result<TokenizedPrompt> {
     ClipTokenizer::from_dir(&model.join("tokenizer"))?.encode(prompt)
 }

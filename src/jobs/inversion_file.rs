@@ -14,7 +14,7 @@ use safetensors::tensor::{Dtype, TensorView};
 use crate::diffusion::inversion::{Inversion, InversionMethod};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::generate::write_atomically;
 use crate::nn::{read_tensors, HostTensors};
 use crate::ops::layout::{concat, narrow};
@@ -64,7 +64,7 @@ impl InversionMeta {
         steps: usize,
         guidance: f32,
         method: InversionMethod,
-    ) -> Result<Self, DiffusionError> {
+    ) -> Result<Self> {
         let made = Provenance {
             prompt: prompt.to_string(),
             guidance,
@@ -78,13 +78,7 @@ impl InversionMeta {
     /// An error unless this inversion was made with `sd`'s U-Net and the schedule of `steps`
     /// steps; `path` names the file. For another implementation's file only the step count can
     /// be checked: the result is then the one-line warning saying so.
-    pub fn check_fits(
-        &self,
-        path: &Path,
-        sd: &StableDiffusion,
-        model: &str,
-        steps: usize,
-    ) -> Result<Option<String>, DiffusionError> {
+    pub fn check_fits(&self, path: &Path, sd: &StableDiffusion, model: &str, steps: usize) -> Result<Option<String>> {
         let mismatch =
             |message: String| Err(DiffusionError::InversionFile { path: path.to_path_buf(), source: message.into() });
         let wrong_steps = || {
@@ -130,7 +124,7 @@ pub struct InversionRecord {
 
 impl InversionRecord {
     /// Writes the record to `path` whole or not at all.
-    pub fn write(&self, path: &Path) -> Result<(), DiffusionError> {
+    pub fn write(&self, path: &Path) -> Result<()> {
         let inv = &self.inversion;
         let mut tensors: Vec<(&str, Tensor)> = vec![
             (LATENT_T, inv.latent_t.clone()),
@@ -142,10 +136,8 @@ impl InversionRecord {
             dims.extend_from_slice(latents[0].dims());
             tensors.push((DDIM_LATENTS, stacked.reshape(dims)?));
         }
-        let data: Vec<(&str, Vec<usize>, Vec<f32>)> = tensors
-            .iter()
-            .map(|(name, t)| Ok((*name, t.dims().to_vec(), t.to_vec_f32()?)))
-            .collect::<Result<_, DiffusionError>>()?;
+        let data: Vec<(&str, Vec<usize>, Vec<f32>)> =
+            tensors.iter().map(|(name, t)| Ok((*name, t.dims().to_vec(), t.to_vec_f32()?))).collect::<Result<_>>()?;
         let views = data
             .iter()
             .map(|(name, dims, values)| {
@@ -153,7 +145,7 @@ impl InversionRecord {
                     .map(|view| (*name, view))
                     .map_err(DiffusionError::write(path))
             })
-            .collect::<Result<Vec<_>, DiffusionError>>()?;
+            .collect::<Result<Vec<_>>>()?;
         let metadata = self.meta.made.as_ref().map(|made| -> HashMap<String, String> {
             [
                 ("format", INVERSION_FORMAT.to_string()),
@@ -175,7 +167,7 @@ impl InversionRecord {
 
     /// Reads a record written by [`InversionRecord::write`], or the tensors alone as another
     /// implementation writes them (see the module's doc), onto `gpu`.
-    pub fn read(gpu: &Gpu, path: &Path) -> Result<Self, DiffusionError> {
+    pub fn read(gpu: &Gpu, path: &Path) -> Result<Self> {
         let bad = |message: String| DiffusionError::InversionFile { path: path.to_path_buf(), source: message.into() };
         let HostTensors { tensors, metadata } = read_tensors(path, |_| true)
             .map_err(|e| DiffusionError::InversionFile { path: path.to_path_buf(), source: e.into() })?;
@@ -238,16 +230,12 @@ impl InversionRecord {
 }
 
 /// The metadata of a file lfvoid wrote; `bad` makes the error naming the file.
-fn read_meta(
-    metadata: &HashMap<String, String>,
-    bad: &dyn Fn(String) -> DiffusionError,
-) -> Result<InversionMeta, DiffusionError> {
+fn read_meta(metadata: &HashMap<String, String>, bad: &dyn Fn(String) -> DiffusionError) -> Result<InversionMeta> {
     let field = |key: &str| {
         metadata.get(key).cloned().ok_or_else(|| bad(format!("no `{key}` in the metadata; is it an inversion file?")))
     };
-    let number = |key: &str| -> Result<f64, DiffusionError> {
-        field(key)?.parse::<f64>().map_err(|e| bad(format!("metadata `{key}`: {e}")))
-    };
+    let number =
+        |key: &str| -> Result<f64> { field(key)?.parse::<f64>().map_err(|e| bad(format!("metadata `{key}`: {e}"))) };
     let method_name = field("method")?;
     let method = InversionMethod::from_name(&method_name).ok_or_else(|| {
         bad(format!("unknown method `{method_name}` in the metadata; known: null-text, negative-prompt, direct"))

@@ -8,7 +8,7 @@ use indicatif::ProgressBar;
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::InversionSettings;
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::Gpu;
 
@@ -39,13 +39,13 @@ pub struct InvertReport {
 }
 
 /// Reads a source PNG, naming the file in the error.
-pub fn read_source(path: &Path) -> Result<RgbImage, DiffusionError> {
+pub fn read_source(path: &Path) -> Result<RgbImage> {
     RgbImage::read_png(path).map_err(|source| DiffusionError::SourceImage { flag: "--image", source })
 }
 
 /// Where each image's inversion goes: `out` itself for one image, `out/<stem>.safetensors` for
 /// several (two images with one stem are an error).
-pub fn output_paths(images: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>, DiffusionError> {
+pub fn output_paths(images: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>> {
     if images.len() == 1 && !out.is_dir() {
         return Ok(vec![out.to_path_buf()]);
     }
@@ -68,12 +68,12 @@ pub fn invert(
     options: &InvertOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> Result<InvertReport, DiffusionError> {
+) -> Result<InvertReport> {
     if options.images.is_empty() {
         return Err(DiffusionError::Request { what: "--image", message: "no image given; pass --image PNG".into() });
     }
     let paths = output_paths(&options.images, &options.out)?;
-    let images = options.images.iter().map(|p| read_source(p)).collect::<Result<Vec<_>, DiffusionError>>()?;
+    let images = options.images.iter().map(|p| read_source(p)).collect::<Result<Vec<_>>>()?;
     let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
     let s = &options.settings;
     let meta = InversionMeta::new(&sd, &model_name(&options.model), &s.prompt, s.steps, s.guidance, s.method)?;

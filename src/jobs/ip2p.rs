@@ -8,7 +8,7 @@ use indicatif::ProgressBar;
 use crate::diffusion::image::from_decoded;
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
 use crate::jobs::invert::read_source;
 use crate::Gpu;
@@ -45,7 +45,7 @@ pub fn instruct_pix2pix(
     options: &InstructOptions,
     load_progress: &ProgressBar,
     step_progress: &ProgressBar,
-) -> Result<GenerateReport, DiffusionError> {
+) -> Result<GenerateReport> {
     let image = read_source(&options.image)?;
     let init_latents = match &options.init_latents {
         Some(path) => Some(read_init_latents(gpu, path)?),

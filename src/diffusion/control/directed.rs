@@ -6,12 +6,12 @@ use super::steps::as_written;
 use super::words::PromptTokens;
 use super::{BoundingBox, DirectedSpec};
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::ops::edit_args::BoxCells;
 
 /// Checks a structure edit: box edges finite, in [0, 1] and increasing; token indices below 77;
 /// a finite weakening factor.
-pub fn validate(spec: &DirectedSpec) -> Result<(), DiffusionError> {
+pub fn validate(spec: &DirectedSpec) -> Result<()> {
     let BoundingBox { x0, x1, y0, y1 } = spec.bbox;
     for (edge, value) in [("x0", x0), ("x1", x1), ("y0", y0), ("y1", y1)] {
         if value.is_nan() {

@@ -8,10 +8,10 @@
 use super::mapper::{MapperKind, TokenMap};
 use super::words::PromptTokens;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 
 /// The Replace mapping of `target` onto `source`; errors when their word counts differ.
-pub fn replace_map(source: &PromptTokens, target: &PromptTokens) -> Result<TokenMap, DiffusionError> {
+pub fn replace_map(source: &PromptTokens, target: &PromptTokens) -> Result<TokenMap> {
     if source.words.len() != target.words.len() {
         return Err(DiffusionError::WordCount {
             source_prompt: source.prompt.clone(),

@@ -3,11 +3,11 @@
 
 use super::words::PromptTokens;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 
 /// The factor on each of the target's 77 token maps: `weight` at every token of every occurrence
 /// of each word, 1 elsewhere. An absent word is an error naming the prompt's words.
-pub fn token_weights(target: &PromptTokens, reweight: &[(String, f32)]) -> Result<Vec<f32>, DiffusionError> {
+pub fn token_weights(target: &PromptTokens, reweight: &[(String, f32)]) -> Result<Vec<f32>> {
     let mut weights = vec![1.0; CONTEXT_LENGTH];
     for (word, weight) in reweight {
         if !weight.is_finite() {

@@ -5,7 +5,7 @@
 use std::ops::Range;
 
 use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt, CONTEXT_LENGTH};
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 
 /// One whitespace-separated word of a prompt.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -31,7 +31,7 @@ pub struct PromptTokens {
 
 impl PromptTokens {
     /// Tokenizes `prompt` and each of its words.
-    pub fn new(tokenizer: &ClipTokenizer, prompt: &str) -> Result<Self, DiffusionError> {
+    pub fn new(tokenizer: &ClipTokenizer, prompt: &str) -> Result<Self> {
         let encoded = tokenizer.encode(prompt)?;
         let eos = 1 + token_count(&encoded, tokenizer.eos_id()).min(CONTEXT_LENGTH - 2);
         let mut start = 1;
@@ -46,7 +46,7 @@ impl PromptTokens {
 
     /// The token positions of every occurrence of `word` in the prompt; `setting` names who asks,
     /// for the error when the word is absent or cut off.
-    pub fn positions_of(&self, word: &str, setting: &'static str) -> Result<Vec<usize>, DiffusionError> {
+    pub fn positions_of(&self, word: &str, setting: &'static str) -> Result<Vec<usize>> {
         let matches: Vec<&Word> = self.words.iter().filter(|w| w.text == word).collect();
         if matches.is_empty() {
             return Err(DiffusionError::UnknownWord {

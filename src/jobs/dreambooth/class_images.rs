@@ -11,7 +11,7 @@ use super::options::DreamBoothOptions;
 use crate::autograd::no_grad;
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::generate::write_atomically;
 
 /// The class images of a run.
@@ -38,11 +38,7 @@ fn class_file(dir: &std::path::Path, index: usize) -> PathBuf {
 
 /// Reads the cached class images and generates the missing ones with `sd` (image i from seed
 /// `options.seed + i`); `progress` ticks once per generated image.
-pub fn class_images(
-    sd: &StableDiffusion,
-    options: &DreamBoothOptions,
-    progress: &ProgressBar,
-) -> Result<ClassImages, DiffusionError> {
+pub fn class_images(sd: &StableDiffusion, options: &DreamBoothOptions, progress: &ProgressBar) -> Result<ClassImages> {
     let dir = class_dir(options);
     let size = options.resolution;
     let missing: Vec<usize> = (0..options.class_images).filter(|&i| !class_file(&dir, i).is_file()).collect();

@@ -3,10 +3,10 @@
 use std::path::{Path, PathBuf};
 
 use crate::diffusion::image::RgbImage;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 
 /// The files of `dir` in name order, hidden files (a leading dot) left out.
-pub fn image_files(dir: &Path) -> Result<Vec<PathBuf>, DiffusionError> {
+pub fn image_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(DiffusionError::file(dir, "read the folder"))?;
     let mut files = Vec::new();
     for entry in entries {
@@ -21,7 +21,7 @@ pub fn image_files(dir: &Path) -> Result<Vec<PathBuf>, DiffusionError> {
 }
 
 /// Reads a PNG, or a [`DiffusionError::NotAnImage`] naming it.
-pub fn read_image(path: &Path) -> Result<RgbImage, DiffusionError> {
+pub fn read_image(path: &Path) -> Result<RgbImage> {
     RgbImage::read_png(path).map_err(|source| DiffusionError::NotAnImage { path: path.to_path_buf(), source })
 }
 

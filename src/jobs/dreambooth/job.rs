@@ -18,7 +18,7 @@ use crate::diffusion::image::{to_tensor, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::vae::LatentPosterior;
 use crate::diffusion::weights::{load_component, Component};
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::ops::layout::concat;
 use crate::ops::random::{random, Distribution, RandomKey};
 use crate::Gpu;
@@ -55,7 +55,7 @@ const STREAMS_PER_STEP: u64 = 3;
 /// The checkpoint inside the partial output folder.
 const CHECKPOINT: &str = "checkpoint.safetensors";
 
-fn check(options: &DreamBoothOptions) -> Result<(), DiffusionError> {
+fn check(options: &DreamBoothOptions) -> Result<()> {
     let positive = [("--steps", options.steps), ("--batch", options.batch), ("--resolution", options.resolution)];
     if let Some((flag, _)) = positive.iter().find(|(_, v)| *v == 0) {
         return Err(DiffusionError::Request { what: flag, message: "0; use 1 or more".into() });
@@ -74,7 +74,7 @@ fn check(options: &DreamBoothOptions) -> Result<(), DiffusionError> {
 }
 
 /// Reads, resizes and crops every instance image.
-fn instance_images(dir: &Path, resolution: usize) -> Result<Vec<RgbImage>, DiffusionError> {
+fn instance_images(dir: &Path, resolution: usize) -> Result<Vec<RgbImage>> {
     let files = image_files(dir)?;
     if files.is_empty() {
         return Err(DiffusionError::NoInstanceImages { dir: dir.to_path_buf() });
@@ -89,7 +89,7 @@ fn trainable_models(
     sd: &StableDiffusion,
     options: &DreamBoothOptions,
     prompts: &[String],
-) -> Result<(TrainableModels, PromptInput), DiffusionError> {
+) -> Result<(TrainableModels, PromptInput)> {
     let weights = |component| load_component(&options.model, component, &ProgressBar::hidden());
     let models = TrainableModels::new(gpu, weights(Component::Unet)?, &sd.config().unet)?;
     if options.train_text_encoder {
@@ -102,11 +102,7 @@ fn trainable_models(
 }
 
 /// Runs the whole job: see [`DreamBoothOptions`].
-pub fn train(
-    gpu: &Gpu,
-    options: &DreamBoothOptions,
-    progress: JobProgress<'_>,
-) -> Result<DreamBoothReport, DiffusionError> {
+pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) -> Result<DreamBoothReport> {
     check(options)?;
     let instances = instance_images(&options.instance_images, options.resolution)?;
     let sd = StableDiffusion::load(gpu, &options.model, &ProgressBar::hidden())?;
@@ -117,10 +113,9 @@ pub fn train(
     }
     let ClassImages { images: classes, generated } = class_images(&sd, options, progress.class_images)?;
     let posteriors = no_grad(|| {
-        let encode =
-            |image| -> Result<LatentPosterior, DiffusionError> { Ok(sd.vae().encode(&to_tensor(gpu, &[image])?)?) };
-        let instances = instances.into_iter().map(encode).collect::<Result<Vec<_>, DiffusionError>>()?;
-        let classes = classes.into_iter().map(encode).collect::<Result<Vec<_>, DiffusionError>>()?;
+        let encode = |image| -> Result<LatentPosterior> { Ok(sd.vae().encode(&to_tensor(gpu, &[image])?)?) };
+        let instances = instances.into_iter().map(encode).collect::<Result<Vec<_>>>()?;
+        let classes = classes.into_iter().map(encode).collect::<Result<Vec<_>>>()?;
         Ok::<_, DiffusionError>((instances, classes))
     })?;
     let prior = !posteriors.1.is_empty();

@@ -8,7 +8,7 @@ use std::path::Path;
 use super::step::StepReport;
 use super::trainable::TrainableModels;
 use crate::diffusion::component::Component;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::generate::write_atomically;
 use crate::nn::{save_tensors, FileDType};
 use crate::Tensor;
@@ -37,7 +37,7 @@ impl TrainLog {
 
     /// The first `steps` lines of the log in `dir` (a resumed run continues after them). The
     /// job writes the log before each checkpoint, so it holds at least the checkpoint's steps.
-    pub fn read(dir: &Path, steps: usize) -> Result<Self, DiffusionError> {
+    pub fn read(dir: &Path, steps: usize) -> Result<Self> {
         let path = dir.join(TRAIN_LOG);
         let text = std::fs::read_to_string(&path).map_err(DiffusionError::file(&path, "read the loss log"))?;
         let lines: Vec<String> = text.lines().take(steps).map(str::to_string).collect();
@@ -52,7 +52,7 @@ impl TrainLog {
     }
 
     /// Writes the log to `dir`/train.jsonl, whole or not at all.
-    pub fn write(&self, dir: &Path) -> Result<(), DiffusionError> {
+    pub fn write(&self, dir: &Path) -> Result<()> {
         let text: String = self.lines.iter().map(|l| format!("{l}\n")).collect();
         write_atomically(&dir.join(TRAIN_LOG), text.as_bytes())
     }
@@ -62,7 +62,7 @@ impl TrainLog {
 /// (diffusers' key names) and, when trained, the text encoder as
 /// `dir`/text_encoder/model.safetensors (transformers' key names, spelled as in the base
 /// folder), both float32.
-pub fn write_models(dir: &Path, models: &TrainableModels) -> Result<(), DiffusionError> {
+pub fn write_models(dir: &Path, models: &TrainableModels) -> Result<()> {
     write_component(dir, Component::Unet, &models.unet_tensors())?;
     if models.text_encoder().is_none() {
         return Ok(());
@@ -70,7 +70,7 @@ pub fn write_models(dir: &Path, models: &TrainableModels) -> Result<(), Diffusio
     write_component(dir, Component::TextEncoder, &models.text_encoder_tensors())
 }
 
-fn write_component(dir: &Path, component: Component, tensors: &BTreeMap<String, Tensor>) -> Result<(), DiffusionError> {
+fn write_component(dir: &Path, component: Component, tensors: &BTreeMap<String, Tensor>) -> Result<()> {
     let folder = dir.join(component.dir_name());
     std::fs::create_dir_all(&folder).map_err(DiffusionError::file(&folder, "create the folder"))?;
     let path = folder.join(format!("{}.safetensors", component.file_stem()));
@@ -80,7 +80,7 @@ fn write_component(dir: &Path, component: Component, tensors: &BTreeMap<String, 
 
 /// Copies every file of the base folder `model` into `dir` byte for byte, except the weight
 /// files of the `trained` components (replaced by the trained ones) and files already there.
-pub fn copy_model(model: &Path, dir: &Path, trained: &[Component]) -> Result<(), DiffusionError> {
+pub fn copy_model(model: &Path, dir: &Path, trained: &[Component]) -> Result<()> {
     let replaced = |path: &Path| {
         trained.iter().any(|component| {
             path.parent() == Some(model.join(component.dir_name()).as_path())
@@ -90,7 +90,7 @@ pub fn copy_model(model: &Path, dir: &Path, trained: &[Component]) -> Result<(),
     copy_tree(model, dir, &replaced)
 }
 
-fn copy_tree(from: &Path, to: &Path, skip: &dyn Fn(&Path) -> bool) -> Result<(), DiffusionError> {
+fn copy_tree(from: &Path, to: &Path, skip: &dyn Fn(&Path) -> bool) -> Result<()> {
     std::fs::create_dir_all(to).map_err(DiffusionError::file(to, "create the folder"))?;
     for entry in std::fs::read_dir(from).map_err(DiffusionError::file(from, "read the folder"))? {
         let path = entry.map_err(DiffusionError::file(from, "read the folder"))?.path();

@@ -8,7 +8,7 @@ use crate::autograd::no_grad;
 use crate::diffusion::config::PredictionType;
 use crate::diffusion::control::AttentionHook;
 use crate::diffusion::ddim::DdimScheduler;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::dreambooth::trainable::TrainableModels;
 use std::path::Path;
 
@@ -84,7 +84,7 @@ pub fn forward_process(
     latents: &[f32],
     noise: &[f32],
     timesteps: &[usize],
-) -> Result<(Vec<f32>, Vec<f32>), DiffusionError> {
+) -> Result<(Vec<f32>, Vec<f32>)> {
     let alphas = scheduler.alphas_cumprod();
     let velocity = match scheduler.config().prediction_type {
         PredictionType::Epsilon => false,
@@ -131,7 +131,7 @@ fn mse(prediction: &Tensor, target: &Tensor) -> crate::Result<Tensor> {
 
 /// The text context [N, 77, D] of `prompts` for `models`: the given embeddings when the text
 /// encoder is frozen, the trained encoder's output (tracking gradients) when it is not.
-fn context(models: &TrainableModels, prompts: &PromptInput) -> Result<Tensor, DiffusionError> {
+fn context(models: &TrainableModels, prompts: &PromptInput) -> Result<Tensor> {
     match (prompts, models.text_encoder()) {
         (PromptInput::Embeddings(embeddings), None) => Ok(embeddings.clone()),
         (PromptInput::TokenIds(ids), Some(encoder)) => Ok(encoder.forward(ids)?),
@@ -181,7 +181,7 @@ impl DreamBoothTrainer {
 
     /// One step on `batch`: forward process, text encoding when the encoder trains, loss,
     /// backward, clipping over every parameter, AdamW update.
-    pub fn step(&mut self, scheduler: &DdimScheduler, batch: &StepBatch) -> Result<StepReport, DiffusionError> {
+    pub fn step(&mut self, scheduler: &DdimScheduler, batch: &StepBatch) -> Result<StepReport> {
         let (noisy, target) =
             forward_process(scheduler, &batch.latents.to_vec_f32()?, &batch.noise.to_vec_f32()?, &batch.timesteps)?;
         let gpu = batch.latents.gpu();
@@ -217,7 +217,7 @@ impl DreamBoothTrainer {
         let mut grads = loss.backward()?;
         let grad_norm = clip_grad_norm(&mut grads, self.models.params(), self.config.max_grad_norm)?;
         self.optimizer.step(self.models.params(), &grads)?;
-        let scalar = |t: &Tensor| -> Result<f32, DiffusionError> { Ok(no_grad(|| t.to_vec_f32())?[0]) };
+        let scalar = |t: &Tensor| -> Result<f32> { Ok(no_grad(|| t.to_vec_f32())?[0]) };
         Ok(StepReport {
             loss: scalar(&loss)?,
             instance_loss: scalar(&instance)?,

@@ -11,7 +11,7 @@ use crate::diffusion::clip_text::ClipTextModel;
 use crate::diffusion::component::Component;
 use crate::diffusion::config::{TextEncoderConfig, UNetConfig};
 use crate::diffusion::unet::UNet2DConditionModel;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::Result;
 use crate::nn::{Init, ParamStore, WeightStore, Weights};
 use crate::{Gpu, Tensor};
 
@@ -35,7 +35,7 @@ fn placeholder(_: &str, _: &[usize]) -> Init {
 
 /// Fills the parameters under `prefix` ("" for all) with `weights`' values of the same name
 /// (without the prefix); every key of `weights` must be used.
-fn fill(params: &ParamStore, prefix: &str, mut weights: WeightStore) -> Result<(), DiffusionError> {
+fn fill(params: &ParamStore, prefix: &str, mut weights: WeightStore) -> Result<()> {
     for (name, param) in params.iter() {
         if let Some(key) = strip(name, prefix) {
             let host = weights.take(key, param.dims())?;
@@ -56,7 +56,7 @@ fn strip<'a>(name: &'a str, prefix: &str) -> Option<&'a str> {
 impl TrainableModels {
     /// The U-Net of `config` over trainable copies of `weights` (every key must be used, with the
     /// shape the config asks for); the text encoder stays outside (frozen).
-    pub fn new(gpu: &Gpu, weights: WeightStore, config: &UNetConfig) -> Result<Self, DiffusionError> {
+    pub fn new(gpu: &Gpu, weights: WeightStore, config: &UNetConfig) -> Result<Self> {
         let mut params = ParamStore::new(gpu, 0, placeholder);
         let unet = UNet2DConditionModel::new(&mut Weights::new(&mut params), config)?;
         fill(&params, "", weights)?;
@@ -65,11 +65,7 @@ impl TrainableModels {
 
     /// Adds the text encoder of `config` over trainable copies of `weights` (keys as
     /// [`crate::diffusion::weights::load_component`] reads them), so that it trains too.
-    pub fn with_text_encoder(
-        mut self,
-        weights: WeightStore,
-        config: &TextEncoderConfig,
-    ) -> Result<Self, DiffusionError> {
+    pub fn with_text_encoder(mut self, weights: WeightStore, config: &TextEncoderConfig) -> Result<Self> {
         let encoder = ClipTextModel::new(&mut Weights::new(&mut self.params).at(TEXT_ENCODER_PREFIX), config)?;
         let spelling = weights.stripped_prefix();
         fill(&self.params, TEXT_ENCODER_PREFIX, weights)?;

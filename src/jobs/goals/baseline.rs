@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 
 /// How `lfvoid goals --method ip2p` edits a source.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,7 +23,7 @@ pub struct InstructGoals {
 }
 
 /// The model must be an InstructPix2Pix folder (its U-Net reads the source's latents).
-pub fn check_instruct_model(sd: &StableDiffusion) -> Result<(), DiffusionError> {
+pub fn check_instruct_model(sd: &StableDiffusion) -> Result<()> {
     if sd.config().image_channels() > 0 {
         return Ok(());
     }
@@ -45,7 +45,7 @@ pub fn instruct_goal(
     settings: &InstructGoals,
     steps: usize,
     guidance: f32,
-) -> Result<RgbImage, DiffusionError> {
+) -> Result<RgbImage> {
     let request = InstructRequest {
         image: source,
         instruction: settings.instruction.clone(),

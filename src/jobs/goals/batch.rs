@@ -15,7 +15,7 @@ use crate::diffusion::control::{EditController, EditSpec};
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::{null_text_early_stop, null_text_learning_rate, InversionSettings};
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::edit::{edit_inversion, write_png};
 use crate::jobs::goals::baseline::{check_instruct_model, instruct_goal, InstructGoals};
 use crate::jobs::goals::manifest::{GoalEntry, Manifest};
@@ -69,7 +69,7 @@ pub struct GoalsReport {
 }
 
 /// The source PNGs of `dir`, sorted by name, and the shard's share of them.
-pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> Result<Vec<PathBuf>, DiffusionError> {
+pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> Result<Vec<PathBuf>> {
     let bad = |message: String| DiffusionError::Request { what: "--images", message };
     let (k, n) = shard;
     if n == 0 || k >= n {
@@ -93,7 +93,7 @@ pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> Result<Vec<PathBuf>, 
 /// Every setting of a run, as the manifest records it: the settings asked for, and what they
 /// come to on this model (the DDIM timesteps, the edit's step windows, mappers and token
 /// positions), checked before any image is inverted.
-fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> Result<serde_json::Value, DiffusionError> {
+fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> Result<serde_json::Value> {
     let s = &options.inversion;
     if let Some(instruct) = &options.instruct {
         check_instruct_model(sd)?;
@@ -141,7 +141,7 @@ pub fn make_goals(
     options: &GoalsOptions,
     load_progress: &ProgressBar,
     progress: &ProgressBar,
-) -> Result<GoalsReport, DiffusionError> {
+) -> Result<GoalsReport> {
     if options.batch == 0 {
         return Err(DiffusionError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
     }
@@ -251,7 +251,7 @@ fn goals_of_chunk(sd: &StableDiffusion, options: &GoalsOptions, chunk: &[PathBuf
         })
     };
     let mut inverted = inverted.map(Vec::into_iter).map_err(Arc::new);
-    let records: Vec<Result<InversionRecord, DiffusionError>> = slots
+    let records: Vec<Result<InversionRecord>> = slots
         .into_iter()
         .zip(chunk)
         .map(|(slot, source)| match slot {
@@ -286,7 +286,7 @@ fn goals_of_chunk(sd: &StableDiffusion, options: &GoalsOptions, chunk: &[PathBuf
 /// One source of a chunk on its way to an inversion record.
 enum Slot {
     /// Read from the cache, or failed before it could be inverted.
-    Done(Result<InversionRecord, DiffusionError>),
+    Done(Result<InversionRecord>),
     /// Read, waiting for the chunk's one batched inversion.
     Invert(RgbImage),
 }
@@ -324,7 +324,7 @@ fn instructed_goals(
 fn record_goal(
     out: &Path,
     source: &Path,
-    goal: Result<RgbImage, DiffusionError>,
+    goal: Result<RgbImage>,
     inversion: Option<PathBuf>,
     seconds: f64,
 ) -> GoalEntry {

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::diffusion::DiffusionError;
+use crate::diffusion::{DiffusionError, Result};
 
 /// The manifest of all shards together.
 pub const MANIFEST: &str = "manifest.json";
@@ -54,7 +54,7 @@ impl Manifest {
     }
 
     /// Every manifest in `dir` (the full one and each shard's), oldest knowledge first.
-    pub fn read_all(dir: &Path) -> Result<Vec<(PathBuf, Manifest)>, DiffusionError> {
+    pub fn read_all(dir: &Path) -> Result<Vec<(PathBuf, Manifest)>> {
         let mut paths: Vec<PathBuf> = match std::fs::read_dir(dir) {
             Ok(entries) => entries
                 .filter_map(|e| e.ok().map(|e| e.path()))
@@ -83,7 +83,7 @@ impl Manifest {
     }
 
     /// Writes the manifest to `path` whole or not at all.
-    pub fn write(&self, path: &Path) -> Result<(), DiffusionError> {
+    pub fn write(&self, path: &Path) -> Result<()> {
         lfvoid_envs::output::write_json(path, self).map_err(DiffusionError::write(path))
     }
 }
