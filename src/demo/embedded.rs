@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::generate::write_atomically;
+use lfvoid_envs::output::write_bytes;
 
 /// The name the demo's README and manifests give the built-in model.
 pub const EMBEDDED_MODEL_NAME: &str = "tiny-a (random weights, built into lfvoid)";
@@ -39,7 +39,7 @@ pub fn write_embedded_model(dir: &Path) -> Result<()> {
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(DiffusionError::write(parent))?;
         }
-        write_atomically(&path, bytes)?;
+        write_bytes(&path, bytes)?;
     }
     Ok(())
 }

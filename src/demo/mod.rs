@@ -198,11 +198,12 @@ fn shrink_sources(options: &DemoOptions, layout: &DemoLayout) -> DemoResult<()> 
     for stem in source_stems(options.task, options.sources) {
         let image = read_png(&layout.sources.join(format!("{stem}.png")))?;
         let small = image.resize(options.model_size, options.model_size);
-        crate::jobs::edit::write_png(&layout.model_sources.join(format!("{stem}.png")), &small)?;
+        small.write_png(&layout.model_sources.join(format!("{stem}.png")))?;
     }
     Ok(())
 }
 
+/// A PNG the demo wrote or collected, its failure named as a read.
 fn read_png(path: &Path) -> DemoResult<RgbImage> {
     RgbImage::read_png(path).map_err(DemoError::Read)
 }

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use super::{preset_of, DemoError, DemoLayout, DemoOptions, DemoResult, RewardCurveSummary, EMBEDDED_MODEL_NAME};
-use crate::jobs::generate::write_atomically;
+use super::{preset_of, DemoLayout, DemoOptions, DemoResult, RewardCurveSummary, EMBEDDED_MODEL_NAME};
+use lfvoid_envs::output::write_bytes;
 
 /// `path` relative to the demo folder, for the README's links.
 fn shown(path: &Path, out: &Path) -> String {
@@ -81,5 +81,5 @@ pub fn write_readme(
     curve: &RewardCurveSummary,
 ) -> DemoResult<()> {
     let text = readme_text(options, layout, model, curve);
-    write_atomically(&layout.readme, text.as_bytes()).map_err(DemoError::from)
+    Ok(write_bytes(&layout.readme, text.as_bytes())?)
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 use lfvoid_envs::EnvError;
 use plotters::prelude::*;
 
-use super::{source_stems, DemoError, DemoLayout, DemoOptions, DemoResult, RewardCurveSummary};
+use super::{read_png, source_stems, DemoError, DemoLayout, DemoOptions, DemoResult, RewardCurveSummary};
 use crate::diffusion::image::RgbImage;
 use crate::report::font::register_font;
 
@@ -25,10 +25,6 @@ const MIN_WIDTH: usize = 960;
 struct Block {
     label: String,
     images: Vec<RgbImage>,
-}
-
-fn read(path: &Path) -> DemoResult<RgbImage> {
-    RgbImage::read_png(path).map_err(DemoError::Read)
 }
 
 /// `image` scaled to fit `width` × `height`, keeping its aspect (area averaging when shrinking).
@@ -83,7 +79,7 @@ fn render(title: &str, blocks: &[Block], out: &Path) -> Result<RgbImage, EnvErro
 pub fn write_summary(options: &DemoOptions, layout: &DemoLayout, curve: &RewardCurveSummary) -> DemoResult<()> {
     let stems = source_stems(options.task, options.sources);
     let row = |dir: &Path| -> DemoResult<Vec<RgbImage>> {
-        stems.iter().map(|s| Ok(fit(&read(&dir.join(format!("{s}.png")))?, THUMB, THUMB))).collect()
+        stems.iter().map(|s| Ok(fit(&read_png(&dir.join(format!("{s}.png")))?, THUMB, THUMB))).collect()
     };
     let model =
         if options.model.is_none() { "the built-in random model: noise by construction" } else { "the given model" };
@@ -110,13 +106,13 @@ pub fn write_summary(options: &DemoOptions, layout: &DemoLayout, curve: &RewardC
                 stems[0], curve.trajectories, curve.auc
             ),
             images: vec![
-                fit(&read(&layout.attention_maps)?, figure_width / 2, FIGURE_HEIGHT),
-                fit(&read(&curve.plot)?, figure_width / 2, FIGURE_HEIGHT),
+                fit(&read_png(&layout.attention_maps)?, figure_width / 2, FIGURE_HEIGHT),
+                fit(&read_png(&curve.plot)?, figure_width / 2, FIGURE_HEIGHT),
             ],
         },
     ];
     let title = format!("lfvoid demo: {} task", options.task);
     let sheet = render(&title, &blocks, &layout.summary).map_err(DemoError::write(&layout.summary))?;
-    crate::jobs::edit::write_png(&layout.summary, &sheet)?;
+    sheet.write_png(&layout.summary)?;
     Ok(())
 }

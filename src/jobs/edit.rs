@@ -1,7 +1,7 @@
 //! `lfvoid edit` as a library function: an inversion file and an edit in, the goal image out
 //! (and, when asked, the target's latents and the decoded source branch).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use indicatif::ProgressBar;
 
@@ -9,8 +9,8 @@ use crate::diffusion::control::{EditController, EditSpec, MapperKind};
 use crate::diffusion::edit_sampling::EditRequest;
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::StableDiffusion;
-use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::generate::{write_atomically, write_latents};
+use crate::diffusion::Result;
+use crate::jobs::generate::write_latents;
 use crate::jobs::inversion_file::{model_name, InversionRecord};
 use crate::ops::layout::narrow;
 use crate::{Gpu, Tensor};
@@ -69,12 +69,6 @@ pub fn edit_inversion(
     Ok(EditedImages { target_latents: narrow(&latents, 0, 1, 1)?, target, source, mappers, dispatches })
 }
 
-/// Writes `image` as a PNG at `path`, whole or not at all.
-pub fn write_png(path: &Path, image: &RgbImage) -> Result<()> {
-    let png = image.to_png().map_err(DiffusionError::write(path))?;
-    write_atomically(path, &png)
-}
-
 /// Loads the model and the inversion (checked to fit), edits, and writes the outputs. Also
 /// gives the notes to print: the warning for an inversion without lfvoid metadata and the note
 /// on a scheduler config run as DDIM.
@@ -93,8 +87,8 @@ pub fn edit(
         write_latents(path, &edited.target_latents)?;
     }
     if let Some(path) = &options.save_source {
-        write_png(path, &edited.source)?;
+        edited.source.write_png(path)?;
     }
-    write_png(&options.out, &edited.target)?;
+    edited.target.write_png(&options.out)?;
     Ok((edited, warning.into_iter().chain(sd.config().scheduler_origin.note()).collect()))
 }

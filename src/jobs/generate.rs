@@ -13,6 +13,7 @@ use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt};
 use crate::diffusion::{DiffusionError, Result};
 use crate::nn::read_tensors;
 use crate::{Gpu, Tensor};
+use lfvoid_envs::output::write_bytes;
 
 /// The tensor name of a latents file, read by `--init-latents` and written by `--save-latents`.
 pub const LATENTS_KEY: &str = "latents";
@@ -103,7 +104,7 @@ impl Profile {
     /// Writes the counts as JSON to `path`, whole or not at all.
     pub fn write(&self, path: &Path) -> Result<()> {
         let json = serde_json::to_vec_pretty(self).map_err(DiffusionError::write(path))?;
-        write_atomically(path, &json)
+        Ok(write_bytes(path, &json)?)
     }
 }
 
@@ -152,8 +153,7 @@ pub fn generate(
     let images = from_decoded(&sd.decode(&sample.latents)?)?;
     let image = RgbImage::grid(&images)
         .ok_or(DiffusionError::Request { what: "--batch", message: "no image was produced".into() })?;
-    let png = image.to_png().map_err(DiffusionError::write(&options.out))?;
-    write_atomically(&options.out, &png)?;
+    image.write_png(&options.out)?;
     Ok(GenerateReport {
         scheduler_note: sd.config().scheduler_origin.note(),
         peak_bytes: gpu.memory().peak_bytes,
@@ -187,12 +187,7 @@ pub fn write_latents(path: &Path, latents: &Tensor) -> Result<()> {
     let bytes: &[u8] = bytemuck::cast_slice(&data);
     let view = TensorView::new(Dtype::F32, latents.dims().to_vec(), bytes).map_err(DiffusionError::write(path))?;
     let file = safetensors::tensor::serialize([(LATENTS_KEY, view)], None).map_err(DiffusionError::write(path))?;
-    write_atomically(path, &file)
-}
-
-/// Writes `bytes` to `path` whole or not at all (a synced temporary file beside it, renamed).
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    lfvoid_envs::output::write_file(path, |w| w.write_all(bytes)).map_err(DiffusionError::write(path))
+    Ok(write_bytes(path, &file)?)
 }
 
 /// The 77 token ids of `prompt` with the tokenizer of the model folder `model`.

@@ -15,10 +15,10 @@ use crate::diffusion::inversion::{Inversion, InversionMethod};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
 use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::generate::write_atomically;
 use crate::nn::{read_tensors, HostTensors};
 use crate::ops::layout::{concat, narrow};
 use crate::{Gpu, Tensor};
+use lfvoid_envs::output::write_bytes;
 
 /// The `format` metadata value of files this version writes.
 pub const INVERSION_FORMAT: &str = "lfvoid-inversion-1";
@@ -162,7 +162,7 @@ impl InversionRecord {
             .collect()
         });
         let bytes = safetensors::tensor::serialize(views, metadata).map_err(DiffusionError::write(path))?;
-        write_atomically(path, &bytes)
+        Ok(write_bytes(path, &bytes)?)
     }
 
     /// Reads a record written by [`InversionRecord::write`], or the tensors alone as another

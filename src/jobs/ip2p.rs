@@ -9,7 +9,7 @@ use crate::diffusion::image::from_decoded;
 use crate::diffusion::instruct::InstructRequest;
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::generate::{read_init_latents, write_atomically, write_latents, GenerateReport, Profile};
+use crate::jobs::generate::{read_init_latents, write_latents, GenerateReport, Profile};
 use crate::jobs::invert::read_source;
 use crate::Gpu;
 
@@ -88,8 +88,7 @@ pub fn instruct_pix2pix(
         write_latents(path, &sample.latents)?;
     }
     let images = from_decoded(&sd.decode(&sample.latents)?)?;
-    let png = images[0].to_png().map_err(DiffusionError::write(&options.out))?;
-    write_atomically(&options.out, &png)?;
+    images[0].write_png(&options.out)?;
     Ok(GenerateReport {
         scheduler_note: sd.config().scheduler_origin.note(),
         peak_bytes: gpu.memory().peak_bytes,

@@ -58,6 +58,11 @@ pub fn write_atomically(
     })
 }
 
+/// Writes `bytes` to `path` whole or not at all ([`write_atomically`]).
+pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), EnvError> {
+    write_atomically(path, |w| w.write_all(bytes).map_err(|source| EnvError::Io { path: path.to_owned(), source }))
+}
+
 /// Creates the folder `path` will be written into, and its parents, if missing.
 pub fn create_parent(path: &Path) -> Result<(), EnvError> {
     match path.parent() {

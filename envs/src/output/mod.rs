@@ -12,7 +12,7 @@ mod resample;
 mod rgb;
 mod rollout;
 
-pub use atomic::{write_atomically, write_file, write_json};
+pub use atomic::{write_atomically, write_bytes, write_file, write_json};
 
 use atomic::create_parent;
 pub use collect::{collect, CollectRequest, CollectSummary};

@@ -12,7 +12,6 @@ use crate::autograd::no_grad;
 use crate::diffusion::image::{from_decoded, RgbImage};
 use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::generate::write_atomically;
 
 /// The class images of a run.
 pub struct ClassImages {
@@ -59,8 +58,7 @@ pub fn class_images(sd: &StableDiffusion, options: &DreamBoothOptions, progress:
         })?;
         let image = from_decoded(&decoded)?.remove(0);
         let path = class_file(&dir, index);
-        let png = image.to_png().map_err(DiffusionError::write(&path))?;
-        write_atomically(&path, &png)?;
+        image.write_png(&path)?;
         progress.inc(1);
     }
     let mut images = Vec::with_capacity(options.class_images);

@@ -9,9 +9,9 @@ use super::step::StepReport;
 use super::trainable::TrainableModels;
 use crate::diffusion::component::Component;
 use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::generate::write_atomically;
 use crate::nn::{save_tensors, FileDType};
 use crate::Tensor;
+use lfvoid_envs::output::write_bytes;
 
 /// The loss log's file name inside the output.
 pub const TRAIN_LOG: &str = "train.jsonl";
@@ -54,7 +54,7 @@ impl TrainLog {
     /// Writes the log to `dir`/train.jsonl, whole or not at all.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let text: String = self.lines.iter().map(|l| format!("{l}\n")).collect();
-        write_atomically(&dir.join(TRAIN_LOG), text.as_bytes())
+        Ok(write_bytes(&dir.join(TRAIN_LOG), text.as_bytes())?)
     }
 }
 

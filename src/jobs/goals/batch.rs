@@ -16,7 +16,7 @@ use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::{null_text_early_stop, null_text_learning_rate, InversionSettings};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::edit::{edit_inversion, write_png};
+use crate::jobs::edit::edit_inversion;
 use crate::jobs::goals::baseline::{check_instruct_model, instruct_goal, InstructGoals};
 use crate::jobs::goals::manifest::{GoalEntry, Manifest};
 use crate::jobs::goals::presets::Preset;
@@ -332,8 +332,8 @@ fn record_goal(
     let name = format!("{}.png", stem(source));
     let small = format!("{AGENT_SIZE}/{name}");
     let result = goal.and_then(|goal| {
-        write_png(&out.join(&small), &goal.resize(AGENT_SIZE, AGENT_SIZE))?;
-        write_png(&out.join(&name), &goal)
+        goal.resize(AGENT_SIZE, AGENT_SIZE).write_png(&out.join(&small))?;
+        Ok(goal.write_png(&out.join(&name))?)
     });
     let ok = result.is_ok();
     let relative = |p: PathBuf| p.strip_prefix(out).map(|p| p.display().to_string()).ok();
