@@ -13,7 +13,7 @@ pub fn goal_set(dir: &Path, ok: &[[u8; 3]], failed: usize) -> PathBuf {
     let png = |path: &Path, side: usize, colour: [u8; 3]| {
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         let image = RgbImage { width: side, height: side, pixels: colour.repeat(side * side) };
-        std::fs::write(path, image.to_png().unwrap()).unwrap();
+        image.write_png(path).unwrap();
     };
     let mut images = BTreeMap::new();
     for (i, colour) in ok.iter().enumerate() {

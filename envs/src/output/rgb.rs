@@ -64,13 +64,6 @@ impl RgbImage {
         PngEncoder::new(out).write_image(&self.pixels, width, height, ExtendedColorType::Rgb8)
     }
 
-    /// The image as PNG bytes.
-    pub fn to_png(&self) -> Result<Vec<u8>, ImageError> {
-        let mut bytes = Vec::new();
-        self.encode_png(&mut bytes)?;
-        Ok(bytes)
-    }
-
     /// Writes the image as a PNG to `path`, whole or not at all ([`write_atomically`]).
     pub fn write_png(&self, path: &Path) -> Result<(), EnvError> {
         write_atomically(path, |out| {
@@ -109,7 +102,9 @@ mod tests {
         let written = image(5, 3);
         written.write_png(&path).unwrap();
         assert_eq!(RgbImage::read_png(&path).unwrap(), written);
-        assert_eq!(std::fs::read(&path).unwrap(), written.to_png().unwrap());
+        let mut encoded = Vec::new();
+        written.encode_png(&mut encoded).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), encoded, "the file holds the encoder's bytes");
         std::fs::write(&path, b"not a png").unwrap();
         let error = RgbImage::read_png(&path).unwrap_err();
         assert!(matches!(error, EnvError::NotPng { .. }), "{error}");
@@ -121,7 +116,7 @@ mod tests {
     fn a_short_pixel_buffer_is_an_error() {
         let mut short = image(4, 4);
         short.pixels.pop();
-        assert!(short.to_png().is_err());
+        assert!(short.encode_png(Vec::new()).is_err());
     }
 
     #[test]
