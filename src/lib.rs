@@ -3,10 +3,12 @@
 //!
 //! Layers, bottom up:
 //! - the engine: [`gpu`] (device, pipelines, buffers, command recording, dispatch counts),
-//!   [`tensor`] (shaped GPU buffers; their [`tensor_meta`], shape and element type, below the error), [`ops`] (WGSL kernels with typed fronts), [`autograd`]
-//!   (reverse-mode differentiation), [`philox`] (host random numbers bit-equal to the kernels'),
-//!   [`reference`](mod@reference) (plain-Rust implementations of every kernel, the ground truth the kernels are
-//!   tested against), [`diagnostics`] (`lfvoid info`'s self-check) and [`error`];
+//!   [`tensor`] (shaped GPU buffers; their [`tensor_meta`], shape and element type, below the
+//!   error), [`ops`] (WGSL kernels with typed fronts), [`autograd`] (reverse-mode
+//!   differentiation, gradient checkpointing), [`philox`] (host random numbers bit-equal to the
+//!   kernels'), [`reference`](mod@reference) (plain-Rust implementations of every kernel, the
+//!   ground truth the kernels are tested against), [`diagnostics`] (`lfvoid info`'s self-check)
+//!   and [`error`];
 //! - [`nn`]: layers named like checkpoint keys, weight sources, optimisers;
 //! - [`diffusion`]: Stable Diffusion 1.x, CLIP and InstructPix2Pix models and their sampling loops;
 //! - [`jobs`]: the commands on files (generate, invert, edit, attention maps, InstructPix2Pix,
