@@ -2,14 +2,11 @@
 // tensor is ever written. One thread per query row keeps its running max, normaliser and output
 // accumulator in registers. Q, K, V, O are [B, H, L, D] read through (b, h, l) strides with D
 // contiguous, so both [B, H, L, D] and [B, L, H, D] layouts work without a copy.
-//
-// params: [B, H, Lq, Lk, D, scale bits, q_sb, q_sh, q_sl, k_sb, k_sh, k_sl, v_sb, v_sh, v_sl,
-//          o_sb, o_sh, o_sl, m_sb, m_sh, m_sq, m_sk]
 
 const MAX_D: u32 = 256u;
 const WG: u32 = 64u;
 
-// An additive mask (binding 5) broadcast through its strides.
+// An additive mask broadcast through its strides.
 override HAS_MASK: bool = false;
 // Keys after the query's position are masked (causal language models).
 override CAUSAL: bool = false;
@@ -17,7 +14,37 @@ override CAUSAL: bool = false;
 // state in registers.
 override HEAD_DIM: u32 = 64u;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+// Element strides of a [B, H, L, D] operand between batches, heads and rows.
+struct HeadStrides {
+    batch: u32,
+    head: u32,
+    row: u32,
+}
+
+// The mask's strides broadcast to [B, H, Lq, Lk].
+struct MaskStrides {
+    batch: u32,
+    head: u32,
+    query: u32,
+    key: u32,
+}
+
+// The backward kernels leave `o` unused.
+struct AttentionParams {
+    batch: u32,
+    heads: u32,
+    q_len: u32,
+    k_len: u32,
+    head_dim: u32,
+    scale: f32,
+    q: HeadStrides,
+    k: HeadStrides,
+    v: HeadStrides,
+    o: HeadStrides,
+    mask: MaskStrides,
+}
+
+@group(0) @binding(0) var<storage, read> params: AttentionParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> query: array<f32>;
 @group(0) @binding(3) var<storage, read> key: array<f32>;
@@ -39,20 +66,20 @@ struct QueryRow {
 }
 
 fn query_row(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> QueryRow {
-    let heads = params[1];
-    let lq = params[2];
+    let heads = params.heads;
+    let lq = params.q_len;
     let row = (wid.x + wid.y * nwg.x) * WG + lid;
     var r: QueryRow;
-    r.valid = row < params[0] * heads * lq;
+    r.valid = row < params.batch * heads * lq;
     r.qi = row % lq;
     let h = (row / lq) % heads;
     let b = row / (lq * heads);
-    r.q_base = b * params[6] + h * params[7] + r.qi * params[8];
-    r.k_base = b * params[9] + h * params[10];
-    r.v_base = b * params[12] + h * params[13];
-    r.m_base = b * params[18] + h * params[19] + r.qi * params[20];
-    r.o_base = b * params[15] + h * params[16] + r.qi * params[17];
-    r.keys = params[3];
+    r.q_base = b * params.q.batch + h * params.q.head + r.qi * params.q.row;
+    r.k_base = b * params.k.batch + h * params.k.head;
+    r.v_base = b * params.v.batch + h * params.v.head;
+    r.m_base = b * params.mask.batch + h * params.mask.head + r.qi * params.mask.query;
+    r.o_base = b * params.o.batch + h * params.o.head + r.qi * params.o.row;
+    r.keys = params.k_len;
     if (CAUSAL) { r.keys = min(r.keys, r.qi + 1u); }
     return r;
 }
@@ -72,8 +99,8 @@ fn attention_fused(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
                    @builtin(local_invocation_index) lid: u32) {
     let r = query_row(wid, nwg, lid);
     if (!r.valid) { return; }
-    let d = params[4];
-    let scale = bitcast<f32>(params[5]);
+    let d = params.head_dim;
+    let scale = params.scale;
     var q: array<f32, MAX_D>;
     var acc: array<f32, MAX_D>;
     for (var c = 0u; c < d; c++) {
@@ -83,12 +110,12 @@ fn attention_fused(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
     var running_max = -3.4028235e38;
     var normaliser = 0.0;
     for (var j = 0u; j < r.keys; j++) {
-        let k_row = r.k_base + j * params[11];
+        let k_row = r.k_base + j * params.k.row;
         var s = 0.0;
         for (var c = 0u; c < d; c++) { s += q[c] * key[k_row + c]; }
-        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+        if (HAS_MASK) { s += mask[r.m_base + j * params.mask.key]; }
         let w = online_update(s, &running_max, &normaliser);
-        let v_row = r.v_base + j * params[14];
+        let v_row = r.v_base + j * params.v.row;
         for (var c = 0u; c < d; c++) { acc[c] = acc[c] * w.x + w.y * value[v_row + c]; }
     }
     let inv = 1.0 / normaliser;
@@ -103,9 +130,9 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
     let r = query_row(wid, nwg, lid);
     if (!r.valid) { return; }
     let d4 = HEAD_DIM / 4u;
-    let scale = bitcast<f32>(params[5]);
-    let k_step = params[11] / 4u;
-    let v_step = params[14] / 4u;
+    let scale = params.scale;
+    let k_step = params.k.row / 4u;
+    let v_step = params.v.row / 4u;
     var q: array<vec4<f32>, MAX_D / 4u>;
     var acc: array<vec4<f32>, MAX_D / 4u>;
     for (var c = 0u; c < d4; c++) {
@@ -119,7 +146,7 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
         let k_row = r.k_base / 4u + j * k_step;
         var s = 0.0;
         for (var c = 0u; c < d4; c++) { s += dot(q[c], key4[k_row + c]); }
-        if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+        if (HAS_MASK) { s += mask[r.m_base + j * params.mask.key]; }
         let w = online_update(s, &running_max, &normaliser);
         let v_row = r.v_base / 4u + j * v_step;
         for (var c = 0u; c < d4; c++) { acc[c] = acc[c] * w.x + w.y * value4[v_row + c]; }
@@ -139,13 +166,11 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
 // contiguous [B, H, Lq, D]) without any [Lq, Lk] map, recomputing the probabilities
 // P = exp(s - max) / normaliser one logit at a time. `attention_backward_query` (one thread per
 // query) makes a first pass for the softmax statistics and D = sum_j P dP (dP = G . V_j), a second
-// for dQ = scale sum_j P (dP - D) K_j, and stores (max, normaliser, D) per query row (binding 9).
+// for dQ = scale sum_j P (dP - D) K_j, and stores (max, normaliser, D) per query row in `row_stats`.
 // One thread per key then sums over the queries that see it: `attention_backward_value`
 // dV = sum_i P G_i, `attention_backward_key` dK = scale sum_i P (dP - D_i) Q_i (two kernels so
 // that neither binds more than eight storage buffers). Each gradient is written to `dst`
 // through its operand's own strides, in a tensor shaped like that operand.
-//
-// params: as the forward's (the o_* words unused).
 
 @group(0) @binding(8) var<storage, read> out_grad: array<f32>;
 @group(0) @binding(9) var<storage, read_write> row_stats: array<f32>;
@@ -154,15 +179,15 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
 // dP = G . V_j (the row's output gradient in `g`).
 fn logit_and_dp(r: QueryRow, j: u32, q: ptr<function, array<f32, MAX_D>>,
                 g: ptr<function, array<f32, MAX_D>>) -> vec2<f32> {
-    let k_row = r.k_base + j * params[11];
-    let v_row = r.v_base + j * params[14];
+    let k_row = r.k_base + j * params.k.row;
+    let v_row = r.v_base + j * params.v.row;
     var s = 0.0;
     var dp = 0.0;
-    for (var c = 0u; c < params[4]; c++) {
+    for (var c = 0u; c < params.head_dim; c++) {
         s += (*q)[c] * key[k_row + c];
         dp += (*g)[c] * value[v_row + c];
     }
-    if (HAS_MASK) { s += mask[r.m_base + j * params[21]]; }
+    if (HAS_MASK) { s += mask[r.m_base + j * params.mask.key]; }
     return vec2<f32>(s, dp);
 }
 
@@ -171,8 +196,8 @@ fn attention_backward_query(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_
                             @builtin(local_invocation_index) lid: u32) {
     let r = query_row(wid, nwg, lid);
     if (!r.valid) { return; }
-    let d = params[4];
-    let scale = bitcast<f32>(params[5]);
+    let d = params.head_dim;
+    let scale = params.scale;
     let row = (wid.x + wid.y * nwg.x) * WG + lid;
     var q: array<f32, MAX_D>;
     var g: array<f32, MAX_D>;
@@ -194,7 +219,7 @@ fn attention_backward_query(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_
     for (var j = 0u; j < r.keys; j++) {
         let sd = logit_and_dp(r, j, &q, &g);
         let ds = exp(sd.x - running_max) / normaliser * (sd.y - mean_dp) * scale;
-        let k_row = r.k_base + j * params[11];
+        let k_row = r.k_base + j * params.k.row;
         for (var c = 0u; c < d; c++) { dq[c] += ds * key[k_row + c]; }
     }
     for (var c = 0u; c < d; c++) { dst[r.q_base + c] = dq[c]; }
@@ -215,17 +240,17 @@ struct KeyColumn {
 }
 
 fn key_column(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> KeyColumn {
-    let heads = params[1];
-    let lk = params[3];
+    let heads = params.heads;
+    let lk = params.k_len;
     let slot = (wid.x + wid.y * nwg.x) * WG + lid;
     var c: KeyColumn;
-    c.valid = slot < params[0] * heads * lk;
+    c.valid = slot < params.batch * heads * lk;
     c.kj = slot % lk;
     c.head = slot / lk;
     let h = c.head % heads;
     let b = c.head / heads;
-    c.k_row = b * params[9] + h * params[10] + c.kj * params[11];
-    c.v_row = b * params[12] + h * params[13] + c.kj * params[14];
+    c.k_row = b * params.k.batch + h * params.k.head + c.kj * params.k.row;
+    c.v_row = b * params.v.batch + h * params.v.head + c.kj * params.v.row;
     c.first = 0u;
     if (CAUSAL) { c.first = c.kj; }
     return c;
@@ -240,16 +265,16 @@ struct QueryLogit {
 }
 
 fn query_logit(c: KeyColumn, i: u32, k: ptr<function, array<f32, MAX_D>>) -> QueryLogit {
-    let heads = params[1];
+    let heads = params.heads;
     let h = c.head % heads;
     let b = c.head / heads;
-    let scale = bitcast<f32>(params[5]);
+    let scale = params.scale;
     var l: QueryLogit;
-    l.row = c.head * params[2] + i;
-    l.q_row = b * params[6] + h * params[7] + i * params[8];
+    l.row = c.head * params.q_len + i;
+    l.q_row = b * params.q.batch + h * params.q.head + i * params.q.row;
     var s = 0.0;
-    for (var d = 0u; d < params[4]; d++) { s += query[l.q_row + d] * scale * (*k)[d]; }
-    if (HAS_MASK) { s += mask[b * params[18] + h * params[19] + i * params[20] + c.kj * params[21]]; }
+    for (var d = 0u; d < params.head_dim; d++) { s += query[l.q_row + d] * scale * (*k)[d]; }
+    if (HAS_MASK) { s += mask[b * params.mask.batch + h * params.mask.head + i * params.mask.query + c.kj * params.mask.key]; }
     l.s = s;
     return l;
 }
@@ -263,14 +288,14 @@ fn attention_backward_value(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_
                             @builtin(local_invocation_index) lid: u32) {
     let col = key_column(wid, nwg, lid);
     if (!col.valid) { return; }
-    let d = params[4];
+    let d = params.head_dim;
     var k: array<f32, MAX_D>;
     var dv: array<f32, MAX_D>;
     for (var c = 0u; c < d; c++) {
         k[c] = key[col.k_row + c];
         dv[c] = 0.0;
     }
-    for (var i = col.first; i < params[2]; i++) {
+    for (var i = col.first; i < params.q_len; i++) {
         let l = query_logit(col, i, &k);
         let p = probability(l);
         for (var c = 0u; c < d; c++) { dv[c] += p * out_grad[l.row * d + c]; }
@@ -283,8 +308,8 @@ fn attention_backward_key(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_wo
                           @builtin(local_invocation_index) lid: u32) {
     let col = key_column(wid, nwg, lid);
     if (!col.valid) { return; }
-    let d = params[4];
-    let scale = bitcast<f32>(params[5]);
+    let d = params.head_dim;
+    let scale = params.scale;
     var k: array<f32, MAX_D>;
     var v: array<f32, MAX_D>;
     var dk: array<f32, MAX_D>;
@@ -293,7 +318,7 @@ fn attention_backward_key(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_wo
         v[c] = value[col.v_row + c];
         dk[c] = 0.0;
     }
-    for (var i = col.first; i < params[2]; i++) {
+    for (var i = col.first; i < params.q_len; i++) {
         let l = query_logit(col, i, &k);
         var dp = 0.0;
         for (var c = 0u; c < d; c++) { dp += out_grad[l.row * d + c] * v[c]; }

@@ -4,7 +4,6 @@
 // and the source row. One element per thread except `local_blend` (one workgroup per prompt).
 // `workgroup.wgsl` is prepended (WG, workgroup_max).
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 // The probabilities [B, H, Lq, Lk].
 @group(0) @binding(2) var<storage, read> probs: array<f32>;
@@ -19,11 +18,7 @@
 // Latents [P, C, H, W].
 @group(0) @binding(7) var<storage, read> latents: array<f32>;
 
-fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
-    return (wid.x + wid.y * nwg.x) * WG + lid;
-}
-
-// The first five parameter words of the kernels on probabilities: [B, H, Lq, Lk, cond_start].
+// The probabilities' dims [B, H, Lq, Lk] and the source row (`blend_accumulate` reads just these).
 struct Probs {
     batch: u32,
     heads: u32,
@@ -32,19 +27,55 @@ struct Probs {
     cond_start: u32,
 }
 
-fn probs_params() -> Probs {
-    return Probs(params[0], params[1], params[2], params[3], params[4]);
+// `edit_cross`: mix and directed are 1 where the edit has a mapper or a Directed Diffusion box
+// (rows of map_width cells; the box's top, left, height, width in cells), else 0.
+struct CrossParams {
+    probs: Probs,
+    mix: u32,
+    directed: u32,
+    map_width: u32,
+    top: u32,
+    left: u32,
+    height: u32,
+    width: u32,
+    strength: f32,
+    weaken: f32,
 }
 
-// params: [B, H, Lq, Lk, cond_start, mix, directed, map_width, top, left, height, width,
-//          strength (f32 bits), weaken (f32 bits)]
+// `inject_self`: plane = H·Lq·Lk, the elements of one batch row.
+struct InjectParams {
+    batch: u32,
+    plane: u32,
+    cond_start: u32,
+}
+
+// `local_blend`: latents [prompts, channels, height, width], maps [prompts, map_height, map_width].
+struct LocalBlendParams {
+    prompts: u32,
+    channels: u32,
+    height: u32,
+    width: u32,
+    map_height: u32,
+    map_width: u32,
+    threshold: f32,
+}
+
+@group(0) @binding(0) var<storage, read> edit: CrossParams;
+@group(0) @binding(0) var<storage, read> inject: InjectParams;
+@group(0) @binding(0) var<storage, read> blend_dims: Probs;
+@group(0) @binding(0) var<storage, read> blend: LocalBlendParams;
+
+fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
+    return (wid.x + wid.y * nwg.x) * WG + lid;
+}
+
 // v = own; if mix: v = alpha · mapped + (1 − alpha) · v; v *= weight; if directed: inside the box
 // for strengthened tokens v = v · strength + G, else v = v · weaken.
 @compute @workgroup_size(256)
 fn edit_cross(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
               @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let dims = probs_params();
+    let dims = edit.probs;
     let heads = dims.heads;
     let lq = dims.lq;
     let lk = dims.lk;
@@ -61,7 +92,7 @@ fn edit_cross(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
     let t = b - cond_start - 1u;
     let token = t * 3u * lk + n;
     var v = probs[i];
-    if (params[5] != 0u) {
+    if (edit.mix != 0u) {
         let source = ((cond_start * heads + h) * lq + q) * lk;
         var mapped = 0.0;
         for (var w = 0u; w < lk; w++) {
@@ -71,40 +102,40 @@ fn edit_cross(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
         v = alpha * mapped + (1.0 - alpha) * v;
     }
     v = v * tokens[token + lk];
-    if (params[6] != 0u) {
-        let y = q / params[7];
-        let x = q % params[7];
-        let top = params[8];
-        let left = params[9];
-        let inside = y >= top && y < top + params[10] && x >= left && x < left + params[11];
+    if (edit.directed != 0u) {
+        let y = q / edit.map_width;
+        let x = q % edit.map_width;
+        let top = edit.top;
+        let left = edit.left;
+        let inside = y >= top && y < top + edit.height && x >= left && x < left + edit.width;
         if (inside && tokens[token + 2u * lk] != 0.0) {
-            v = v * bitcast<f32>(params[12]) + gauss[(y - top) * params[11] + (x - left)];
+            v = v * edit.strength + gauss[(y - top) * edit.width + (x - left)];
         } else {
-            v = v * bitcast<f32>(params[13]);
+            v = v * edit.weaken;
         }
     }
     dst[i] = v;
 }
 
-// params: [B, H·Lq·Lk, cond_start]; every target row becomes a copy of the source row.
+// Every target row becomes a copy of the source row.
 @compute @workgroup_size(256)
 fn inject_self(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let plane = params[1];
-    let cond_start = params[2];
-    if (i >= params[0] * plane) { return; }
+    let plane = inject.plane;
+    let cond_start = inject.cond_start;
+    if (i >= inject.batch * plane) { return; }
     let b = i / plane;
     dst[i] = select(probs[i], probs[cond_start * plane + i % plane], b > cond_start);
 }
 
-// params: [B, H, Lq, Lk, cond_start]; dst [P, Lq] (P = B − cond_start) =
+// dst [P, Lq] (P = B − cond_start) =
 // sums + Σ_h Σ_n tokens[p, n] · probs[cond_start + p, h, q, n].
 @compute @workgroup_size(256)
 fn blend_accumulate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                     @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let dims = probs_params();
+    let dims = blend_dims;
     let lq = dims.lq;
     let lk = dims.lk;
     if (i >= (dims.batch - dims.cond_start) * lq) { return; }
@@ -121,12 +152,11 @@ fn blend_accumulate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
 }
 
 // The 3x3 max-pooled map of prompt p at the map cell nearest to latent cell `cell`.
-// params: [P, C, H, W, h, w, threshold (f32 bits)]
 fn pooled_at(p: u32, cell: u32) -> f32 {
-    let map_h = params[4];
-    let map_w = params[5];
-    let sy = (cell / params[3]) * map_h / params[2];
-    let sx = (cell % params[3]) * map_w / params[3];
+    let map_h = blend.map_height;
+    let map_w = blend.map_width;
+    let sy = (cell / blend.width) * map_h / blend.height;
+    let sx = (cell % blend.width) * map_w / blend.width;
     var best = bitcast<f32>(0xff800000u);
     for (var yy = max(sy, 1u) - 1u; yy < min(sy + 2u, map_h); yy++) {
         for (var xx = max(sx, 1u) - 1u; xx < min(sx + 2u, map_w); xx++) {
@@ -136,15 +166,15 @@ fn pooled_at(p: u32, cell: u32) -> f32 {
     return best;
 }
 
-// params: [P, C, H, W, h, w, threshold (f32 bits)]; one workgroup per prompt p. Mask of a prompt:
+// One workgroup per prompt p. Mask of a prompt:
 // pooled / max(pooled) > threshold on the latent grid (empty where the maximum is 0); prompt p's latents become
 // x_src + (mask_src ∪ mask_p) · (x_p − x_src) (the source's stay as they are).
 @compute @workgroup_size(256)
 fn local_blend(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let p = wid.x;
-    let cells = params[2] * params[3];
-    let plane = params[1] * cells;
-    let threshold = bitcast<f32>(params[6]);
+    let cells = blend.height * blend.width;
+    let plane = blend.channels * cells;
+    let threshold = blend.threshold;
     var source_max = bitcast<f32>(0xff800000u);
     var own_max = source_max;
     for (var c = lid; c < cells; c += WG) {

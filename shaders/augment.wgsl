@@ -6,7 +6,26 @@
 
 const WG: u32 = 256u;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+// planes = N * C.
+struct PadParams {
+    planes: u32,
+    h: u32,
+    w: u32,
+    pad: u32,
+}
+
+// The input is [n, c, h, w], the output [n, c, ho, wo].
+struct TranslateParams {
+    n: u32,
+    c: u32,
+    h: u32,
+    w: u32,
+    ho: u32,
+    wo: u32,
+}
+
+@group(0) @binding(0) var<storage, read> padding: PadParams;
+@group(0) @binding(0) var<storage, read> shift: TranslateParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
 // Per-sample (y, x) offsets in pixels, [N, 2].
@@ -16,17 +35,17 @@ fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
 }
 
-// params: [N*C, H, W, pad]; dst is [N*C, H + 2 pad, W + 2 pad]
+// dst is [N*C, H + 2 pad, W + 2 pad]
 @compute @workgroup_size(256)
 fn pad_replicate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                  @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let h = params[1];
-    let w = params[2];
-    let pad = params[3];
+    let h = padding.h;
+    let w = padding.w;
+    let pad = padding.pad;
     let hp = h + 2u * pad;
     let wp = w + 2u * pad;
-    if (i >= params[0] * hp * wp) { return; }
+    if (i >= padding.planes * hp * wp) { return; }
     let x = i % wp;
     let y = (i / wp) % hp;
     let plane = i / (wp * hp);
@@ -35,15 +54,15 @@ fn pad_replicate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups)
     dst[i] = src[(plane * h + sy) * w + sx];
 }
 
-// params: as `pad_replicate`; src is the padded gradient, dst [N*C, H, W]
+// src is the padded gradient, dst [N*C, H, W]
 @compute @workgroup_size(256)
 fn pad_replicate_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                           @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let h = params[1];
-    let w = params[2];
-    let pad = params[3];
-    if (i >= params[0] * h * w) { return; }
+    let h = padding.h;
+    let w = padding.w;
+    let pad = padding.pad;
+    if (i >= padding.planes * h * w) { return; }
     let x = i % w;
     let y = (i / w) % h;
     let plane = i / (w * h);
@@ -69,17 +88,17 @@ fn tap(plane: u32, h: u32, w: u32, y: i32, x: i32) -> f32 {
     return src[(plane * h + u32(y)) * w + u32(x)];
 }
 
-// params: [N, C, H, W, Ho, Wo]; dst[n, c, i, j] = bilinear sample of src at (i + oy[n], j + ox[n])
+// dst[n, c, i, j] = bilinear sample of src at (i + oy[n], j + ox[n])
 @compute @workgroup_size(256)
 fn translate_bilinear(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                       @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let c = params[1];
-    let h = params[2];
-    let w = params[3];
-    let ho = params[4];
-    let wo = params[5];
-    if (i >= params[0] * c * ho * wo) { return; }
+    let c = shift.c;
+    let h = shift.h;
+    let w = shift.w;
+    let ho = shift.ho;
+    let wo = shift.wo;
+    if (i >= shift.n * c * ho * wo) { return; }
     let ox = i % wo;
     let oy = (i / wo) % ho;
     let plane = i / (wo * ho);
@@ -96,18 +115,18 @@ fn translate_bilinear(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgr
         + fy * ((1.0 - fx) * tap(plane, h, w, yi + 1, xi) + fx * tap(plane, h, w, yi + 1, xi + 1));
 }
 
-// params: as `translate_bilinear`; src is the output gradient [N, C, Ho, Wo], dst [N, C, H, W].
+// src is the output gradient [N, C, Ho, Wo], dst [N, C, H, W].
 // Input row r receives from output rows r - floor(oy) (weight 1 - fy) and r - floor(oy) - 1 (fy).
 @compute @workgroup_size(256)
 fn translate_bilinear_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                                @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let c = params[1];
-    let h = params[2];
-    let w = params[3];
-    let ho = params[4];
-    let wo = params[5];
-    if (i >= params[0] * c * h * w) { return; }
+    let c = shift.c;
+    let h = shift.h;
+    let w = shift.w;
+    let ho = shift.ho;
+    let wo = shift.wo;
+    if (i >= shift.n * c * h * w) { return; }
     let x = i32(i % w);
     let y = i32((i / w) % h);
     let plane = i / (w * h);

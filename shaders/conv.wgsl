@@ -6,21 +6,18 @@
 // is NCHW, or [N, Ho * Wo, Cout] (pixels as tokens) with CHANNELS_LAST.
 // `conv2d_tiled` (further down) is the same product staged through workgroup memory.
 // `conv_transpose2d`: the adjoint gather, one output element per thread.
-//
-// params: [N, Cin, H, W, Cout, Ho, Wo, KH, KW, stride_h, stride_w, pad_h, pad_w, dil_h, dil_w, groups]
 
 override WG_X: u32 = 16u;
 override WG_Y: u32 = 8u;
 override ACT: u32 = 0u;
 override BIAS: bool = false;
-// A bias per (sample, output channel), [N, Cout] at binding 7 (`conv2d` and `conv2d_tiled`).
+// A bias per (sample, output channel), [N, Cout] (`conv2d` and `conv2d_tiled`).
 override SAMPLE_BIAS: bool = false;
-// A tensor shaped like the output added last, at binding 8 (`conv2d` and `conv2d_tiled`).
+// A tensor shaped like the output added last (`conv2d` and `conv2d_tiled`).
 override RESIDUAL: bool = false;
 // Output [N, Ho * Wo, Cout] instead of [N, Cout, Ho, Wo] (`conv2d` and `conv2d_tiled`).
 override CHANNELS_LAST: bool = false;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> input: array<f32>;
 @group(0) @binding(3) var<storage, read> weight: array<f32>;
@@ -28,20 +25,39 @@ override CHANNELS_LAST: bool = false;
 @group(0) @binding(7) var<storage, read> sample_bias: array<f32>;
 @group(0) @binding(8) var<storage, read> residual: array<f32>;
 
-struct Conv {
-    n: u32, cin: u32, h: u32, w: u32, cout: u32, ho: u32, wo: u32, kh: u32, kw: u32,
-    sh: i32, sw: i32, ph: i32, pw: i32, dh: i32, dw: i32, groups: u32,
+// The geometry: input [n, cin, h, w], output [n, cout, ho, wo], a kh x kw kernel with stride
+// (sh, sw), padding (ph, pw) and dilation (dh, dw).
+struct ConvParams {
+    n: u32,
+    cin: u32,
+    h: u32,
+    w: u32,
+    cout: u32,
+    ho: u32,
+    wo: u32,
+    kh: u32,
+    kw: u32,
+    sh: i32,
+    sw: i32,
+    ph: i32,
+    pw: i32,
+    dh: i32,
+    dw: i32,
+    groups: u32,
 }
 
-fn conv_params() -> Conv {
-    return Conv(params[0], params[1], params[2], params[3], params[4], params[5], params[6],
-                params[7], params[8], i32(params[9]), i32(params[10]), i32(params[11]),
-                i32(params[12]), i32(params[13]), i32(params[14]), params[15]);
+// `conv2d_weight_grad`: the geometry, and the (sample, output row) pairs each split sums.
+struct WeightGradParams {
+    conv: ConvParams,
+    chunk: u32,
 }
+
+@group(0) @binding(0) var<storage, read> params: ConvParams;
+@group(0) @binding(0) var<storage, read> weight_grad: WeightGradParams;
 
 // The epilogue of a thread's 4 output channels x 4 pixels from (co0, p0) of a (sample, group):
 // biases, activation and residual, stored where in range.
-fn store_block(c: Conv, sample: u32, group: u32, co0: u32, p0: u32, acc: array<vec4<f32>, 4>) {
+fn store_block(c: ConvParams, sample: u32, group: u32, co0: u32, p0: u32, acc: array<vec4<f32>, 4>) {
     let cout_g = c.cout / c.groups;
     let pixels = c.ho * c.wo;
     for (var i = 0u; i < 4u; i++) {
@@ -65,7 +81,7 @@ fn store_block(c: Conv, sample: u32, group: u32, co0: u32, p0: u32, acc: array<v
 
 @compute @workgroup_size(WG_X, WG_Y)
 fn conv2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
-    let c = conv_params();
+    let c = params;
     let cin_g = c.cin / c.groups;
     let cout_g = c.cout / c.groups;
     let pixels = c.ho * c.wo;
@@ -135,7 +151,7 @@ var<workgroup> tile_x: array<vec4<f32>, 256>;
 @compute @workgroup_size(16, 16)
 fn conv2d_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>,
                 @builtin(local_invocation_index) t: u32) {
-    let c = conv_params();
+    let c = params;
     let cin_g = c.cin / c.groups;
     let cout_g = c.cout / c.groups;
     let taps = c.kh * c.kw;
@@ -209,7 +225,7 @@ fn conv2d_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation
 @compute @workgroup_size(256)
 fn conv_transpose2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                     @builtin(local_invocation_index) lid: u32) {
-    let c = conv_params();
+    let c = params;
     let index = (wid.x + wid.y * nwg.x) * 256u + lid;
     if (index >= c.n * c.cout * c.ho * c.wo) { return; }
     let ow = i32(index % c.wo);
@@ -243,18 +259,18 @@ fn conv_transpose2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
     dst[index] = activate(ACT, acc);
 }
 
-// The output gradient for `conv2d_weight_grad` (binding 5; the other entry points leave it out).
+// The output gradient for `conv2d_weight_grad` (the other entry points leave it out).
 @group(0) @binding(5) var<storage, read> out_grad: array<f32>;
 
 // `conv2d_weight_grad`: dW[cout, k] = sum over (sample, pixel) of G[cout, pixel] * X[k, pixel]
 // with k = (cin, kh, kw) gathered as in `conv2d`; each thread computes 4 output channels x 4 taps.
 // The (sample, output row) range is split into `splits` chunks (wid.z / groups), each writing
 // its partial sums to its own [Cout, Cin / groups * KH * KW] slab, summed afterwards.
-// params: [the 16 geometry words, splits, chunk]; dst is [splits, Cout, Cin / groups * KH * KW]
+// dst is [splits, Cout, Cin / groups * KH * KW]
 @compute @workgroup_size(WG_X, WG_Y)
 fn conv2d_weight_grad(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
-    let c = conv_params();
-    let chunk = params[17];
+    let c = weight_grad.conv;
+    let chunk = weight_grad.chunk;
     let cin_g = c.cin / c.groups;
     let cout_g = c.cout / c.groups;
     let taps = c.kh * c.kw;

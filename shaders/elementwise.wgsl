@@ -1,5 +1,4 @@
 // Elementwise kernels (after activation.wgsl): unary maps, broadcasting binary ops and comparisons, and `where`.
-// Binding 0 holds the parameters, binding 1 the output, bindings 2.. the inputs.
 // Broadcasting reads each input through strides of the output's shape (0 on repeated axes).
 
 const MAX_RANK: u32 = 8u;
@@ -8,7 +7,32 @@ const WG: u32 = 256u;
 // Selects the operation; see `UnaryOp` and `BinaryOp` in src/ops/elementwise.rs.
 override OP: u32 = 0u;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+// `unary` and `unary_backward`: alpha and beta parametrise the op (see `UnaryOp::code`).
+struct UnaryParams {
+    count: u32,
+    alpha: f32,
+    beta: f32,
+}
+
+// `binary` and `where_select`: the output's first rank dims, and strides[k] of input k (src0,
+// src1, src2) over them (0 on repeated axes).
+struct BroadcastParams {
+    count: u32,
+    rank: u32,
+    dims: array<u32, MAX_RANK>,
+    strides: array<array<u32, MAX_RANK>, 3>,
+}
+
+// `gated` and `gated_backward`: count is the dispatch's elements (output for `gated`, input for
+// its backward), half the width of each half.
+struct GatedParams {
+    count: u32,
+    half: u32,
+}
+
+@group(0) @binding(0) var<storage, read> map: UnaryParams;
+@group(0) @binding(0) var<storage, read> broadcast: BroadcastParams;
+@group(0) @binding(0) var<storage, read> gating: GatedParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> src0: array<f32>;
 @group(0) @binding(3) var<storage, read> src1: array<f32>;
@@ -66,22 +90,21 @@ fn unary_derivative(x: f32, alpha: f32, beta: f32) -> f32 {
     }
 }
 
-// params: [n, alpha bits, beta bits] ; dst = grad (binding 3) * d op(x) / dx, x at binding 2
+// dst = grad (src1) * d op(x) / dx, x in src0
 @compute @workgroup_size(256)
 fn unary_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    dst[i] = src1[i] * unary_derivative(src0[i], bitcast<f32>(params[1]), bitcast<f32>(params[2]));
+    if (i >= map.count) { return; }
+    dst[i] = src1[i] * unary_derivative(src0[i], map.alpha, map.beta);
 }
 
-// params: [n, alpha bits, beta bits]
 @compute @workgroup_size(256)
 fn unary(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    dst[i] = apply_unary(src0[i], bitcast<f32>(params[1]), bitcast<f32>(params[2]));
+    if (i >= map.count) { return; }
+    dst[i] = apply_unary(src0[i], map.alpha, map.beta);
 }
 
 fn apply_binary(a: f32, b: f32) -> f32 {
@@ -103,20 +126,19 @@ fn apply_binary(a: f32, b: f32) -> f32 {
     }
 }
 
-// Offsets of output element `i` in each input, given params laid out as
-// [n, rank, dims[8], strides0[8], strides1[8], strides2[8]].
+// Offsets of output element `i` in each input.
 fn input_offsets(i: u32) -> vec3<u32> {
-    let rank = params[1];
+    let rank = broadcast.rank;
     var rest = i;
     var offsets = vec3<u32>(0u, 0u, 0u);
     for (var d = 0u; d < rank; d++) {
         let axis = rank - 1u - d;
-        let dim = params[2u + axis];
+        let dim = broadcast.dims[axis];
         let coord = rest % dim;
         rest = rest / dim;
-        offsets.x += coord * params[2u + MAX_RANK + axis];
-        offsets.y += coord * params[2u + 2u * MAX_RANK + axis];
-        offsets.z += coord * params[2u + 3u * MAX_RANK + axis];
+        offsets.x += coord * broadcast.strides[0][axis];
+        offsets.y += coord * broadcast.strides[1][axis];
+        offsets.z += coord * broadcast.strides[2][axis];
     }
     return offsets;
 }
@@ -125,7 +147,7 @@ fn input_offsets(i: u32) -> vec3<u32> {
 fn binary(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
           @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
+    if (i >= broadcast.count) { return; }
     let o = input_offsets(i);
     dst[i] = apply_binary(src0[o.x], src1[o.y]);
 }
@@ -135,31 +157,31 @@ fn binary(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
 fn where_select(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                 @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
+    if (i >= broadcast.count) { return; }
     let o = input_offsets(i);
     dst[i] = select(src2[o.z], src1[o.y], src0[o.x] != 0.0);
 }
 
 // `gated`: dst[r, j] = src0[r, j] * act(src0[r, half + j]), each row of src0 a value half and
-// a gate half (GEGLU with GELU), act the activation code OP. params: [output count, half]
+// a gate half (GEGLU with GELU), act the activation code OP.
 @compute @workgroup_size(256)
 fn gated(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
          @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    let half = params[1];
+    if (i >= gating.count) { return; }
+    let half = gating.half;
     let at = (i / half) * 2u * half + i % half;
     dst[i] = src0[at] * activate(OP, src0[at + half]);
 }
 
 // `gated_backward`: the gradient of `gated` with respect to src0 from the output gradient src1,
-// dst shaped like src0. params: [input count, half]
+// dst shaped like src0.
 @compute @workgroup_size(256)
 fn gated_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    let half = params[1];
+    if (i >= gating.count) { return; }
+    let half = gating.half;
     let row = i / (2u * half);
     let j = i % half;
     let at = row * 2u * half + j;

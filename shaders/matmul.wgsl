@@ -4,22 +4,38 @@
 // [batch, M, N]. Each thread computes a 4x4 block of C in registers (no workgroup memory: on the
 // software adapter that is the fastest form measured); a workgroup covers (4 WG_Y) x (4 WG_X).
 // Loads are clamped to the last row/column instead of branching, and only in-range results store.
-//
-// params: [M, N, K, batch_inner, a_sm, a_sk, a_sb_outer, a_sb_inner,
-//          b_sk, b_sn, b_sb_outer, b_sb_inner, alpha bits]
 
 override WG_X: u32 = 16u;
 override WG_Y: u32 = 16u;
 // Activation code (see activation.wgsl), applied after the bias.
 override ACT: u32 = 0u;
-// Whether a bias (binding 4) is added: of length N to every row, or with BIAS_ROWS of length M
+// Whether a bias is added: of length N to every row, or with BIAS_ROWS of length M
 // to every column.
 override BIAS: bool = false;
 override BIAS_ROWS: bool = false;
-// Whether a contiguous [batch, M, N] residual (binding 7) is added after the activation.
+// Whether a contiguous [batch, M, N] residual is added after the activation.
 override RESIDUAL: bool = false;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+// Element strides of an operand: between rows, columns, and (outer, inner) batch entries.
+struct OperandStrides {
+    row: u32,
+    col: u32,
+    batch_outer: u32,
+    batch_inner: u32,
+}
+
+// A is M x K, B is K x N, wid.z walks the outer * batch_inner batch entries.
+struct MatmulParams {
+    m: u32,
+    n: u32,
+    k: u32,
+    batch_inner: u32,
+    a: OperandStrides,
+    b: OperandStrides,
+    alpha: f32,
+}
+
+@group(0) @binding(0) var<storage, read> params: MatmulParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> lhs: array<f32>;
 @group(0) @binding(3) var<storage, read> rhs: array<f32>;
@@ -37,15 +53,15 @@ struct Tile {
 }
 
 fn tile_of(wid: vec3<u32>, lid: vec3<u32>) -> Tile {
-    let batch_inner = params[3];
+    let batch_inner = params.batch_inner;
     let outer = wid.z / batch_inner;
     let inner = wid.z % batch_inner;
     var t: Tile;
     t.m0 = (wid.y * WG_Y + lid.y) * 4u;
     t.n0 = (wid.x * WG_X + lid.x) * 4u;
-    t.a_base = outer * params[6] + inner * params[7];
-    t.b_base = outer * params[10] + inner * params[11];
-    t.c_base = wid.z * params[0] * params[1];
+    t.a_base = outer * params.a.batch_outer + inner * params.a.batch_inner;
+    t.b_base = outer * params.b.batch_outer + inner * params.b.batch_inner;
+    t.c_base = wid.z * params.m * params.n;
     return t;
 }
 
@@ -60,9 +76,9 @@ fn vec4_rows(first: u32, count: u32, base: u32, stride: u32) -> vec4<u32> {
 }
 
 fn store_block(t: Tile, acc: array<vec4<f32>, 4>) {
-    let m = params[0];
-    let n = params[1];
-    let alpha = bitcast<f32>(params[12]);
+    let m = params.m;
+    let n = params.n;
+    let alpha = params.alpha;
     for (var i = 0u; i < 4u; i++) {
         let row = t.m0 + i;
         if (row >= m) { break; }
@@ -85,18 +101,18 @@ fn store_block(t: Tile, acc: array<vec4<f32>, 4>) {
 @compute @workgroup_size(WG_X, WG_Y)
 fn matmul_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let t = tile_of(wid, lid);
-    let m = params[0];
-    let n = params[1];
-    let k = params[2];
+    let m = params.m;
+    let n = params.n;
+    let k = params.k;
     if (t.m0 >= m || t.n0 >= n) { return; }
     var a_rows: vec4<u32>;
     var b_cols: vec4<u32>;
     for (var i = 0u; i < 4u; i++) {
-        a_rows[i] = t.a_base + min(t.m0 + i, m - 1u) * params[4];
-        b_cols[i] = t.b_base + min(t.n0 + i, n - 1u) * params[9];
+        a_rows[i] = t.a_base + min(t.m0 + i, m - 1u) * params.a.row;
+        b_cols[i] = t.b_base + min(t.n0 + i, n - 1u) * params.b.col;
     }
-    let a_sk = params[5];
-    let b_sk = params[8];
+    let a_sk = params.a.col;
+    let b_sk = params.b.row;
     var acc: array<vec4<f32>, 4>;
     for (var kk = 0u; kk < k; kk++) {
         let b = vec4<f32>(rhs[b_cols.x + kk * b_sk], rhs[b_cols.y + kk * b_sk],
@@ -114,12 +130,12 @@ fn matmul_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
 @compute @workgroup_size(WG_X, WG_Y)
 fn matmul_nt_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let t = tile_of(wid, lid);
-    let m = params[0];
-    let n = params[1];
-    let k4 = params[2] / 4u;
+    let m = params.m;
+    let n = params.n;
+    let k4 = params.k / 4u;
     if (t.m0 >= m || t.n0 >= n) { return; }
-    let a_rows = vec4_rows(t.m0, m, t.a_base, params[4]);
-    let b_rows = vec4_rows(t.n0, n, t.b_base, params[9]);
+    let a_rows = vec4_rows(t.m0, m, t.a_base, params.a.row);
+    let b_rows = vec4_rows(t.n0, n, t.b_base, params.b.col);
     var acc: array<vec4<f32>, 4>;
     for (var kk = 0u; kk < k4; kk++) {
         let b0 = rhs4[b_rows.x + kk];
@@ -139,12 +155,12 @@ fn matmul_nt_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
 @compute @workgroup_size(WG_X, WG_Y)
 fn matmul_nn_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let t = tile_of(wid, lid);
-    let m = params[0];
-    let n = params[1];
-    let k4 = params[2] / 4u;
+    let m = params.m;
+    let n = params.n;
+    let k4 = params.k / 4u;
     if (t.m0 >= m || t.n0 >= n) { return; }
-    let a_rows = vec4_rows(t.m0, m, t.a_base, params[4]);
-    let b_sk4 = params[8] / 4u;
+    let a_rows = vec4_rows(t.m0, m, t.a_base, params.a.row);
+    let b_sk4 = params.b.row / 4u;
     let b_col4 = (t.b_base + t.n0) / 4u;
     var acc: array<vec4<f32>, 4>;
     for (var kk = 0u; kk < k4; kk++) {
@@ -185,14 +201,14 @@ var<workgroup> tile_a: array<vec4<f32>, 256>;
 var<workgroup> tile_b: array<vec4<f32>, 256>;
 
 fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
-    let m = params[0];
-    let k = params[2];
+    let m = params.m;
+    let k = params.k;
     if (A_LOAD == 2u) {
         let ml = t / 4u;
         let kl = (t % 4u) * 4u;
         var v = vec4<f32>(0.0);
         if (m_first + ml < m && k0 + kl < k) {
-            v = lhs4[(base + (m_first + ml) * params[4] + k0 + kl) / 4u];
+            v = lhs4[(base + (m_first + ml) * params.a.row + k0 + kl) / 4u];
         }
         for (var j = 0u; j < 4u; j++) { tile_a[(kl + j) * 16u + ml / 4u][ml % 4u] = v[j]; }
     } else if (A_LOAD == 3u) {
@@ -200,7 +216,7 @@ fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
         let ml = (t % 16u) * 4u;
         var v = vec4<f32>(0.0);
         if (m_first + ml < m && k0 + kl < k) {
-            v = lhs4[(base + m_first + ml + (k0 + kl) * params[5]) / 4u];
+            v = lhs4[(base + m_first + ml + (k0 + kl) * params.a.col) / 4u];
         }
         tile_a[kl * 16u + ml / 4u] = v;
     } else {
@@ -211,7 +227,7 @@ fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
             if (A_LOAD == 1u) { ml = e / TILE_K; kl = e % TILE_K; }
             var v = 0.0;
             if (m_first + ml < m && k0 + kl < k) {
-                v = lhs[base + (m_first + ml) * params[4] + (k0 + kl) * params[5]];
+                v = lhs[base + (m_first + ml) * params.a.row + (k0 + kl) * params.a.col];
             }
             tile_a[kl * 16u + ml / 4u][ml % 4u] = v;
         }
@@ -219,14 +235,14 @@ fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
 }
 
 fn load_tile_b(t: u32, base: u32, n_first: u32, k0: u32) {
-    let n = params[1];
-    let k = params[2];
+    let n = params.n;
+    let k = params.k;
     if (B_LOAD == 2u) {
         let nl = t / 4u;
         let kl = (t % 4u) * 4u;
         var v = vec4<f32>(0.0);
         if (n_first + nl < n && k0 + kl < k) {
-            v = rhs4[(base + (n_first + nl) * params[9] + k0 + kl) / 4u];
+            v = rhs4[(base + (n_first + nl) * params.b.col + k0 + kl) / 4u];
         }
         for (var j = 0u; j < 4u; j++) { tile_b[(kl + j) * 16u + nl / 4u][nl % 4u] = v[j]; }
     } else if (B_LOAD == 3u) {
@@ -234,7 +250,7 @@ fn load_tile_b(t: u32, base: u32, n_first: u32, k0: u32) {
         let nl = (t % 16u) * 4u;
         var v = vec4<f32>(0.0);
         if (n_first + nl < n && k0 + kl < k) {
-            v = rhs4[(base + n_first + nl + (k0 + kl) * params[8]) / 4u];
+            v = rhs4[(base + n_first + nl + (k0 + kl) * params.b.row) / 4u];
         }
         tile_b[kl * 16u + nl / 4u] = v;
     } else {
@@ -245,7 +261,7 @@ fn load_tile_b(t: u32, base: u32, n_first: u32, k0: u32) {
             if (B_LOAD == 1u) { nl = e / TILE_K; kl = e % TILE_K; }
             var v = 0.0;
             if (n_first + nl < n && k0 + kl < k) {
-                v = rhs[base + (k0 + kl) * params[8] + (n_first + nl) * params[9]];
+                v = rhs[base + (k0 + kl) * params.b.row + (n_first + nl) * params.b.col];
             }
             tile_b[kl * 16u + nl / 4u][nl % 4u] = v;
         }
@@ -260,7 +276,7 @@ fn matmul_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation
     let m_first = wid.y * TILE_M;
     let n_first = wid.x * TILE_N;
     var acc: array<vec4<f32>, 4>;
-    for (var k0 = 0u; k0 < params[2]; k0 += TILE_K) {
+    for (var k0 = 0u; k0 < params.k; k0 += TILE_K) {
         load_tile_a(t, bases.a_base, m_first, k0);
         load_tile_b(t, bases.b_base, n_first, k0);
         workgroupBarrier();

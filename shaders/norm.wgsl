@@ -4,28 +4,35 @@
 // as PyTorch's group_norm and layer_norm use). The affine scale and shift apply per channel,
 // then the activation ACT (e.g. the U-Net's GroupNorm + SiLU in one dispatch).
 
-// Whether gamma (binding 3) and beta (binding 4) are applied.
+// Whether gamma and beta are applied.
 override AFFINE: bool = true;
 // Activation code (see activation.wgsl), applied after the affine.
 override ACT: u32 = 0u;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+struct NormParams {
+    groups: u32,
+    channels_per_group: u32,
+    spatial: u32,
+    groups_per_sample: u32,
+    eps: f32,
+}
+
+@group(0) @binding(0) var<storage, read> params: NormParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
 @group(0) @binding(3) var<storage, read> gamma: array<f32>;
 @group(0) @binding(4) var<storage, read> beta: array<f32>;
 
-// params: [groups, channels_per_group, spatial, groups_per_sample, eps bits]
 @compute @workgroup_size(256)
 fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                     @builtin(local_invocation_index) lid: u32) {
     let group = wid.x + wid.y * nwg.x;
-    if (group >= params[0]) { return; }
-    let channels = params[1];
-    let spatial = params[2];
+    if (group >= params.groups) { return; }
+    let channels = params.channels_per_group;
+    let spatial = params.spatial;
     let len = channels * spatial;
     let base = group * len;
-    let eps = bitcast<f32>(params[4]);
+    let eps = params.eps;
     var sum = 0.0;
     for (var j = lid; j < len; j += WG) { sum += src[base + j]; }
     let mean = workgroup_sum(lid, sum) / f32(len);
@@ -35,7 +42,7 @@ fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
         squares += d * d;
     }
     let rstd = inverseSqrt(workgroup_sum(lid, squares) / f32(len) + eps);
-    let first_channel = (group % params[3]) * channels;
+    let first_channel = (group % params.groups_per_sample) * channels;
     for (var j = lid; j < len; j += WG) {
         var y = (src[base + j] - mean) * rstd;
         if (AFFINE) {

@@ -7,7 +7,31 @@ const WG: u32 = 256u;
 // AdamW's decoupled weight decay (true) or Adam's L2 term added to the gradient (false).
 override DECOUPLED: bool = false;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+// `adam_step`'s parameters; step_size = lr / (1 - beta1^t), root_correction2 = sqrt(1 - beta2^t).
+struct AdamParams {
+    count: u32,
+    lr: f32,
+    beta1: f32,
+    beta2: f32,
+    eps: f32,
+    weight_decay: f32,
+    step_size: f32,
+    root_correction2: f32,
+}
+
+// `sgd_step`'s parameters; first is 1 on the first step (the momentum buffer starts as the
+// gradient), else 0.
+struct SgdParams {
+    count: u32,
+    lr: f32,
+    momentum: f32,
+    dampening: f32,
+    weight_decay: f32,
+    first: u32,
+}
+
+@group(0) @binding(0) var<storage, read> adam: AdamParams;
+@group(0) @binding(0) var<storage, read> sgd: SgdParams;
 @group(0) @binding(1) var<storage, read_write> param: array<f32>;
 @group(0) @binding(2) var<storage, read> grad: array<f32>;
 @group(0) @binding(3) var<storage, read_write> first_moment: array<f32>;
@@ -17,22 +41,16 @@ fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
 }
 
-fn float_param(i: u32) -> f32 {
-    return bitcast<f32>(params[i]);
-}
-
-// params: [n, lr, beta1, beta2, eps, weight_decay, step_size = lr / (1 - beta1^t),
-//          sqrt(1 - beta2^t)] (floats as bits)
 @compute @workgroup_size(256)
 fn adam_step(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
              @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    let lr = float_param(1u);
-    let beta1 = float_param(2u);
-    let beta2 = float_param(3u);
-    let eps = float_param(4u);
-    let decay = float_param(5u);
+    if (i >= adam.count) { return; }
+    let lr = adam.lr;
+    let beta1 = adam.beta1;
+    let beta2 = adam.beta2;
+    let eps = adam.eps;
+    let decay = adam.weight_decay;
     var p = param[i];
     var g = grad[i];
     if (DECOUPLED) {
@@ -44,24 +62,23 @@ fn adam_step(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     let v = second_moment[i] * beta2 + (1.0 - beta2) * g * g;
     first_moment[i] = m;
     second_moment[i] = v;
-    let denom = sqrt(v) / float_param(7u) + eps;
-    param[i] = p - float_param(6u) * (m / denom);
+    let denom = sqrt(v) / adam.root_correction2 + eps;
+    param[i] = p - adam.step_size * (m / denom);
 }
 
-// params: [n, lr, momentum, dampening, weight_decay, first step (0/1)]; binding 3 is the momentum
-// buffer (unused without momentum).
+// The momentum buffer is first_moment (unused without momentum).
 @compute @workgroup_size(256)
 fn sgd_step(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
             @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    let lr = float_param(1u);
-    let momentum = float_param(2u);
-    var d = grad[i] + float_param(4u) * param[i];
+    if (i >= sgd.count) { return; }
+    let lr = sgd.lr;
+    let momentum = sgd.momentum;
+    var d = grad[i] + sgd.weight_decay * param[i];
     if (momentum != 0.0) {
         var buf = d;
-        if (params[5] == 0u) {
-            buf = momentum * first_moment[i] + (1.0 - float_param(3u)) * d;
+        if (sgd.first == 0u) {
+            buf = momentum * first_moment[i] + (1.0 - sgd.dampening) * d;
         }
         first_moment[i] = buf;
         d = buf;

@@ -8,7 +8,15 @@ const WG: u32 = 256u;
 // true: standard normal; false: uniform [0, 1).
 override NORMAL: bool = false;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+struct RandomParams {
+    count: u32,
+    seed_lo: u32,
+    seed_hi: u32,
+    stream_lo: u32,
+    stream_hi: u32,
+}
+
+@group(0) @binding(0) var<storage, read> params: RandomParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 
 fn mul_hi_lo(a: u32, b: u32) -> vec2<u32> {
@@ -38,13 +46,12 @@ fn philox(counter_in: vec4<u32>, key_in: vec2<u32>) -> vec4<u32> {
     return c;
 }
 
-// params: [n, seed lo, seed hi, stream lo, stream hi]
 @compute @workgroup_size(256)
 fn random_fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                @builtin(local_invocation_index) lid: u32) {
     let i = (wid.x + wid.y * nwg.x) * WG + lid;
-    if (i >= params[0]) { return; }
-    let bits = philox(vec4<u32>(i, params[3], params[4], 0u), vec2<u32>(params[1], params[2]));
+    if (i >= params.count) { return; }
+    let bits = philox(vec4<u32>(i, params.stream_lo, params.stream_hi, 0u), vec2<u32>(params.seed_lo, params.seed_hi));
     let u0 = f32(bits.x >> 8u) * 5.9604645e-8;
     if (!NORMAL) {
         dst[i] = u0;

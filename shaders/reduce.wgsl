@@ -6,7 +6,16 @@
 // 0 sum, 1 mean, 2 max, 3 min, 4 variance, 5 argmax (see `ReduceOp` in src/ops/reduce.rs).
 override OP: u32 = 0u;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+// The source viewed as [outer, len, inner], outputs = outer * inner (the rows kernels take
+// inner = 1); correction is the variance's divisor offset (len - correction).
+struct ReduceParams {
+    outputs: u32,
+    len: u32,
+    inner: u32,
+    correction: f32,
+}
+
+@group(0) @binding(0) var<storage, read> params: ReduceParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
 @group(0) @binding(3) var<storage, read_write> indices: array<u32>;
@@ -42,13 +51,13 @@ fn row_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
     return wid.x + wid.y * nwg.x;
 }
 
-// params: [rows, len, correction bits] ; sum/mean/max/min/variance
+// sum/mean/max/min/variance
 @compute @workgroup_size(256)
 fn reduce_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                @builtin(local_invocation_index) lid: u32) {
     let row = row_index(wid, nwg);
-    if (row >= params[0]) { return; }
-    let len = params[1];
+    if (row >= params.outputs) { return; }
+    let len = params.len;
     let base = row * len;
     var acc = identity();
     for (var j = lid; j < len; j += WG) {
@@ -69,17 +78,17 @@ fn reduce_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
     }
     let sum_squares = workgroup_combine(lid, squares);
     if (lid == 0u) {
-        dst[row] = sum_squares / (f32(len) - bitcast<f32>(params[2]));
+        dst[row] = sum_squares / (f32(len) - params.correction);
     }
 }
 
-// params: [rows, len] ; the first index of the maximum, like torch.argmax
+// the first index of the maximum, like torch.argmax
 @compute @workgroup_size(256)
 fn argmax_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                @builtin(local_invocation_index) lid: u32) {
     let row = row_index(wid, nwg);
-    if (row >= params[0]) { return; }
-    let len = params[1];
+    if (row >= params.outputs) { return; }
+    let len = params.len;
     let base = row * len;
     var best = -3.4028235e38;
     var best_index = 0xffffffffu;
@@ -116,20 +125,20 @@ fn thread_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
 }
 
-// Offset of the first element reduced into output `i` of [outer, len, inner] (params[1..3]).
+// Offset of the first element reduced into output `i` of [outer, len, inner].
 fn strided_base(i: u32) -> u32 {
-    let inner = params[2];
-    return (i / inner) * params[1] * inner + i % inner;
+    let inner = params.inner;
+    return (i / inner) * params.len * inner + i % inner;
 }
 
-// params: [outer * inner, len, inner, correction bits] ; sum/mean/max/min/variance
+// sum/mean/max/min/variance
 @compute @workgroup_size(256)
 fn reduce_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
     let i = thread_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    let len = params[1];
-    let inner = params[2];
+    if (i >= params.outputs) { return; }
+    let len = params.len;
+    let inner = params.inner;
     let base = strided_base(i);
     var acc = identity();
     for (var j = 0u; j < len; j++) {
@@ -145,17 +154,16 @@ fn reduce_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
         let d = src[base + j * inner] - mean;
         squares += d * d;
     }
-    dst[i] = squares / (f32(len) - bitcast<f32>(params[3]));
+    dst[i] = squares / (f32(len) - params.correction);
 }
 
-// params: [outer * inner, len, inner]
 @compute @workgroup_size(256)
 fn argmax_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                   @builtin(local_invocation_index) lid: u32) {
     let i = thread_index(wid, nwg, lid);
-    if (i >= params[0]) { return; }
-    let len = params[1];
-    let inner = params[2];
+    if (i >= params.outputs) { return; }
+    let len = params.len;
+    let inner = params.inner;
     let base = strided_base(i);
     var best = src[base];
     var best_index = 0u;

@@ -7,7 +7,31 @@ const WG: u32 = 256u;
 // true: max pooling; false: average pooling.
 override MAX_POOL: bool = false;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+// planes = N * C.
+struct UpsampleParams {
+    planes: u32,
+    h: u32,
+    w: u32,
+    factor: u32,
+}
+
+// planes = N * C; the output is ho x wo.
+struct PoolParams {
+    planes: u32,
+    h: u32,
+    w: u32,
+    ho: u32,
+    wo: u32,
+    kh: u32,
+    kw: u32,
+    stride_h: u32,
+    stride_w: u32,
+    pad_h: u32,
+    pad_w: u32,
+}
+
+@group(0) @binding(0) var<storage, read> upsample: UpsampleParams;
+@group(0) @binding(0) var<storage, read> pool: PoolParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
 
@@ -15,40 +39,38 @@ fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
 }
 
-// params: [N*C, H, W, factor]
 @compute @workgroup_size(256)
 fn upsample_nearest(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                     @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let h = params[1];
-    let w = params[2];
-    let f = params[3];
+    let h = upsample.h;
+    let w = upsample.w;
+    let f = upsample.factor;
     let wo = w * f;
     let ho = h * f;
-    if (i >= params[0] * ho * wo) { return; }
+    if (i >= upsample.planes * ho * wo) { return; }
     let x = i % wo;
     let y = (i / wo) % ho;
     let plane = i / (wo * ho);
     dst[i] = src[(plane * h + y / f) * w + x / f];
 }
 
-// params: [N*C, H, W, Ho, Wo, KH, KW, stride_h, stride_w, pad_h, pad_w]
 @compute @workgroup_size(256)
 fn pool2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
           @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let h = params[1];
-    let w = params[2];
-    let ho = params[3];
-    let wo = params[4];
-    if (i >= params[0] * ho * wo) { return; }
-    let kh = params[5];
-    let kw = params[6];
+    let h = pool.h;
+    let w = pool.w;
+    let ho = pool.ho;
+    let wo = pool.wo;
+    if (i >= pool.planes * ho * wo) { return; }
+    let kh = pool.kh;
+    let kw = pool.kw;
     let ox = i % wo;
     let oy = (i / wo) % ho;
     let plane = i / (wo * ho);
-    let y0 = i32(oy * params[7]) - i32(params[9]);
-    let x0 = i32(ox * params[8]) - i32(params[10]);
+    let y0 = i32(oy * pool.stride_h) - i32(pool.pad_h);
+    let x0 = i32(ox * pool.stride_w) - i32(pool.pad_w);
     var best = -3.4028235e38;
     var sum = 0.0;
     for (var ky = 0u; ky < kh; ky++) {
@@ -65,28 +87,27 @@ fn pool2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     dst[i] = select(sum / f32(kh * kw), best, MAX_POOL);
 }
 
-// The output gradient for `pool2d_backward` (binding 3).
+// The output gradient for `pool2d_backward`.
 @group(0) @binding(3) var<storage, read> out_grad: array<f32>;
 
 // The gradient of `pool2d`'s input: each input element (one per thread) gathers from every window
 // that covers it. Average: grad / (KH * KW). Max: the grad of each window whose first maximum
 // (in row-major order, as the forward scans) is this element.
-// params: as `pool2d`
 @compute @workgroup_size(256)
 fn pool2d_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                    @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
-    let h = params[1];
-    let w = params[2];
-    let ho = params[3];
-    let wo = params[4];
-    if (i >= params[0] * h * w) { return; }
-    let kh = params[5];
-    let kw = params[6];
-    let sh = params[7];
-    let sw = params[8];
-    let ph = params[9];
-    let pw = params[10];
+    let h = pool.h;
+    let w = pool.w;
+    let ho = pool.ho;
+    let wo = pool.wo;
+    if (i >= pool.planes * h * w) { return; }
+    let kh = pool.kh;
+    let kw = pool.kw;
+    let sh = pool.stride_h;
+    let sw = pool.stride_w;
+    let ph = pool.pad_h;
+    let pw = pool.pad_w;
     let x = i % w;
     let y = (i / w) % h;
     let plane = i / (w * h);

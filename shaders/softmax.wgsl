@@ -4,17 +4,21 @@
 // true: log-softmax; false: softmax.
 override LOG: bool = false;
 
-@group(0) @binding(0) var<storage, read> params: array<u32>;
+struct SoftmaxParams {
+    rows: u32,
+    len: u32,
+}
+
+@group(0) @binding(0) var<storage, read> params: SoftmaxParams;
 @group(0) @binding(1) var<storage, read_write> dst: array<f32>;
 @group(0) @binding(2) var<storage, read> src: array<f32>;
 
-// params: [rows, len]
 @compute @workgroup_size(256)
 fn softmax_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
                 @builtin(local_invocation_index) lid: u32) {
     let row = wid.x + wid.y * nwg.x;
-    if (row >= params[0]) { return; }
-    let len = params[1];
+    if (row >= params.rows) { return; }
+    let len = params.len;
     let base = row * len;
     var local_max = -3.4028235e38;
     for (var j = lid; j < len; j += WG) { local_max = max(local_max, src[base + j]); }

@@ -189,13 +189,14 @@ impl Gpu {
         &self.inner.pipelines
     }
 
-    /// Records one dispatch of `kernel`: binding 0 gets `params` (u32 words, f32 as bits), each
-    /// `(binding, buffer)` pair its buffer. Nothing runs until a readback or a full batch submits.
-    pub fn dispatch(
+    /// Records one dispatch of `kernel`: binding 0 gets `params` (the kernel's parameter struct,
+    /// laid out as its WGSL twin), each `(binding, buffer)` pair its buffer. Nothing runs until a
+    /// readback or a full batch submits.
+    pub fn dispatch<P: bytemuck::Pod>(
         &self,
         kernel: Kernel,
         constants: &Constants,
-        params: &[u32],
+        params: &P,
         bindings: &[(u32, &wgpu::Buffer)],
         grid: Grid,
     ) -> Result<()> {
@@ -205,10 +206,9 @@ impl Gpu {
         }
         let device = &self.inner.device;
         let pipeline = self.inner.pipelines.get(device, kernel, constants)?;
-        let words: &[u32] = if params.is_empty() { &[0] } else { params };
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
-            contents: bytemuck::cast_slice(words),
+            contents: bytemuck::bytes_of(params),
             usage: wgpu::BufferUsages::STORAGE,
         });
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];

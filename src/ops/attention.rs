@@ -2,10 +2,10 @@
 //! probability tensor; the fast path) and materialised (returns the probabilities, so an
 //! attention controller can read or edit them before they multiply V).
 
+use super::attention_params::{slot, AttentionParams};
 use super::elementwise::{binary, BinaryOp};
 use super::layout::{gather_strided, permute, scatter_strided};
 use super::matmul::{matmul_with, strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
-use super::params::Params;
 use super::softmax::{softmax, softmax_backward};
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
@@ -288,31 +288,29 @@ impl FusedBackward {
         check(&input)?;
         let gpu = query.gpu();
         let (b, h) = (q.batch, q.heads);
-        let params = Params::new()
-            .counts(&[b, h, q.len, k.len, q.dim])?
-            .float(self.scale)
-            .counts(&q.layout.strides)?
-            .counts(&k.layout.strides)?
-            .counts(&v.layout.strides)?
-            .counts(&[0, 0, 0])?
-            .counts(&mask_strides(&input)?)?;
+        let params = AttentionParams::new(&input, [0; 3], mask_strides(&input)?)?;
         let constants = [
             ("HAS_MASK", if self.mask.is_some() { 1.0 } else { 0.0 }),
             ("CAUSAL", if self.causal { 1.0 } else { 0.0 }),
         ];
-        // Without HAS_MASK the kernels never read binding 5, but their layouts still have the slot.
+        // Without HAS_MASK the kernels never read the mask, but their layouts still have the slot.
         let mask = self.mask.as_ref().unwrap_or(query);
         let stats = Tensor::empty(gpu, [b * h * q.len.max(1), 3], DType::F32)?;
         let dq = Tensor::zeros(gpu, query.shape().clone(), DType::F32)?;
-        let shared =
-            [(2, query.buffer()), (3, key.buffer()), (5, mask.buffer()), (8, grad.buffer()), (9, stats.buffer())];
+        let shared = [
+            (slot::QUERY, query.buffer()),
+            (slot::KEY, key.buffer()),
+            (slot::MASK, mask.buffer()),
+            (slot::OUT_GRAD, grad.buffer()),
+            (slot::ROW_STATS, stats.buffer()),
+        ];
         let run = |kernel: Kernel, out: &Tensor, rows: usize, with_value: bool| -> Result<()> {
-            let mut bindings = vec![(1, out.buffer())];
+            let mut bindings = vec![(slot::DST, out.buffer())];
             bindings.extend(shared);
             if with_value {
-                bindings.push((4, value.buffer()));
+                bindings.push((slot::VALUE, value.buffer()));
             }
-            gpu.dispatch(kernel, &constants, params.words(), &bindings, Grid::covering(rows as u64, 64))
+            gpu.dispatch(kernel, &constants, &params, &bindings, Grid::covering(rows as u64, 64))
         };
         run(ATTENTION_BACKWARD_QUERY, &dq, b * h * q.len, true)?;
         let dk = needs[1]
@@ -348,33 +346,26 @@ fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> R
         OutputLayout::Heads => (Tensor::empty(gpu, [b, h, lq, d], DType::F32)?, HeadLayout::bhld(h, lq, d)),
         OutputLayout::Merged => (Tensor::empty(gpu, [b, lq, h * d], DType::F32)?, HeadLayout::blhd(h, lq, d)),
     };
-    let o = o.strides;
-    let params = Params::new()
-        .counts(&[b, h, lq, input.key.len, d])?
-        .float(input.scale)
-        .counts(&input.query.layout.strides)?
-        .counts(&input.key.layout.strides)?
-        .counts(&input.value.layout.strides)?
-        .counts(&o)?
-        .counts(&m)?;
-    // Without HAS_MASK the kernel never reads binding 5, but its layout still has the slot.
+    let params = AttentionParams::new(input, o.strides, m)?;
+    // Without HAS_MASK the kernel never reads the mask, but its layout still has the slot.
     let mask = input.mask.unwrap_or(input.query.tensor);
     let aligned = |layout: &HeadLayout| layout.strides.iter().all(|s| s % 4 == 0);
     let vec4 = d % 4 == 0 && aligned(&input.key.layout) && aligned(&input.value.layout);
-    let (kernel, key_slot, value_slot) = if vec4 { (ATTENTION_FUSED_VEC4, 6, 7) } else { (ATTENTION_FUSED, 3, 4) };
+    let (kernel, key_slot, value_slot) =
+        if vec4 { (ATTENTION_FUSED_VEC4, slot::KEY4, slot::VALUE4) } else { (ATTENTION_FUSED, slot::KEY, slot::VALUE) };
     let bindings = [
-        (1, out.buffer()),
-        (2, input.query.tensor.buffer()),
+        (slot::DST, out.buffer()),
+        (slot::QUERY, input.query.tensor.buffer()),
         (key_slot, input.key.tensor.buffer()),
         (value_slot, input.value.tensor.buffer()),
-        (5, mask.buffer()),
+        (slot::MASK, mask.buffer()),
     ];
     let constants = [
         ("HAS_MASK", if input.mask.is_some() { 1.0 } else { 0.0 }),
         ("CAUSAL", if input.causal { 1.0 } else { 0.0 }),
         ("HEAD_DIM", d as f64),
     ];
-    out.gpu().dispatch(kernel, &constants, params.words(), &bindings, Grid::covering((b * h * lq) as u64, 64))?;
+    out.gpu().dispatch(kernel, &constants, &params, &bindings, Grid::covering((b * h * lq) as u64, 64))?;
     Ok(out)
 }
 

@@ -3,8 +3,10 @@
 //! map sums and latent blend. The arguments are in [`super::edit_args`], the plain-Rust twins in
 //! [`crate::reference::attention_edit`].
 
+use bytemuck::{Pod, Zeroable};
+
 use super::edit_args::{BlendDims, CrossEdit, ProbsDims};
-use super::params::Params;
+use super::params::count;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
 
@@ -12,6 +14,81 @@ const EDIT_CROSS: Kernel = Kernel::new(Shader::AttentionEdit, "edit_cross");
 const INJECT_SELF: Kernel = Kernel::new(Shader::AttentionEdit, "inject_self");
 const BLEND_ACCUMULATE: Kernel = Kernel::new(Shader::AttentionEdit, "blend_accumulate");
 const LOCAL_BLEND: Kernel = Kernel::new(Shader::AttentionEdit, "local_blend");
+
+/// Probabilities' dims and source row as the kernels read them, mirrored by `Probs` in
+/// attention_edit.wgsl; `blend_accumulate`'s parameters.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Probs {
+    batch: u32,
+    heads: u32,
+    lq: u32,
+    lk: u32,
+    cond_start: u32,
+}
+
+impl Probs {
+    fn new(dims: &ProbsDims) -> Result<Self> {
+        Ok(Self {
+            batch: count(dims.batch)?,
+            heads: count(dims.heads)?,
+            lq: count(dims.lq)?,
+            lk: count(dims.lk)?,
+            cond_start: count(dims.cond_start)?,
+        })
+    }
+}
+
+/// `edit_cross`'s parameters, mirrored by `CrossParams` in attention_edit.wgsl: `mix` and
+/// `directed` are 1 where the edit has a mapper or a Directed Diffusion box, else 0.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct CrossParams {
+    probs: Probs,
+    mix: u32,
+    directed: u32,
+    map_width: u32,
+    top: u32,
+    left: u32,
+    height: u32,
+    width: u32,
+    strength: f32,
+    weaken: f32,
+}
+
+/// `inject_self`'s parameters, mirrored by `InjectParams` in attention_edit.wgsl: `plane` is the
+/// elements of one batch row, H·Lq·Lk.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct InjectParams {
+    batch: u32,
+    plane: u32,
+    cond_start: u32,
+}
+
+/// `local_blend`'s parameters, mirrored by `LocalBlendParams` in attention_edit.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct LocalBlendParams {
+    prompts: u32,
+    channels: u32,
+    height: u32,
+    width: u32,
+    map_height: u32,
+    map_width: u32,
+    threshold: f32,
+}
+
+/// attention_edit.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const PROBS: u32 = 2;
+    pub(super) const MAPPER: u32 = 3;
+    pub(super) const TOKENS: u32 = 4;
+    pub(super) const GAUSS: u32 = 5;
+    pub(super) const SUMS: u32 = 6;
+    pub(super) const LATENTS: u32 = 7;
+}
 
 /// The dims of probabilities [B, H, Lq, Lk] with at least one row after `cond_start`.
 pub fn probs_dims(op: &'static str, probs: &Tensor, cond_start: usize) -> Result<ProbsDims> {
@@ -46,10 +123,19 @@ pub fn edit_cross(probs: &Tensor, cond_start: usize, edit: &CrossEdit<&Tensor>) 
     if let Some(mapper) = edit.mapper {
         expect_len(OP, mapper, targets * lk * lk, "the mapper [T, Lk, Lk]")?;
     }
-    let mut params = Params::new()
-        .counts(&[dims.batch, dims.heads, dims.lq, lk, cond_start])?
-        .counts(&[edit.mapper.is_some() as usize, edit.directed.is_some() as usize])?;
-    params = match &edit.directed {
+    let undirected = CrossParams {
+        probs: Probs::new(&dims)?,
+        mix: edit.mapper.is_some() as u32,
+        directed: 0,
+        map_width: 1,
+        top: 0,
+        left: 0,
+        height: 0,
+        width: 0,
+        strength: 1.0,
+        weaken: 1.0,
+    };
+    let params = match &edit.directed {
         Some(d) => {
             if d.map_width == 0 || dims.lq % d.map_width != 0 {
                 return Err(Error::InvalidArgument {
@@ -59,17 +145,32 @@ pub fn edit_cross(probs: &Tensor, cond_start: usize, edit: &CrossEdit<&Tensor>) 
             }
             expect_len(OP, d.gauss, (d.cells.height * d.cells.width).max(1), "the Gaussian over the box")?;
             let c = d.cells;
-            params.counts(&[d.map_width, c.top, c.left, c.height, c.width])?.float(d.strength).float(d.weaken)
+            CrossParams {
+                directed: 1,
+                map_width: count(d.map_width)?,
+                top: count(c.top)?,
+                left: count(c.left)?,
+                height: count(c.height)?,
+                width: count(c.width)?,
+                strength: d.strength,
+                weaken: d.weaken,
+                ..undirected
+            }
         }
-        None => params.counts(&[1, 0, 0, 0, 0])?.float(1.0).float(1.0),
+        None => undirected,
     };
     let out = Tensor::empty(probs.gpu(), probs.dims(), DType::F32)?;
     // Tables an edit does not use are bound but never read: the token table stands in for them.
     let mapper = edit.mapper.unwrap_or(edit.tokens);
     let gauss = edit.directed.as_ref().map_or(edit.tokens, |d| d.gauss);
-    let bindings =
-        [(1, out.buffer()), (2, probs.buffer()), (3, mapper.buffer()), (4, edit.tokens.buffer()), (5, gauss.buffer())];
-    probs.gpu().dispatch(EDIT_CROSS, &[], params.words(), &bindings, Grid::covering(dims.numel() as u64, 256))?;
+    let bindings = [
+        (slot::DST, out.buffer()),
+        (slot::PROBS, probs.buffer()),
+        (slot::MAPPER, mapper.buffer()),
+        (slot::TOKENS, edit.tokens.buffer()),
+        (slot::GAUSS, gauss.buffer()),
+    ];
+    probs.gpu().dispatch(EDIT_CROSS, &[], &params, &bindings, Grid::covering(dims.numel() as u64, 256))?;
     Ok(out)
 }
 
@@ -77,9 +178,13 @@ pub fn edit_cross(probs: &Tensor, cond_start: usize, edit: &CrossEdit<&Tensor>) 
 pub fn inject_self(probs: &Tensor, cond_start: usize) -> Result<Tensor> {
     let dims = probs_dims("inject_self", probs, cond_start)?;
     let out = Tensor::empty(probs.gpu(), probs.dims(), DType::F32)?;
-    let params = Params::new().counts(&[dims.batch, dims.heads * dims.lq * dims.lk, cond_start])?;
-    let bindings = [(1, out.buffer()), (2, probs.buffer())];
-    probs.gpu().dispatch(INJECT_SELF, &[], params.words(), &bindings, Grid::covering(dims.numel() as u64, 256))?;
+    let params = InjectParams {
+        batch: count(dims.batch)?,
+        plane: count(dims.heads * dims.lq * dims.lk)?,
+        cond_start: count(cond_start)?,
+    };
+    let bindings = [(slot::DST, out.buffer()), (slot::PROBS, probs.buffer())];
+    probs.gpu().dispatch(INJECT_SELF, &[], &params, &bindings, Grid::covering(dims.numel() as u64, 256))?;
     Ok(out)
 }
 
@@ -92,15 +197,14 @@ pub fn blend_accumulate(sums: &Tensor, probs: &Tensor, cond_start: usize, weight
     expect_len(OP, weights, prompts * dims.lk, "the token weights [P, Lk]")?;
     expect_len(OP, sums, prompts * dims.lq, "the running sums [P, Lq]")?;
     let out = Tensor::empty(probs.gpu(), sums.dims(), DType::F32)?;
-    let params = Params::new().counts(&[dims.batch, dims.heads, dims.lq, dims.lk, cond_start])?;
-    let bindings = [(1, out.buffer()), (2, probs.buffer()), (4, weights.buffer()), (6, sums.buffer())];
-    probs.gpu().dispatch(
-        BLEND_ACCUMULATE,
-        &[],
-        params.words(),
-        &bindings,
-        Grid::covering((prompts * dims.lq) as u64, 256),
-    )?;
+    let params = Probs::new(&dims)?;
+    let bindings = [
+        (slot::DST, out.buffer()),
+        (slot::PROBS, probs.buffer()),
+        (slot::TOKENS, weights.buffer()),
+        (slot::SUMS, sums.buffer()),
+    ];
+    probs.gpu().dispatch(BLEND_ACCUMULATE, &[], &params, &bindings, Grid::covering((prompts * dims.lq) as u64, 256))?;
     Ok(out)
 }
 
@@ -126,16 +230,44 @@ pub fn local_blend(latents: &Tensor, sums: &Tensor, map: (usize, usize), thresho
     }
     expect_len(OP, sums, dims.prompts * map.0 * map.1, "the summed maps [P, h, w]")?;
     let out = Tensor::empty(latents.gpu(), latents.dims(), DType::F32)?;
-    let params = Params::new()
-        .counts(&[dims.prompts, dims.channels, dims.latent.0, dims.latent.1, map.0, map.1])?
-        .float(threshold);
-    let bindings = [(1, out.buffer()), (6, sums.buffer()), (7, latents.buffer())];
+    let params = LocalBlendParams {
+        prompts: count(dims.prompts)?,
+        channels: count(dims.channels)?,
+        height: count(dims.latent.0)?,
+        width: count(dims.latent.1)?,
+        map_height: count(map.0)?,
+        map_width: count(map.1)?,
+        threshold,
+    };
+    let bindings = [(slot::DST, out.buffer()), (slot::SUMS, sums.buffer()), (slot::LATENTS, latents.buffer())];
     latents.gpu().dispatch(
         LOCAL_BLEND,
         &[],
-        params.words(),
+        &params,
         &bindings,
         Grid::Dims([u32::try_from(dims.prompts).unwrap_or(u32::MAX), 1, 1]),
     )?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(
+            CrossParams,
+            [EDIT_CROSS],
+            [probs, mix, directed, map_width, top, left, height, width, strength, weaken]
+        );
+        assert_params_mirror!(InjectParams, [INJECT_SELF], [batch, plane, cond_start]);
+        assert_params_mirror!(Probs, [BLEND_ACCUMULATE], [batch, heads, lq, lk, cond_start]);
+        assert_params_mirror!(
+            LocalBlendParams,
+            [LOCAL_BLEND],
+            [prompts, channels, height, width, map_height, map_width, threshold]
+        );
+    }
 }

@@ -1,7 +1,9 @@
 //! DrQ-v2's image augmentation as differentiable ops: replicate padding, translation by
 //! per-sample offsets sampled bilinearly, and the random shift built from them.
 
-use super::params::Params;
+use bytemuck::{Pod, Zeroable};
+
+use super::params::count;
 use super::random::RandomKey;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
@@ -12,6 +14,37 @@ const PAD_REPLICATE: Kernel = Kernel::new(Shader::Augment, "pad_replicate");
 const PAD_REPLICATE_BACKWARD: Kernel = Kernel::new(Shader::Augment, "pad_replicate_backward");
 const TRANSLATE_BILINEAR: Kernel = Kernel::new(Shader::Augment, "translate_bilinear");
 const TRANSLATE_BILINEAR_BACKWARD: Kernel = Kernel::new(Shader::Augment, "translate_bilinear_backward");
+
+/// `pad_replicate`'s and its backward's parameters, mirrored by `PadParams` in augment.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct PadParams {
+    /// N * C.
+    planes: u32,
+    h: u32,
+    w: u32,
+    pad: u32,
+}
+
+/// `translate_bilinear`'s and its backward's parameters, mirrored by `TranslateParams` in
+/// augment.wgsl: the image is [n, c, h, w], the translated one [n, c, ho, wo].
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct TranslateParams {
+    n: u32,
+    c: u32,
+    h: u32,
+    w: u32,
+    ho: u32,
+    wo: u32,
+}
+
+/// augment.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const SRC: u32 = 2;
+    pub(super) const OFFSETS: u32 = 3;
+}
 
 fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
     x.expect_dtype(op, DType::F32)?;
@@ -43,12 +76,12 @@ fn pad_kernel(kernel: Kernel, x: &Tensor, pad: usize, input: Option<&[usize]>) -
     };
     let dims = if input.is_some() { [n, c, h, w] } else { [n, c, h + 2 * pad, w + 2 * pad] };
     let out = Tensor::empty(x.gpu(), dims, DType::F32)?;
-    let params = Params::new().counts(&[n * c, h, w, pad])?;
+    let params = PadParams { planes: count(n * c)?, h: count(h)?, w: count(w)?, pad: count(pad)? };
     x.gpu().dispatch(
         kernel,
         &[],
-        params.words(),
-        &[(1, out.buffer()), (2, x.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
@@ -67,13 +100,22 @@ pub fn translate_bilinear(x: &Tensor, offsets: &Tensor, out_size: (usize, usize)
         });
     }
     let offsets = offsets.detach();
-    let words = [n, c, h, w, out_size.0, out_size.1];
+    let params = TranslateParams {
+        n: count(n)?,
+        c: count(c)?,
+        h: count(h)?,
+        w: count(w)?,
+        ho: count(out_size.0)?,
+        wo: count(out_size.1)?,
+    };
     let forward_offsets = offsets.clone();
     record(
         "translate_bilinear",
         &[x],
-        || translate_kernel(TRANSLATE_BILINEAR, x, &forward_offsets, &words, [n, c, out_size.0, out_size.1]),
-        move |s| Ok(vec![Some(translate_kernel(TRANSLATE_BILINEAR_BACKWARD, s.grad, &offsets, &words, [n, c, h, w])?)]),
+        || translate_kernel(TRANSLATE_BILINEAR, x, &forward_offsets, &params, [n, c, out_size.0, out_size.1]),
+        move |s| {
+            Ok(vec![Some(translate_kernel(TRANSLATE_BILINEAR_BACKWARD, s.grad, &offsets, &params, [n, c, h, w])?)])
+        },
     )
 }
 
@@ -81,13 +123,12 @@ fn translate_kernel(
     kernel: Kernel,
     x: &Tensor,
     offsets: &Tensor,
-    words: &[usize; 6],
+    params: &TranslateParams,
     out: [usize; 4],
 ) -> Result<Tensor> {
     let out = Tensor::empty(x.gpu(), out, DType::F32)?;
-    let params = Params::new().counts(words)?;
-    let bindings = [(1, out.buffer()), (2, x.buffer()), (3, offsets.buffer())];
-    x.gpu().dispatch(kernel, &[], params.words(), &bindings, Grid::covering(out.numel() as u64, 256))?;
+    let bindings = [(slot::DST, out.buffer()), (slot::SRC, x.buffer()), (slot::OFFSETS, offsets.buffer())];
+    x.gpu().dispatch(kernel, &[], params, &bindings, Grid::covering(out.numel() as u64, 256))?;
     Ok(out)
 }
 
@@ -107,4 +148,16 @@ pub fn random_shift(x: &Tensor, pad: usize, key: RandomKey) -> Result<Tensor> {
     let [n, _, h, w] = expect_nchw("random_shift", x)?;
     let offsets = random_shift_offsets(x.gpu(), n, pad, key)?;
     translate_bilinear(&pad_replicate(x, pad)?, &offsets, (h, w))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(PadParams, [PAD_REPLICATE, PAD_REPLICATE_BACKWARD], [planes, h, w, pad]);
+        assert_params_mirror!(TranslateParams, [TRANSLATE_BILINEAR, TRANSLATE_BILINEAR_BACKWARD], [n, c, h, w, ho, wo]);
+    }
 }

@@ -1,9 +1,11 @@
 //! 2-D convolution (NCHW) with stride, padding, dilation and groups, and its transpose.
 
+use bytemuck::{Pod, Zeroable};
+
 use super::activation::Activation;
 use super::index::index_select;
 use super::layout::permute;
-use super::params::Params;
+use super::params::{count, signed};
 use super::reduce::{reduce, ReduceOp};
 use crate::autograd::{is_tracking, record};
 use crate::gpu::{Grid, Kernel, KernelForm, Shader};
@@ -104,8 +106,49 @@ fn output_size(input: usize, kernel: usize, stride: usize, padding: usize, dilat
     (input + 2 * padding).checked_sub(span).map(|v| v / stride + 1)
 }
 
-struct Geometry {
-    words: Vec<usize>,
+/// The geometry every conv.wgsl kernel reads, mirrored by `ConvParams` there: input
+/// [n, cin, h, w], output [n, cout, ho, wo], a kh x kw kernel with stride (sh, sw), padding
+/// (ph, pw) and dilation (dh, dw).
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct ConvParams {
+    n: u32,
+    cin: u32,
+    h: u32,
+    w: u32,
+    cout: u32,
+    ho: u32,
+    wo: u32,
+    kh: u32,
+    kw: u32,
+    sh: i32,
+    sw: i32,
+    ph: i32,
+    pw: i32,
+    dh: i32,
+    dw: i32,
+    groups: u32,
+}
+
+/// `conv2d_weight_grad`'s parameters, mirrored by `WeightGradParams` in conv.wgsl: the geometry
+/// and the (sample, output row) pairs each split sums.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct WeightGradParams {
+    conv: ConvParams,
+    chunk: u32,
+}
+
+/// conv.wgsl's buffer bindings; `WEIGHT4` is a vec4 view of the weight.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const INPUT: u32 = 2;
+    pub(super) const WEIGHT: u32 = 3;
+    pub(super) const BIAS: u32 = 4;
+    pub(super) const OUT_GRAD: u32 = 5;
+    pub(super) const WEIGHT4: u32 = 6;
+    pub(super) const SAMPLE_BIAS: u32 = 7;
+    pub(super) const RESIDUAL: u32 = 8;
 }
 
 fn geometry(
@@ -115,28 +158,26 @@ fn geometry(
     kernel: (usize, usize),
     out: (usize, usize),
     o: &Conv2dOptions,
-) -> Geometry {
+) -> Result<ConvParams> {
     let d = x.dims();
-    Geometry {
-        words: vec![
-            d[0],
-            in_channels,
-            d[2],
-            d[3],
-            out_channels,
-            out.0,
-            out.1,
-            kernel.0,
-            kernel.1,
-            o.stride.0,
-            o.stride.1,
-            o.padding.0,
-            o.padding.1,
-            o.dilation.0,
-            o.dilation.1,
-            o.groups,
-        ],
-    }
+    Ok(ConvParams {
+        n: count(d[0])?,
+        cin: count(in_channels)?,
+        h: count(d[2])?,
+        w: count(d[3])?,
+        cout: count(out_channels)?,
+        ho: count(out.0)?,
+        wo: count(out.1)?,
+        kh: count(kernel.0)?,
+        kw: count(kernel.1)?,
+        sh: signed(o.stride.0)?,
+        sw: signed(o.stride.1)?,
+        ph: signed(o.padding.0)?,
+        pw: signed(o.padding.1)?,
+        dh: signed(o.dilation.0)?,
+        dw: signed(o.dilation.1)?,
+        groups: count(o.groups)?,
+    })
 }
 
 fn check_common(
@@ -206,12 +247,20 @@ fn bindings<'a>(
 ) -> Vec<(u32, &'a wgpu::Buffer)> {
     // The kernels never read a binding whose part is off, but their layouts still have the slot.
     let bias = epilogue.bias.unwrap_or(x);
-    vec![(1, out.buffer()), (2, x.buffer()), (3, weight.buffer()), (4, bias.buffer())]
+    vec![
+        (slot::DST, out.buffer()),
+        (slot::INPUT, x.buffer()),
+        (slot::WEIGHT, weight.buffer()),
+        (slot::BIAS, bias.buffer()),
+    ]
 }
 
-/// Bindings 7 and 8 of `conv2d`'s kernels: the sample bias and the residual (x where absent).
+/// The sample bias and residual bindings of `conv2d`'s kernels (x where absent).
 fn extra_bindings<'a>(x: &'a Tensor, epilogue: &Epilogue<'a>) -> [(u32, &'a wgpu::Buffer); 2] {
-    [(7, epilogue.sample_bias.unwrap_or(x).buffer()), (8, epilogue.residual.unwrap_or(x).buffer())]
+    [
+        (slot::SAMPLE_BIAS, epilogue.sample_bias.unwrap_or(x).buffer()),
+        (slot::RESIDUAL, epilogue.residual.unwrap_or(x).buffer()),
+    ]
 }
 
 fn constants(epilogue: &Epilogue<'_>) -> [(&'static str, f64); 4] {
@@ -352,16 +401,15 @@ pub fn conv2d_weight_grad(
     let splits = (WEIGHT_GRAD_THREADS / threads.max(1)).clamp(1, rows.max(1));
     let chunk = rows.div_ceil(splits);
     let partial = Tensor::empty(x.gpu(), [splits, cout, k_len], DType::F32)?;
-    let params =
-        Params::new().counts(&geometry(x, cin, cout, kernel, (ho, wo), options).words)?.counts(&[splits, chunk])?;
+    let params = WeightGradParams { conv: geometry(x, cin, cout, kernel, (ho, wo), options)?, chunk: count(chunk)? };
     let grid = Grid::Dims([
         k_len.div_ceil(4 * WG_X) as u32,
         (cout / g).div_ceil(4 * WG_Y) as u32,
         u32::try_from(splits * g).unwrap_or(u32::MAX),
     ]);
-    let bindings = [(1, partial.buffer()), (2, x.buffer()), (5, grad.buffer())];
+    let bindings = [(slot::DST, partial.buffer()), (slot::INPUT, x.buffer()), (slot::OUT_GRAD, grad.buffer())];
     let constants = [("WG_X", WG_X as f64), ("WG_Y", WG_Y as f64)];
-    x.gpu().dispatch(CONV2D_WEIGHT_GRAD, &constants, params.words(), &bindings, grid)?;
+    x.gpu().dispatch(CONV2D_WEIGHT_GRAD, &constants, &params, &bindings, grid)?;
     let summed = if splits == 1 { partial } else { reduce(&partial, ReduceOp::Sum, 0, false)? };
     summed.reshape([cout, cin / g, kernel.0, kernel.1])
 }
@@ -390,7 +438,7 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
     } else {
         Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?
     };
-    let params = Params::new().counts(&geometry(x, cin, cout, (kh, kw), (ho, wo), options).words)?;
+    let params = geometry(x, cin, cout, (kh, kw), (ho, wo), options)?;
     let mut bindings = bindings(&out, x, weight, epilogue);
     bindings.extend(extra_bindings(x, epilogue));
     let mut constants = constants(epilogue).to_vec();
@@ -399,7 +447,7 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
         KernelForm::Portable => (CONV2D, (4 * WG_X, 4 * WG_Y)),
         KernelForm::Tiled => {
             // weight4 aliases the weight; vec4 loads need rows of a multiple of 4 taps.
-            bindings.push((6, weight.buffer()));
+            bindings.push((slot::WEIGHT4, weight.buffer()));
             constants.push(("W_VEC4", if (cin_g * kh * kw).is_multiple_of(4) { 1.0 } else { 0.0 }));
             (CONV2D_TILED, (TILE, TILE))
         }
@@ -409,7 +457,7 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
         (cout / g).div_ceil(block.1) as u32,
         u32::try_from(n * g).unwrap_or(u32::MAX),
     ]);
-    x.gpu().dispatch(kernel, &constants, params.words(), &bindings, grid)?;
+    x.gpu().dispatch(kernel, &constants, &params, &bindings, grid)?;
     Ok(out)
 }
 
@@ -473,13 +521,29 @@ fn conv_transpose2d_kernel(
     };
     let cout = cout_g * g;
     let out = Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?;
-    let params = Params::new().counts(&geometry(x, cin, cout, (kh, kw), (ho, wo), options).words)?;
+    let params = geometry(x, cin, cout, (kh, kw), (ho, wo), options)?;
     x.gpu().dispatch(
         CONV_TRANSPOSE2D,
         &constants(epilogue),
-        params.words(),
+        &params,
         &bindings(&out, x, weight, epilogue),
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(
+            ConvParams,
+            [CONV2D, CONV2D_TILED, CONV_TRANSPOSE2D],
+            [n, cin, h, w, cout, ho, wo, kh, kw, sh, sw, ph, pw, dh, dw, groups]
+        );
+        assert_params_mirror!(WeightGradParams, [CONV2D_WEIGHT_GRAD], [conv, chunk]);
+    }
 }

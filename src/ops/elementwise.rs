@@ -1,8 +1,10 @@
 //! Elementwise maps: unary functions, broadcasting binary arithmetic and comparisons, `where`.
 
+use bytemuck::{Pod, Zeroable};
+
 use super::activation::Activation;
 use super::layout::full;
-use super::params::{check_rank, Params};
+use super::params::{check_rank, count, padded, MAX_RANK};
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Result, Shape, Tensor};
@@ -12,6 +14,46 @@ const UNARY_BACKWARD: Kernel = Kernel::new(Shader::Elementwise, "unary_backward"
 const BINARY: Kernel = Kernel::new(Shader::Elementwise, "binary");
 const WHERE: Kernel = Kernel::new(Shader::Elementwise, "where_select");
 const WG: u64 = 256;
+
+/// `unary`'s and `unary_backward`'s parameters, mirrored by `UnaryParams` in elementwise.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct UnaryParams {
+    count: u32,
+    alpha: f32,
+    beta: f32,
+}
+
+/// `binary`'s and `where_select`'s parameters, mirrored by `BroadcastParams` in elementwise.wgsl:
+/// the output's dims and each input's strides over them (0 on repeated axes), `rank` entries used.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct BroadcastParams {
+    count: u32,
+    rank: u32,
+    dims: [u32; MAX_RANK],
+    strides: [[u32; MAX_RANK]; 3],
+}
+
+impl BroadcastParams {
+    /// Up to three inputs broadcast to `out`.
+    fn new(out: &Shape, inputs: &[&Shape]) -> Result<Self> {
+        check_rank("broadcast", out.rank())?;
+        let mut strides = [[0; MAX_RANK]; 3];
+        for (slot, input) in strides.iter_mut().zip(inputs) {
+            *slot = padded(&input.broadcast_strides(out))?;
+        }
+        Ok(Self { count: count(out.numel())?, rank: count(out.rank())?, dims: padded(out.dims())?, strides })
+    }
+}
+
+/// elementwise.wgsl's buffer bindings: the output, then up to three inputs.
+pub(super) mod slot {
+    pub(in crate::ops) const DST: u32 = 1;
+    pub(in crate::ops) const SRC0: u32 = 2;
+    pub(in crate::ops) const SRC1: u32 = 3;
+    pub(in crate::ops) const SRC2: u32 = 4;
+}
 
 /// A function of one element.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,44 +198,27 @@ fn unary_kernel(kernel: Kernel, x: &Tensor, grad: Option<&Tensor>, op: UnaryOp) 
     x.expect_dtype("unary", DType::F32)?;
     let (code, alpha, beta) = op.code();
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
-    let params = Params::new().count(x.numel())?.float(alpha).float(beta);
-    let mut bindings = vec![(1, out.buffer()), (2, x.buffer())];
+    let params = UnaryParams { count: count(x.numel())?, alpha, beta };
+    let mut bindings = vec![(slot::DST, out.buffer()), (slot::SRC0, x.buffer())];
     if let Some(grad) = grad {
         grad.expect_dtype("unary_backward", DType::F32)?;
-        bindings.push((3, grad.buffer()));
+        bindings.push((slot::SRC1, grad.buffer()));
     }
-    x.gpu().dispatch(
-        kernel,
-        &[("OP", code as f64)],
-        params.words(),
-        &bindings,
-        Grid::covering(x.numel() as u64, WG),
-    )?;
+    x.gpu().dispatch(kernel, &[("OP", code as f64)], &params, &bindings, Grid::covering(x.numel() as u64, WG))?;
     Ok(out)
-}
-
-/// Parameters for a kernel that reads up to three inputs broadcast to `out`.
-fn broadcast_params(out: &Shape, inputs: &[&Shape]) -> Result<Params> {
-    check_rank("broadcast", out.rank())?;
-    let mut params = Params::new().count(out.numel())?.count(out.rank())?.padded(out.dims())?;
-    for i in 0..3 {
-        let strides = inputs.get(i).map(|s| s.broadcast_strides(out)).unwrap_or_default();
-        params = params.padded(&strides)?;
-    }
-    Ok(params)
 }
 
 fn binary_code(a: &Tensor, b: &Tensor, code: u32, op: &'static str) -> Result<Tensor> {
     a.expect_dtype(op, DType::F32)?;
     b.expect_dtype(op, DType::F32)?;
     let shape = Shape::broadcast(op, a.shape(), b.shape())?;
-    let params = broadcast_params(&shape, &[a.shape(), b.shape()])?;
+    let params = BroadcastParams::new(&shape, &[a.shape(), b.shape()])?;
     let out = Tensor::empty(a.gpu(), shape, DType::F32)?;
     a.gpu().dispatch(
         BINARY,
         &[("OP", code as f64)],
-        params.words(),
-        &[(1, out.buffer()), (2, a.buffer()), (3, b.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC0, a.buffer()), (slot::SRC1, b.buffer())],
         Grid::covering(out.numel() as u64, WG),
     )?;
     Ok(out)
@@ -256,13 +281,18 @@ fn where_kernel(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Resu
     }
     let shape = Shape::broadcast("where", condition.shape(), on_true.shape())?;
     let shape = Shape::broadcast("where", &shape, on_false.shape())?;
-    let params = broadcast_params(&shape, &[condition.shape(), on_true.shape(), on_false.shape()])?;
+    let params = BroadcastParams::new(&shape, &[condition.shape(), on_true.shape(), on_false.shape()])?;
     let out = Tensor::empty(condition.gpu(), shape, DType::F32)?;
     condition.gpu().dispatch(
         WHERE,
         &[],
-        params.words(),
-        &[(1, out.buffer()), (2, condition.buffer()), (3, on_true.buffer()), (4, on_false.buffer())],
+        &params,
+        &[
+            (slot::DST, out.buffer()),
+            (slot::SRC0, condition.buffer()),
+            (slot::SRC1, on_true.buffer()),
+            (slot::SRC2, on_false.buffer()),
+        ],
         Grid::covering(out.numel() as u64, WG),
     )?;
     Ok(out)
@@ -328,5 +358,17 @@ impl Tensor {
     /// self * self.
     pub fn square(&self) -> Result<Tensor> {
         unary(self, UnaryOp::Square)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(UnaryParams, [UNARY, UNARY_BACKWARD], [count, alpha, beta]);
+        assert_params_mirror!(BroadcastParams, [BINARY, WHERE], [count, rank, dims, strides]);
     }
 }

@@ -2,8 +2,11 @@
 //! half (diffusers' GEGLU with GELU), as one kernel instead of two slices, an activation and a
 //! product.
 
+use bytemuck::{Pod, Zeroable};
+
 use super::activation::Activation;
-use super::params::Params;
+use super::elementwise::slot;
+use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
@@ -11,6 +14,15 @@ use crate::{DType, Error, Result, Tensor};
 const GATED: Kernel = Kernel::new(Shader::Elementwise, "gated");
 const GATED_BACKWARD: Kernel = Kernel::new(Shader::Elementwise, "gated_backward");
 const WG: u64 = 256;
+
+/// `gated`'s and `gated_backward`'s parameters, mirrored by `GatedParams` in elementwise.wgsl:
+/// `count` is the dispatch's elements, `half` the width of each half.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct GatedParams {
+    count: u32,
+    half: u32,
+}
 
 /// h [..., 2·D] -> [..., D]: h[..., :D] · act(h[..., D:]), with its backward.
 pub fn gated_activation(h: &Tensor, activation: Activation) -> Result<Tensor> {
@@ -50,14 +62,25 @@ fn dispatch(
     half: usize,
     activation: Activation,
 ) -> Result<()> {
-    let params = Params::new().count(out.numel())?.count(half)?;
-    let mut bindings = vec![(1, out.buffer()), (2, h.buffer())];
-    bindings.extend(grad.map(|g| (3, g.buffer())));
+    let params = GatedParams { count: count(out.numel())?, half: count(half)? };
+    let mut bindings = vec![(slot::DST, out.buffer()), (slot::SRC0, h.buffer())];
+    bindings.extend(grad.map(|g| (slot::SRC1, g.buffer())));
     out.gpu().dispatch(
         kernel,
         &[("OP", activation.code() as f64)],
-        params.words(),
+        &params,
         &bindings,
         Grid::covering(out.numel() as u64, WG),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(GatedParams, [GATED, GATED_BACKWARD], [count, half]);
+    }
 }

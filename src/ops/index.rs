@@ -1,6 +1,8 @@
 //! Gathers by u32 ids: embedding lookup, index-select along an axis, one-hot encoding.
 
-use super::params::Params;
+use bytemuck::{Pod, Zeroable};
+
+use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
@@ -8,6 +10,37 @@ use crate::{DType, Error, Result, Tensor};
 const INDEX_SELECT: Kernel = Kernel::new(Shader::Index, "index_select");
 const INDEX_ADD: Kernel = Kernel::new(Shader::Index, "index_add");
 const ONE_HOT: Kernel = Kernel::new(Shader::Index, "one_hot");
+
+/// `index_select`'s and `index_add`'s parameters, mirrored by `GatherParams` in index.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct GatherParams {
+    outer: u32,
+    axis_len: u32,
+    inner: u32,
+    ids_len: u32,
+}
+
+impl GatherParams {
+    fn new(outer: usize, axis_len: usize, inner: usize, ids_len: usize) -> Result<Self> {
+        Ok(Self { outer: count(outer)?, axis_len: count(axis_len)?, inner: count(inner)?, ids_len: count(ids_len)? })
+    }
+}
+
+/// `one_hot`'s parameters, mirrored by `OneHotParams` in index.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct OneHotParams {
+    ids_len: u32,
+    classes: u32,
+}
+
+/// index.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const SRC: u32 = 2;
+    pub(super) const IDS: u32 = 3;
+}
 
 /// Entries of `x` along `axis` picked by `ids` (u32, any shape, flattened); the axis is replaced
 /// by the ids' count. An id past the axis gives NaN entries.
@@ -42,12 +75,12 @@ pub fn index_add(values: &Tensor, axis: isize, ids: &Tensor, axis_len: usize) ->
     let mut dims = values.dims().to_vec();
     dims[axis] = axis_len;
     let out = Tensor::empty(values.gpu(), dims, DType::F32)?;
-    let params = Params::new().counts(&[outer, axis_len, inner, ids.numel()])?;
+    let params = GatherParams::new(outer, axis_len, inner, ids.numel())?;
     values.gpu().dispatch(
         INDEX_ADD,
         &[],
-        params.words(),
-        &[(1, out.buffer()), (2, values.buffer()), (3, ids.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, values.buffer()), (slot::IDS, ids.buffer())],
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
@@ -62,12 +95,12 @@ fn index_select_kernel(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> 
     let mut dims = x.dims().to_vec();
     dims[axis] = ids.numel();
     let out = Tensor::empty(x.gpu(), dims, DType::F32)?;
-    let params = Params::new().counts(&[outer, x.dims()[axis], inner, ids.numel()])?;
+    let params = GatherParams::new(outer, x.dims()[axis], inner, ids.numel())?;
     x.gpu().dispatch(
         INDEX_SELECT,
         &[],
-        params.words(),
-        &[(1, out.buffer()), (2, x.buffer()), (3, ids.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, x.buffer()), (slot::IDS, ids.buffer())],
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
@@ -93,13 +126,25 @@ pub fn one_hot(ids: &Tensor, classes: usize) -> Result<Tensor> {
     let mut dims = ids.dims().to_vec();
     dims.push(classes);
     let out = Tensor::empty(ids.gpu(), dims, DType::F32)?;
-    let params = Params::new().counts(&[ids.numel(), classes])?;
+    let params = OneHotParams { ids_len: count(ids.numel())?, classes: count(classes)? };
     ids.gpu().dispatch(
         ONE_HOT,
         &[],
-        params.words(),
-        &[(1, out.buffer()), (3, ids.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::IDS, ids.buffer())],
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(GatherParams, [INDEX_SELECT, INDEX_ADD], [outer, axis_len, inner, ids_len]);
+        assert_params_mirror!(OneHotParams, [ONE_HOT], [ids_len, classes]);
+    }
 }

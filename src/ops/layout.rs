@@ -1,7 +1,9 @@
 //! Layout changes as copy kernels: permute, transpose, narrow, concat, broadcast, fill, and the
 //! widening of packed bytes to floats.
 
-use super::params::{check_rank, Params};
+use bytemuck::{Pod, Zeroable};
+
+use super::params::{check_rank, count, padded, MAX_RANK};
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Gpu, Result, Shape, Tensor};
@@ -10,6 +12,42 @@ const STRIDED_COPY: Kernel = Kernel::new(Shader::Layout, "strided_copy");
 const FILL: Kernel = Kernel::new(Shader::Layout, "fill");
 const UNPACK_U8: Kernel = Kernel::new(Shader::Layout, "unpack_u8");
 const WG: u64 = 256;
+
+/// `strided_copy`'s parameters, mirrored by `CopyParams` in layout.wgsl: the first `rank` entries
+/// of each array are the region's dims and strides.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct CopyParams {
+    count: u32,
+    rank: u32,
+    src_offset: u32,
+    dst_offset: u32,
+    dims: [u32; MAX_RANK],
+    src_strides: [u32; MAX_RANK],
+    dst_strides: [u32; MAX_RANK],
+}
+
+/// `fill`'s parameters, mirrored by `FillParams` in layout.wgsl: `bits` is the element's 32-bit
+/// pattern.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct FillParams {
+    count: u32,
+    bits: u32,
+}
+
+/// `unpack_u8`'s parameters, mirrored by `UnpackParams` in layout.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct UnpackParams {
+    count: u32,
+}
+
+/// layout.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const SRC: u32 = 2;
+}
 
 /// Where a region of elements comes from and goes to, in elements.
 struct Region<'a> {
@@ -22,18 +60,22 @@ struct Region<'a> {
 
 fn copy_region(src: &Tensor, dst: &Tensor, region: Region<'_>) -> Result<()> {
     check_rank("copy", region.dims.len())?;
-    let count: usize = region.dims.iter().product();
-    let params = Params::new()
-        .counts(&[count, region.dims.len(), region.src_offset, region.dst_offset])?
-        .padded(region.dims)?
-        .padded(region.src_strides)?
-        .padded(region.dst_strides)?;
+    let elements: usize = region.dims.iter().product();
+    let params = CopyParams {
+        count: count(elements)?,
+        rank: count(region.dims.len())?,
+        src_offset: count(region.src_offset)?,
+        dst_offset: count(region.dst_offset)?,
+        dims: padded(region.dims)?,
+        src_strides: padded(region.src_strides)?,
+        dst_strides: padded(region.dst_strides)?,
+    };
     src.gpu().dispatch(
         STRIDED_COPY,
         &[],
-        params.words(),
-        &[(1, dst.buffer()), (2, src.buffer())],
-        Grid::covering(count as u64, WG),
+        &params,
+        &[(slot::DST, dst.buffer()), (slot::SRC, src.buffer())],
+        Grid::covering(elements as u64, WG),
     )
 }
 
@@ -235,8 +277,8 @@ fn broadcast_kernel(x: &Tensor, shape: Shape) -> Result<Tensor> {
 /// A tensor with every element `value`.
 pub fn full(gpu: &Gpu, shape: impl Into<Shape>, value: f32) -> Result<Tensor> {
     let out = Tensor::empty(gpu, shape, DType::F32)?;
-    let params = Params::new().count(out.numel())?.float(value);
-    gpu.dispatch(FILL, &[], params.words(), &[(1, out.buffer())], Grid::covering(out.numel() as u64, WG))?;
+    let params = FillParams { count: count(out.numel())?, bits: value.to_bits() };
+    gpu.dispatch(FILL, &[], &params, &[(slot::DST, out.buffer())], Grid::covering(out.numel() as u64, WG))?;
     Ok(out)
 }
 
@@ -259,12 +301,12 @@ pub fn unpack_u8(gpu: &Gpu, bytes: &[u8], shape: impl Into<Shape>) -> Result<Ten
     }
     let packed = Tensor::from_u32(gpu, &words, [words.len()])?;
     let out = Tensor::empty(gpu, shape, DType::F32)?;
-    let params = Params::new().count(out.numel())?;
+    let params = UnpackParams { count: count(out.numel())? };
     gpu.dispatch(
         UNPACK_U8,
         &[],
-        params.words(),
-        &[(1, out.buffer()), (2, packed.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, packed.buffer())],
         Grid::covering(out.numel() as u64, WG),
     )?;
     Ok(out)
@@ -326,5 +368,22 @@ impl Tensor {
         // The gradient of a view is the output's gradient under the input's shape, which the
         // engine's shape fitting does on its own.
         record("reshape", &[self], || Ok(self.detach().with_shape(shape)), |s| Ok(vec![Some(s.grad.clone())]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(
+            CopyParams,
+            [STRIDED_COPY],
+            [count, rank, src_offset, dst_offset, dims, src_strides, dst_strides]
+        );
+        assert_params_mirror!(FillParams, [FILL], [count, bits]);
+        assert_params_mirror!(UnpackParams, [UNPACK_U8], [count]);
     }
 }

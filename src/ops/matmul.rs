@@ -1,9 +1,11 @@
 //! Batched matrix multiply with transposed operands and a fused epilogue: bias (per column or
 //! per row), activation and a residual add.
 
+use bytemuck::{Pod, Zeroable};
+
 use super::activation::Activation;
 use super::layout::broadcast_to;
-use super::params::Params;
+use super::params::count;
 use crate::autograd::{is_tracking, no_backward, record};
 use crate::gpu::{Grid, Kernel, KernelForm, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
@@ -17,6 +19,51 @@ const MATMUL_TILED: Kernel = Kernel::new(Shader::Matmul, "matmul_tiled");
 /// Threads per workgroup along N and M; each thread computes a 4x4 block (both forms).
 const WG_X: usize = 16;
 const WG_Y: usize = 16;
+
+/// An operand's element strides, mirrored by `OperandStrides` in matmul.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct OperandStrides {
+    row: u32,
+    col: u32,
+    batch_outer: u32,
+    batch_inner: u32,
+}
+
+impl OperandStrides {
+    fn new(layout: &OperandLayout) -> Result<Self> {
+        Ok(Self {
+            row: count(layout.row_stride)?,
+            col: count(layout.col_stride)?,
+            batch_outer: count(layout.batch_strides[0])?,
+            batch_inner: count(layout.batch_strides[1])?,
+        })
+    }
+}
+
+/// Every matmul.wgsl kernel's parameters, mirrored by `MatmulParams` there.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct MatmulParams {
+    m: u32,
+    n: u32,
+    k: u32,
+    batch_inner: u32,
+    a: OperandStrides,
+    b: OperandStrides,
+    alpha: f32,
+}
+
+/// matmul.wgsl's buffer bindings; `LHS4` and `RHS4` are vec4 views of the operands.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const LHS: u32 = 2;
+    pub(super) const RHS: u32 = 3;
+    pub(super) const BIAS: u32 = 4;
+    pub(super) const LHS4: u32 = 5;
+    pub(super) const RHS4: u32 = 6;
+    pub(super) const RESIDUAL: u32 = 7;
+}
 
 /// Options of [`matmul_with`].
 #[derive(Debug, Clone, Copy)]
@@ -147,15 +194,20 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
     if batches == 0 || m == 0 || n == 0 {
         return Ok(out);
     }
-    let params = Params::new()
-        .counts(&[m, n, k, batch[1].max(1)])?
-        .counts(&[la.row_stride, la.col_stride, la.batch_strides[0], la.batch_strides[1]])?
-        .counts(&[lb.row_stride, lb.col_stride, lb.batch_strides[0], lb.batch_strides[1]])?
-        .float(options.alpha);
+    let params = MatmulParams {
+        m: count(m)?,
+        n: count(n)?,
+        k: count(k)?,
+        batch_inner: count(batch[1].max(1))?,
+        a: OperandStrides::new(&la)?,
+        b: OperandStrides::new(&lb)?,
+        alpha: options.alpha,
+    };
     // The kernel never reads the bias or residual slot with that part off, but its layout has them.
     let bias = options.bias.unwrap_or(a);
     let residual = options.residual.unwrap_or(a);
-    let mut bindings = vec![(1, out.buffer()), (4, bias.buffer()), (7, residual.buffer())];
+    let mut bindings =
+        vec![(slot::DST, out.buffer()), (slot::BIAS, bias.buffer()), (slot::RESIDUAL, residual.buffer())];
     let flag = |on: bool| if on { 1.0 } else { 0.0 };
     let mut constants = vec![
         ("WG_X", WG_X as f64),
@@ -168,13 +220,19 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
     let kernel = match a.gpu().kernel_form() {
         KernelForm::Portable => {
             let kernel = product.kernel();
-            let (a_slot, b_slot) = if kernel == MATMUL_STRIDED { (2, 3) } else { (5, 6) };
+            let (a_slot, b_slot) =
+                if kernel == MATMUL_STRIDED { (slot::LHS, slot::RHS) } else { (slot::LHS4, slot::RHS4) };
             bindings.extend([(a_slot, a.buffer()), (b_slot, b.buffer())]);
             kernel
         }
         KernelForm::Tiled => {
             // Both views of each operand are in the layout; the load modes pick one.
-            bindings.extend([(2, a.buffer()), (3, b.buffer()), (5, a.buffer()), (6, b.buffer())]);
+            bindings.extend([
+                (slot::LHS, a.buffer()),
+                (slot::RHS, b.buffer()),
+                (slot::LHS4, a.buffer()),
+                (slot::RHS4, b.buffer()),
+            ]);
             let [a_load, b_load] = product.tile_loads();
             constants.extend([("A_LOAD", a_load as f64), ("B_LOAD", b_load as f64)]);
             MATMUL_TILED
@@ -186,7 +244,7 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
         m.div_ceil(4 * WG_Y) as u32,
         u32::try_from(batches).unwrap_or(u32::MAX),
     ]);
-    a.gpu().dispatch(kernel, &constants, params.words(), &bindings, grid)?;
+    a.gpu().dispatch(kernel, &constants, &params, &bindings, grid)?;
     Ok(out)
 }
 
@@ -332,4 +390,19 @@ fn batched_operand(t: &Tensor, own: &Shape, batch: &Shape) -> Result<(Tensor, bo
 /// x @ weight^T + bias with weight stored [out, in] as PyTorch's Linear keeps it.
 pub fn linear(x: &Tensor, weight: &Tensor, bias: Option<&Tensor>, activation: Activation) -> Result<Tensor> {
     matmul_with(x, weight, &MatmulOptions { transpose_b: true, bias, activation, ..Default::default() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(
+            MatmulParams,
+            [MATMUL_STRIDED, MATMUL_NT_VEC4, MATMUL_NN_VEC4, MATMUL_TILED],
+            [m, n, k, batch_inner, a, b, alpha]
+        );
+    }
 }

@@ -4,6 +4,7 @@
 pub mod activation;
 pub mod attention;
 pub mod attention_edit;
+mod attention_params;
 pub mod augment;
 pub mod conv;
 pub mod edit_args;
@@ -18,6 +19,8 @@ mod params;
 pub mod random;
 pub mod reduce;
 pub mod resample;
+#[cfg(test)]
+mod shader_layout;
 pub mod softmax;
 
 pub use activation::Activation;

@@ -1,14 +1,35 @@
 //! Group norm and layer norm with an optional per-channel affine, group norm also with a fused
 //! activation.
 
+use bytemuck::{Pod, Zeroable};
+
 use super::activation::Activation;
-use super::params::Params;
+use super::params::count;
 use super::reduce::{reduce, ReduceOp};
 use crate::autograd::{is_tracking, record};
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
 const NORMALIZE_GROUPS: Kernel = Kernel::new(Shader::Norm, "normalize_groups");
+
+/// `normalize_groups`' parameters, mirrored by `NormParams` in norm.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct NormParams {
+    groups: u32,
+    channels_per_group: u32,
+    spatial: u32,
+    groups_per_sample: u32,
+    eps: f32,
+}
+
+/// norm.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const SRC: u32 = 2;
+    pub(super) const GAMMA: u32 = 3;
+    pub(super) const BETA: u32 = 4;
+}
 
 /// The per-channel scale (gamma) and shift (beta).
 #[derive(Debug, Clone, Copy)]
@@ -112,16 +133,25 @@ fn normalize_kernel(
     activation: Activation,
 ) -> Result<Tensor> {
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
-    let params = Params::new()
-        .counts(&[groups.count, groups.channels_per_group, groups.spatial, groups.groups_per_sample])?
-        .float(eps);
-    // Without AFFINE the kernel never reads bindings 3 and 4, but its layout still has the slots.
+    let params = NormParams {
+        groups: count(groups.count)?,
+        channels_per_group: count(groups.channels_per_group)?,
+        spatial: count(groups.spatial)?,
+        groups_per_sample: count(groups.groups_per_sample)?,
+        eps,
+    };
+    // Without AFFINE the kernel never reads gamma and beta, but its layout still has the slots.
     let (weight, bias) = affine.map_or((x, x), |a| (a.weight, a.bias));
-    let bindings = [(1, out.buffer()), (2, x.buffer()), (3, weight.buffer()), (4, bias.buffer())];
+    let bindings = [
+        (slot::DST, out.buffer()),
+        (slot::SRC, x.buffer()),
+        (slot::GAMMA, weight.buffer()),
+        (slot::BETA, bias.buffer()),
+    ];
     x.gpu().dispatch(
         NORMALIZE_GROUPS,
         &[("AFFINE", if affine.is_some() { 1.0 } else { 0.0 }), ("ACT", activation.code() as f64)],
-        params.words(),
+        &params,
         &bindings,
         Grid::Linear(groups.count as u64),
     )?;
@@ -172,4 +202,19 @@ pub fn layer_norm(x: &Tensor, eps: f32, affine: Option<Affine<'_>>) -> Result<Te
     let rows = x.numel() / width.max(1);
     let groups = Groups { count: rows, channels_per_group: width, spatial: 1, groups_per_sample: 1 };
     normalize(x, groups, eps, affine, Activation::Identity)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(
+            NormParams,
+            [NORMALIZE_GROUPS],
+            [groups, channels_per_group, spatial, groups_per_sample, eps]
+        );
+    }
 }

@@ -1,8 +1,10 @@
 //! Reductions along one axis: sum, mean, max, min, variance, argmax.
 
+use bytemuck::{Pod, Zeroable};
+
 use super::elementwise::{compare, CompareOp};
 use super::layout::broadcast_to;
-use super::params::Params;
+use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
@@ -12,6 +14,30 @@ const REDUCE_STRIDED: Kernel = Kernel::new(Shader::Reduce, "reduce_strided");
 const ARGMAX_ROWS: Kernel = Kernel::new(Shader::Reduce, "argmax_rows");
 const ARGMAX_STRIDED: Kernel = Kernel::new(Shader::Reduce, "argmax_strided");
 const WG: u64 = 256;
+
+/// Every reduce.wgsl kernel's parameters, mirrored by `ReduceParams` there: the source viewed as
+/// [outer, len, inner] with `outputs` = outer * inner, and variance's divisor len - `correction`.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct ReduceParams {
+    outputs: u32,
+    len: u32,
+    inner: u32,
+    correction: f32,
+}
+
+impl ReduceParams {
+    fn new(outer: usize, len: usize, inner: usize, correction: f32) -> Result<Self> {
+        Ok(Self { outputs: count(outer * inner)?, len: count(len)?, inner: count(inner)?, correction })
+    }
+}
+
+/// reduce.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const SRC: u32 = 2;
+    pub(super) const INDICES: u32 = 3;
+}
 
 /// What to reduce an axis to.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,19 +156,12 @@ fn reduce_kernel(x: &Tensor, op: ReduceOp, axis: isize, keep_dim: bool) -> Resul
     let (code, correction) = op.code();
     let out = Tensor::empty(x.gpu(), out_dims, DType::F32)?;
     let constants = [("OP", code as f64)];
-    let bindings = [(1, out.buffer()), (2, x.buffer())];
+    let bindings = [(slot::DST, out.buffer()), (slot::SRC, x.buffer())];
+    let params = ReduceParams::new(outer, len, inner, correction)?;
     if inner == 1 {
-        let params = Params::new().counts(&[outer, len])?.float(correction);
-        x.gpu().dispatch(REDUCE_ROWS, &constants, params.words(), &bindings, Grid::Linear(outer as u64))?;
+        x.gpu().dispatch(REDUCE_ROWS, &constants, &params, &bindings, Grid::Linear(outer as u64))?;
     } else {
-        let params = Params::new().counts(&[outer * inner, len, inner])?.float(correction);
-        x.gpu().dispatch(
-            REDUCE_STRIDED,
-            &constants,
-            params.words(),
-            &bindings,
-            Grid::covering((outer * inner) as u64, WG),
-        )?;
+        x.gpu().dispatch(REDUCE_STRIDED, &constants, &params, &bindings, Grid::covering((outer * inner) as u64, WG))?;
     }
     Ok(out)
 }
@@ -152,16 +171,15 @@ pub fn argmax(x: &Tensor, axis: isize, keep_dim: bool) -> Result<Tensor> {
     x.expect_dtype("argmax", DType::F32)?;
     let (outer, len, inner, out_dims) = split_at_axis(x, axis, keep_dim, "argmax")?;
     let out = Tensor::empty(x.gpu(), out_dims, DType::U32)?;
-    let bindings = [(2, x.buffer()), (3, out.buffer())];
+    let bindings = [(slot::SRC, x.buffer()), (slot::INDICES, out.buffer())];
+    let params = ReduceParams::new(outer, len, inner, 0.0)?;
     if inner == 1 {
-        let params = Params::new().counts(&[outer, len])?;
-        x.gpu().dispatch(ARGMAX_ROWS, &[("OP", 5.0)], params.words(), &bindings, Grid::Linear(outer as u64))?;
+        x.gpu().dispatch(ARGMAX_ROWS, &[("OP", 5.0)], &params, &bindings, Grid::Linear(outer as u64))?;
     } else {
-        let params = Params::new().counts(&[outer * inner, len, inner])?;
         x.gpu().dispatch(
             ARGMAX_STRIDED,
             &[("OP", 5.0)],
-            params.words(),
+            &params,
             &bindings,
             Grid::covering((outer * inner) as u64, WG),
         )?;
@@ -184,5 +202,20 @@ impl Tensor {
     /// Sum of every element, as a one-element tensor.
     pub fn sum_all(&self) -> Result<Tensor> {
         self.reshape([self.numel()])?.sum(0, false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(
+            ReduceParams,
+            [REDUCE_ROWS, REDUCE_STRIDED, ARGMAX_ROWS, ARGMAX_STRIDED],
+            [outputs, len, inner, correction]
+        );
     }
 }

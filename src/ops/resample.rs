@@ -1,6 +1,8 @@
 //! Nearest upsampling and 2-D pooling of NCHW tensors.
 
-use super::params::Params;
+use bytemuck::{Pod, Zeroable};
+
+use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
@@ -8,6 +10,62 @@ use crate::{DType, Error, Result, Tensor};
 const UPSAMPLE_NEAREST: Kernel = Kernel::new(Shader::Resample, "upsample_nearest");
 const POOL2D: Kernel = Kernel::new(Shader::Resample, "pool2d");
 const POOL2D_BACKWARD: Kernel = Kernel::new(Shader::Resample, "pool2d_backward");
+
+/// `upsample_nearest`'s parameters, mirrored by `UpsampleParams` in resample.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct UpsampleParams {
+    /// N * C.
+    planes: u32,
+    h: u32,
+    w: u32,
+    factor: u32,
+}
+
+/// `pool2d`'s and `pool2d_backward`'s parameters, mirrored by `PoolParams` in resample.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct PoolParams {
+    /// N * C.
+    planes: u32,
+    h: u32,
+    w: u32,
+    ho: u32,
+    wo: u32,
+    kh: u32,
+    kw: u32,
+    stride_h: u32,
+    stride_w: u32,
+    pad_h: u32,
+    pad_w: u32,
+}
+
+impl PoolParams {
+    /// The window of `options` over [n, c, h, w] into [n, c, out.0, out.1].
+    fn new([n, c, h, w]: [usize; 4], out: (usize, usize), options: &Pool2dOptions) -> Result<Self> {
+        let Pool2dOptions { kernel: k, stride: s, padding: p } = *options;
+        Ok(Self {
+            planes: count(n * c)?,
+            h: count(h)?,
+            w: count(w)?,
+            ho: count(out.0)?,
+            wo: count(out.1)?,
+            kh: count(k.0)?,
+            kw: count(k.1)?,
+            stride_h: count(s.0)?,
+            stride_w: count(s.1)?,
+            pad_h: count(p.0)?,
+            pad_w: count(p.1)?,
+        })
+    }
+}
+
+/// resample.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const SRC: u32 = 2;
+    pub(super) const OUT_GRAD: u32 = 3;
+}
 
 fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
     x.expect_dtype(op, DType::F32)?;
@@ -37,12 +95,12 @@ fn upsample_kernel(x: &Tensor, factor: usize) -> Result<Tensor> {
         return Err(Error::InvalidArgument { op: "upsample_nearest", why: "the factor must be at least 1".into() });
     }
     let out = Tensor::empty(x.gpu(), [n, c, h * factor, w * factor], DType::F32)?;
-    let params = Params::new().counts(&[n * c, h, w, factor])?;
+    let params = UpsampleParams { planes: count(n * c)?, h: count(h)?, w: count(w)?, factor: count(factor)? };
     x.gpu().dispatch(
         UPSAMPLE_NEAREST,
         &[],
-        params.words(),
-        &[(1, out.buffer()), (2, x.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
@@ -92,14 +150,13 @@ pub fn pool2d_backward(x: &Tensor, grad: &Tensor, kind: PoolKind, options: &Pool
             why: "the gradient needs the input's batch and channels".into(),
         });
     }
-    let Pool2dOptions { kernel: k, stride: s, padding: p } = *options;
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
-    let params = Params::new().counts(&[n * c, h, w, ho, wo, k.0, k.1, s.0, s.1, p.0, p.1])?;
+    let params = PoolParams::new([n, c, h, w], (ho, wo), options)?;
     x.gpu().dispatch(
         POOL2D_BACKWARD,
         &[("MAX_POOL", if kind == PoolKind::Max { 1.0 } else { 0.0 })],
-        params.words(),
-        &[(1, out.buffer()), (2, x.buffer()), (3, grad.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, x.buffer()), (slot::OUT_GRAD, grad.buffer())],
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
@@ -125,13 +182,29 @@ fn pool2d_kernel(x: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<
     let ho = (h + 2 * p.0 - k.0) / s.0 + 1;
     let wo = (w + 2 * p.1 - k.1) / s.1 + 1;
     let out = Tensor::empty(x.gpu(), [n, c, ho, wo], DType::F32)?;
-    let params = Params::new().counts(&[n * c, h, w, ho, wo, k.0, k.1, s.0, s.1, p.0, p.1])?;
+    let params = PoolParams::new([n, c, h, w], (ho, wo), options)?;
     x.gpu().dispatch(
         POOL2D,
         &[("MAX_POOL", if kind == PoolKind::Max { 1.0 } else { 0.0 })],
-        params.words(),
-        &[(1, out.buffer()), (2, x.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],
         Grid::covering(out.numel() as u64, 256),
     )?;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(UpsampleParams, [UPSAMPLE_NEAREST], [planes, h, w, factor]);
+        assert_params_mirror!(
+            PoolParams,
+            [POOL2D, POOL2D_BACKWARD],
+            [planes, h, w, ho, wo, kh, kw, stride_h, stride_w, pad_h, pad_w]
+        );
+    }
 }

@@ -1,11 +1,27 @@
 //! Softmax and log-softmax along the last axis.
 
-use super::params::Params;
+use bytemuck::{Pod, Zeroable};
+
+use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Tensor};
 
 const SOFTMAX_ROWS: Kernel = Kernel::new(Shader::Softmax, "softmax_rows");
+
+/// `softmax_rows`' parameters, mirrored by `SoftmaxParams` in softmax.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct SoftmaxParams {
+    rows: u32,
+    len: u32,
+}
+
+/// softmax.wgsl's buffer bindings.
+mod slot {
+    pub(super) const DST: u32 = 1;
+    pub(super) const SRC: u32 = 2;
+}
 
 fn softmax_kind(x: &Tensor, log: bool) -> Result<Tensor> {
     x.expect_dtype("softmax", DType::F32)?;
@@ -15,12 +31,12 @@ fn softmax_kind(x: &Tensor, log: bool) -> Result<Tensor> {
         .ok_or(Error::InvalidArgument { op: "softmax", why: "a scalar has no last axis to normalise".into() })?;
     let rows = x.numel() / len.max(1);
     let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
-    let params = Params::new().counts(&[rows, len])?;
+    let params = SoftmaxParams { rows: count(rows)?, len: count(len)? };
     x.gpu().dispatch(
         SOFTMAX_ROWS,
         &[("LOG", if log { 1.0 } else { 0.0 })],
-        params.words(),
-        &[(1, out.buffer()), (2, x.buffer())],
+        &params,
+        &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],
         Grid::Linear(rows as u64),
     )?;
     Ok(out)
@@ -48,4 +64,15 @@ pub fn log_softmax(x: &Tensor) -> Result<Tensor> {
             Ok(vec![Some(s.grad.sub(&s.output.exp()?.mul(&s.grad.sum(-1, true)?)?)?)])
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ops::shader_layout::assert_params_mirror;
+
+    #[test]
+    fn params_mirror_the_shader() {
+        assert_params_mirror!(SoftmaxParams, [SOFTMAX_ROWS], [rows, len]);
+    }
 }
