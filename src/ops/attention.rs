@@ -11,8 +11,8 @@ use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
 use crate::{DType, Error, Result, Shape, Tensor};
 
-const ATTENTION_FUSED: Kernel = Kernel::new(Shader::Attention, "attention_fused");
-const ATTENTION_FUSED_VEC4: Kernel = Kernel::new(Shader::Attention, "attention_fused_vec4");
+pub(super) const ATTENTION_FUSED: Kernel = Kernel::new(Shader::Attention, "attention_fused");
+pub(super) const ATTENTION_FUSED_VEC4: Kernel = Kernel::new(Shader::Attention, "attention_fused_vec4");
 /// The largest head width the fused kernel keeps in registers.
 pub const MAX_HEAD_DIM: usize = 256;
 
@@ -255,9 +255,9 @@ fn fused_with_output(input: &AttentionInput<'_>, output: OutputLayout) -> Result
 /// (128 MiB on the software adapter; one 4096-query map of 8 heads is 512 MiB).
 pub const MAP_BLOCK_BYTES: usize = 32 << 20;
 
-const ATTENTION_BACKWARD_QUERY: Kernel = Kernel::new(Shader::Attention, "attention_backward_query");
-const ATTENTION_BACKWARD_KEY: Kernel = Kernel::new(Shader::Attention, "attention_backward_key");
-const ATTENTION_BACKWARD_VALUE: Kernel = Kernel::new(Shader::Attention, "attention_backward_value");
+pub(super) const ATTENTION_BACKWARD_QUERY: Kernel = Kernel::new(Shader::Attention, "attention_backward_query");
+pub(super) const ATTENTION_BACKWARD_KEY: Kernel = Kernel::new(Shader::Attention, "attention_backward_key");
+pub(super) const ATTENTION_BACKWARD_VALUE: Kernel = Kernel::new(Shader::Attention, "attention_backward_value");
 
 /// What the fused attention's backward recomputes from: the operands' layouts and the call's
 /// scale, causality and mask.

@@ -86,25 +86,25 @@ pub(super) mod slot {
 
 #[cfg(test)]
 mod tests {
+    use super::super::attention::{
+        ATTENTION_BACKWARD_KEY, ATTENTION_BACKWARD_QUERY, ATTENTION_BACKWARD_VALUE, ATTENTION_FUSED,
+        ATTENTION_FUSED_VEC4,
+    };
     use super::*;
-    use crate::gpu::{Kernel, Shader};
     use crate::ops::shader_layout::assert_params_mirror;
 
     #[test]
     fn params_mirror_the_shader() {
-        let entries = [
-            "attention_fused",
-            "attention_fused_vec4",
-            "attention_backward_query",
-            "attention_backward_key",
-            "attention_backward_value",
-        ];
-        for entry in entries {
-            assert_params_mirror!(
-                AttentionParams,
-                [Kernel::new(Shader::Attention, entry)],
-                [batch, heads, q_len, k_len, head_dim, scale, q, k, v, o, mask]
-            );
-        }
+        assert_params_mirror!(
+            AttentionParams,
+            [
+                ATTENTION_FUSED,
+                ATTENTION_FUSED_VEC4,
+                ATTENTION_BACKWARD_QUERY,
+                ATTENTION_BACKWARD_KEY,
+                ATTENTION_BACKWARD_VALUE
+            ],
+            [batch, heads, q_len, k_len, head_dim, scale, q, k, v, o, mask]
+        );
     }
 }

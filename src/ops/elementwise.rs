@@ -40,8 +40,8 @@ impl BroadcastParams {
     fn new(out: &Shape, inputs: &[&Shape]) -> Result<Self> {
         check_rank("broadcast", out.rank())?;
         let mut strides = [[0; MAX_RANK]; 3];
-        for (slot, input) in strides.iter_mut().zip(inputs) {
-            *slot = padded(&input.broadcast_strides(out))?;
+        for (input_strides, input) in strides.iter_mut().zip(inputs) {
+            *input_strides = padded(&input.broadcast_strides(out))?;
         }
         Ok(Self { count: count(out.numel())?, rank: count(out.rank())?, dims: padded(out.dims())?, strides })
     }
