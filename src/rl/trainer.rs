@@ -438,8 +438,7 @@ impl<E: PixelEnvs> Trainer<E> {
     }
 
     /// Buffer stacks as the classifiers see them.
-    fn classifier_view(&self, stacks: &[u8]) -> Vec<u8> {
-        let input = self.discriminator.as_ref().map_or(ClassifierInput::Stack, |d| d.settings.input);
+    fn classifier_view(&self, input: ClassifierInput, stacks: &[u8]) -> Vec<u8> {
         input.view(stacks, self.frame_len() * self.settings.frame_stack, self.settings.frame_stack).into_owned()
     }
 
@@ -473,7 +472,7 @@ impl<E: PixelEnvs> Trainer<E> {
             let picks: Vec<usize> = (0..rows).map(|_| self.streams.classifier.below(goals)).collect();
             let positives = self.goal_stacks(&d.positives, &picks);
             let recent = self.replay.sample_recent(rows, settings.negative_fraction, &mut self.streams.classifier)?;
-            let negatives = self.classifier_view(&recent);
+            let negatives = self.classifier_view(settings.input, &recent);
             let key = |k: u64| RandomKey {
                 seed: self.settings.seed,
                 stream: CLASSIFIER_SHIFT_STREAMS
@@ -510,7 +509,7 @@ impl<E: PixelEnvs> Trainer<E> {
         // Its own stream, keyed by the step: logging draws nothing from the training streams.
         let mut draws = PhiloxStream::new(self.settings.seed, ACCURACY_STREAMS + self.counters.steps);
         let recent = self.replay.sample_recent(count, d.settings.negative_fraction, &mut draws)?;
-        let negatives = self.classifier_view(&recent);
+        let negatives = self.classifier_view(d.settings.input, &recent);
         let [c, h, w] = self.obs_dims();
         let features = |bytes: &[u8]| -> Result<Tensor> {
             no_grad(|| self.agent.encoder.forward(&unpack_u8(&self.gpu, bytes, [count, c, h, w])?))
