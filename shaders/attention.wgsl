@@ -45,13 +45,13 @@ struct AttentionParams {
 }
 
 @group(0) @binding(0) var<storage, read> params: AttentionParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> query: array<f32>;
-@group(0) @binding(3) var<storage, read> key: array<f32>;
-@group(0) @binding(4) var<storage, read> value: array<f32>;
-@group(0) @binding(5) var<storage, read> mask: array<f32>;
-@group(0) @binding(6) var<storage, read> key4: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read> value4: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> query: array<ET>;
+@group(0) @binding(3) var<storage, read> key: array<ET>;
+@group(0) @binding(4) var<storage, read> value: array<ET>;
+@group(0) @binding(5) var<storage, read> mask: array<ET>;
+@group(0) @binding(6) var<storage, read> key4: array<vec4<ET>>;
+@group(0) @binding(7) var<storage, read> value4: array<vec4<ET>>;
 
 // One query row's place: which (batch, head, query) it is and where its operands start.
 struct QueryRow {
@@ -104,7 +104,7 @@ fn attention_fused(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
     var q: array<f32, MAX_D>;
     var acc: array<f32, MAX_D>;
     for (var c = 0u; c < d; c++) {
-        q[c] = query[r.q_base + c] * scale;
+        q[c] = f32(query[r.q_base + c]) * scale;
         acc[c] = 0.0;
     }
     var running_max = -3.4028235e38;
@@ -112,14 +112,14 @@ fn attention_fused(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
     for (var j = 0u; j < r.keys; j++) {
         let k_row = r.k_base + j * params.k.row;
         var s = 0.0;
-        for (var c = 0u; c < d; c++) { s += q[c] * key[k_row + c]; }
-        if (HAS_MASK) { s += mask[r.m_base + j * params.mask.key]; }
+        for (var c = 0u; c < d; c++) { s += q[c] * f32(key[k_row + c]); }
+        if (HAS_MASK) { s += f32(mask[r.m_base + j * params.mask.key]); }
         let w = online_update(s, &running_max, &normaliser);
         let v_row = r.v_base + j * params.v.row;
-        for (var c = 0u; c < d; c++) { acc[c] = acc[c] * w.x + w.y * value[v_row + c]; }
+        for (var c = 0u; c < d; c++) { acc[c] = acc[c] * w.x + w.y * f32(value[v_row + c]); }
     }
     let inv = 1.0 / normaliser;
-    for (var c = 0u; c < d; c++) { dst[r.o_base + c] = acc[c] * inv; }
+    for (var c = 0u; c < d; c++) { dst[r.o_base + c] = ET(acc[c] * inv); }
 }
 
 // The same with D a multiple of 4 and K/V strides multiples of 4: K and V rows are read as vec4
@@ -137,7 +137,7 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
     var acc: array<vec4<f32>, MAX_D / 4u>;
     for (var c = 0u; c < d4; c++) {
         let at = r.q_base + 4u * c;
-        q[c] = vec4<f32>(query[at], query[at + 1u], query[at + 2u], query[at + 3u]) * scale;
+        q[c] = vec4<f32>(f32(query[at]), f32(query[at + 1u]), f32(query[at + 2u]), f32(query[at + 3u])) * scale;
         acc[c] = vec4<f32>(0.0);
     }
     var running_max = -3.4028235e38;
@@ -145,20 +145,20 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
     for (var j = 0u; j < r.keys; j++) {
         let k_row = r.k_base / 4u + j * k_step;
         var s = 0.0;
-        for (var c = 0u; c < d4; c++) { s += dot(q[c], key4[k_row + c]); }
-        if (HAS_MASK) { s += mask[r.m_base + j * params.mask.key]; }
+        for (var c = 0u; c < d4; c++) { s += dot(q[c], vec4<f32>(key4[k_row + c])); }
+        if (HAS_MASK) { s += f32(mask[r.m_base + j * params.mask.key]); }
         let w = online_update(s, &running_max, &normaliser);
         let v_row = r.v_base / 4u + j * v_step;
-        for (var c = 0u; c < d4; c++) { acc[c] = acc[c] * w.x + w.y * value4[v_row + c]; }
+        for (var c = 0u; c < d4; c++) { acc[c] = acc[c] * w.x + w.y * vec4<f32>(value4[v_row + c]); }
     }
     let inv = 1.0 / normaliser;
     for (var c = 0u; c < d4; c++) {
         let out = acc[c] * inv;
         let at = r.o_base + 4u * c;
-        dst[at] = out.x;
-        dst[at + 1u] = out.y;
-        dst[at + 2u] = out.z;
-        dst[at + 3u] = out.w;
+        dst[at] = ET(out.x);
+        dst[at + 1u] = ET(out.y);
+        dst[at + 2u] = ET(out.z);
+        dst[at + 3u] = ET(out.w);
     }
 }
 
@@ -172,7 +172,7 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
 // that neither binds more than eight storage buffers). Each gradient is written to `dst`
 // through its operand's own strides, in a tensor shaped like that operand.
 
-@group(0) @binding(8) var<storage, read> out_grad: array<f32>;
+@group(0) @binding(8) var<storage, read> out_grad: array<ET>;
 @group(0) @binding(9) var<storage, read_write> row_stats: array<f32>;
 
 // Key j's logit for query row `r` (its scaled query in `q`, summed in the forward's order) and
@@ -184,10 +184,10 @@ fn logit_and_dp(r: QueryRow, j: u32, q: ptr<function, array<f32, MAX_D>>,
     var s = 0.0;
     var dp = 0.0;
     for (var c = 0u; c < params.head_dim; c++) {
-        s += (*q)[c] * key[k_row + c];
-        dp += (*g)[c] * value[v_row + c];
+        s += (*q)[c] * f32(key[k_row + c]);
+        dp += (*g)[c] * f32(value[v_row + c]);
     }
-    if (HAS_MASK) { s += mask[r.m_base + j * params.mask.key]; }
+    if (HAS_MASK) { s += f32(mask[r.m_base + j * params.mask.key]); }
     return vec2<f32>(s, dp);
 }
 
@@ -203,8 +203,8 @@ fn attention_backward_query(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_
     var g: array<f32, MAX_D>;
     var dq: array<f32, MAX_D>;
     for (var c = 0u; c < d; c++) {
-        q[c] = query[r.q_base + c] * scale;
-        g[c] = out_grad[row * d + c];
+        q[c] = f32(query[r.q_base + c]) * scale;
+        g[c] = f32(out_grad[row * d + c]);
         dq[c] = 0.0;
     }
     var running_max = -3.4028235e38;
@@ -220,9 +220,9 @@ fn attention_backward_query(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_
         let sd = logit_and_dp(r, j, &q, &g);
         let ds = exp(sd.x - running_max) / normaliser * (sd.y - mean_dp) * scale;
         let k_row = r.k_base + j * params.k.row;
-        for (var c = 0u; c < d; c++) { dq[c] += ds * key[k_row + c]; }
+        for (var c = 0u; c < d; c++) { dq[c] += ds * f32(key[k_row + c]); }
     }
-    for (var c = 0u; c < d; c++) { dst[r.q_base + c] = dq[c]; }
+    for (var c = 0u; c < d; c++) { dst[r.q_base + c] = ET(dq[c]); }
     row_stats[3u * row] = running_max;
     row_stats[3u * row + 1u] = normaliser;
     row_stats[3u * row + 2u] = mean_dp;
@@ -273,8 +273,8 @@ fn query_logit(c: KeyColumn, i: u32, k: ptr<function, array<f32, MAX_D>>) -> Que
     l.row = c.head * params.q_len + i;
     l.q_row = b * params.q.batch + h * params.q.head + i * params.q.row;
     var s = 0.0;
-    for (var d = 0u; d < params.head_dim; d++) { s += query[l.q_row + d] * scale * (*k)[d]; }
-    if (HAS_MASK) { s += mask[b * params.mask.batch + h * params.mask.head + i * params.mask.query + c.kj * params.mask.key]; }
+    for (var d = 0u; d < params.head_dim; d++) { s += f32(query[l.q_row + d]) * scale * (*k)[d]; }
+    if (HAS_MASK) { s += f32(mask[b * params.mask.batch + h * params.mask.head + i * params.mask.query + c.kj * params.mask.key]); }
     l.s = s;
     return l;
 }
@@ -292,15 +292,15 @@ fn attention_backward_value(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_
     var k: array<f32, MAX_D>;
     var dv: array<f32, MAX_D>;
     for (var c = 0u; c < d; c++) {
-        k[c] = key[col.k_row + c];
+        k[c] = f32(key[col.k_row + c]);
         dv[c] = 0.0;
     }
     for (var i = col.first; i < params.q_len; i++) {
         let l = query_logit(col, i, &k);
         let p = probability(l);
-        for (var c = 0u; c < d; c++) { dv[c] += p * out_grad[l.row * d + c]; }
+        for (var c = 0u; c < d; c++) { dv[c] += p * f32(out_grad[l.row * d + c]); }
     }
-    for (var c = 0u; c < d; c++) { dst[col.v_row + c] = dv[c]; }
+    for (var c = 0u; c < d; c++) { dst[col.v_row + c] = ET(dv[c]); }
 }
 
 @compute @workgroup_size(64)
@@ -314,16 +314,16 @@ fn attention_backward_key(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_wo
     var v: array<f32, MAX_D>;
     var dk: array<f32, MAX_D>;
     for (var c = 0u; c < d; c++) {
-        k[c] = key[col.k_row + c];
-        v[c] = value[col.v_row + c];
+        k[c] = f32(key[col.k_row + c]);
+        v[c] = f32(value[col.v_row + c]);
         dk[c] = 0.0;
     }
     for (var i = col.first; i < params.q_len; i++) {
         let l = query_logit(col, i, &k);
         var dp = 0.0;
-        for (var c = 0u; c < d; c++) { dp += out_grad[l.row * d + c] * v[c]; }
+        for (var c = 0u; c < d; c++) { dp += f32(out_grad[l.row * d + c]) * v[c]; }
         let ds = probability(l) * (dp - row_stats[3u * l.row + 2u]) * scale;
-        for (var c = 0u; c < d; c++) { dk[c] += ds * query[l.q_row + c]; }
+        for (var c = 0u; c < d; c++) { dk[c] += ds * f32(query[l.q_row + c]); }
     }
-    for (var c = 0u; c < d; c++) { dst[col.k_row + c] = dk[c]; }
+    for (var c = 0u; c < d; c++) { dst[col.k_row + c] = ET(dk[c]); }
 }

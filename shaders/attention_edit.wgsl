@@ -4,19 +4,19 @@
 // and the source row. One element per thread except `local_blend` (one workgroup per prompt).
 // `workgroup.wgsl` is prepended (WG, workgroup_max).
 
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
 // The probabilities [B, H, Lq, Lk].
-@group(0) @binding(2) var<storage, read> probs: array<f32>;
+@group(0) @binding(2) var<storage, read> probs: array<ET>;
 // [T, Lk, Lk]: target token n of target t reads Σ_w source[w] · mapper[t, w, n].
-@group(0) @binding(3) var<storage, read> mapper: array<f32>;
+@group(0) @binding(3) var<storage, read> mapper: array<ET>;
 // edit_cross: [T, 3, Lk] (alpha, weight, strengthened); blend_accumulate: [P, Lk] token weights.
-@group(0) @binding(4) var<storage, read> tokens: array<f32>;
+@group(0) @binding(4) var<storage, read> tokens: array<ET>;
 // Directed Diffusion's Gaussian over the box's cells, row-major.
-@group(0) @binding(5) var<storage, read> gauss: array<f32>;
+@group(0) @binding(5) var<storage, read> gauss: array<ET>;
 // LocalBlend's running sums [P, h, w].
-@group(0) @binding(6) var<storage, read> sums: array<f32>;
+@group(0) @binding(6) var<storage, read> sums: array<ET>;
 // Latents [P, C, H, W].
-@group(0) @binding(7) var<storage, read> latents: array<f32>;
+@group(0) @binding(7) var<storage, read> latents: array<ET>;
 
 // The probabilities' dims [B, H, Lq, Lk] and the source row (`blend_accumulate` reads just these).
 struct Probs {
@@ -86,35 +86,35 @@ fn edit_cross(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nw
     let h = (i / (lk * lq)) % heads;
     let b = i / (lk * lq * heads);
     if (b <= cond_start) {
-        dst[i] = probs[i];
+        dst[i] = ET(f32(probs[i]));
         return;
     }
     let t = b - cond_start - 1u;
     let token = t * 3u * lk + n;
-    var v = probs[i];
+    var v = f32(probs[i]);
     if (edit.mix != 0u) {
         let source = ((cond_start * heads + h) * lq + q) * lk;
         var mapped = 0.0;
         for (var w = 0u; w < lk; w++) {
-            mapped += probs[source + w] * mapper[(t * lk + w) * lk + n];
+            mapped += f32(probs[source + w]) * f32(mapper[(t * lk + w) * lk + n]);
         }
-        let alpha = tokens[token];
+        let alpha = f32(tokens[token]);
         v = alpha * mapped + (1.0 - alpha) * v;
     }
-    v = v * tokens[token + lk];
+    v = v * f32(tokens[token + lk]);
     if (edit.directed != 0u) {
         let y = q / edit.map_width;
         let x = q % edit.map_width;
         let top = edit.top;
         let left = edit.left;
         let inside = y >= top && y < top + edit.height && x >= left && x < left + edit.width;
-        if (inside && tokens[token + 2u * lk] != 0.0) {
-            v = v * edit.strength + gauss[(y - top) * edit.width + (x - left)];
+        if (inside && f32(tokens[token + 2u * lk]) != 0.0) {
+            v = v * edit.strength + f32(gauss[(y - top) * edit.width + (x - left)]);
         } else {
             v = v * edit.weaken;
         }
     }
-    dst[i] = v;
+    dst[i] = ET(v);
 }
 
 // Every target row becomes a copy of the source row.
@@ -126,7 +126,7 @@ fn inject_self(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
     let cond_start = inject.cond_start;
     if (i >= inject.batch * plane) { return; }
     let b = i / plane;
-    dst[i] = select(probs[i], probs[cond_start * plane + i % plane], b > cond_start);
+    dst[i] = ET(select(f32(probs[i]), f32(probs[cond_start * plane + i % plane]), b > cond_start));
 }
 
 // dst [P, Lq] (P = B − cond_start) =
@@ -141,14 +141,14 @@ fn blend_accumulate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
     if (i >= (dims.batch - dims.cond_start) * lq) { return; }
     let q = i % lq;
     let p = i / lq;
-    var acc = sums[i];
+    var acc = f32(sums[i]);
     for (var h = 0u; h < dims.heads; h++) {
         let start = (((dims.cond_start + p) * dims.heads + h) * lq + q) * lk;
         for (var n = 0u; n < lk; n++) {
-            acc += probs[start + n] * tokens[p * lk + n];
+            acc += f32(probs[start + n]) * f32(tokens[p * lk + n]);
         }
     }
-    dst[i] = acc;
+    dst[i] = ET(acc);
 }
 
 // The 3x3 max-pooled map of prompt p at the map cell nearest to latent cell `cell`.
@@ -160,7 +160,7 @@ fn pooled_at(p: u32, cell: u32) -> f32 {
     var best = bitcast<f32>(0xff800000u);
     for (var yy = max(sy, 1u) - 1u; yy < min(sy + 2u, map_h); yy++) {
         for (var xx = max(sx, 1u) - 1u; xx < min(sx + 2u, map_w); xx++) {
-            best = max(best, sums[(p * map_h + yy) * map_w + xx]);
+            best = max(best, f32(sums[(p * map_h + yy) * map_w + xx]));
         }
     }
     return best;
@@ -187,7 +187,7 @@ fn local_blend(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
         let cell = i % cells;
         let inside = (source_max > 0.0 && pooled_at(0u, cell) / source_max > threshold)
             || (own_max > 0.0 && pooled_at(p, cell) / own_max > threshold);
-        let src = latents[i];
-        dst[p * plane + i] = src + select(0.0, 1.0, inside) * (latents[p * plane + i] - src);
+        let src = f32(latents[i]);
+        dst[p * plane + i] = ET(src + select(0.0, 1.0, inside) * (f32(latents[p * plane + i]) - src));
     }
 }

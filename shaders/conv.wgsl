@@ -18,12 +18,12 @@ override RESIDUAL: bool = false;
 // Output [N, Ho * Wo, Cout] instead of [N, Cout, Ho, Wo] (`conv2d` and `conv2d_tiled`).
 override CHANNELS_LAST: bool = false;
 
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> input: array<f32>;
-@group(0) @binding(3) var<storage, read> weight: array<f32>;
-@group(0) @binding(4) var<storage, read> bias: array<f32>;
-@group(0) @binding(7) var<storage, read> sample_bias: array<f32>;
-@group(0) @binding(8) var<storage, read> residual: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> input: array<ET>;
+@group(0) @binding(3) var<storage, read> weight: array<ET>;
+@group(0) @binding(4) var<storage, read> bias: array<ET>;
+@group(0) @binding(7) var<storage, read> sample_bias: array<ET>;
+@group(0) @binding(8) var<storage, read> residual: array<ET>;
 
 // The geometry: input [n, cin, h, w], output [n, cout, ho, wo], a kh x kw kernel with stride
 // (sh, sw), padding (ph, pw) and dilation (dh, dw).
@@ -68,13 +68,13 @@ fn store_block(c: ConvParams, sample: u32, group: u32, co0: u32, p0: u32, acc: a
             let p = p0 + j;
             if (p >= pixels) { break; }
             var v = acc[i][j];
-            if (BIAS) { v += bias[channel]; }
-            if (SAMPLE_BIAS) { v += sample_bias[sample * c.cout + channel]; }
+            if (BIAS) { v += f32(bias[channel]); }
+            if (SAMPLE_BIAS) { v += f32(sample_bias[sample * c.cout + channel]); }
             v = activate(ACT, v);
             var at = (sample * c.cout + channel) * pixels + p;
             if (CHANNELS_LAST) { at = (sample * pixels + p) * c.cout + channel; }
-            if (RESIDUAL) { v += residual[at]; }
-            dst[at] = v;
+            if (RESIDUAL) { v += f32(residual[at]); }
+            dst[at] = ET(v);
         }
     }
 }
@@ -113,15 +113,15 @@ fn conv2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
                 let ok = row_ok & iw >= vec4<i32>(0) & iw < vec4<i32>(i32(c.w));
                 let offsets = vec4<u32>(max(ih, vec4<i32>(0)) * i32(c.w) + max(iw, vec4<i32>(0)));
                 let x = vec4<f32>(
-                    select(0.0, input[x_base + min(offsets.x, plane - 1u)], ok.x),
-                    select(0.0, input[x_base + min(offsets.y, plane - 1u)], ok.y),
-                    select(0.0, input[x_base + min(offsets.z, plane - 1u)], ok.z),
-                    select(0.0, input[x_base + min(offsets.w, plane - 1u)], ok.w));
+                    select(0.0, f32(input[x_base + min(offsets.x, plane - 1u)]), ok.x),
+                    select(0.0, f32(input[x_base + min(offsets.y, plane - 1u)]), ok.y),
+                    select(0.0, f32(input[x_base + min(offsets.z, plane - 1u)]), ok.z),
+                    select(0.0, f32(input[x_base + min(offsets.w, plane - 1u)]), ok.w));
                 let k = w_ci + ky * c.kw + kx;
-                acc[0] += weight[w_rows.x + k] * x;
-                acc[1] += weight[w_rows.y + k] * x;
-                acc[2] += weight[w_rows.z + k] * x;
-                acc[3] += weight[w_rows.w + k] * x;
+                acc[0] += f32(weight[w_rows.x + k]) * x;
+                acc[1] += f32(weight[w_rows.y + k]) * x;
+                acc[2] += f32(weight[w_rows.z + k]) * x;
+                acc[3] += f32(weight[w_rows.w + k]) * x;
             }
         }
     }
@@ -137,7 +137,7 @@ fn conv2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) l
 
 override W_VEC4: bool = false;
 
-@group(0) @binding(6) var<storage, read> weight4: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read> weight4: array<vec4<ET>>;
 
 const TILE_CO: u32 = 64u;
 const TILE_P: u32 = 64u;
@@ -179,7 +179,7 @@ fn conv2d_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation
             let kl = (t % 4u) * 4u;
             var v = vec4<f32>(0.0);
             if (co_first + col < cout_g && k0 + kl < k_len) {
-                v = weight4[(w_group + (co_first + col) * k_len + k0 + kl) / 4u];
+                v = vec4<f32>(weight4[(w_group + (co_first + col) * k_len + k0 + kl) / 4u]);
             }
             for (var j = 0u; j < 4u; j++) { tile_w[(kl + j) * 16u + col / 4u][col % 4u] = v[j]; }
         } else {
@@ -189,7 +189,7 @@ fn conv2d_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation
                 let col = e / TILE_K;
                 var v = 0.0;
                 if (co_first + col < cout_g && k0 + kl < k_len) {
-                    v = weight[w_group + (co_first + col) * k_len + k0 + kl];
+                    v = f32(weight[w_group + (co_first + col) * k_len + k0 + kl]);
                 }
                 tile_w[kl * 16u + col / 4u][col % 4u] = v;
             }
@@ -203,7 +203,7 @@ fn conv2d_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation
             let iw = ox + i32(tap % c.kw) * c.dw;
             var v = 0.0;
             if (p_ok && k < k_len && ih >= 0 && ih < i32(c.h) && iw >= 0 && iw < i32(c.w)) {
-                v = input[x_group + ci * plane + u32(ih) * c.w + u32(iw)];
+                v = f32(input[x_group + ci * plane + u32(ih) * c.w + u32(iw)]);
             }
             tile_x[kl * 16u + pl / 4u][pl % 4u] = v;
         }
@@ -251,16 +251,16 @@ fn conv_transpose2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
                 if (tx < 0 || tx % c.sw != 0) { continue; }
                 let iw = tx / c.sw;
                 if (iw >= i32(c.w)) { continue; }
-                acc += input[x_base + u32(ih) * c.w + u32(iw)] * weight[w_base + ky * c.kw + kx];
+                acc += f32(input[x_base + u32(ih) * c.w + u32(iw)]) * f32(weight[w_base + ky * c.kw + kx]);
             }
         }
     }
-    if (BIAS) { acc += bias[channel]; }
-    dst[index] = activate(ACT, acc);
+    if (BIAS) { acc += f32(bias[channel]); }
+    dst[index] = ET(activate(ACT, acc));
 }
 
 // The output gradient for `conv2d_weight_grad` (the other entry points leave it out).
-@group(0) @binding(5) var<storage, read> out_grad: array<f32>;
+@group(0) @binding(5) var<storage, read> out_grad: array<ET>;
 
 // `conv2d_weight_grad`: dW[cout, k] = sum over (sample, pixel) of G[cout, pixel] * X[k, pixel]
 // with k = (cin, kh, kw) gathered as in `conv2d`; each thread computes 4 output channels x 4 taps.
@@ -307,12 +307,12 @@ fn conv2d_weight_grad(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
         for (var ox = 0u; ox < c.wo; ox++) {
             let ok = row_ok & (iw >= vec4<i32>(0)) & (iw < vec4<i32>(i32(c.w)));
             let safe = select(vec4<u32>(0u), x_row + vec4<u32>(max(iw, vec4<i32>(0))), ok);
-            let x = select(vec4<f32>(0.0), vec4<f32>(input[safe.x], input[safe.y], input[safe.z], input[safe.w]), ok);
+            let x = select(vec4<f32>(0.0), vec4<f32>(f32(input[safe.x]), f32(input[safe.y]), f32(input[safe.z]), f32(input[safe.w])), ok);
             let g_at = g_row + ox;
-            acc[0] += out_grad[g_at + g_rows.x] * x;
-            acc[1] += out_grad[g_at + g_rows.y] * x;
-            acc[2] += out_grad[g_at + g_rows.z] * x;
-            acc[3] += out_grad[g_at + g_rows.w] * x;
+            acc[0] += f32(out_grad[g_at + g_rows.x]) * x;
+            acc[1] += f32(out_grad[g_at + g_rows.y]) * x;
+            acc[2] += f32(out_grad[g_at + g_rows.z]) * x;
+            acc[3] += f32(out_grad[g_at + g_rows.w]) * x;
             iw += vec4<i32>(c.sw);
         }
     }
@@ -322,7 +322,7 @@ fn conv2d_weight_grad(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invo
         let row = (split * c.cout + group * cout_g + co) * k_len;
         for (var j = 0u; j < 4u; j++) {
             if (k0 + j >= k_len) { break; }
-            dst[row + k0 + j] = acc[i][j];
+            dst[row + k0 + j] = ET(acc[i][j]);
         }
     }
 }

@@ -33,10 +33,10 @@ struct GatedParams {
 @group(0) @binding(0) var<storage, read> map: UnaryParams;
 @group(0) @binding(0) var<storage, read> broadcast: BroadcastParams;
 @group(0) @binding(0) var<storage, read> gating: GatedParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> src0: array<f32>;
-@group(0) @binding(3) var<storage, read> src1: array<f32>;
-@group(0) @binding(4) var<storage, read> src2: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> src0: array<ET>;
+@group(0) @binding(3) var<storage, read> src1: array<ET>;
+@group(0) @binding(4) var<storage, read> src2: array<ET>;
 
 fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
@@ -96,7 +96,7 @@ fn unary_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
                   @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
     if (i >= map.count) { return; }
-    dst[i] = src1[i] * unary_derivative(src0[i], map.alpha, map.beta);
+    dst[i] = ET(f32(src1[i]) * unary_derivative(f32(src0[i]), map.alpha, map.beta));
 }
 
 @compute @workgroup_size(256)
@@ -104,7 +104,7 @@ fn unary(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
          @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
     if (i >= map.count) { return; }
-    dst[i] = apply_unary(src0[i], map.alpha, map.beta);
+    dst[i] = ET(apply_unary(f32(src0[i]), map.alpha, map.beta));
 }
 
 fn apply_binary(a: f32, b: f32) -> f32 {
@@ -149,7 +149,7 @@ fn binary(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
     let i = flat_index(wid, nwg, lid);
     if (i >= broadcast.count) { return; }
     let o = input_offsets(i);
-    dst[i] = apply_binary(src0[o.x], src1[o.y]);
+    dst[i] = ET(apply_binary(f32(src0[o.x]), f32(src1[o.y])));
 }
 
 // dst = cond != 0 ? src1 : src2
@@ -159,7 +159,7 @@ fn where_select(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let i = flat_index(wid, nwg, lid);
     if (i >= broadcast.count) { return; }
     let o = input_offsets(i);
-    dst[i] = select(src2[o.z], src1[o.y], src0[o.x] != 0.0);
+    dst[i] = ET(select(f32(src2[o.z]), f32(src1[o.y]), f32(src0[o.x]) != 0.0));
 }
 
 // `gated`: dst[r, j] = src0[r, j] * act(src0[r, half + j]), each row of src0 a value half and
@@ -171,7 +171,7 @@ fn gated(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: ve
     if (i >= gating.count) { return; }
     let half = gating.half;
     let at = (i / half) * 2u * half + i % half;
-    dst[i] = src0[at] * activate(OP, src0[at + half]);
+    dst[i] = ET(f32(src0[at]) * activate(OP, f32(src0[at + half])));
 }
 
 // `gated_backward`: the gradient of `gated` with respect to src0 from the output gradient src1,
@@ -185,11 +185,11 @@ fn gated_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     let row = i / (2u * half);
     let j = i % half;
     let at = row * 2u * half + j;
-    let g = src1[row * half + j];
-    let gate = src0[at + half];
+    let g = f32(src1[row * half + j]);
+    let gate = f32(src0[at + half]);
     if (i % (2u * half) < half) {
-        dst[i] = g * activate(OP, gate);
+        dst[i] = ET(g * activate(OP, gate));
     } else {
-        dst[i] = g * src0[at] * activate_derivative(OP, gate);
+        dst[i] = ET(g * f32(src0[at]) * activate_derivative(OP, gate));
     }
 }

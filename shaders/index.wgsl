@@ -19,8 +19,8 @@ struct OneHotParams {
 
 @group(0) @binding(0) var<storage, read> gather: GatherParams;
 @group(0) @binding(0) var<storage, read> encoding: OneHotParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> src: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> src: array<ET>;
 @group(0) @binding(3) var<storage, read> ids: array<u32>;
 
 fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
@@ -41,10 +41,10 @@ fn index_select(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let o = i / (inner * count);
     let id = ids[slot];
     if (id >= axis_len) {
-        dst[i] = bitcast<f32>(0x7fc00000u);
+        dst[i] = ET(bitcast<f32>(0x7fc00000u));
         return;
     }
-    dst[i] = src[(o * axis_len + id) * inner + c];
+    dst[i] = ET(f32(src[(o * axis_len + id) * inner + c]));
 }
 
 // dst is [ids_len, classes]
@@ -54,7 +54,7 @@ fn one_hot(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     let i = flat_index(wid, nwg, lid);
     let classes = encoding.classes;
     if (i >= encoding.ids_len * classes) { return; }
-    dst[i] = select(0.0, 1.0, ids[i / classes] == i % classes);
+    dst[i] = ET(select(0.0, 1.0, ids[i / classes] == i % classes));
 }
 
 // The adjoint of `index_select`: dst [outer, axis_len, inner] gets, at each entry, the sum of the
@@ -74,8 +74,8 @@ fn index_add(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg
     var acc = 0.0;
     for (var slot = 0u; slot < count; slot++) {
         if (ids[slot] == row) {
-            acc += src[(o * count + slot) * inner + c];
+            acc += f32(src[(o * count + slot) * inner + c]);
         }
     }
-    dst[i] = acc;
+    dst[i] = ET(acc);
 }

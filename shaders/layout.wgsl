@@ -1,5 +1,6 @@
 // Layout kernels: one strided copy that expresses permute, slice, concat and broadcast, and a fill.
-// Elements are copied as 32-bit words, so the copy serves every 4-byte element type.
+// Elements are copied as whole `WORD`s (32-bit words at f32 precision, which serve every 4-byte
+// element type; f16 at f16 precision).
 
 const MAX_RANK: u32 = 8u;
 const WG: u32 = 256u;
@@ -16,7 +17,7 @@ struct CopyParams {
     dst_strides: array<u32, MAX_RANK>,
 }
 
-// `fill`: bits is the element's 32-bit pattern.
+// `fill`: bits is the element's bit pattern (an f16's in the low 16 bits).
 struct FillParams {
     count: u32,
     bits: u32,
@@ -30,8 +31,10 @@ struct UnpackParams {
 @group(0) @binding(0) var<storage, read> region: CopyParams;
 @group(0) @binding(0) var<storage, read> splat: FillParams;
 @group(0) @binding(0) var<storage, read> unpack: UnpackParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<u32>;
-@group(0) @binding(2) var<storage, read> src: array<u32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<WORD>;
+@group(0) @binding(2) var<storage, read> src: array<WORD>;
+@group(0) @binding(1) var<storage, read_write> pixels: array<ET>;
+@group(0) @binding(2) var<storage, read> packed: array<u32>;
 
 fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
@@ -62,16 +65,16 @@ fn fill(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
     if (i >= splat.count) { return; }
-    dst[i] = splat.bits;
+    dst[i] = word(splat.bits);
 }
 
 // Bytes packed four to a word (little-endian: byte i is bits 8 (i % 4) of word i / 4) widened to
-// f32, so u8 pixels cross to the GPU at a quarter of the size of host floats.
+// floats, so u8 pixels cross to the GPU at a quarter of the size of host floats.
 @compute @workgroup_size(256)
 fn unpack_u8(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
              @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
     if (i >= unpack.count) { return; }
-    let byte = (src[i / 4u] >> (8u * (i % 4u))) & 0xffu;
-    dst[i] = bitcast<u32>(f32(byte));
+    let byte = (packed[i / 4u] >> (8u * (i % 4u))) & 0xffu;
+    pixels[i] = ET(f32(byte));
 }

@@ -36,13 +36,13 @@ struct MatmulParams {
 }
 
 @group(0) @binding(0) var<storage, read> params: MatmulParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> lhs: array<f32>;
-@group(0) @binding(3) var<storage, read> rhs: array<f32>;
-@group(0) @binding(4) var<storage, read> bias: array<f32>;
-@group(0) @binding(5) var<storage, read> lhs4: array<vec4<f32>>;
-@group(0) @binding(6) var<storage, read> rhs4: array<vec4<f32>>;
-@group(0) @binding(7) var<storage, read> residual: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> lhs: array<ET>;
+@group(0) @binding(3) var<storage, read> rhs: array<ET>;
+@group(0) @binding(4) var<storage, read> bias: array<ET>;
+@group(0) @binding(5) var<storage, read> lhs4: array<vec4<ET>>;
+@group(0) @binding(6) var<storage, read> rhs4: array<vec4<ET>>;
+@group(0) @binding(7) var<storage, read> residual: array<ET>;
 
 struct Tile {
     m0: u32,
@@ -87,12 +87,12 @@ fn store_block(t: Tile, acc: array<vec4<f32>, 4>) {
             if (col >= n) { break; }
             var v = alpha * acc[i][j];
             if (BIAS) {
-                if (BIAS_ROWS) { v += bias[row]; } else { v += bias[col]; }
+                if (BIAS_ROWS) { v += f32(bias[row]); } else { v += f32(bias[col]); }
             }
             v = activate(ACT, v);
             let at = t.c_base + row * n + col;
-            if (RESIDUAL) { v += residual[at]; }
-            dst[at] = v;
+            if (RESIDUAL) { v += f32(residual[at]); }
+            dst[at] = ET(v);
         }
     }
 }
@@ -115,12 +115,12 @@ fn matmul_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     let b_sk = params.b.row;
     var acc: array<vec4<f32>, 4>;
     for (var kk = 0u; kk < k; kk++) {
-        let b = vec4<f32>(rhs[b_cols.x + kk * b_sk], rhs[b_cols.y + kk * b_sk],
-                          rhs[b_cols.z + kk * b_sk], rhs[b_cols.w + kk * b_sk]);
-        acc[0] += lhs[a_rows.x + kk * a_sk] * b;
-        acc[1] += lhs[a_rows.y + kk * a_sk] * b;
-        acc[2] += lhs[a_rows.z + kk * a_sk] * b;
-        acc[3] += lhs[a_rows.w + kk * a_sk] * b;
+        let b = vec4<f32>(f32(rhs[b_cols.x + kk * b_sk]), f32(rhs[b_cols.y + kk * b_sk]),
+                          f32(rhs[b_cols.z + kk * b_sk]), f32(rhs[b_cols.w + kk * b_sk]));
+        acc[0] += f32(lhs[a_rows.x + kk * a_sk]) * b;
+        acc[1] += f32(lhs[a_rows.y + kk * a_sk]) * b;
+        acc[2] += f32(lhs[a_rows.z + kk * a_sk]) * b;
+        acc[3] += f32(lhs[a_rows.w + kk * a_sk]) * b;
     }
     store_block(t, acc);
 }
@@ -138,12 +138,12 @@ fn matmul_nt_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     let b_rows = vec4_rows(t.n0, n, t.b_base, params.b.col);
     var acc: array<vec4<f32>, 4>;
     for (var kk = 0u; kk < k4; kk++) {
-        let b0 = rhs4[b_rows.x + kk];
-        let b1 = rhs4[b_rows.y + kk];
-        let b2 = rhs4[b_rows.z + kk];
-        let b3 = rhs4[b_rows.w + kk];
+        let b0 = vec4<f32>(rhs4[b_rows.x + kk]);
+        let b1 = vec4<f32>(rhs4[b_rows.y + kk]);
+        let b2 = vec4<f32>(rhs4[b_rows.z + kk]);
+        let b3 = vec4<f32>(rhs4[b_rows.w + kk]);
         for (var i = 0u; i < 4u; i++) {
-            let a = lhs4[a_rows[i] + kk];
+            let a = vec4<f32>(lhs4[a_rows[i] + kk]);
             acc[i] += vec4<f32>(dot(a, b0), dot(a, b1), dot(a, b2), dot(a, b3));
         }
     }
@@ -165,12 +165,12 @@ fn matmul_nn_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     var acc: array<vec4<f32>, 4>;
     for (var kk = 0u; kk < k4; kk++) {
         let b_row = b_col4 + kk * 4u * b_sk4;
-        let b0 = rhs4[b_row];
-        let b1 = rhs4[b_row + b_sk4];
-        let b2 = rhs4[b_row + 2u * b_sk4];
-        let b3 = rhs4[b_row + 3u * b_sk4];
+        let b0 = vec4<f32>(rhs4[b_row]);
+        let b1 = vec4<f32>(rhs4[b_row + b_sk4]);
+        let b2 = vec4<f32>(rhs4[b_row + 2u * b_sk4]);
+        let b3 = vec4<f32>(rhs4[b_row + 3u * b_sk4]);
         for (var i = 0u; i < 4u; i++) {
-            let a = lhs4[a_rows[i] + kk];
+            let a = vec4<f32>(lhs4[a_rows[i] + kk]);
             acc[i] += a.x * b0 + a.y * b1 + a.z * b2 + a.w * b3;
         }
     }
@@ -208,7 +208,7 @@ fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
         let kl = (t % 4u) * 4u;
         var v = vec4<f32>(0.0);
         if (m_first + ml < m && k0 + kl < k) {
-            v = lhs4[(base + (m_first + ml) * params.a.row + k0 + kl) / 4u];
+            v = vec4<f32>(lhs4[(base + (m_first + ml) * params.a.row + k0 + kl) / 4u]);
         }
         for (var j = 0u; j < 4u; j++) { tile_a[(kl + j) * 16u + ml / 4u][ml % 4u] = v[j]; }
     } else if (A_LOAD == 3u) {
@@ -216,7 +216,7 @@ fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
         let ml = (t % 16u) * 4u;
         var v = vec4<f32>(0.0);
         if (m_first + ml < m && k0 + kl < k) {
-            v = lhs4[(base + m_first + ml + (k0 + kl) * params.a.col) / 4u];
+            v = vec4<f32>(lhs4[(base + m_first + ml + (k0 + kl) * params.a.col) / 4u]);
         }
         tile_a[kl * 16u + ml / 4u] = v;
     } else {
@@ -227,7 +227,7 @@ fn load_tile_a(t: u32, base: u32, m_first: u32, k0: u32) {
             if (A_LOAD == 1u) { ml = e / TILE_K; kl = e % TILE_K; }
             var v = 0.0;
             if (m_first + ml < m && k0 + kl < k) {
-                v = lhs[base + (m_first + ml) * params.a.row + (k0 + kl) * params.a.col];
+                v = f32(lhs[base + (m_first + ml) * params.a.row + (k0 + kl) * params.a.col]);
             }
             tile_a[kl * 16u + ml / 4u][ml % 4u] = v;
         }
@@ -242,7 +242,7 @@ fn load_tile_b(t: u32, base: u32, n_first: u32, k0: u32) {
         let kl = (t % 4u) * 4u;
         var v = vec4<f32>(0.0);
         if (n_first + nl < n && k0 + kl < k) {
-            v = rhs4[(base + (n_first + nl) * params.b.col + k0 + kl) / 4u];
+            v = vec4<f32>(rhs4[(base + (n_first + nl) * params.b.col + k0 + kl) / 4u]);
         }
         for (var j = 0u; j < 4u; j++) { tile_b[(kl + j) * 16u + nl / 4u][nl % 4u] = v[j]; }
     } else if (B_LOAD == 3u) {
@@ -250,7 +250,7 @@ fn load_tile_b(t: u32, base: u32, n_first: u32, k0: u32) {
         let nl = (t % 16u) * 4u;
         var v = vec4<f32>(0.0);
         if (n_first + nl < n && k0 + kl < k) {
-            v = rhs4[(base + n_first + nl + (k0 + kl) * params.b.row) / 4u];
+            v = vec4<f32>(rhs4[(base + n_first + nl + (k0 + kl) * params.b.row) / 4u]);
         }
         tile_b[kl * 16u + nl / 4u] = v;
     } else {
@@ -261,7 +261,7 @@ fn load_tile_b(t: u32, base: u32, n_first: u32, k0: u32) {
             if (B_LOAD == 1u) { nl = e / TILE_K; kl = e % TILE_K; }
             var v = 0.0;
             if (n_first + nl < n && k0 + kl < k) {
-                v = rhs[base + (k0 + kl) * params.b.row + (n_first + nl) * params.b.col];
+                v = f32(rhs[base + (k0 + kl) * params.b.row + (n_first + nl) * params.b.col]);
             }
             tile_b[kl * 16u + nl / 4u][nl % 4u] = v;
         }

@@ -18,10 +18,10 @@ struct NormParams {
 }
 
 @group(0) @binding(0) var<storage, read> params: NormParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> src: array<f32>;
-@group(0) @binding(3) var<storage, read> gamma: array<f32>;
-@group(0) @binding(4) var<storage, read> beta: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> src: array<ET>;
+@group(0) @binding(3) var<storage, read> gamma: array<ET>;
+@group(0) @binding(4) var<storage, read> beta: array<ET>;
 
 @compute @workgroup_size(256)
 fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -34,21 +34,21 @@ fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
     let base = group * len;
     let eps = params.eps;
     var sum = 0.0;
-    for (var j = lid; j < len; j += WG) { sum += src[base + j]; }
+    for (var j = lid; j < len; j += WG) { sum += f32(src[base + j]); }
     let mean = workgroup_sum(lid, sum) / f32(len);
     var squares = 0.0;
     for (var j = lid; j < len; j += WG) {
-        let d = src[base + j] - mean;
+        let d = f32(src[base + j]) - mean;
         squares += d * d;
     }
     let rstd = inverseSqrt(workgroup_sum(lid, squares) / f32(len) + eps);
     let first_channel = (group % params.groups_per_sample) * channels;
     for (var j = lid; j < len; j += WG) {
-        var y = (src[base + j] - mean) * rstd;
+        var y = (f32(src[base + j]) - mean) * rstd;
         if (AFFINE) {
             let c = first_channel + j / spatial;
-            y = y * gamma[c] + beta[c];
+            y = y * f32(gamma[c]) + f32(beta[c]);
         }
-        dst[base + j] = activate(ACT, y);
+        dst[base + j] = ET(activate(ACT, y));
     }
 }

@@ -16,8 +16,8 @@ struct ReduceParams {
 }
 
 @group(0) @binding(0) var<storage, read> params: ReduceParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> src: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> src: array<ET>;
 @group(0) @binding(3) var<storage, read_write> indices: array<u32>;
 
 var<workgroup> partial_index: array<u32, WG>;
@@ -61,24 +61,24 @@ fn reduce_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
     let base = row * len;
     var acc = identity();
     for (var j = lid; j < len; j += WG) {
-        acc = combine(acc, src[base + j]);
+        acc = combine(acc, f32(src[base + j]));
     }
     let total = workgroup_combine(lid, acc);
     if (OP != 4u) {
         if (lid == 0u) {
-            dst[row] = select(total, total / f32(len), OP == 1u);
+            dst[row] = ET(select(total, total / f32(len), OP == 1u));
         }
         return;
     }
     let mean = total / f32(len);
     var squares = 0.0;
     for (var j = lid; j < len; j += WG) {
-        let d = src[base + j] - mean;
+        let d = f32(src[base + j]) - mean;
         squares += d * d;
     }
     let sum_squares = workgroup_combine(lid, squares);
     if (lid == 0u) {
-        dst[row] = sum_squares / (f32(len) - params.correction);
+        dst[row] = ET(sum_squares / (f32(len) - params.correction));
     }
 }
 
@@ -93,7 +93,7 @@ fn argmax_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
     var best = -3.4028235e38;
     var best_index = 0xffffffffu;
     for (var j = lid; j < len; j += WG) {
-        let v = src[base + j];
+        let v = f32(src[base + j]);
         if (v > best || best_index == 0xffffffffu) {
             best = v;
             best_index = j;
@@ -142,19 +142,19 @@ fn reduce_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     let base = strided_base(i);
     var acc = identity();
     for (var j = 0u; j < len; j++) {
-        acc = combine(acc, src[base + j * inner]);
+        acc = combine(acc, f32(src[base + j * inner]));
     }
     if (OP != 4u) {
-        dst[i] = select(acc, acc / f32(len), OP == 1u);
+        dst[i] = ET(select(acc, acc / f32(len), OP == 1u));
         return;
     }
     let mean = acc / f32(len);
     var squares = 0.0;
     for (var j = 0u; j < len; j++) {
-        let d = src[base + j * inner] - mean;
+        let d = f32(src[base + j * inner]) - mean;
         squares += d * d;
     }
-    dst[i] = squares / (f32(len) - params.correction);
+    dst[i] = ET(squares / (f32(len) - params.correction));
 }
 
 @compute @workgroup_size(256)
@@ -165,10 +165,10 @@ fn argmax_strided(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups
     let len = params.len;
     let inner = params.inner;
     let base = strided_base(i);
-    var best = src[base];
+    var best = f32(src[base]);
     var best_index = 0u;
     for (var j = 1u; j < len; j++) {
-        let v = src[base + j * inner];
+        let v = f32(src[base + j * inner]);
         if (v > best) {
             best = v;
             best_index = j;

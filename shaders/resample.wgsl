@@ -32,8 +32,8 @@ struct PoolParams {
 
 @group(0) @binding(0) var<storage, read> upsample: UpsampleParams;
 @group(0) @binding(0) var<storage, read> pool: PoolParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> src: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> src: array<ET>;
 
 fn flat_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.x + wid.y * nwg.x) * WG + lid;
@@ -52,7 +52,7 @@ fn upsample_nearest(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
     let x = i % wo;
     let y = (i / wo) % ho;
     let plane = i / (wo * ho);
-    dst[i] = src[(plane * h + y / f) * w + x / f];
+    dst[i] = ET(f32(src[(plane * h + y / f) * w + x / f]));
 }
 
 @compute @workgroup_size(256)
@@ -79,16 +79,16 @@ fn pool2d(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: v
         for (var kx = 0u; kx < kw; kx++) {
             let x = x0 + i32(kx);
             if (x < 0 || x >= i32(w)) { continue; }
-            let v = src[(plane * h + u32(y)) * w + u32(x)];
+            let v = f32(src[(plane * h + u32(y)) * w + u32(x)]);
             best = max(best, v);
             sum += v;
         }
     }
-    dst[i] = select(sum / f32(kh * kw), best, MAX_POOL);
+    dst[i] = ET(select(sum / f32(kh * kw), best, MAX_POOL));
 }
 
 // The output gradient for `pool2d_backward`.
-@group(0) @binding(3) var<storage, read> out_grad: array<f32>;
+@group(0) @binding(3) var<storage, read> out_grad: array<ET>;
 
 // The gradient of `pool2d`'s input: each input element (one per thread) gathers from every window
 // that covers it. Average: grad / (KH * KW). Max: the grad of each window whose first maximum
@@ -119,7 +119,7 @@ fn pool2d_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
     var acc = 0.0;
     for (var oy = oy_lo; oy < oy_hi; oy++) {
         for (var ox = ox_lo; ox < ox_hi; ox++) {
-            let g = out_grad[(plane * ho + oy) * wo + ox];
+            let g = f32(out_grad[(plane * ho + oy) * wo + ox]);
             if (!MAX_POOL) {
                 acc += g / f32(kh * kw);
                 continue;
@@ -135,7 +135,7 @@ fn pool2d_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
                     let xx = x0 + i32(kx);
                     if (xx < 0 || xx >= i32(w)) { continue; }
                     let at = u32(yy) * w + u32(xx);
-                    let v = src[plane * h * w + at];
+                    let v = f32(src[plane * h * w + at]);
                     if (v > best || best_at == 0xffffffffu) {
                         best = v;
                         best_at = at;
@@ -145,5 +145,5 @@ fn pool2d_backward(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroup
             if (best_at == y * w + x) { acc += g; }
         }
     }
-    dst[i] = acc;
+    dst[i] = ET(acc);
 }

@@ -10,8 +10,8 @@ struct SoftmaxParams {
 }
 
 @group(0) @binding(0) var<storage, read> params: SoftmaxParams;
-@group(0) @binding(1) var<storage, read_write> dst: array<f32>;
-@group(0) @binding(2) var<storage, read> src: array<f32>;
+@group(0) @binding(1) var<storage, read_write> dst: array<ET>;
+@group(0) @binding(2) var<storage, read> src: array<ET>;
 
 @compute @workgroup_size(256)
 fn softmax_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -21,16 +21,16 @@ fn softmax_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) 
     let len = params.len;
     let base = row * len;
     var local_max = -3.4028235e38;
-    for (var j = lid; j < len; j += WG) { local_max = max(local_max, src[base + j]); }
+    for (var j = lid; j < len; j += WG) { local_max = max(local_max, f32(src[base + j])); }
     let row_max = workgroup_max(lid, local_max);
     var local_sum = 0.0;
-    for (var j = lid; j < len; j += WG) { local_sum += exp(src[base + j] - row_max); }
+    for (var j = lid; j < len; j += WG) { local_sum += exp(f32(src[base + j]) - row_max); }
     let total = workgroup_sum(lid, local_sum);
     if (LOG) {
         let log_total = log(total);
-        for (var j = lid; j < len; j += WG) { dst[base + j] = src[base + j] - row_max - log_total; }
+        for (var j = lid; j < len; j += WG) { dst[base + j] = ET(f32(src[base + j]) - row_max - log_total); }
     } else {
         let inv = 1.0 / total;
-        for (var j = lid; j < len; j += WG) { dst[base + j] = exp(src[base + j] - row_max) * inv; }
+        for (var j = lid; j < len; j += WG) { dst[base + j] = ET(exp(f32(src[base + j]) - row_max) * inv); }
     }
 }

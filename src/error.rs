@@ -86,7 +86,7 @@ pub enum Error {
     },
 
     /// A tensor holds a different element type than the operation needs.
-    #[error("{op}: expected a {expected:?} tensor, got {got:?}")]
+    #[error("{op}: expected a {expected:?} tensor, got {got:?} (tensors meet at one precision: convert one with `to_dtype`)")]
     DType {
         /// The operation that was asked for.
         op: &'static str,

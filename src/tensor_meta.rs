@@ -87,8 +87,11 @@ impl From<Vec<usize>> for Shape {
 /// Element types a tensor can hold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DType {
-    /// 32-bit float: every activation and weight.
+    /// 32-bit float: activations and weights at full precision, optimiser state, every RL tensor.
     F32,
+    /// 16-bit IEEE float: a diffusion model's weights and activations at half the memory (kernels
+    /// compute in f32 and round only what they store).
+    F16,
     /// 32-bit unsigned integer: token ids, indices, argmax results.
     U32,
 }
@@ -98,6 +101,12 @@ impl DType {
     pub fn size(self) -> usize {
         match self {
             DType::F32 | DType::U32 => 4,
+            DType::F16 => 2,
         }
+    }
+
+    /// Whether the type holds real numbers (the ones float kernels take).
+    pub fn is_float(self) -> bool {
+        matches!(self, DType::F32 | DType::F16)
     }
 }

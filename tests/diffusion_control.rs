@@ -112,7 +112,8 @@ impl AttentionControl for UniformCrossAttention {
 
     fn edit(&mut self, _site: &Site, probs: &mut Tensor) -> Result<()> {
         self.calls += 1;
-        *probs = lfvoid::ops::layout::full(probs.gpu(), probs.shape().clone(), 1.0 / probs.dims()[3] as f32)?;
+        *probs =
+            lfvoid::ops::layout::full(probs.gpu(), probs.shape().clone(), 1.0 / probs.dims()[3] as f32, probs.dtype())?;
         Ok(())
     }
 

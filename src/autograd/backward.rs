@@ -16,7 +16,7 @@ impl Tensor {
     /// Gradients of this tensor's sum with respect to every leaf it depends on (for a scalar
     /// loss, d loss / d leaf). The graph is consumed: a second call on it is an error.
     pub fn backward(&self) -> Result<Gradients> {
-        let seed = full(self.gpu(), self.shape().clone(), 1.0)?;
+        let seed = full(self.gpu(), self.shape().clone(), 1.0, self.dtype())?;
         self.backward_with(&seed)
     }
 

@@ -86,7 +86,7 @@ impl StableDiffusion {
         match uncond.filter(|_| guidance > 1.0 && image.guidance >= 1.0) {
             Some(uncond) => {
                 let batch = latents.dims()[0];
-                let no_image = full(self.gpu(), image.latents.shape().clone(), 0.0)?;
+                let no_image = full(self.gpu(), image.latents.shape().clone(), 0.0, image.latents.dtype())?;
                 let noisy = concat(&[latents, latents, latents], 0)?;
                 let images = concat(&[image.latents, image.latents, &no_image], 0)?;
                 let input = concat(&[&noisy, &images], 1)?;

@@ -124,8 +124,8 @@ impl PaddedDownsample {
 
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let [n, c, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];
-        let x = concat(&[x, &full(x.gpu(), [n, c, h, 1], 0.0)?], 3)?;
-        let x = concat(&[&x, &full(x.gpu(), [n, c, 1, w + 1], 0.0)?], 2)?;
+        let x = concat(&[x, &full(x.gpu(), [n, c, h, 1], 0.0, x.dtype())?], 3)?;
+        let x = concat(&[&x, &full(x.gpu(), [n, c, 1, w + 1], 0.0, x.dtype())?], 2)?;
         self.conv.forward(&x)
     }
 }

@@ -2,6 +2,8 @@
 
 use std::borrow::Cow;
 
+use crate::DType;
+
 const ACTIVATIONS: &str = include_str!("../../shaders/activation.wgsl");
 const WORKGROUP_REDUCTIONS: &str = include_str!("../../shaders/workgroup.wgsl");
 
@@ -36,11 +38,13 @@ pub enum Shader {
     Optim,
     /// Attention-map editing: prompt-to-prompt, Directed Diffusion, LocalBlend.
     AttentionEdit,
+    /// Conversion between f32 and f16 tensors.
+    Cast,
 }
 
 impl Shader {
     /// Every shader, for the test that compiles them all.
-    pub const ALL: [Shader; 14] = [
+    pub const ALL: [Shader; 15] = [
         Shader::Elementwise,
         Shader::Layout,
         Shader::Reduce,
@@ -55,21 +59,21 @@ impl Shader {
         Shader::Augment,
         Shader::Optim,
         Shader::AttentionEdit,
+        Shader::Cast,
     ];
 
-    /// The WGSL text, compiled into the binary; kernels with fused activations get
-    /// `activation.wgsl` in front, kernels with workgroup reductions `workgroup.wgsl`, the norms
-    /// both (WGSL has no includes).
-    pub fn source(self) -> Cow<'static, str> {
+    /// The WGSL text for tensors of `precision`, compiled into the binary: the precision's type
+    /// names first, then `activation.wgsl` for kernels with fused activations, `workgroup.wgsl`
+    /// for kernels with workgroup reductions, the norms both (WGSL has no includes).
+    pub fn source(self, precision: Precision) -> Cow<'static, str> {
         let own = self.own_source();
-        match self {
-            Shader::Elementwise | Shader::Matmul | Shader::Conv => Cow::Owned(format!("{ACTIVATIONS}\n{own}")),
-            Shader::Norm => Cow::Owned(format!("{ACTIVATIONS}\n{WORKGROUP_REDUCTIONS}\n{own}")),
-            Shader::Reduce | Shader::Softmax | Shader::AttentionEdit => {
-                Cow::Owned(format!("{WORKGROUP_REDUCTIONS}\n{own}"))
-            }
-            _ => Cow::Borrowed(own),
-        }
+        let shared = match self {
+            Shader::Elementwise | Shader::Matmul | Shader::Conv => ACTIVATIONS.to_string(),
+            Shader::Norm => format!("{ACTIVATIONS}\n{WORKGROUP_REDUCTIONS}"),
+            Shader::Reduce | Shader::Softmax | Shader::AttentionEdit => WORKGROUP_REDUCTIONS.to_string(),
+            _ => String::new(),
+        };
+        Cow::Owned(format!("{}\n{shared}\n{own}", precision.prelude()))
     }
 
     fn own_source(self) -> &'static str {
@@ -88,6 +92,7 @@ impl Shader {
             Shader::Augment => include_str!("../../shaders/augment.wgsl"),
             Shader::Optim => include_str!("../../shaders/optim.wgsl"),
             Shader::AttentionEdit => include_str!("../../shaders/attention_edit.wgsl"),
+            Shader::Cast => include_str!("../../shaders/cast.wgsl"),
         }
     }
 
@@ -108,22 +113,71 @@ impl Shader {
             Shader::Augment => "augment.wgsl",
             Shader::Optim => "optim.wgsl",
             Shader::AttentionEdit => "attention_edit.wgsl",
+            Shader::Cast => "cast.wgsl",
         }
     }
 }
 
-/// An entry point of a shader.
+/// The float type a shader's tensor buffers hold. Every shader is written once over the alias
+/// `ET` (its tensor element type; arithmetic stays f32: loads widen with `f32(..)`, stores round
+/// with `ET(..)`) and `WORD` (the unit the layout copies move), and compiled once per precision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Precision {
+    /// f32 buffers; layout copies move 32-bit words, so they also serve u32 tensors.
+    F32,
+    /// f16 buffers (needs the adapter's `SHADER_F16`).
+    F16,
+}
+
+impl Precision {
+    /// The precision whose kernels read and write tensors of `dtype`.
+    pub fn of(dtype: DType) -> Self {
+        match dtype {
+            DType::F16 => Precision::F16,
+            DType::F32 | DType::U32 => Precision::F32,
+        }
+    }
+
+    /// The WGSL declarations that define the aliases, and `word(bits)`, which turns a fill
+    /// kernel's 32-bit pattern into one `WORD` (an f16's bits sit in the low half).
+    fn prelude(self) -> &'static str {
+        match self {
+            Precision::F32 => "alias ET = f32;\nalias WORD = u32;\nfn word(bits: u32) -> WORD { return bits; }\n",
+            Precision::F16 => {
+                "enable f16;\nalias ET = f16;\nalias WORD = f16;\n\
+                 fn word(bits: u32) -> WORD { return f16(unpack2x16float(bits).x); }\n"
+            }
+        }
+    }
+
+    /// A short name for labels and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F16 => "f16",
+        }
+    }
+}
+
+/// An entry point of a shader, at one precision.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Kernel {
     /// The file it lives in.
     pub shader: Shader,
     /// The `@compute` function's name.
     pub entry: &'static str,
+    /// The element type of the tensors it reads and writes.
+    pub precision: Precision,
 }
 
 impl Kernel {
-    /// Names an entry point; the pipeline cache compiles it on first use.
+    /// Names an entry point over f32 tensors; the pipeline cache compiles it on first use.
     pub const fn new(shader: Shader, entry: &'static str) -> Self {
-        Self { shader, entry }
+        Self { shader, entry, precision: Precision::F32 }
+    }
+
+    /// The same entry point over tensors of `dtype`.
+    pub fn at(self, dtype: DType) -> Self {
+        Self { precision: Precision::of(dtype), ..self }
     }
 }

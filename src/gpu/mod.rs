@@ -14,6 +14,6 @@ pub use context::{Gpu, GpuOptions, WANTED_FEATURES};
 pub use form::{KernelForm, KERNELS_ENV};
 pub use grid::{Grid, MAX_WORKGROUPS_PER_DIMENSION};
 pub use info::GpuReport;
-pub use kernel::{Kernel, Shader};
+pub use kernel::{Kernel, Precision, Shader};
 pub use pipeline::{Constants, PipelineCache};
 pub use pool::{size_class, BufferPool, PoolStats};

@@ -70,9 +70,11 @@ pub struct AttentionInput<'a> {
     pub causal: bool,
 }
 
-fn check(input: &AttentionInput<'_>) -> Result<()> {
-    for t in [input.query.tensor, input.key.tensor, input.value.tensor] {
-        t.expect_dtype("attention", DType::F32)?;
+/// Checks the operands and returns their shared float type.
+fn check(input: &AttentionInput<'_>) -> Result<DType> {
+    let dtype = input.query.tensor.expect_float("attention")?;
+    for t in [input.key.tensor, input.value.tensor].into_iter().chain(input.mask) {
+        t.expect_dtype("attention", dtype)?;
     }
     if input.key.len != input.value.len {
         return Err(Error::ShapeMismatch {
@@ -103,7 +105,7 @@ fn check(input: &AttentionInput<'_>) -> Result<()> {
             });
         }
     }
-    Ok(())
+    Ok(dtype)
 }
 
 fn mask_strides(input: &AttentionInput<'_>) -> Result<[usize; 4]> {
@@ -285,7 +287,7 @@ impl FusedBackward {
             mask: self.mask.as_ref(),
             causal: self.causal,
         };
-        check(&input)?;
+        let dtype = check(&input)?;
         let gpu = query.gpu();
         let (b, h) = (q.batch, q.heads);
         let params = AttentionParams::new(&input, [0; 3], mask_strides(&input)?)?;
@@ -296,7 +298,7 @@ impl FusedBackward {
         // Without HAS_MASK the kernels never read the mask, but their layouts still have the slot.
         let mask = self.mask.as_ref().unwrap_or(query);
         let stats = Tensor::empty(gpu, [b * h * q.len.max(1), 3], DType::F32)?;
-        let dq = Tensor::zeros(gpu, query.shape().clone(), DType::F32)?;
+        let dq = Tensor::zeros(gpu, query.shape().clone(), dtype)?;
         let shared = [
             (slot::QUERY, query.buffer()),
             (slot::KEY, key.buffer()),
@@ -310,19 +312,19 @@ impl FusedBackward {
             if with_value {
                 bindings.push((slot::VALUE, value.buffer()));
             }
-            gpu.dispatch(kernel, &constants, &params, &bindings, Grid::covering(rows as u64, 64))
+            gpu.dispatch(kernel.at(dtype), &constants, &params, &bindings, Grid::covering(rows as u64, 64))
         };
         run(ATTENTION_BACKWARD_QUERY, &dq, b * h * q.len, true)?;
         let dk = needs[1]
             .then(|| -> Result<Tensor> {
-                let dk = Tensor::zeros(gpu, key.shape().clone(), DType::F32)?;
+                let dk = Tensor::zeros(gpu, key.shape().clone(), dtype)?;
                 run(ATTENTION_BACKWARD_KEY, &dk, b * h * k.len, true)?;
                 Ok(dk)
             })
             .transpose()?;
         let dv = needs[2]
             .then(|| -> Result<Tensor> {
-                let dv = Tensor::zeros(gpu, value.shape().clone(), DType::F32)?;
+                let dv = Tensor::zeros(gpu, value.shape().clone(), dtype)?;
                 run(ATTENTION_BACKWARD_VALUE, &dv, b * h * k.len, false)?;
                 Ok(dv)
             })
@@ -332,7 +334,7 @@ impl FusedBackward {
 }
 
 fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> Result<Tensor> {
-    check(input)?;
+    let dtype = check(input)?;
     if input.head_dim > MAX_HEAD_DIM {
         return Err(Error::InvalidArgument {
             op: "attention_fused",
@@ -343,8 +345,8 @@ fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> R
     let (b, h, lq, d) = (input.batch, input.heads, input.query.len, input.head_dim);
     let gpu = input.query.tensor.gpu();
     let (out, o) = match output {
-        OutputLayout::Heads => (Tensor::empty(gpu, [b, h, lq, d], DType::F32)?, HeadLayout::bhld(h, lq, d)),
-        OutputLayout::Merged => (Tensor::empty(gpu, [b, lq, h * d], DType::F32)?, HeadLayout::blhd(h, lq, d)),
+        OutputLayout::Heads => (Tensor::empty(gpu, [b, h, lq, d], dtype)?, HeadLayout::bhld(h, lq, d)),
+        OutputLayout::Merged => (Tensor::empty(gpu, [b, lq, h * d], dtype)?, HeadLayout::blhd(h, lq, d)),
     };
     let params = AttentionParams::new(input, o.strides, m)?;
     // Without HAS_MASK the kernel never reads the mask, but its layout still has the slot.
@@ -365,7 +367,7 @@ fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> R
         ("CAUSAL", if input.causal { 1.0 } else { 0.0 }),
         ("HEAD_DIM", d as f64),
     ];
-    out.gpu().dispatch(kernel, &constants, &params, &bindings, Grid::covering((b * h * lq) as u64, 64))?;
+    out.gpu().dispatch(kernel.at(dtype), &constants, &params, &bindings, Grid::covering((b * h * lq) as u64, 64))?;
     Ok(out)
 }
 

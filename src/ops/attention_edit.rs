@@ -8,7 +8,7 @@ use bytemuck::{Pod, Zeroable};
 use super::edit_args::{BlendDims, CrossEdit, ProbsDims};
 use super::params::count;
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::{DType, Error, Result, Tensor};
+use crate::{Error, Result, Tensor};
 
 const EDIT_CROSS: Kernel = Kernel::new(Shader::AttentionEdit, "edit_cross");
 const INJECT_SELF: Kernel = Kernel::new(Shader::AttentionEdit, "inject_self");
@@ -92,7 +92,7 @@ mod slot {
 
 /// The dims of probabilities [B, H, Lq, Lk] with at least one row after `cond_start`.
 pub fn probs_dims(op: &'static str, probs: &Tensor, cond_start: usize) -> Result<ProbsDims> {
-    probs.expect_dtype(op, DType::F32)?;
+    probs.expect_float(op)?;
     match *probs.dims() {
         [batch, heads, lq, lk] if cond_start < batch => Ok(ProbsDims { batch, heads, lq, lk, cond_start }),
         _ => Err(Error::InvalidArgument {
@@ -159,32 +159,41 @@ pub fn edit_cross(probs: &Tensor, cond_start: usize, edit: &CrossEdit<&Tensor>) 
         }
         None => undirected,
     };
-    let out = Tensor::empty(probs.gpu(), probs.dims(), DType::F32)?;
+    let dtype = probs.dtype();
+    let out = Tensor::empty(probs.gpu(), probs.dims(), dtype)?;
     // Tables an edit does not use are bound but never read: the token table stands in for them.
-    let mapper = edit.mapper.unwrap_or(edit.tokens);
-    let gauss = edit.directed.as_ref().map_or(edit.tokens, |d| d.gauss);
+    // The tables are small, so they meet the probabilities at their precision.
+    let tokens = edit.tokens.to_dtype(dtype)?;
+    let mapper = edit.mapper.map(|m| m.to_dtype(dtype)).transpose()?.unwrap_or_else(|| tokens.clone());
+    let gauss = edit.directed.as_ref().map(|d| d.gauss.to_dtype(dtype)).transpose()?.unwrap_or_else(|| tokens.clone());
     let bindings = [
         (slot::DST, out.buffer()),
         (slot::PROBS, probs.buffer()),
         (slot::MAPPER, mapper.buffer()),
-        (slot::TOKENS, edit.tokens.buffer()),
+        (slot::TOKENS, tokens.buffer()),
         (slot::GAUSS, gauss.buffer()),
     ];
-    probs.gpu().dispatch(EDIT_CROSS, &[], &params, &bindings, Grid::covering(dims.numel() as u64, 256))?;
+    probs.gpu().dispatch(EDIT_CROSS.at(dtype), &[], &params, &bindings, Grid::covering(dims.numel() as u64, 256))?;
     Ok(out)
 }
 
 /// Self-attention probabilities [B, H, Lq, Lk] whose target rows are copies of the source row.
 pub fn inject_self(probs: &Tensor, cond_start: usize) -> Result<Tensor> {
     let dims = probs_dims("inject_self", probs, cond_start)?;
-    let out = Tensor::empty(probs.gpu(), probs.dims(), DType::F32)?;
+    let out = Tensor::empty(probs.gpu(), probs.dims(), probs.dtype())?;
     let params = InjectParams {
         batch: count(dims.batch)?,
         plane: count(dims.heads * dims.lq * dims.lk)?,
         cond_start: count(cond_start)?,
     };
     let bindings = [(slot::DST, out.buffer()), (slot::PROBS, probs.buffer())];
-    probs.gpu().dispatch(INJECT_SELF, &[], &params, &bindings, Grid::covering(dims.numel() as u64, 256))?;
+    probs.gpu().dispatch(
+        INJECT_SELF.at(probs.dtype()),
+        &[],
+        &params,
+        &bindings,
+        Grid::covering(dims.numel() as u64, 256),
+    )?;
     Ok(out)
 }
 
@@ -196,7 +205,9 @@ pub fn blend_accumulate(sums: &Tensor, probs: &Tensor, cond_start: usize, weight
     let prompts = dims.batch - cond_start;
     expect_len(OP, weights, prompts * dims.lk, "the token weights [P, Lk]")?;
     expect_len(OP, sums, prompts * dims.lq, "the running sums [P, Lq]")?;
-    let out = Tensor::empty(probs.gpu(), sums.dims(), DType::F32)?;
+    let dtype = probs.dtype();
+    let (weights, sums) = (weights.to_dtype(dtype)?, sums.to_dtype(dtype)?);
+    let out = Tensor::empty(probs.gpu(), sums.dims(), dtype)?;
     let params = Probs::new(&dims)?;
     let bindings = [
         (slot::DST, out.buffer()),
@@ -204,7 +215,13 @@ pub fn blend_accumulate(sums: &Tensor, probs: &Tensor, cond_start: usize, weight
         (slot::TOKENS, weights.buffer()),
         (slot::SUMS, sums.buffer()),
     ];
-    probs.gpu().dispatch(BLEND_ACCUMULATE, &[], &params, &bindings, Grid::covering((prompts * dims.lq) as u64, 256))?;
+    probs.gpu().dispatch(
+        BLEND_ACCUMULATE.at(dtype),
+        &[],
+        &params,
+        &bindings,
+        Grid::covering((prompts * dims.lq) as u64, 256),
+    )?;
     Ok(out)
 }
 
@@ -213,7 +230,7 @@ pub fn blend_accumulate(sums: &Tensor, probs: &Tensor, cond_start: usize, weight
 /// source's and the target's pooled / max(pooled) > `threshold`.
 pub fn local_blend(latents: &Tensor, sums: &Tensor, map: (usize, usize), threshold: f32) -> Result<Tensor> {
     const OP: &str = "local_blend";
-    latents.expect_dtype(OP, DType::F32)?;
+    let dtype = latents.expect_float(OP)?;
     let dims = match *latents.dims() {
         [prompts, channels, h, w] if prompts > 0 && h > 0 && w > 0 => {
             BlendDims { prompts, channels, latent: (h, w), map }
@@ -229,7 +246,8 @@ pub fn local_blend(latents: &Tensor, sums: &Tensor, map: (usize, usize), thresho
         return Err(Error::InvalidArgument { op: OP, why: format!("the maps must be non-empty, got {map:?}") });
     }
     expect_len(OP, sums, dims.prompts * map.0 * map.1, "the summed maps [P, h, w]")?;
-    let out = Tensor::empty(latents.gpu(), latents.dims(), DType::F32)?;
+    let sums = sums.to_dtype(dtype)?;
+    let out = Tensor::empty(latents.gpu(), latents.dims(), dtype)?;
     let params = LocalBlendParams {
         prompts: count(dims.prompts)?,
         channels: count(dims.channels)?,
@@ -241,7 +259,7 @@ pub fn local_blend(latents: &Tensor, sums: &Tensor, map: (usize, usize), thresho
     };
     let bindings = [(slot::DST, out.buffer()), (slot::SUMS, sums.buffer()), (slot::LATENTS, latents.buffer())];
     latents.gpu().dispatch(
-        LOCAL_BLEND,
+        LOCAL_BLEND.at(dtype),
         &[],
         &params,
         &bindings,

@@ -186,9 +186,12 @@ fn check_common(
     epilogue: &Epilogue<'_>,
     channels_out: usize,
     o: &Conv2dOptions,
-) -> Result<()> {
-    x.expect_dtype("conv2d", DType::F32)?;
-    weight.expect_dtype("conv2d", DType::F32)?;
+) -> Result<DType> {
+    let dtype = x.expect_float("conv2d")?;
+    let extras = [epilogue.bias, epilogue.sample_bias, epilogue.residual];
+    for t in std::iter::once(weight).chain(extras.into_iter().flatten()) {
+        t.expect_dtype("conv2d", dtype)?;
+    }
     if x.rank() != 4 || weight.rank() != 4 {
         return Err(Error::ShapeMismatch {
             op: "conv2d",
@@ -210,7 +213,7 @@ fn check_common(
             });
         }
     }
-    Ok(())
+    Ok(dtype)
 }
 
 /// Checks the extras of `epilogue` against the output [N, Cout, Ho, Wo] they apply to.
@@ -375,8 +378,8 @@ pub fn conv2d_weight_grad(
     kernel: (usize, usize),
     options: &Conv2dOptions,
 ) -> Result<Tensor> {
-    x.expect_dtype("conv2d_weight_grad", DType::F32)?;
-    grad.expect_dtype("conv2d_weight_grad", DType::F32)?;
+    let dtype = x.expect_float("conv2d_weight_grad")?;
+    grad.expect_dtype("conv2d_weight_grad", dtype)?;
     let g = options.groups;
     let fits = x.rank() == 4
         && grad.rank() == 4
@@ -400,7 +403,7 @@ pub fn conv2d_weight_grad(
     let rows = n * ho;
     let splits = (WEIGHT_GRAD_THREADS / threads.max(1)).clamp(1, rows.max(1));
     let chunk = rows.div_ceil(splits);
-    let partial = Tensor::empty(x.gpu(), [splits, cout, k_len], DType::F32)?;
+    let partial = Tensor::empty(x.gpu(), [splits, cout, k_len], dtype)?;
     let params = WeightGradParams { conv: geometry(x, cin, cout, kernel, (ho, wo), options)?, chunk: count(chunk)? };
     let grid = Grid::Dims([
         k_len.div_ceil(4 * WG_X) as u32,
@@ -409,13 +412,13 @@ pub fn conv2d_weight_grad(
     ]);
     let bindings = [(slot::DST, partial.buffer()), (slot::INPUT, x.buffer()), (slot::OUT_GRAD, grad.buffer())];
     let constants = [("WG_X", WG_X as f64), ("WG_Y", WG_Y as f64)];
-    x.gpu().dispatch(CONV2D_WEIGHT_GRAD, &constants, &params, &bindings, grid)?;
+    x.gpu().dispatch(CONV2D_WEIGHT_GRAD.at(dtype), &constants, &params, &bindings, grid)?;
     let summed = if splits == 1 { partial } else { reduce(&partial, ReduceOp::Sum, 0, false)? };
     summed.reshape([cout, cin / g, kernel.0, kernel.1])
 }
 
 fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue: &Epilogue<'_>) -> Result<Tensor> {
-    check_common(x, weight, epilogue, weight.dims().first().copied().unwrap_or(0), options)?;
+    let dtype = check_common(x, weight, epilogue, weight.dims().first().copied().unwrap_or(0), options)?;
     let [n, cin, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];
     let [cout, cin_g, kh, kw] = [weight.dims()[0], weight.dims()[1], weight.dims()[2], weight.dims()[3]];
     let g = options.groups;
@@ -434,9 +437,9 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
     };
     check_extras(epilogue, [n, cout, ho, wo])?;
     let out = if epilogue.channels_last {
-        Tensor::empty(x.gpu(), [n, ho * wo, cout], DType::F32)?
+        Tensor::empty(x.gpu(), [n, ho * wo, cout], dtype)?
     } else {
-        Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?
+        Tensor::empty(x.gpu(), [n, cout, ho, wo], dtype)?
     };
     let params = geometry(x, cin, cout, (kh, kw), (ho, wo), options)?;
     let mut bindings = bindings(&out, x, weight, epilogue);
@@ -457,7 +460,7 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
         (cout / g).div_ceil(block.1) as u32,
         u32::try_from(n * g).unwrap_or(u32::MAX),
     ]);
-    x.gpu().dispatch(kernel, &constants, &params, &bindings, grid)?;
+    x.gpu().dispatch(kernel.at(dtype), &constants, &params, &bindings, grid)?;
     Ok(out)
 }
 
@@ -498,7 +501,7 @@ fn conv_transpose2d_kernel(
     epilogue: &Epilogue<'_>,
 ) -> Result<Tensor> {
     let g = options.groups;
-    check_common(x, weight, epilogue, weight.dims().get(1).copied().unwrap_or(0) * g, options)?;
+    let dtype = check_common(x, weight, epilogue, weight.dims().get(1).copied().unwrap_or(0) * g, options)?;
     let [n, cin, h, w] = [x.dims()[0], x.dims()[1], x.dims()[2], x.dims()[3]];
     let [wcin, cout_g, kh, kw] = [weight.dims()[0], weight.dims()[1], weight.dims()[2], weight.dims()[3]];
     if wcin != cin || cin % g != 0 {
@@ -520,10 +523,10 @@ fn conv_transpose2d_kernel(
         });
     };
     let cout = cout_g * g;
-    let out = Tensor::empty(x.gpu(), [n, cout, ho, wo], DType::F32)?;
+    let out = Tensor::empty(x.gpu(), [n, cout, ho, wo], dtype)?;
     let params = geometry(x, cin, cout, (kh, kw), (ho, wo), options)?;
     x.gpu().dispatch(
-        CONV_TRANSPOSE2D,
+        CONV_TRANSPOSE2D.at(dtype),
         &constants(epilogue),
         &params,
         &bindings(&out, x, weight, epilogue),

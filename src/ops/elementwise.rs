@@ -7,7 +7,7 @@ use super::layout::full;
 use super::params::{check_rank, count, padded, MAX_RANK};
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::{DType, Result, Shape, Tensor};
+use crate::{Result, Shape, Tensor};
 
 const UNARY: Kernel = Kernel::new(Shader::Elementwise, "unary");
 const UNARY_BACKWARD: Kernel = Kernel::new(Shader::Elementwise, "unary_backward");
@@ -195,27 +195,33 @@ pub fn unary_backward(x: &Tensor, grad: &Tensor, op: UnaryOp) -> Result<Tensor> 
 }
 
 fn unary_kernel(kernel: Kernel, x: &Tensor, grad: Option<&Tensor>, op: UnaryOp) -> Result<Tensor> {
-    x.expect_dtype("unary", DType::F32)?;
+    let dtype = x.expect_float("unary")?;
     let (code, alpha, beta) = op.code();
-    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), dtype)?;
     let params = UnaryParams { count: count(x.numel())?, alpha, beta };
     let mut bindings = vec![(slot::DST, out.buffer()), (slot::SRC0, x.buffer())];
     if let Some(grad) = grad {
-        grad.expect_dtype("unary_backward", DType::F32)?;
+        grad.expect_dtype("unary_backward", dtype)?;
         bindings.push((slot::SRC1, grad.buffer()));
     }
-    x.gpu().dispatch(kernel, &[("OP", code as f64)], &params, &bindings, Grid::covering(x.numel() as u64, WG))?;
+    x.gpu().dispatch(
+        kernel.at(dtype),
+        &[("OP", code as f64)],
+        &params,
+        &bindings,
+        Grid::covering(x.numel() as u64, WG),
+    )?;
     Ok(out)
 }
 
 fn binary_code(a: &Tensor, b: &Tensor, code: u32, op: &'static str) -> Result<Tensor> {
-    a.expect_dtype(op, DType::F32)?;
-    b.expect_dtype(op, DType::F32)?;
+    let dtype = a.expect_float(op)?;
+    b.expect_dtype(op, dtype)?;
     let shape = Shape::broadcast(op, a.shape(), b.shape())?;
     let params = BroadcastParams::new(&shape, &[a.shape(), b.shape()])?;
-    let out = Tensor::empty(a.gpu(), shape, DType::F32)?;
+    let out = Tensor::empty(a.gpu(), shape, dtype)?;
     a.gpu().dispatch(
-        BINARY,
+        BINARY.at(dtype),
         &[("OP", code as f64)],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC0, a.buffer()), (slot::SRC1, b.buffer())],
@@ -266,7 +272,7 @@ pub fn where_(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result
         &[condition, on_true, on_false],
         || where_kernel(condition, on_true, on_false),
         |s| {
-            let zero = full(s.grad.gpu(), [1], 0.0)?;
+            let zero = full(s.grad.gpu(), [1], 0.0, s.grad.dtype())?;
             let cond = &s.inputs[0];
             let on_true = s.needs[1].then(|| where_(cond, s.grad, &zero)).transpose()?;
             let on_false = s.needs[2].then(|| where_(cond, &zero, s.grad)).transpose()?;
@@ -276,15 +282,16 @@ pub fn where_(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result
 }
 
 fn where_kernel(condition: &Tensor, on_true: &Tensor, on_false: &Tensor) -> Result<Tensor> {
-    for t in [condition, on_true, on_false] {
-        t.expect_dtype("where", DType::F32)?;
+    let dtype = condition.expect_float("where")?;
+    for t in [on_true, on_false] {
+        t.expect_dtype("where", dtype)?;
     }
     let shape = Shape::broadcast("where", condition.shape(), on_true.shape())?;
     let shape = Shape::broadcast("where", &shape, on_false.shape())?;
     let params = BroadcastParams::new(&shape, &[condition.shape(), on_true.shape(), on_false.shape()])?;
-    let out = Tensor::empty(condition.gpu(), shape, DType::F32)?;
+    let out = Tensor::empty(condition.gpu(), shape, dtype)?;
     condition.gpu().dispatch(
-        WHERE,
+        WHERE.at(dtype),
         &[],
         &params,
         &[

@@ -9,7 +9,7 @@ use super::elementwise::slot;
 use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::{DType, Error, Result, Tensor};
+use crate::{Error, Result, Tensor};
 
 const GATED: Kernel = Kernel::new(Shader::Elementwise, "gated");
 const GATED_BACKWARD: Kernel = Kernel::new(Shader::Elementwise, "gated_backward");
@@ -26,7 +26,7 @@ struct GatedParams {
 
 /// h [..., 2·D] -> [..., D]: h[..., :D] · act(h[..., D:]), with its backward.
 pub fn gated_activation(h: &Tensor, activation: Activation) -> Result<Tensor> {
-    h.expect_dtype("gated activation", DType::F32)?;
+    let dtype = h.expect_float("gated activation")?;
     let width = h.dims().last().copied().unwrap_or(0);
     if width % 2 != 0 || width == 0 {
         return Err(Error::InvalidArgument {
@@ -41,12 +41,13 @@ pub fn gated_activation(h: &Tensor, activation: Activation) -> Result<Tensor> {
         || {
             let mut dims = h.dims().to_vec();
             *dims.last_mut().expect("rank checked above") = half;
-            let out = Tensor::empty(h.gpu(), dims, DType::F32)?;
+            let out = Tensor::empty(h.gpu(), dims, dtype)?;
             dispatch(GATED, &out, h, None, half, activation)?;
             Ok(out)
         },
         move |s| {
-            let dh = Tensor::empty(s.inputs[0].gpu(), s.inputs[0].shape().clone(), DType::F32)?;
+            s.grad.expect_dtype("gated activation backward", dtype)?;
+            let dh = Tensor::empty(s.inputs[0].gpu(), s.inputs[0].shape().clone(), dtype)?;
             dispatch(GATED_BACKWARD, &dh, &s.inputs[0], Some(s.grad), half, activation)?;
             Ok(vec![Some(dh)])
         },
@@ -66,7 +67,7 @@ fn dispatch(
     let mut bindings = vec![(slot::DST, out.buffer()), (slot::SRC0, h.buffer())];
     bindings.extend(grad.map(|g| (slot::SRC1, g.buffer())));
     out.gpu().dispatch(
-        kernel,
+        kernel.at(out.dtype()),
         &[("OP", activation.code() as f64)],
         &params,
         &bindings,

@@ -61,7 +61,7 @@ pub fn index_select(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> {
 /// `axis_len` entries along `axis`, slot j going to entry `ids[j]` (scatter-add; deterministic,
 /// costing axis_len x ids per element).
 pub fn index_add(values: &Tensor, axis: isize, ids: &Tensor, axis_len: usize) -> Result<Tensor> {
-    values.expect_dtype("index_add", DType::F32)?;
+    let dtype = values.expect_float("index_add")?;
     ids.expect_dtype("index_add", DType::U32)?;
     let axis = values.shape().axis("index_add", axis)?;
     if values.dims()[axis] != ids.numel() {
@@ -74,10 +74,10 @@ pub fn index_add(values: &Tensor, axis: isize, ids: &Tensor, axis_len: usize) ->
     let inner: usize = values.dims()[axis + 1..].iter().product();
     let mut dims = values.dims().to_vec();
     dims[axis] = axis_len;
-    let out = Tensor::empty(values.gpu(), dims, DType::F32)?;
+    let out = Tensor::empty(values.gpu(), dims, dtype)?;
     let params = GatherParams::new(outer, axis_len, inner, ids.numel())?;
     values.gpu().dispatch(
-        INDEX_ADD,
+        INDEX_ADD.at(dtype),
         &[],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC, values.buffer()), (slot::IDS, ids.buffer())],
@@ -87,17 +87,17 @@ pub fn index_add(values: &Tensor, axis: isize, ids: &Tensor, axis_len: usize) ->
 }
 
 fn index_select_kernel(x: &Tensor, axis: isize, ids: &Tensor) -> Result<Tensor> {
-    x.expect_dtype("index_select", DType::F32)?;
+    let dtype = x.expect_float("index_select")?;
     ids.expect_dtype("index_select", DType::U32)?;
     let axis = x.shape().axis("index_select", axis)?;
     let outer: usize = x.dims()[..axis].iter().product();
     let inner: usize = x.dims()[axis + 1..].iter().product();
     let mut dims = x.dims().to_vec();
     dims[axis] = ids.numel();
-    let out = Tensor::empty(x.gpu(), dims, DType::F32)?;
+    let out = Tensor::empty(x.gpu(), dims, dtype)?;
     let params = GatherParams::new(outer, x.dims()[axis], inner, ids.numel())?;
     x.gpu().dispatch(
-        INDEX_SELECT,
+        INDEX_SELECT.at(dtype),
         &[],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC, x.buffer()), (slot::IDS, ids.buffer())],

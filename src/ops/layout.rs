@@ -70,8 +70,9 @@ fn copy_region(src: &Tensor, dst: &Tensor, region: Region<'_>) -> Result<()> {
         src_strides: padded(region.src_strides)?,
         dst_strides: padded(region.dst_strides)?,
     };
+    dst.expect_dtype("copy", src.dtype())?;
     src.gpu().dispatch(
-        STRIDED_COPY,
+        STRIDED_COPY.at(src.dtype()),
         &[],
         &params,
         &[(slot::DST, dst.buffer()), (slot::SRC, src.buffer())],
@@ -136,7 +137,7 @@ pub fn narrow(x: &Tensor, axis: isize, start: usize, len: usize) -> Result<Tenso
         move |s| {
             let x = &s.inputs[0];
             let axis = x.shape().axis("narrow", axis)?;
-            let out = Tensor::zeros(x.gpu(), x.shape().clone(), DType::F32)?;
+            let out = Tensor::zeros(x.gpu(), x.shape().clone(), s.grad.dtype())?;
             let dst_strides = x.shape().strides();
             let src_strides = s.grad.shape().strides();
             copy_region(
@@ -274,11 +275,18 @@ fn broadcast_kernel(x: &Tensor, shape: Shape) -> Result<Tensor> {
     Ok(out)
 }
 
-/// A tensor with every element `value`.
-pub fn full(gpu: &Gpu, shape: impl Into<Shape>, value: f32) -> Result<Tensor> {
-    let out = Tensor::empty(gpu, shape, DType::F32)?;
-    let params = FillParams { count: count(out.numel())?, bits: value.to_bits() };
-    gpu.dispatch(FILL, &[], &params, &[(slot::DST, out.buffer())], Grid::covering(out.numel() as u64, WG))?;
+/// A float tensor of `dtype` with every element `value`.
+pub fn full(gpu: &Gpu, shape: impl Into<Shape>, value: f32, dtype: DType) -> Result<Tensor> {
+    let bits = match dtype {
+        DType::F32 => value.to_bits(),
+        DType::F16 => u32::from(half::f16::from_f32(value).to_bits()),
+        DType::U32 => {
+            return Err(Error::DType { op: "full", expected: DType::F32, got: dtype });
+        }
+    };
+    let out = Tensor::empty(gpu, shape, dtype)?;
+    let params = FillParams { count: count(out.numel())?, bits };
+    gpu.dispatch(FILL.at(dtype), &[], &params, &[(slot::DST, out.buffer())], Grid::covering(out.numel() as u64, WG))?;
     Ok(out)
 }
 

@@ -8,7 +8,7 @@ use super::layout::broadcast_to;
 use super::params::count;
 use crate::autograd::{is_tracking, no_backward, record};
 use crate::gpu::{Grid, Kernel, KernelForm, Shader};
-use crate::{DType, Error, Result, Shape, Tensor};
+use crate::{Error, Result, Shape, Tensor};
 
 const MATMUL_STRIDED: Kernel = Kernel::new(Shader::Matmul, "matmul_strided");
 const MATMUL_NT_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nt_vec4");
@@ -185,12 +185,14 @@ pub fn strided_matmul(a: &Tensor, b: &Tensor, product: &StridedProduct, options:
 }
 
 fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &MatmulOptions<'_>) -> Result<Tensor> {
-    a.expect_dtype("matmul", DType::F32)?;
-    b.expect_dtype("matmul", DType::F32)?;
+    let dtype = a.expect_float("matmul")?;
+    for t in [Some(b), options.bias, options.residual].into_iter().flatten() {
+        t.expect_dtype("matmul", dtype)?;
+    }
     let StridedProduct { batch, m, n, k, a: la, b: lb } = *product;
     let batches = batch[0] * batch[1];
     check_epilogue(options, batches, m, n)?;
-    let out = Tensor::empty(a.gpu(), [batches, m, n], DType::F32)?;
+    let out = Tensor::empty(a.gpu(), [batches, m, n], dtype)?;
     if batches == 0 || m == 0 || n == 0 {
         return Ok(out);
     }
@@ -244,7 +246,7 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
         m.div_ceil(4 * WG_Y) as u32,
         u32::try_from(batches).unwrap_or(u32::MAX),
     ]);
-    a.gpu().dispatch(kernel, &constants, &params, &bindings, grid)?;
+    a.gpu().dispatch(kernel.at(dtype), &constants, &params, &bindings, grid)?;
     Ok(out)
 }
 

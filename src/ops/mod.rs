@@ -6,6 +6,7 @@ pub mod attention;
 pub mod attention_edit;
 mod attention_params;
 pub mod augment;
+pub mod cast;
 pub mod conv;
 pub mod edit_args;
 pub mod elementwise;

@@ -8,7 +8,7 @@ use super::params::count;
 use super::reduce::{reduce, ReduceOp};
 use crate::autograd::{is_tracking, record};
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::{DType, Error, Result, Shape, Tensor};
+use crate::{Error, Result, Shape, Tensor};
 
 const NORMALIZE_GROUPS: Kernel = Kernel::new(Shader::Norm, "normalize_groups");
 
@@ -132,7 +132,12 @@ fn normalize_kernel(
     affine: Option<Affine<'_>>,
     activation: Activation,
 ) -> Result<Tensor> {
-    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    let dtype = x.expect_float("normalize")?;
+    if let Some(a) = affine {
+        a.weight.expect_dtype("normalize", dtype)?;
+        a.bias.expect_dtype("normalize", dtype)?;
+    }
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), dtype)?;
     let params = NormParams {
         groups: count(groups.count)?,
         channels_per_group: count(groups.channels_per_group)?,
@@ -149,7 +154,7 @@ fn normalize_kernel(
         (slot::BETA, bias.buffer()),
     ];
     x.gpu().dispatch(
-        NORMALIZE_GROUPS,
+        NORMALIZE_GROUPS.at(dtype),
         &[("AFFINE", if affine.is_some() { 1.0 } else { 0.0 }), ("ACT", activation.code() as f64)],
         &params,
         &bindings,
@@ -172,7 +177,7 @@ pub fn group_norm_activated(
     affine: Option<Affine<'_>>,
     activation: Activation,
 ) -> Result<Tensor> {
-    x.expect_dtype("group_norm", DType::F32)?;
+    x.expect_float("group_norm")?;
     if x.rank() < 2 || groups == 0 || !x.dims()[1].is_multiple_of(groups) {
         return Err(Error::InvalidArgument {
             op: "group_norm",
@@ -193,7 +198,7 @@ pub fn group_norm_activated(
 
 /// Layer norm over the last axis (torch.nn.LayerNorm with one normalised dimension).
 pub fn layer_norm(x: &Tensor, eps: f32, affine: Option<Affine<'_>>) -> Result<Tensor> {
-    x.expect_dtype("layer_norm", DType::F32)?;
+    x.expect_float("layer_norm")?;
     let width = *x
         .dims()
         .last()

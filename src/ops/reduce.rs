@@ -151,33 +151,39 @@ pub fn sum_to_shape(x: &Tensor, shape: &Shape) -> Result<Tensor> {
 }
 
 fn reduce_kernel(x: &Tensor, op: ReduceOp, axis: isize, keep_dim: bool) -> Result<Tensor> {
-    x.expect_dtype("reduce", DType::F32)?;
+    let dtype = x.expect_float("reduce")?;
     let (outer, len, inner, out_dims) = split_at_axis(x, axis, keep_dim, "reduce")?;
     let (code, correction) = op.code();
-    let out = Tensor::empty(x.gpu(), out_dims, DType::F32)?;
+    let out = Tensor::empty(x.gpu(), out_dims, dtype)?;
     let constants = [("OP", code as f64)];
     let bindings = [(slot::DST, out.buffer()), (slot::SRC, x.buffer())];
     let params = ReduceParams::new(outer, len, inner, correction)?;
     if inner == 1 {
-        x.gpu().dispatch(REDUCE_ROWS, &constants, &params, &bindings, Grid::Linear(outer as u64))?;
+        x.gpu().dispatch(REDUCE_ROWS.at(dtype), &constants, &params, &bindings, Grid::Linear(outer as u64))?;
     } else {
-        x.gpu().dispatch(REDUCE_STRIDED, &constants, &params, &bindings, Grid::covering((outer * inner) as u64, WG))?;
+        x.gpu().dispatch(
+            REDUCE_STRIDED.at(dtype),
+            &constants,
+            &params,
+            &bindings,
+            Grid::covering((outer * inner) as u64, WG),
+        )?;
     }
     Ok(out)
 }
 
 /// The index of the largest element along `axis` (the first one on ties), as u32.
 pub fn argmax(x: &Tensor, axis: isize, keep_dim: bool) -> Result<Tensor> {
-    x.expect_dtype("argmax", DType::F32)?;
+    let dtype = x.expect_float("argmax")?;
     let (outer, len, inner, out_dims) = split_at_axis(x, axis, keep_dim, "argmax")?;
     let out = Tensor::empty(x.gpu(), out_dims, DType::U32)?;
     let bindings = [(slot::SRC, x.buffer()), (slot::INDICES, out.buffer())];
     let params = ReduceParams::new(outer, len, inner, 0.0)?;
     if inner == 1 {
-        x.gpu().dispatch(ARGMAX_ROWS, &[("OP", 5.0)], &params, &bindings, Grid::Linear(outer as u64))?;
+        x.gpu().dispatch(ARGMAX_ROWS.at(dtype), &[("OP", 5.0)], &params, &bindings, Grid::Linear(outer as u64))?;
     } else {
         x.gpu().dispatch(
-            ARGMAX_STRIDED,
+            ARGMAX_STRIDED.at(dtype),
             &[("OP", 5.0)],
             &params,
             &bindings,

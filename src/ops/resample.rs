@@ -5,7 +5,7 @@ use bytemuck::{Pod, Zeroable};
 use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::{DType, Error, Result, Tensor};
+use crate::{Error, Result, Tensor};
 
 const UPSAMPLE_NEAREST: Kernel = Kernel::new(Shader::Resample, "upsample_nearest");
 const POOL2D: Kernel = Kernel::new(Shader::Resample, "pool2d");
@@ -68,7 +68,7 @@ mod slot {
 }
 
 fn expect_nchw(op: &'static str, x: &Tensor) -> Result<[usize; 4]> {
-    x.expect_dtype(op, DType::F32)?;
+    x.expect_float(op)?;
     match x.dims() {
         &[n, c, h, w] => Ok([n, c, h, w]),
         _ => Err(Error::InvalidArgument { op, why: format!("needs an [N, C, H, W] tensor, got {}", x.shape()) }),
@@ -94,10 +94,10 @@ fn upsample_kernel(x: &Tensor, factor: usize) -> Result<Tensor> {
     if factor == 0 {
         return Err(Error::InvalidArgument { op: "upsample_nearest", why: "the factor must be at least 1".into() });
     }
-    let out = Tensor::empty(x.gpu(), [n, c, h * factor, w * factor], DType::F32)?;
+    let out = Tensor::empty(x.gpu(), [n, c, h * factor, w * factor], x.dtype())?;
     let params = UpsampleParams { planes: count(n * c)?, h: count(h)?, w: count(w)?, factor: count(factor)? };
     x.gpu().dispatch(
-        UPSAMPLE_NEAREST,
+        UPSAMPLE_NEAREST.at(x.dtype()),
         &[],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],
@@ -150,10 +150,11 @@ pub fn pool2d_backward(x: &Tensor, grad: &Tensor, kind: PoolKind, options: &Pool
             why: "the gradient needs the input's batch and channels".into(),
         });
     }
-    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    grad.expect_dtype("pool2d_backward", x.dtype())?;
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), x.dtype())?;
     let params = PoolParams::new([n, c, h, w], (ho, wo), options)?;
     x.gpu().dispatch(
-        POOL2D_BACKWARD,
+        POOL2D_BACKWARD.at(x.dtype()),
         &[("MAX_POOL", if kind == PoolKind::Max { 1.0 } else { 0.0 })],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC, x.buffer()), (slot::OUT_GRAD, grad.buffer())],
@@ -181,10 +182,10 @@ fn pool2d_kernel(x: &Tensor, kind: PoolKind, options: &Pool2dOptions) -> Result<
     }
     let ho = (h + 2 * p.0 - k.0) / s.0 + 1;
     let wo = (w + 2 * p.1 - k.1) / s.1 + 1;
-    let out = Tensor::empty(x.gpu(), [n, c, ho, wo], DType::F32)?;
+    let out = Tensor::empty(x.gpu(), [n, c, ho, wo], x.dtype())?;
     let params = PoolParams::new([n, c, h, w], (ho, wo), options)?;
     x.gpu().dispatch(
-        POOL2D,
+        POOL2D.at(x.dtype()),
         &[("MAX_POOL", if kind == PoolKind::Max { 1.0 } else { 0.0 })],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],

@@ -3,12 +3,13 @@
 
 use wgpu::naga;
 
-use crate::gpu::{Kernel, Shader};
+use crate::gpu::{Kernel, Precision, Shader};
 
-/// The parsed and validated module of `shader`.
-fn module(shader: Shader) -> (naga::Module, naga::valid::ModuleInfo) {
-    let module = naga::front::wgsl::parse_str(&shader.source())
-        .unwrap_or_else(|e| panic!("{}: {}", shader.file_name(), e.emit_to_string(&shader.source())));
+/// The parsed and validated module of `shader` at `precision`.
+fn module(shader: Shader, precision: Precision) -> (naga::Module, naga::valid::ModuleInfo) {
+    let source = shader.source(precision);
+    let module = naga::front::wgsl::parse_str(&source)
+        .unwrap_or_else(|e| panic!("{}: {}", shader.file_name(), e.emit_to_string(&source)));
     let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())
         .validate(&module)
         .unwrap_or_else(|e| panic!("{}: {e:?}", shader.file_name()));
@@ -32,7 +33,7 @@ fn params_type<'m>(module: &'m naga::Module, info: &naga::valid::ModuleInfo, ent
 /// Asserts that `kernel`'s binding-0 struct is `size` bytes with exactly `fields` (name, byte
 /// offset) in order: the Rust struct behind [`assert_params_mirror!`] lays out the same bytes.
 pub(crate) fn assert_mirror(kernel: Kernel, size: usize, fields: &[(&str, usize)]) {
-    let (module, info) = module(kernel.shader);
+    let (module, info) = module(kernel.shader, kernel.precision);
     let naga::TypeInner::Struct { members, span } = params_type(&module, &info, kernel.entry) else {
         panic!("{}'s parameters are not a struct", kernel.entry);
     };
@@ -61,7 +62,7 @@ pub(crate) use assert_params_mirror;
 #[test]
 fn every_entry_point_reads_a_params_struct() {
     for shader in Shader::ALL {
-        let (module, info) = module(shader);
+        let (module, info) = module(shader, Precision::F16);
         for ep in &module.entry_points {
             let ty = params_type(&module, &info, &ep.name);
             assert!(

@@ -5,7 +5,7 @@ use bytemuck::{Pod, Zeroable};
 use super::params::count;
 use crate::autograd::record;
 use crate::gpu::{Grid, Kernel, Shader};
-use crate::{DType, Error, Result, Tensor};
+use crate::{Error, Result, Tensor};
 
 const SOFTMAX_ROWS: Kernel = Kernel::new(Shader::Softmax, "softmax_rows");
 
@@ -24,16 +24,16 @@ mod slot {
 }
 
 fn softmax_kind(x: &Tensor, log: bool) -> Result<Tensor> {
-    x.expect_dtype("softmax", DType::F32)?;
+    let dtype = x.expect_float("softmax")?;
     let len = *x
         .dims()
         .last()
         .ok_or(Error::InvalidArgument { op: "softmax", why: "a scalar has no last axis to normalise".into() })?;
     let rows = x.numel() / len.max(1);
-    let out = Tensor::empty(x.gpu(), x.shape().clone(), DType::F32)?;
+    let out = Tensor::empty(x.gpu(), x.shape().clone(), dtype)?;
     let params = SoftmaxParams { rows: count(rows)?, len: count(len)? };
     x.gpu().dispatch(
-        SOFTMAX_ROWS,
+        SOFTMAX_ROWS.at(dtype),
         &[("LOG", if log { 1.0 } else { 0.0 })],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],

@@ -44,6 +44,18 @@ impl Tensor {
         Self::upload(gpu, bytemuck::cast_slice(data), data.len(), shape.into(), DType::F32)
     }
 
+    /// Uploads f32 data stored as the float type `dtype` (f16 rounds each value to nearest).
+    pub fn from_f32_as(gpu: &Gpu, data: &[f32], shape: impl Into<Shape>, dtype: DType) -> Result<Self> {
+        match dtype {
+            DType::F32 => Self::from_f32(gpu, data, shape),
+            DType::F16 => {
+                let halves: Vec<u16> = data.iter().map(|&v| half::f16::from_f32(v).to_bits()).collect();
+                Self::upload(gpu, bytemuck::cast_slice(&halves), data.len(), shape.into(), DType::F16)
+            }
+            DType::U32 => Err(Error::DType { op: "from_f32_as", expected: DType::F32, got: dtype }),
+        }
+    }
+
     /// Uploads u32 data (ids, indices).
     pub fn from_u32(gpu: &Gpu, data: &[u32], shape: impl Into<Shape>) -> Result<Self> {
         Self::upload(gpu, bytemuck::cast_slice(data), data.len(), shape.into(), DType::U32)
@@ -79,10 +91,13 @@ impl Tensor {
         Ok(bytes)
     }
 
-    /// Reads the tensor back as f32 (runs all recorded work first).
+    /// Reads a float tensor back as f32 (runs all recorded work first; f16 widens exactly).
     pub fn to_vec_f32(&self) -> Result<Vec<f32>> {
-        self.expect_dtype("to_vec_f32", DType::F32)?;
-        Ok(bytemuck::cast_slice(&self.read_bytes()?).to_vec())
+        let bytes = self.read_bytes()?;
+        match self.expect_float("to_vec_f32")? {
+            DType::F16 => Ok(bytes.chunks_exact(2).map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32()).collect()),
+            _ => Ok(bytemuck::cast_slice(&bytes).to_vec()),
+        }
     }
 
     /// Reads the tensor back as u32.
@@ -139,6 +154,15 @@ impl Tensor {
 
     pub(crate) fn with_node(self, node: Arc<Node>) -> Self {
         Self { node: Some(node), ..self }
+    }
+
+    /// The tensor's float type (the precision float kernels run it at), or an error if it holds
+    /// integers.
+    pub fn expect_float(&self, op: &'static str) -> Result<DType> {
+        if !self.dtype.is_float() {
+            return Err(Error::DType { op, expected: DType::F32, got: self.dtype });
+        }
+        Ok(self.dtype)
     }
 
     /// Errors unless the tensor holds `dtype`.

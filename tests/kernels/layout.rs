@@ -45,7 +45,7 @@ fn broadcast_fill_zeros_and_u32_copies() {
     let target = [0.0; 24];
     let (want, _) = broadcast_map(&[(&x, &[3, 1]), (&target, &[2, 3, 4])], |v| v[0]);
     assert_eq!(got.to_vec_f32().unwrap(), want);
-    assert_eq!(full(gpu(), [1000], 2.5).unwrap().to_vec_f32().unwrap(), vec![2.5; 1000]);
+    assert_eq!(full(gpu(), [1000], 2.5, DType::F32).unwrap().to_vec_f32().unwrap(), vec![2.5; 1000]);
     assert_eq!(Tensor::zeros(gpu(), [17], DType::F32).unwrap().to_vec_f32().unwrap(), vec![0.0; 17]);
     let ids = Tensor::from_u32(gpu(), &[1, 2, 3, 4, 5, 6], [2, 3]).unwrap();
     assert_eq!(transpose(&ids, 0, 1).unwrap().to_vec_u32().unwrap(), vec![1, 4, 2, 5, 3, 6]);

@@ -12,6 +12,7 @@ mod compile;
 mod conv;
 mod elementwise;
 mod errors;
+mod half;
 mod index;
 mod layout;
 mod matmul;
