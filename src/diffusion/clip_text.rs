@@ -6,7 +6,7 @@ use crate::diffusion::config::TextEncoderConfig;
 use crate::diffusion::multi_head::multi_head_attention;
 use crate::nn::{Embedding, LayerNorm, Linear, Weights};
 use crate::ops::Activation;
-use crate::{Error, Result, Tensor};
+use crate::{DType, Error, Result, Tensor};
 
 /// The sizes of a CLIP transformer layer, shared by the text tower (causal) and the vision tower.
 #[derive(Debug, Clone, Copy)]
@@ -131,7 +131,13 @@ impl ClipTextModel {
         })
     }
 
-    /// ids (u32) [N, L] with L ≤ the position table's length -> last hidden states [N, L, D].
+    /// The float type of the weights, which every activation inside the model shares.
+    pub fn dtype(&self) -> DType {
+        self.position_embedding.dtype()
+    }
+
+    /// ids (u32) [N, L] with L ≤ the position table's length -> last hidden states [N, L, D] in
+    /// f32, whatever the model's own float type.
     pub fn forward(&self, ids: &Tensor) -> Result<Tensor> {
         let len = ids.dims().get(1).copied().unwrap_or(0);
         if ids.rank() != 2 || len > self.max_positions {
@@ -145,6 +151,6 @@ impl ClipTextModel {
         for layer in &self.layers {
             x = layer.forward(&x)?;
         }
-        self.final_layer_norm.forward(&x)
+        self.final_layer_norm.forward(&x)?.to_dtype(DType::F32)
     }
 }

@@ -19,7 +19,7 @@ use crate::diffusion::{DiffusionError, Result};
 use crate::nn::{GpuWeights, Weights};
 use crate::ops::layout::{broadcast_to, concat, narrow};
 use crate::ops::random::{random, Distribution, RandomKey};
-use crate::{Gpu, Tensor};
+use crate::{DType, Gpu, Tensor};
 
 /// A loaded SD 1.x pipeline: tokenizer, text encoder, U-Net, VAE and DDIM schedule.
 pub struct StableDiffusion {
@@ -159,12 +159,18 @@ const INIT_LATENTS_STREAM: u64 = 0;
 
 impl StableDiffusion {
     /// Loads a diffusers SD 1.x folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/,
-    /// scheduler/) onto `gpu`; `progress` counts weight bytes read. Weights the configs do not
-    /// use are an error.
+    /// scheduler/) onto `gpu` at f32; `progress` counts weight bytes read. Weights the configs do
+    /// not use are an error.
     pub fn load(gpu: &Gpu, dir: &Path, progress: &ProgressBar) -> Result<Self> {
+        Self::load_as(gpu, dir, DType::F32, progress)
+    }
+
+    /// [`Self::load`] with the models' weights and activations stored as `dtype` (see
+    /// [`Self::from_weights`]).
+    pub fn load_as(gpu: &Gpu, dir: &Path, dtype: DType, progress: &ProgressBar) -> Result<Self> {
         let (config, tokenizer) = Self::read_configs(dir)?;
         let weights = StableDiffusionWeights::from_dir(dir, progress)?;
-        Self::from_weights(gpu, config, tokenizer, weights)
+        Self::from_weights(gpu, config, tokenizer, weights, dtype)
     }
 
     /// Loads an original CompVis single-file `.safetensors` checkpoint, with the configs and
@@ -172,7 +178,7 @@ impl StableDiffusion {
     pub fn load_single_file(gpu: &Gpu, checkpoint: &Path, config_dir: &Path, progress: &ProgressBar) -> Result<Self> {
         let (config, tokenizer) = Self::read_configs(config_dir)?;
         let weights = StableDiffusionWeights::from_single_file(checkpoint, &config.unet, &config.vae, progress)?;
-        Self::from_weights(gpu, config, tokenizer, weights)
+        Self::from_weights(gpu, config, tokenizer, weights, DType::F32)
     }
 
     fn read_configs(dir: &Path) -> Result<(StableDiffusionConfig, ClipTokenizer)> {
@@ -181,21 +187,32 @@ impl StableDiffusion {
         Ok((config, ClipTokenizer::from_dir(&dir.join("tokenizer"))?))
     }
 
-    /// Builds every model from `weights` as `config` describes.
+    /// Builds every model from `weights` as `config` describes, storing the text encoder's and
+    /// the U-Net's weights and activations as `dtype`, and the VAE's too unless its config says
+    /// `force_upcast` (then it runs in f32, as diffusers runs it). Every model takes and returns
+    /// f32 tensors, so the sampler's arithmetic stays at full precision either way.
     pub fn from_weights(
         gpu: &Gpu,
         config: StableDiffusionConfig,
         tokenizer: ClipTokenizer,
         weights: StableDiffusionWeights,
+        dtype: DType,
     ) -> Result<Self> {
-        let mut source = GpuWeights::new(gpu, weights.text_encoder);
+        if !dtype.is_float() {
+            return Err(DiffusionError::Request {
+                what: "--dtype",
+                message: format!("{dtype:?} is not a float type; use f16 or f32"),
+            });
+        }
+        let mut source = GpuWeights::new(gpu, weights.text_encoder).with_dtype(dtype);
         let text_encoder = ClipTextModel::new(&mut Weights::new(&mut source), &config.text_encoder)?;
         source.finish()?;
         let unet_fingerprint = weights.unet.fingerprint();
-        let mut source = GpuWeights::new(gpu, weights.unet);
+        let mut source = GpuWeights::new(gpu, weights.unet).with_dtype(dtype);
         let unet = UNet2DConditionModel::new(&mut Weights::new(&mut source), &config.unet)?;
         source.finish()?;
-        let mut source = GpuWeights::new(gpu, weights.vae);
+        let vae_dtype = if config.vae.force_upcast { DType::F32 } else { dtype };
+        let mut source = GpuWeights::new(gpu, weights.vae).with_dtype(vae_dtype);
         let vae = AutoencoderKL::new(&mut Weights::new(&mut source), &config.vae)?;
         source.finish()?;
         let scheduler = DdimScheduler::new(&config.scheduler)?;

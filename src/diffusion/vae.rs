@@ -12,7 +12,7 @@ use crate::ops::elementwise::{unary, UnaryOp};
 use crate::ops::layout::{concat, full, narrow, permute};
 use crate::ops::random::{random, Distribution, RandomKey};
 use crate::ops::Activation;
-use crate::{Error, Result, Tensor};
+use crate::{DType, Error, Result, Tensor};
 
 /// GroupNorm epsilon everywhere in the VAE (diffusers' value).
 const VAE_NORM_EPS: f32 = 1e-6;
@@ -291,15 +291,21 @@ impl AutoencoderKL {
         Ok(())
     }
 
-    /// The posterior of `image` [B, 3, H, W] in [-1, 1] (H, W multiples of the scale factor).
+    /// The float type of the weights, which every activation inside the model shares.
+    pub fn dtype(&self) -> DType {
+        self.encoder.conv_in.weight.dtype()
+    }
+
+    /// The posterior of `image` [B, 3, H, W] in [-1, 1] (H, W multiples of the scale factor), in
+    /// f32 whatever the model's own float type.
     pub fn encode(&self, image: &Tensor) -> Result<LatentPosterior> {
         self.check(image, self.config.in_channels, self.scale_factor(), "the image")?;
         let e = &self.encoder;
-        let mut h = e.conv_in.forward(image)?;
+        let mut h = e.conv_in.forward(&image.to_dtype(self.dtype())?)?;
         for block in &e.down_blocks {
             h = block.forward(&h, |down, x| down.forward(x))?;
         }
-        let moments = e.quant_conv.forward(&e.head.forward(&e.mid_block.forward(&h)?)?)?;
+        let moments = e.quant_conv.forward(&e.head.forward(&e.mid_block.forward(&h)?)?)?.to_dtype(DType::F32)?;
         let latent = self.config.latent_channels;
         let mean = narrow(&moments, 1, 0, latent)?;
         let logvar =
@@ -307,14 +313,15 @@ impl AutoencoderKL {
         Ok(LatentPosterior { mean, std: logvar.scale(0.5)?.exp()? })
     }
 
-    /// The image [B, 3, H, W] (about [-1, 1]) of unscaled latents `z` [B, latent, h, w].
+    /// The image [B, 3, H, W] (about [-1, 1], f32) of unscaled latents `z` [B, latent, h, w].
     pub fn decode(&self, z: &Tensor) -> Result<Tensor> {
         self.check(z, self.config.latent_channels, 1, "the latents")?;
         let d = &self.decoder;
-        let mut h = d.mid_block.forward(&d.conv_in.forward(&d.post_quant_conv.forward(z)?)?)?;
+        let z = z.to_dtype(self.dtype())?;
+        let mut h = d.mid_block.forward(&d.conv_in.forward(&d.post_quant_conv.forward(&z)?)?)?;
         for block in &d.up_blocks {
             h = block.forward(&h, |up, x| up.forward(x))?;
         }
-        d.head.forward(&h)
+        d.head.forward(&h)?.to_dtype(DType::F32)
     }
 }

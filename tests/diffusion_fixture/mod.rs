@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 
 use indicatif::ProgressBar;
 use lfvoid::diffusion::pipeline::StableDiffusion;
-use lfvoid::{Gpu, Tensor};
+use lfvoid::{DType, Gpu, Tensor};
 use safetensors::{Dtype, SafeTensors};
 use serde_json::Value;
 
@@ -98,11 +98,19 @@ impl Golden {
     }
 }
 
-/// The pipeline of `name`, loaded once per test binary.
+/// The pipeline of `name` at f32, loaded once per test binary.
 pub fn model(name: &str) -> &'static StableDiffusion {
-    static MODELS: OnceLock<Vec<StableDiffusion>> = OnceLock::new();
-    let models = MODELS.get_or_init(|| {
-        CONFIGS.iter().map(|c| StableDiffusion::load(gpu(), &fixture_dir(c), &ProgressBar::hidden()).unwrap()).collect()
+    model_as(name, DType::F32)
+}
+
+/// The pipeline of `name` with its weights and activations as `dtype`, loaded once per test binary.
+pub fn model_as(name: &str, dtype: DType) -> &'static StableDiffusion {
+    static SINGLE: OnceLock<Vec<StableDiffusion>> = OnceLock::new();
+    static HALF: OnceLock<Vec<StableDiffusion>> = OnceLock::new();
+    let cell = if dtype == DType::F16 { &HALF } else { &SINGLE };
+    let models = cell.get_or_init(|| {
+        let load = |c: &&str| StableDiffusion::load_as(gpu(), &fixture_dir(c), dtype, &ProgressBar::hidden());
+        CONFIGS.iter().map(|c| load(c).unwrap()).collect()
     });
     &models[CONFIGS.iter().position(|c| *c == name).expect("a known config")]
 }

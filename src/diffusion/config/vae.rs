@@ -46,7 +46,7 @@ pub struct AutoencoderKLJson {
     pub latents_mean: Option<Vec<f64>>,
     /// Per-channel latent std (None; only None is run).
     pub latents_std: Option<Vec<f64>>,
-    /// Run the VAE in f32 under half precision (true); the f32 path ignores it.
+    /// Run the VAE in f32 under half precision (true).
     pub force_upcast: bool,
     /// 1×1 convolution after the encoder (true; only true is run).
     pub use_quant_conv: bool,
@@ -139,6 +139,7 @@ impl ConfigJson for AutoencoderKLJson {
             norm_num_groups: self.norm_num_groups,
             sample_size: self.sample_size.height_width(),
             scaling_factor: self.scaling_factor as f32,
+            force_upcast: self.force_upcast,
         })
     }
 }
@@ -166,6 +167,9 @@ pub struct VaeConfig {
     /// Latent scale: U-Net latents = `scaling_factor × z`, decoder input = latents / scaling_factor
     /// (default 0.18215).
     pub scaling_factor: f32,
+    /// Whether a half-precision pipeline still runs this VAE in f32 (default true: SD 1.x's VAE
+    /// overflows f16 in its decoder's last levels).
+    pub force_upcast: bool,
 }
 
 impl VaeConfig {
@@ -190,6 +194,7 @@ impl VaeConfig {
             norm_num_groups: 32,
             sample_size: (512, 512),
             scaling_factor: 0.18215,
+            force_upcast: true,
         }
     }
 }

@@ -4,7 +4,7 @@ use crate::diffusion::config::UNetConfig;
 use crate::diffusion::control::AttentionHook;
 use crate::nn::{Conv2d, GroupNorm, Weights};
 use crate::ops::Activation;
-use crate::{Error, Result, Tensor};
+use crate::{DType, Error, Result, Tensor};
 
 use super::blocks::{BlockContext, BlockInput, BlockShape, DownBlock, UNetMidBlock2DCrossAttn, UpBlock};
 use super::embeddings::{timestep_table, TimestepEmbedding};
@@ -137,9 +137,15 @@ impl UNet2DConditionModel {
         1 << (self.config.block_out_channels.len() - 1)
     }
 
+    /// The float type of the weights, which every activation inside the model shares.
+    pub fn dtype(&self) -> DType {
+        self.conv_in.weight.dtype()
+    }
+
     /// The model output (ε for SD 1.x) for `sample` [B, in, h, w] at `timesteps` (one per batch
     /// entry, or one for all) with text embeddings `context` [B, 77, D], asking `hook` at every
-    /// attention layer.
+    /// attention layer. Inputs of any float type are converted to the model's; the output is f32
+    /// (the sampler's arithmetic stays at full precision).
     pub fn forward(
         &self,
         sample: &Tensor,
@@ -172,7 +178,9 @@ impl UNet2DConditionModel {
         };
         let c0 = self.config.block_out_channels[0];
         let table = timestep_table(sample.gpu(), &timesteps, c0, self.config.flip_sin_to_cos, self.config.freq_shift)?;
-        let activated_temb = self.time_embedding.forward_activated(&table)?;
+        let dtype = self.dtype();
+        let (sample, context) = (&sample.to_dtype(dtype)?, &context.to_dtype(dtype)?);
+        let activated_temb = self.time_embedding.forward_activated(&table.to_dtype(dtype)?)?;
         let checkpoint = self.gradient_checkpointing && !hook.has_control() && crate::autograd::is_grad_enabled();
         let mut input = BlockInput { activated_temb: &activated_temb, context, hook, checkpoint };
 
@@ -186,6 +194,6 @@ impl UNet2DConditionModel {
             h = block.forward(&h, &mut input, &mut skips)?;
         }
         let h = self.conv_norm_out.forward_with(&h, Activation::Silu)?;
-        self.conv_out.forward(&h)
+        self.conv_out.forward(&h)?.to_dtype(DType::F32)
     }
 }
