@@ -1,5 +1,6 @@
 //! `lfvoid generate` and `lfvoid tokenize` end to end: the built binary on tiny-a reproduces
-//! diffusers' final latents from the golden initial latents and writes a PNG of the image size.
+//! diffusers' final latents from the golden initial latents, at f32 and at f16 (where the adapter
+//! has SHADER_F16), and writes a PNG of the image size.
 
 mod diffusion_fixture;
 
@@ -12,12 +13,28 @@ use safetensors::SafeTensors;
 /// The pipeline run's tolerance, as in diffusion_parity.rs: ten guided steps, 1e-3 relative.
 const PIPELINE_TOLERANCE: f32 = 1e-3;
 
+/// The same run at f16, as in diffusion_half.rs: 2e-2 relative.
+const HALF_TOLERANCE: f32 = 2e-2;
+
 fn lfvoid() -> Command {
     Command::new(env!("CARGO_BIN_EXE_lfvoid"))
 }
 
 #[test]
 fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
+    generate_matches_the_golden("f32", PIPELINE_TOLERANCE);
+}
+
+#[test]
+fn generate_at_half_precision_stays_near_the_golden_final_latents() {
+    if !diffusion_fixture::gpu().features().contains(wgpu::Features::SHADER_F16) {
+        eprintln!("skipped: the adapter has no SHADER_F16");
+        return;
+    }
+    generate_matches_the_golden("f16", HALF_TOLERANCE);
+}
+
+fn generate_matches_the_golden(dtype: &str, tolerance: f32) {
     let golden = Golden::read("tiny-a");
     let dir = tempfile::tempdir().unwrap();
     let (shape, init) = golden.values("pipe.init_latents");
@@ -29,6 +46,7 @@ fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
     let size = golden.get(&["image_size"]);
     let output = lfvoid()
         .arg("generate")
+        .args(["--dtype", dtype])
         .arg("--profile")
         .arg(&profile)
         .arg("--model")
@@ -64,8 +82,8 @@ fn generate_reproduces_the_golden_final_latents_and_writes_a_png() {
     assert_eq!(saved.shape(), golden_shape.as_slice());
     let values: Vec<f32> = saved.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     let error = relative_max_error(&values, golden_final);
-    println!("CLI final latents: relative max error {error:.3e}");
-    assert!(error <= PIPELINE_TOLERANCE, "relative max error {error:e}");
+    println!("CLI final latents at {dtype}: relative max error {error:.3e} (tolerance {tolerance:.0e})");
+    assert!(error <= tolerance, "relative max error {error:e}");
 
     let written = image::ImageReader::open(&out).unwrap().decode().unwrap();
     assert_eq!(

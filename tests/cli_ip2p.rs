@@ -70,6 +70,20 @@ fn read_latents(path: &Path) -> (Vec<usize>, Vec<f32>) {
 
 #[test]
 fn ip2p_reproduces_diffusers_final_latents_and_writes_a_png() {
+    ip2p_matches_the_golden("f32", PIPELINE_TOLERANCE);
+}
+
+/// The f16 run against the same golden: 2e-2 relative, as diffusion_half.rs holds sampling.
+#[test]
+fn ip2p_at_half_precision_stays_near_diffusers_final_latents() {
+    if !gpu().features().contains(wgpu::Features::SHADER_F16) {
+        eprintln!("skipped: the adapter has no SHADER_F16");
+        return;
+    }
+    ip2p_matches_the_golden("f16", 2e-2);
+}
+
+fn ip2p_matches_the_golden(dtype: &str, tolerance: f32) {
     let golden = Golden::read_files(&ip2p_fixture(), "golden");
     let dir = tempfile::tempdir().unwrap();
     let model = assemble(dir.path(), &golden);
@@ -78,6 +92,7 @@ fn ip2p_reproduces_diffusers_final_latents_and_writes_a_png() {
     let (out, latents) = (dir.path().join("out.png"), dir.path().join("final.safetensors"));
     let output = lfvoid()
         .arg("ip2p")
+        .args(["--dtype", dtype])
         .arg("--model")
         .arg(&model)
         .arg("--image")
@@ -101,8 +116,8 @@ fn ip2p_reproduces_diffusers_final_latents_and_writes_a_png() {
     let (golden_shape, golden_final) = golden.values("final_latents");
     assert_eq!(&shape, golden_shape);
     let error = relative_max_error(&values, golden_final);
-    println!("ip2p final latents: relative max error {error:.3e} (tolerance {PIPELINE_TOLERANCE:.0e})");
-    assert!(error <= PIPELINE_TOLERANCE, "relative max error {error:e}");
+    println!("ip2p final latents at {dtype}: relative max error {error:.3e} (tolerance {tolerance:.0e})");
+    assert!(error <= tolerance, "relative max error {error:e}");
 
     let written = RgbImage::read_png(&out).unwrap();
     let size = golden.get(&["image_size"]);

@@ -26,6 +26,7 @@ use lfvoid::jobs::dreambooth::{
     train, DreamBoothOptions, DreamBoothTrainer, JobProgress, PromptInput, StepBatch, TrainableModels, TrainerConfig,
     TEXT_ENCODER_PREFIX,
 };
+use lfvoid::jobs::precision::ModelDType;
 use lfvoid::nn::WeightStore;
 use lfvoid::nn::{Init, ParamStore, Weights};
 use lfvoid::{DType, Tensor};
@@ -34,6 +35,10 @@ use lfvoid::{DType, Tensor};
 /// the loss and gradient norm agree to float32 rounding, whole tensors to about 1e-5, update norms
 /// to about 5e-5 (AdamW's first step lr·g/(|g|+ε) amplifies differences where g is near zero).
 const TOLERANCE: f32 = 1e-4;
+
+/// A mixed-precision step against the same f32 reference (see
+/// `one_mixed_precision_step_stays_near_pytorch`).
+const MIXED_TOLERANCE: f32 = 1e-2;
 
 /// AdamW's first step moves each entry by lr·g/(|g|+ε) (plus the decay): ±lr wherever |g| ≫ ε,
 /// but where |g| is within a few ε (1e-8, far below the gradients' float32 resolution) the step
@@ -90,9 +95,12 @@ fn base_tensor(unet: &mut WeightStore, encoder: &mut WeightStore, name: &str, di
     }
 }
 
-/// Runs the fixture `stem`'s step with the text encoder frozen or trained, and the U-Net's
-/// gradient checkpointing on or off, and compares it.
-fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool) {
+/// Runs the fixture `stem`'s step with the text encoder frozen or trained, the U-Net's gradient
+/// checkpointing on or off, and the forward and backward at `compute` precision (f16: mixed
+/// precision over f32 master weights), and compares it to [`TOLERANCE`] or, mixed,
+/// [`MIXED_TOLERANCE`].
+fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool, compute: DType) {
+    let tolerance = if compute == DType::F16 { MIXED_TOLERANCE } else { TOLERANCE };
     let dir = fixture_dir("tiny-a");
     let golden = Golden::read_files(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dreambooth"), stem);
     let sd = StableDiffusion::load(gpu(), &dir, &ProgressBar::hidden()).unwrap();
@@ -125,6 +133,7 @@ fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool) {
             .collect(),
         prompts,
     };
+    models.set_compute_dtype(compute);
     let mut trainer = DreamBoothTrainer::new(models, config);
     let report = trainer.step(sd.scheduler(), &batch).unwrap();
     for (name, ours) in [
@@ -135,7 +144,7 @@ fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool) {
     ] {
         let error = relative(ours, json(name));
         println!("{name}: ours {ours}, PyTorch {}, relative error {error:.3e}", json(name));
-        assert!(error <= f64::from(TOLERANCE), "{name}: relative error {error:.3e}");
+        assert!(error <= f64::from(tolerance), "{name}: relative error {error:.3e}");
     }
     let params = trainer.models().params();
     let (mut unet, mut encoder) = (load(Component::Unet), load(Component::TextEncoder));
@@ -151,7 +160,7 @@ fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool) {
                  ({ill_conditioned} of {} not; {whole:.3e} over all)",
                 ours.len()
             );
-            assert!(error <= TOLERANCE, "updated {name}: relative max error {error:.3e}");
+            assert!(error <= tolerance, "updated {name}: relative max error {error:.3e}");
             assert!(ill_conditioned * 100 <= ours.len(), "updated {name}: {ill_conditioned} ill-conditioned entries");
             kept += 1;
         }
@@ -174,18 +183,48 @@ fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool) {
             assert!(norm <= bound, "update of {name} (gradient zero in exact arithmetic): norm {norm:e} > {bound:e}");
             continue;
         }
-        let error = relative(norm as f32, norms[name].as_f64().unwrap());
+        let mut reference = norms[name].as_f64().unwrap();
+        if compute == DType::F16 {
+            // The first AdamW step moves each entry with a gradient by ±lr (plus its decay). An
+            // entry whose gradient cancels to below f16's rounding of its neighbours (a channel
+            // bias ahead of a GroupNorm) takes no step where PyTorch's f32 takes one, taking lr²
+            // from the squared norm. Whole such entries, at most 1% of those that moved (one in
+            // a small tensor), are taken out of the reference; the rest must match.
+            let lr = f64::from(config.lr);
+            let moved = before.iter().zip(&after).filter(|(b, a)| f64::from((*a - *b).abs()) >= 0.5 * lr).count();
+            let dropped = ((reference.powi(2) - norm.powi(2)) / lr.powi(2)).round().max(0.0);
+            assert!(
+                dropped <= (moved / 100).max(1) as f64,
+                "update of {name}: {dropped} entries took no step where PyTorch's did ({moved} moved)"
+            );
+            reference = (reference.powi(2) - dropped * lr.powi(2)).sqrt();
+        }
+        let error = relative(norm as f32, reference);
         if error > worst.0 {
             worst = (error, name.to_string());
         }
     }
     println!("update norms: worst relative error {:.3e} ({})", worst.0, worst.1);
-    assert!(worst.0 <= f64::from(TOLERANCE), "update norm of {}: relative error {:.3e}", worst.1, worst.0);
+    assert!(worst.0 <= f64::from(tolerance), "update norm of {}: relative error {:.3e}", worst.1, worst.0);
 }
 
 #[test]
 fn one_step_matches_pytorch() {
-    one_step_matches("step", false, false);
+    one_step_matches("step", false, false, DType::F32);
+}
+
+/// Mixed precision against PyTorch's f32 step: f16 activations carry 2^-11 relative rounding
+/// through the forward and the backward (the loss scale keeps small gradients above f16's
+/// underflow), a few 1e-3 of the gradient norm measured; 1e-2 is the bar torch's own autocast
+/// step meets against its f32 step.
+#[test]
+fn one_mixed_precision_step_stays_near_pytorch() {
+    if !gpu().features().contains(wgpu::Features::SHADER_F16) {
+        eprintln!("skipped: the adapter has no SHADER_F16");
+        return;
+    }
+    one_step_matches("step", false, true, DType::F16);
+    one_step_matches("text_encoder_step", true, false, DType::F16);
 }
 
 /// With gradient checkpointing the U-Net recomputes the same function, so the step still matches
@@ -193,12 +232,12 @@ fn one_step_matches_pytorch() {
 /// `tests/diffusion_checkpointing.rs`, alone in its binary so no other test's tensors count.
 #[test]
 fn one_step_with_gradient_checkpointing_matches_pytorch() {
-    one_step_matches("step", false, true);
+    one_step_matches("step", false, true, DType::F32);
 }
 
 #[test]
 fn one_step_training_the_text_encoder_matches_pytorch() {
-    one_step_matches("text_encoder_step", true, false);
+    one_step_matches("text_encoder_step", true, false, DType::F32);
 }
 
 /// tiny-a's image size: the smallest the VAE and U-Net take, quick on the software adapter.
@@ -253,6 +292,7 @@ fn options(instances: &Path, out: &Path) -> DreamBoothOptions {
         train_text_encoder: false,
         seed: 3,
         gradient_checkpointing: false,
+        dtype: Some(ModelDType::F32),
         checkpoint_every: None,
         resume: false,
         out: out.to_path_buf(),

@@ -119,6 +119,7 @@ fn prompt_over_77_tokens_is_reported_by_tokenize_and_refused_by_the_pipeline() {
 fn options(dir: &Path, out: PathBuf, init: Option<PathBuf>) -> GenerateOptions {
     GenerateOptions {
         model: fixture_dir("tiny-a"),
+        dtype: None,
         prompt: "a cube".into(),
         negative_prompt: None,
         steps: 2,

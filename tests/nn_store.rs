@@ -64,7 +64,7 @@ fn checkpoints_round_trip_and_check_keys() {
     model(&mut store);
     let original = values(&store);
     let f32_path = folder.path().join("model.safetensors");
-    save_checkpoint(&f32_path, &store, None, FileDType::F32).unwrap();
+    save_checkpoint(&f32_path, &store, None, FileDType::F32, &Default::default()).unwrap();
     let mut other = ParamStore::new(gpu(), 12, init::drq_v2);
     model(&mut other);
     assert_ne!(values(&other), original);
@@ -72,7 +72,7 @@ fn checkpoints_round_trip_and_check_keys() {
     assert_eq!(values(&other), original, "f32 is exact");
 
     let f16_path = folder.path().join("model-f16.safetensors");
-    save_checkpoint(&f16_path, &store, None, FileDType::F16).unwrap();
+    save_checkpoint(&f16_path, &store, None, FileDType::F16, &Default::default()).unwrap();
     load_checkpoint(&f16_path, &other, None).unwrap();
     for (got, want) in values(&other).iter().flatten().zip(original.iter().flatten()) {
         // f16 keeps 11 significant bits: relative error at most 2^-11.
@@ -112,7 +112,7 @@ fn training_resumes_exactly() {
         train_step(&layers, &first, &mut optimizer, step);
     }
     let path = folder.path().join("run.safetensors");
-    save_checkpoint(&path, &first, Some(&optimizer), FileDType::F32).unwrap();
+    save_checkpoint(&path, &first, Some(&optimizer), FileDType::F32, &Default::default()).unwrap();
 
     let mut resumed = ParamStore::new(gpu(), 99, init::drq_v2);
     let layers = model(&mut resumed);

@@ -15,6 +15,7 @@ use lfvoid::jobs::goals::baseline::InstructGoals;
 use lfvoid::jobs::goals::batch::{make_goals, GoalsOptions};
 use lfvoid::jobs::goals::presets::Preset;
 use lfvoid::jobs::invert::{invert, InvertOptions};
+use lfvoid::jobs::precision::ModelDType;
 use lfvoid_envs::output::{bytes_counter, progress_bar};
 
 /// Writes a run's device counts to `path` when `--profile` gave one, and says so.
@@ -196,6 +197,10 @@ pub struct EditRun {
     /// The diffusers folder the inversion was made with.
     #[arg(long)]
     model: PathBuf,
+    /// Weights and activations in f16 (half the memory) or f32 [default: f16 where the adapter
+    /// has SHADER_F16, f32 elsewhere].
+    #[arg(long, value_enum)]
+    dtype: Option<ModelDType>,
     /// The inversion file written by `lfvoid invert`.
     #[arg(long)]
     inversion: PathBuf,
@@ -245,6 +250,7 @@ pub fn run_edit(args: EditArgs) -> Result<()> {
     let options = EditOptions {
         spec: args.run.spec()?,
         model: args.run.model,
+        dtype: args.run.dtype,
         inversion: args.run.inversion,
         guidance: args.run.guidance,
         save_latents: args.save_latents,
@@ -279,6 +285,10 @@ pub struct GoalsArgs {
     /// The diffusers folder.
     #[arg(long)]
     model: PathBuf,
+    /// Weights and activations in f16 (half the memory) or f32 [default: f16 where the adapter
+    /// has SHADER_F16, f32 elsewhere].
+    #[arg(long, value_enum)]
+    dtype: Option<ModelDType>,
     /// The folder of source PNGs (e.g. from `lfvoid env collect`).
     #[arg(long)]
     images: PathBuf,
@@ -393,6 +403,7 @@ pub fn run_goals(args: GoalsArgs) -> Result<()> {
         batch: args.batch,
         shard: args.shard,
         instruct,
+        dtype: args.dtype,
     };
     let gpu = Gpu::from_env().context("opening the GPU")?;
     let (loading, progress) = (bytes_counter("loading"), progress_bar("goals", "images", 0));
@@ -440,6 +451,7 @@ pub fn run_attn_maps(args: AttnMapsArgs) -> Result<()> {
     let options = AttnMapsOptions {
         spec: args.run.spec()?,
         model: args.run.model,
+        dtype: args.run.dtype,
         inversion: args.run.inversion,
         guidance: args.run.guidance,
         res: args.res,

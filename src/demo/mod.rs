@@ -26,6 +26,7 @@ use crate::jobs::attn_maps::{attn_maps, AttnMapsOptions};
 use crate::jobs::goals::batch::{make_goals, GoalsOptions, GoalsReport};
 use crate::jobs::goals::presets::Preset;
 use crate::jobs::inversion_file::inversion_path;
+use crate::jobs::precision::ModelDType;
 use crate::rl::reward_curve::{reward_curve, ClassifierTraining, CurveScorer, Negatives, RewardCurveRequest};
 use crate::Gpu;
 
@@ -43,6 +44,10 @@ pub struct DemoOptions {
     /// whose goals are noise by construction].
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Weights and activations in f16 (half the memory) or f32 [default: f16 where the adapter
+    /// has SHADER_F16, f32 elsewhere].
+    #[arg(long, value_enum)]
+    pub dtype: Option<ModelDType>,
     /// Start observations rendered and edited (seeds 0, 1, …).
     #[arg(long, default_value_t = 8)]
     pub sources: usize,
@@ -228,6 +233,7 @@ fn make_demo_goals(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout, model:
         batch: options.sources,
         shard: (0, 1),
         instruct: None,
+        dtype: options.dtype,
     };
     let loading = ProgressBar::hidden();
     let bar = stage_bar("goals", "images", options.sources);
@@ -244,6 +250,7 @@ fn make_demo_goals(gpu: &Gpu, options: &DemoOptions, layout: &DemoLayout, model:
         guidance: goals.inversion.guidance,
         res: attention_side(options.model_size),
         out: layout.attention_maps.clone(),
+        dtype: options.dtype,
     };
     let bar = stage_bar("attention maps", "steps", options.steps);
     attn_maps(gpu, &maps, &loading, &bar)?;

@@ -112,6 +112,7 @@ pub struct ClipTextModel {
     layers: Vec<ClipEncoderLayer>,
     final_layer_norm: LayerNorm,
     max_positions: usize,
+    compute_dtype: DType,
 }
 
 impl ClipTextModel {
@@ -123,6 +124,7 @@ impl ClipTextModel {
         let layers = ClipEncoderLayer::stack(w, &LayerShape::text(cfg), cfg.num_hidden_layers)?;
         let final_layer_norm = LayerNorm::load(&mut w.at("final_layer_norm"), d, cfg.layer_norm_eps)?;
         Ok(Self {
+            compute_dtype: position_embedding.dtype(),
             token_embedding,
             position_embedding,
             layers,
@@ -131,9 +133,16 @@ impl ClipTextModel {
         })
     }
 
-    /// The float type of the weights, which every activation inside the model shares.
+    /// Sets the float type activations run at (see
+    /// [`crate::diffusion::unet::UNet2DConditionModel::set_compute_dtype`]); by default the
+    /// weights' own type.
+    pub fn set_compute_dtype(&mut self, dtype: DType) {
+        self.compute_dtype = dtype;
+    }
+
+    /// The float type every activation inside the model has.
     pub fn dtype(&self) -> DType {
-        self.position_embedding.dtype()
+        self.compute_dtype
     }
 
     /// ids (u32) [N, L] with L ≤ the position table's length -> last hidden states [N, L, D] in
@@ -147,7 +156,8 @@ impl ClipTextModel {
             });
         }
         let positions = crate::ops::layout::narrow(&self.position_embedding, 0, 0, len)?;
-        let mut x = self.token_embedding.forward(ids)?.add(&positions)?;
+        let dtype = self.compute_dtype;
+        let mut x = self.token_embedding.forward(ids)?.to_dtype(dtype)?.add(&positions.to_dtype(dtype)?)?;
         for layer in &self.layers {
             x = layer.forward(&x)?;
         }

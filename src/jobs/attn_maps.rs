@@ -7,9 +7,9 @@ use indicatif::ProgressBar;
 
 use crate::diffusion::control::{AttentionControl, Chain, EditController, EditSpec, PromptTokens, Site};
 use crate::diffusion::edit_sampling::EditRequest;
-use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::DiffusionError;
 use crate::jobs::inversion_file::{model_name, InversionRecord};
+use crate::jobs::precision::{load_model, ModelDType};
 use crate::ops::layout::narrow;
 use crate::report::attention_maps::{write, AttentionGrid};
 use crate::{Gpu, Result, Tensor};
@@ -22,6 +22,8 @@ pub const MAX_ROWS: usize = 10;
 pub struct AttnMapsOptions {
     /// The diffusers SD 1.x folder the inversion was made with.
     pub model: PathBuf,
+    /// Weights and activations in f16 or f32 (None: f16 where the adapter has SHADER_F16).
+    pub dtype: Option<ModelDType>,
     /// The inversion file.
     pub inversion: PathBuf,
     /// The edit whose target branch is drawn.
@@ -90,7 +92,7 @@ pub fn attn_maps(
     progress: &ProgressBar,
 ) -> Result<Option<String>, DiffusionError> {
     let record = InversionRecord::read(gpu, &options.inversion)?;
-    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let sd = load_model(gpu, &options.model, options.dtype, load_progress)?;
     let spec = &options.spec;
     let warning = record.meta.check_fits(&options.inversion, &sd, &model_name(&options.model), spec.num_steps)?;
     let mut controller = EditController::new(spec, sd.tokenizer(), sd.gpu())?;

@@ -12,6 +12,7 @@ use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::Result;
 use crate::jobs::generate::write_latents;
 use crate::jobs::inversion_file::{model_name, InversionRecord};
+use crate::jobs::precision::{load_model, ModelDType};
 use crate::ops::layout::narrow;
 use crate::{Gpu, Tensor};
 
@@ -20,6 +21,8 @@ use crate::{Gpu, Tensor};
 pub struct EditOptions {
     /// The diffusers SD 1.x folder the inversion was made with.
     pub model: PathBuf,
+    /// Weights and activations in f16 or f32 (None: f16 where the adapter has SHADER_F16).
+    pub dtype: Option<ModelDType>,
     /// The inversion file.
     pub inversion: PathBuf,
     /// Prompts, steps and controllers.
@@ -79,7 +82,7 @@ pub fn edit(
     progress: &ProgressBar,
 ) -> Result<(EditedImages, Vec<String>)> {
     let record = InversionRecord::read(gpu, &options.inversion)?;
-    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let sd = load_model(gpu, &options.model, options.dtype, load_progress)?;
     let warning =
         record.meta.check_fits(&options.inversion, &sd, &model_name(&options.model), options.spec.num_steps)?;
     let edited = edit_inversion(&sd, &record, &options.spec, options.guidance, progress)?;

@@ -8,9 +8,10 @@ use indicatif::ProgressBar;
 use safetensors::tensor::{Dtype, TensorView};
 
 use crate::diffusion::image::{from_decoded, RgbImage};
-use crate::diffusion::pipeline::{SampleRequest, StableDiffusion};
+use crate::diffusion::pipeline::SampleRequest;
 use crate::diffusion::tokenizer::{ClipTokenizer, TokenizedPrompt};
 use crate::diffusion::{DiffusionError, Result};
+use crate::jobs::precision::{load_model, ModelDType};
 use crate::nn::read_tensors;
 use crate::{Gpu, Tensor};
 use lfvoid_envs::output::write_bytes;
@@ -24,6 +25,10 @@ pub struct GenerateOptions {
     /// The diffusers folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/, scheduler/).
     #[arg(long)]
     pub model: PathBuf,
+    /// Weights and activations in f16 (half the memory) or f32 [default: f16 where the adapter
+    /// has SHADER_F16, f32 elsewhere].
+    #[arg(long, value_enum)]
+    pub dtype: Option<ModelDType>,
     /// The prompt, used for every image of the batch.
     #[arg(long)]
     pub prompt: String,
@@ -123,7 +128,7 @@ pub fn generate(
         Some(path) => Some(read_init_latents(gpu, path)?),
         None => None,
     };
-    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let sd = load_model(gpu, &options.model, options.dtype, load_progress)?;
     let request = SampleRequest {
         prompts: vec![options.prompt.clone(); options.batch],
         negative_prompt: options.negative_prompt.clone(),

@@ -7,9 +7,9 @@ use indicatif::ProgressBar;
 
 use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::InversionSettings;
-use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
+use crate::jobs::precision::{load_model, ModelDType};
 use crate::Gpu;
 
 /// Everything `lfvoid invert` is asked to do; the command's flags are these fields.
@@ -18,6 +18,10 @@ pub struct InvertOptions {
     /// The diffusers folder (model_index.json, unet/, vae/, text_encoder/, tokenizer/, scheduler/).
     #[arg(long)]
     pub model: PathBuf,
+    /// Weights and activations in f16 (half the memory) or f32 [default: f16 where the adapter
+    /// has SHADER_F16, f32 elsewhere].
+    #[arg(long, value_enum)]
+    pub dtype: Option<ModelDType>,
     /// A source PNG; repeat for several, all of one size, inverted as one batch (then --out is a folder).
     #[arg(long = "image", required = true)]
     pub images: Vec<PathBuf>,
@@ -79,7 +83,7 @@ pub fn invert(
     }
     let paths = output_paths(&options.images, &options.out)?;
     let images = options.images.iter().map(|p| read_source(p)).collect::<Result<Vec<_>>>()?;
-    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let sd = load_model(gpu, &options.model, options.dtype, load_progress)?;
     let s = &options.settings;
     let meta = InversionMeta::new(&sd, &model_name(&options.model), &s.prompt, s.steps, s.guidance, s.method)?;
     let inversions = sd.invert(&images, s, progress)?;

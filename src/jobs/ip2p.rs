@@ -7,10 +7,10 @@ use indicatif::ProgressBar;
 
 use crate::diffusion::image::from_decoded;
 use crate::diffusion::instruct::InstructRequest;
-use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::generate::{read_init_latents, write_latents, GenerateReport, Profile};
 use crate::jobs::invert::read_source;
+use crate::jobs::precision::{load_model, ModelDType};
 use crate::Gpu;
 
 /// Everything `lfvoid ip2p` is asked to do; the command's flags are these fields.
@@ -19,6 +19,10 @@ pub struct InstructOptions {
     /// The diffusers InstructPix2Pix folder (its U-Net reads the noise and the image: in_channels 8).
     #[arg(long)]
     pub model: PathBuf,
+    /// Weights and activations in f16 (half the memory) or f32 [default: f16 where the adapter
+    /// has SHADER_F16, f32 elsewhere].
+    #[arg(long, value_enum)]
+    pub dtype: Option<ModelDType>,
     /// The source PNG; its height and width must be multiples the model accepts (64 for SD 1.x).
     #[arg(long)]
     pub image: PathBuf,
@@ -61,7 +65,7 @@ pub fn instruct_pix2pix(
         Some(path) => Some(read_init_latents(gpu, path)?),
         None => None,
     };
-    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let sd = load_model(gpu, &options.model, options.dtype, load_progress)?;
     let request = InstructRequest {
         image,
         instruction: options.instruction.clone(),

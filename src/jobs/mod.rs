@@ -12,3 +12,4 @@ pub mod goals;
 pub mod inversion_file;
 pub mod invert;
 pub mod ip2p;
+pub mod precision;

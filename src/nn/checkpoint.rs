@@ -69,15 +69,18 @@ fn write_bytes(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result
 /// The optimiser's keys in a checkpoint start with this.
 pub const OPTIMIZER_PREFIX: &str = "optimizer.";
 
-/// Saves the parameters (and the optimiser's state, so that training resumes exactly) to `path`.
+/// Saves the parameters (and the optimiser's state, so that training resumes exactly) to `path`,
+/// with `notes`: a trainer's own counters (steps taken, a loss scale) kept in the same file, so
+/// they can never disagree with the weights.
 pub fn save_checkpoint(
     path: &Path,
     params: &ParamStore,
     optimizer: Option<&dyn Optimizer>,
     dtype: FileDType,
+    notes: &HashMap<String, String>,
 ) -> Result<()> {
     let mut tensors: BTreeMap<String, Tensor> = params.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let mut metadata = HashMap::new();
+    let mut metadata = notes.clone();
     if let Some(optimizer) = optimizer {
         for (key, tensor) in optimizer.state_tensors() {
             tensors.insert(format!("{OPTIMIZER_PREFIX}{key}"), tensor);
@@ -88,10 +91,14 @@ pub fn save_checkpoint(
 }
 
 /// Loads `path` into the parameters in place (layers built on them see the values) and, when
-/// given, the optimiser's state. Keys must match exactly: the error lists the missing and the
-/// unknown ones.
-pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut dyn Optimizer>) -> Result<()> {
-    let HostTensors { mut tensors, metadata } = read_tensors(path, |_| true)?;
+/// given, the optimiser's state; returns the notes saved with them. Keys must match exactly: the
+/// error lists the missing and the unknown ones.
+pub fn load_checkpoint(
+    path: &Path,
+    params: &ParamStore,
+    optimizer: Option<&mut dyn Optimizer>,
+) -> Result<HashMap<String, String>> {
+    let HostTensors { mut tensors, mut metadata } = read_tensors(path, |_| true)?;
     let optimizer_keys: Vec<String> = tensors.keys().filter(|k| k.starts_with(OPTIMIZER_PREFIX)).cloned().collect();
     let optimizer_state: BTreeMap<String, HostTensor> = optimizer_keys
         .iter()
@@ -120,7 +127,7 @@ pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut 
         write_in_place(param, data);
     }
     if let Some(optimizer) = optimizer {
-        let steps = match metadata.get(&format!("{OPTIMIZER_PREFIX}steps")) {
+        let steps = match metadata.remove(&format!("{OPTIMIZER_PREFIX}steps")) {
             Some(text) => {
                 text.parse().map_err(|_| file_error(path, format!("optimizer.steps is `{text}`, not a count")))?
             }
@@ -133,7 +140,7 @@ pub fn load_checkpoint(path: &Path, params: &ParamStore, optimizer: Option<&mut 
             other => other,
         })?;
     }
-    Ok(())
+    Ok(metadata)
 }
 
 #[cfg(test)]

@@ -9,6 +9,14 @@ use crate::ops::norm::{group_norm_activated, layer_norm, Affine};
 use crate::ops::Activation;
 use crate::{Result, Tensor};
 
+/// A layer's weight and bias as the float type of the activation `x` they meet: f32 master
+/// weights in an f16 forward (mixed-precision training) become differentiable f16 copies, whose
+/// gradients flow back to the f32 originals; otherwise the tensors themselves.
+pub fn params_for(weight: &Tensor, bias: Option<&Tensor>, x: &Tensor) -> Result<(Tensor, Option<Tensor>)> {
+    let dtype = x.dtype();
+    Ok((weight.to_dtype(dtype)?, bias.map(|b| b.to_dtype(dtype)).transpose()?))
+}
+
 /// torch.nn.Linear: y = x W^T + b, W stored [out, in].
 #[derive(Debug, Clone)]
 pub struct Linear {
@@ -33,19 +41,17 @@ impl Linear {
 
     /// The layer followed by `activation`, fused into one kernel.
     pub fn forward_with(&self, x: &Tensor, activation: Activation) -> Result<Tensor> {
-        linear(x, &self.weight, self.bias.as_ref(), activation)
+        let (weight, bias) = params_for(&self.weight, self.bias.as_ref(), x)?;
+        linear(x, &weight, bias.as_ref(), activation)
     }
 
     /// `residual + layer(x)` in one kernel: a residual connection closed by this layer;
     /// `residual` is shaped like the output.
     pub fn forward_residual(&self, x: &Tensor, residual: &Tensor) -> Result<Tensor> {
-        let options = MatmulOptions {
-            transpose_b: true,
-            bias: self.bias.as_ref(),
-            residual: Some(residual),
-            ..Default::default()
-        };
-        matmul_with(x, &self.weight, &options)
+        let (weight, bias) = params_for(&self.weight, self.bias.as_ref(), x)?;
+        let options =
+            MatmulOptions { transpose_b: true, bias: bias.as_ref(), residual: Some(residual), ..Default::default() };
+        matmul_with(x, &weight, &options)
     }
 }
 
@@ -94,7 +100,8 @@ impl Conv2d {
     /// The convolution with `epilogue` fused into its kernel (a per-sample bias, a residual
     /// connection, channels-last output); the layer's own bias replaces `epilogue.bias`.
     pub fn forward_fused(&self, x: &Tensor, epilogue: Epilogue<'_>) -> Result<Tensor> {
-        conv2d(x, &self.weight, &self.options, &Epilogue { bias: self.bias.as_ref(), ..epilogue })
+        let (weight, bias) = params_for(&self.weight, self.bias.as_ref(), x)?;
+        conv2d(x, &weight, &self.options, &Epilogue { bias: bias.as_ref(), ..epilogue })
     }
 }
 
@@ -124,7 +131,8 @@ impl GroupNorm {
 
     /// Normalises x [N, C, ...] and applies `activation` in the same dispatch (GroupNorm + SiLU).
     pub fn forward_with(&self, x: &Tensor, activation: Activation) -> Result<Tensor> {
-        let affine = Affine { weight: &self.weight, bias: &self.bias };
+        let (weight, bias) = (self.weight.to_dtype(x.dtype())?, self.bias.to_dtype(x.dtype())?);
+        let affine = Affine { weight: &weight, bias: &bias };
         group_norm_activated(x, self.groups, self.eps, Some(affine), activation)
     }
 }
@@ -148,7 +156,8 @@ impl LayerNorm {
 
     /// Normalises the last axis.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        layer_norm(x, self.eps, Some(Affine { weight: &self.weight, bias: &self.bias }))
+        let (weight, bias) = (self.weight.to_dtype(x.dtype())?, self.bias.to_dtype(x.dtype())?);
+        layer_norm(x, self.eps, Some(Affine { weight: &weight, bias: &bias }))
     }
 }
 

@@ -6,6 +6,7 @@
 mod checkpoint;
 pub mod init;
 mod layers;
+mod loss_scale;
 mod mlp;
 mod optim;
 mod store;
@@ -13,9 +14,10 @@ pub(crate) mod weights;
 
 pub use checkpoint::{load_checkpoint, save_checkpoint, save_tensors, FileDType, OPTIMIZER_PREFIX};
 pub use init::Init;
-pub use layers::{Conv2d, Conv2dShape, Embedding, GroupNorm, LayerNorm, Linear};
+pub use layers::{params_for, Conv2d, Conv2dShape, Embedding, GroupNorm, LayerNorm, Linear};
+pub use loss_scale::LossScaler;
 pub use mlp::Mlp;
-pub use optim::{clip_grad_norm, Adam, AdamConfig, LrSchedule, Optimizer, Sgd, SgdConfig};
+pub use optim::{clip_grad_norm, scale_grads, Adam, AdamConfig, LrSchedule, Optimizer, Sgd, SgdConfig};
 pub use store::{InitPolicy, ParamStore};
 pub use weights::{
     join_key, nearest_keys, read_tensors, GpuWeights, HostTensor, HostTensors, Route, Routed, SafetensorsFile,

@@ -299,12 +299,21 @@ pub fn clip_grad_norm(grads: &mut Gradients, params: &ParamStore, max_norm: f32)
             &norm.affine(1.0, 1e-6)?.recip()?.scale(max_norm)?,
             UnaryOp::Clamp { min: 0.0, max: 1.0 },
         )?;
+        scale_grads(grads, params, &factor)?;
+        Ok(norm)
+    })
+}
+
+/// Multiplies the gradient of every parameter of `params` by the one-element `factor` (a clip
+/// factor, or the inverse of a loss scale).
+pub fn scale_grads(grads: &mut Gradients, params: &ParamStore, factor: &Tensor) -> Result<()> {
+    no_grad(|| {
         for (_, param) in params.iter() {
             if let Some(grad) = grads.get(param) {
-                let clipped = grad.mul(&factor)?;
-                grads.insert(param, clipped);
+                let scaled = grad.mul(factor)?;
+                grads.insert(param, scaled);
             }
         }
-        Ok(norm)
+        Ok(())
     })
 }

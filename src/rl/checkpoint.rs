@@ -72,7 +72,7 @@ impl<E: PixelEnvs> Trainer<E> {
         write_json(&partial.join("state.json"), &state)?;
         self.replay.state()?.write(&partial.join(REPLAY_STATE))?;
         for (store, optimizer, name) in self.parts() {
-            save_checkpoint(&partial.join(name), store, optimizer.map(|o| &*o), FileDType::F32)?;
+            save_checkpoint(&partial.join(name), store, optimizer.map(|o| &*o), FileDType::F32, &Default::default())?;
         }
         swap_in_folder(dir)?;
         self.replay.protect(&dir.join(UNDO_LOG))?;

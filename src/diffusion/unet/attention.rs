@@ -3,7 +3,7 @@
 
 use crate::diffusion::control::{AttentionHook, Location};
 use crate::diffusion::multi_head::multi_head_attention;
-use crate::nn::{Conv2d, GroupNorm, LayerNorm, Linear, Weights};
+use crate::nn::{params_for, Conv2d, GroupNorm, LayerNorm, Linear, Weights};
 use crate::ops::conv::Epilogue;
 use crate::ops::gated::gated_activation;
 use crate::ops::layout::permute;
@@ -221,10 +221,11 @@ impl Transformer2DModel {
 /// came from: W tokensᵀ per sample, with the bias per row and the residual in the kernel.
 fn project_tokens_back(conv: &Conv2d, tokens: &Tensor, x: &Tensor) -> Result<Tensor> {
     let [c_out, c_in] = [conv.weight.dims()[0], conv.weight.dims()[1]];
-    let weight = conv.weight.reshape([c_out, c_in])?;
+    let (weight, bias) = params_for(&conv.weight, conv.bias.as_ref(), tokens)?;
+    let weight = weight.reshape([c_out, c_in])?;
     let options = MatmulOptions {
         transpose_b: true,
-        bias: conv.bias.as_ref(),
+        bias: bias.as_ref(),
         bias_rows: true,
         residual: Some(x),
         ..Default::default()

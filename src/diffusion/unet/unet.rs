@@ -23,6 +23,7 @@ pub struct UNet2DConditionModel {
     conv_norm_out: GroupNorm,
     conv_out: Conv2d,
     gradient_checkpointing: bool,
+    compute_dtype: DType,
 }
 
 /// The padding of the stride-2 downsampling convolutions (the only value the configs accept).
@@ -101,9 +102,11 @@ impl UNet2DConditionModel {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
+        let conv_in = conv3x3(&mut w.at("conv_in"), config.in_channels, channels[0])?;
         Ok(Self {
             config: config.clone(),
-            conv_in: conv3x3(&mut w.at("conv_in"), config.in_channels, channels[0])?,
+            compute_dtype: conv_in.weight.dtype(),
+            conv_in,
             time_embedding: TimestepEmbedding::new(&mut w.at("time_embedding"), channels[0], config.time_embed_dim())?,
             down_blocks,
             mid_block,
@@ -137,9 +140,16 @@ impl UNet2DConditionModel {
         1 << (self.config.block_out_channels.len() - 1)
     }
 
-    /// The float type of the weights, which every activation inside the model shares.
+    /// Sets the float type activations run at; weights of another type meet them as
+    /// differentiable copies (f32 master weights under an f16 forward: mixed-precision training).
+    /// By default the weights' own type.
+    pub fn set_compute_dtype(&mut self, dtype: DType) {
+        self.compute_dtype = dtype;
+    }
+
+    /// The float type every activation inside the model has.
     pub fn dtype(&self) -> DType {
-        self.conv_in.weight.dtype()
+        self.compute_dtype
     }
 
     /// The model output (ε for SD 1.x) for `sample` [B, in, h, w] at `timesteps` (one per batch

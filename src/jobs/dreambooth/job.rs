@@ -20,6 +20,7 @@ use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::vae::LatentPosterior;
 use crate::diffusion::weights::{load_component, Component};
 use crate::diffusion::{DiffusionError, Result};
+use crate::jobs::precision::{load_model, model_dtype};
 use crate::ops::layout::concat;
 use crate::ops::random::{random, Distribution, RandomKey};
 use crate::Gpu;
@@ -102,6 +103,7 @@ fn trainable_models(gpu: &Gpu, config: &StableDiffusionConfig, options: &DreamBo
     if options.train_text_encoder {
         models = models.with_text_encoder(weights(Component::TextEncoder)?, &config.text_encoder)?;
     }
+    models.set_compute_dtype(model_dtype(gpu, options.dtype)?);
     Ok(models)
 }
 
@@ -109,7 +111,7 @@ fn trainable_models(gpu: &Gpu, config: &StableDiffusionConfig, options: &DreamBo
 pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) -> Result<DreamBoothReport> {
     check(options)?;
     let instances = instance_images(&options.instance_images, options.resolution)?;
-    let sd = StableDiffusion::load(gpu, &options.model, &ProgressBar::hidden())?;
+    let sd = load_model(gpu, &options.model, options.dtype, &ProgressBar::hidden())?;
     let multiple = sd.vae_scale_factor() * sd.unet().size_multiple();
     if !options.resolution.is_multiple_of(multiple) {
         let suggested = (options.resolution / multiple).max(1) * multiple;

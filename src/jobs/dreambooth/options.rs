@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use crate::jobs::precision::ModelDType;
+
 /// Everything `lfvoid dreambooth` is asked to do.
 #[derive(Debug, Clone, clap::Args)]
 pub struct DreamBoothOptions {
@@ -48,6 +50,11 @@ pub struct DreamBoothOptions {
     /// pass of every layer per step.
     #[arg(long)]
     pub gradient_checkpointing: bool,
+    /// f16: mixed precision (f16 forward and backward over f32 master weights, with dynamic
+    /// loss scaling; frozen models held in f16), or f32 throughout [default: f16 where the
+    /// adapter has SHADER_F16, f32 elsewhere].
+    #[arg(long, value_enum)]
+    pub dtype: Option<ModelDType>,
     /// Seed of class images, VAE samples, noise and timesteps.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

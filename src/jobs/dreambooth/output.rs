@@ -16,7 +16,8 @@ use lfvoid_envs::output::write_bytes;
 /// The loss log's file name inside the output.
 pub const TRAIN_LOG: &str = "train.jsonl";
 
-/// One JSON line per step: step, loss, instance_loss, prior_loss, grad_norm.
+/// One JSON line per step: step, loss, instance_loss, prior_loss, grad_norm, and in mixed
+/// precision loss_scale and skipped.
 #[derive(Debug, Default)]
 pub struct TrainLog {
     lines: Vec<String>,
@@ -32,7 +33,12 @@ impl TrainLog {
             "prior_loss": report.prior_loss,
             "grad_norm": report.grad_norm,
         });
-        self.lines.push(line.to_string());
+        let mut line = line.as_object().cloned().unwrap_or_default();
+        if let Some(scale) = report.loss_scale {
+            line.insert("loss_scale".into(), scale.into());
+            line.insert("skipped".into(), report.skipped.into());
+        }
+        self.lines.push(serde_json::Value::Object(line).to_string());
     }
 
     /// The first `steps` lines of the log in `dir` (a resumed run continues after them). The

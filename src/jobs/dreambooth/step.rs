@@ -10,11 +10,14 @@ use crate::diffusion::control::AttentionHook;
 use crate::diffusion::ddim::DdimScheduler;
 use crate::diffusion::{DiffusionError, Result};
 use crate::jobs::dreambooth::trainable::TrainableModels;
+use std::collections::HashMap;
 use std::path::Path;
 
-use crate::nn::{clip_grad_norm, load_checkpoint, save_checkpoint, Adam, AdamConfig, FileDType, Optimizer};
-use crate::ops::layout::narrow;
-use crate::Tensor;
+use crate::nn::{
+    clip_grad_norm, load_checkpoint, save_checkpoint, scale_grads, Adam, AdamConfig, FileDType, LossScaler, Optimizer,
+};
+use crate::ops::layout::{full, narrow};
+use crate::{DType, Tensor};
 
 /// The inputs of one step, all given so a step can be replayed exactly (the training job draws
 /// them from its seed).
@@ -69,8 +72,13 @@ pub struct StepReport {
     pub instance_loss: f32,
     /// The class half's MSE (0 without prior preservation).
     pub prior_loss: f32,
-    /// The global gradient norm before clipping.
+    /// The global gradient norm before clipping (not finite when a scaled f16 backward
+    /// overflowed).
     pub grad_norm: f32,
+    /// The loss scale of a mixed-precision step (None at f32).
+    pub loss_scale: Option<f32>,
+    /// Whether the update was skipped because the gradients overflowed (the scale is halved).
+    pub skipped: bool,
     /// Device bytes the forward pass kept for the backward: the growth of live memory from before
     /// the text encoder and U-Net ran to the loss (other work on the same device counts too).
     pub activation_bytes: u64,
@@ -147,18 +155,25 @@ fn context(models: &TrainableModels, prompts: &PromptInput) -> Result<Tensor> {
 }
 
 /// The models being trained with their AdamW state (one optimiser over every parameter): steps
-/// them in place.
+/// them in place. Models that compute in f16 train with dynamic loss scaling.
 pub struct DreamBoothTrainer {
     models: TrainableModels,
     optimizer: Adam,
     config: TrainerConfig,
+    scaler: Option<LossScaler>,
+    steps: usize,
 }
 
+/// The checkpoint note counting the steps taken, skipped ones included.
+const STEPS_NOTE: &str = "dreambooth.steps";
+
 impl DreamBoothTrainer {
-    /// A fresh trainer (AdamW β 0.9/0.999, ε 1e-8, constant rate).
+    /// A fresh trainer (AdamW β 0.9/0.999, ε 1e-8, constant rate), with a [`LossScaler`] when
+    /// the models compute in f16.
     pub fn new(models: TrainableModels, config: TrainerConfig) -> Self {
         let optimizer = Adam::new(AdamConfig::adamw(config.lr, config.weight_decay));
-        Self { models, optimizer, config }
+        let scaler = (models.compute_dtype() == DType::F16).then(LossScaler::default);
+        Self { models, optimizer, config, scaler, steps: 0 }
     }
 
     /// The models being trained.
@@ -166,21 +181,29 @@ impl DreamBoothTrainer {
         &self.models
     }
 
-    /// Saves the weights of every trained model and the optimiser state (float32, exact) to
-    /// `path`.
+    /// Saves the weights of every trained model, the optimiser state (float32, exact), the
+    /// steps taken and the loss scale to `path`.
     pub fn save_checkpoint(&self, path: &Path) -> crate::Result<()> {
-        save_checkpoint(path, self.models.params(), Some(&self.optimizer), FileDType::F32)
+        let mut notes: HashMap<String, String> = self.scaler.iter().flat_map(LossScaler::notes).collect();
+        notes.insert(STEPS_NOTE.into(), self.steps.to_string());
+        save_checkpoint(path, self.models.params(), Some(&self.optimizer), FileDType::F32, &notes)
     }
 
-    /// Restores the weights and optimiser state saved by [`Self::save_checkpoint`]; returns the
-    /// steps taken before it was saved.
+    /// Restores what [`Self::save_checkpoint`] saved; returns the steps taken before it was
+    /// saved (skipped ones included).
     pub fn load_checkpoint(&mut self, path: &Path) -> crate::Result<usize> {
-        load_checkpoint(path, self.models.params(), Some(&mut self.optimizer))?;
-        Ok(self.optimizer.steps() as usize)
+        let notes = load_checkpoint(path, self.models.params(), Some(&mut self.optimizer))?;
+        if self.scaler.is_some() {
+            self.scaler = Some(LossScaler::from_notes(&notes).unwrap_or_default());
+        }
+        self.steps = notes.get(STEPS_NOTE).and_then(|s| s.parse().ok()).unwrap_or(self.optimizer.steps() as usize);
+        Ok(self.steps)
     }
 
     /// One step on `batch`: forward process, text encoding when the encoder trains, loss,
-    /// backward, clipping over every parameter, AdamW update.
+    /// backward, clipping over every parameter, AdamW update. In mixed precision the backward
+    /// runs on the loss times the scale, the gradients are unscaled before clipping, and a step
+    /// whose gradients overflowed is skipped.
     pub fn step(&mut self, scheduler: &DdimScheduler, batch: &StepBatch) -> Result<StepReport> {
         let (noisy, target) =
             forward_process(scheduler, &batch.latents.to_vec_f32()?, &batch.noise.to_vec_f32()?, &batch.timesteps)?;
@@ -214,15 +237,30 @@ impl DreamBoothTrainer {
             }
         };
         let activation_bytes = gpu.memory().live_bytes.saturating_sub(before);
-        let mut grads = loss.backward()?;
-        let grad_norm = clip_grad_norm(&mut grads, self.models.params(), self.config.max_grad_norm)?;
-        self.optimizer.step(self.models.params(), &grads)?;
+        let params = self.models.params();
+        let loss_scale = self.scaler.map(|s| s.scale());
+        let mut grads = match loss_scale {
+            Some(scale) => {
+                let mut grads = loss.scale(scale)?.backward()?;
+                scale_grads(&mut grads, params, &full(gpu, [1], 1.0 / scale, DType::F32)?)?;
+                grads
+            }
+            None => loss.backward()?,
+        };
         let scalar = |t: &Tensor| -> Result<f32> { Ok(no_grad(|| t.to_vec_f32())?[0]) };
+        let grad_norm = scalar(&clip_grad_norm(&mut grads, params, self.config.max_grad_norm)?)?;
+        let apply = self.scaler.as_mut().is_none_or(|s| s.update(grad_norm.is_finite()));
+        if apply {
+            self.optimizer.step(params, &grads)?;
+        }
+        self.steps += 1;
         Ok(StepReport {
             loss: scalar(&loss)?,
             instance_loss: scalar(&instance)?,
             prior_loss: prior.as_ref().map(scalar).transpose()?.unwrap_or(0.0),
-            grad_norm: scalar(&grad_norm)?,
+            grad_norm,
+            loss_scale,
+            skipped: !apply,
             activation_bytes,
         })
     }

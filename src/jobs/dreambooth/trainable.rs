@@ -13,7 +13,7 @@ use crate::diffusion::config::{TextEncoderConfig, UNetConfig};
 use crate::diffusion::unet::UNet2DConditionModel;
 use crate::diffusion::Result;
 use crate::nn::{Init, ParamStore, WeightStore, Weights};
-use crate::{Gpu, Tensor};
+use crate::{DType, Gpu, Tensor};
 
 /// The text encoder's parameters sit under this key prefix in the shared store (U-Net keys are
 /// diffusers' names, which never start with it); below it come the names
@@ -77,6 +77,20 @@ impl TrainableModels {
     /// [`UNet2DConditionModel::set_gradient_checkpointing`]).
     pub fn set_gradient_checkpointing(&mut self, enabled: bool) {
         self.unet.set_gradient_checkpointing(enabled);
+    }
+
+    /// Runs the forward and backward passes at `dtype` while the parameters stay f32 (f16:
+    /// mixed-precision training, each step reading f16 copies of the f32 master weights).
+    pub fn set_compute_dtype(&mut self, dtype: DType) {
+        self.unet.set_compute_dtype(dtype);
+        if let Some((encoder, _)) = &mut self.text_encoder {
+            encoder.set_compute_dtype(dtype);
+        }
+    }
+
+    /// The float type the forward and backward passes run at.
+    pub fn compute_dtype(&self) -> DType {
+        self.unet.dtype()
     }
 
     /// Every trainable parameter: U-Net keys as diffusers names them, then the text encoder's

@@ -22,6 +22,7 @@ use crate::jobs::goals::manifest::{GoalEntry, Manifest};
 use crate::jobs::goals::presets::Preset;
 use crate::jobs::inversion_file::{inversion_path, model_name, InversionMeta, InversionRecord};
 use crate::jobs::invert::read_source;
+use crate::jobs::precision::{load_model, ModelDType};
 use crate::Gpu;
 
 /// The side of the goals the agent sees (DrQ-v2's 84×84 observations).
@@ -34,6 +35,8 @@ pub struct GoalsOptions {
     pub preset: Preset,
     /// The diffusers SD 1.x folder (DreamBooth-tuned for the presets that want it).
     pub model: PathBuf,
+    /// Weights and activations in f16 or f32 (None: f16 where the adapter has SHADER_F16).
+    pub dtype: Option<ModelDType>,
     /// The folder of source PNGs.
     pub images: PathBuf,
     /// The output folder.
@@ -146,7 +149,7 @@ pub fn make_goals(
         return Err(DiffusionError::Request { what: "--batch", message: "0 images; use 1 or more".into() });
     }
     let sources = shard_sources(&options.images, options.shard)?;
-    let sd = StableDiffusion::load(gpu, &options.model, load_progress)?;
+    let sd = load_model(gpu, &options.model, options.dtype, load_progress)?;
     let mut manifest = Manifest {
         preset: options.preset.name().to_string(),
         parameters: parameters(&sd, options)?,
