@@ -6,17 +6,32 @@
 //! through a few dozen layers those roundings add up to about 1e-2 of the output's scale at
 //! worst, and ten guided steps mostly average them out. The bars: 2e-2 for each model alone and
 //! for ten-step sampling. A wrong layer moves these outputs by far more (the fixtures' weights
-//! are scaled up so every stage matters), so the bars still fail on any real defect.
+//! are scaled up so every stage matters), so the bars still fail on any real defect. Null-text
+//! inversion's latents and every reference edit at f16 are held to the same 2e-2 against our own
+//! f32; the null-text round trip to [`ROUND_TRIP_TOLERANCE`].
 
 mod diffusion_fixture;
 
-use diffusion_fixture::{assert_parity, model_as, Golden};
+use diffusion_fixture::edits::{edit_fixture_dir, reference_inversion, spec_of};
+use diffusion_fixture::{assert_parity, model_as, relative_max_error, Golden};
 use indicatif::ProgressBar;
-use lfvoid::diffusion::control::AttentionHook;
-use lfvoid::diffusion::pipeline::SampleRequest;
+use lfvoid::diffusion::control::{AttentionHook, EditController};
+use lfvoid::diffusion::edit_sampling::EditRequest;
+use lfvoid::diffusion::image::RgbImage;
+use lfvoid::diffusion::inversion::{Inversion, InversionMethod, InversionSettings};
+use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::DType;
 
 const HALF_TOLERANCE: f32 = 2e-2;
+
+/// A null-text round trip (inversion, then the guided reconstruction from it) at f16 against the
+/// same at f32. The null embeddings are an Adam fit whose first updates move each entry by about
+/// ±lr whatever its gradient's size, so entries whose gradient is within f16's noise of zero
+/// settle on other, equally good values (the fitted losses agree to 2e-3); the tiny models'
+/// guided steps then amplify the difference (their f32 stages agree with diffusers to 1e-6, their
+/// ten-step runs to 1e-3). Measured: 3.1e-2 (tiny-a) and 3.9e-2 (tiny-b); 6e-2 holds them
+/// with a margin.
+const ROUND_TRIP_TOLERANCE: f32 = 6e-2;
 
 /// Whether this adapter runs f16 kernels; prints why a test skips where it does not.
 fn has_f16(test: &str) -> bool {
@@ -94,4 +109,91 @@ fn tiny_a_ten_steps_at_f16() {
 #[test]
 fn tiny_b_ten_steps_at_f16() {
     pipeline("tiny-b");
+}
+
+/// The first inversion source of `config`, null-text inverted with the fixture's settings.
+fn null_text(sd: &StableDiffusion, config: &str) -> (InversionSettings, Inversion) {
+    let dir = edit_fixture_dir(config);
+    let golden = Golden::read_files(&dir, "inversion");
+    let settings = InversionSettings {
+        prompt: golden.get(&["prompt"]).as_str().unwrap().to_string(),
+        steps: golden.get(&["steps"]).as_u64().unwrap() as usize,
+        guidance: golden.get(&["guidance"]).as_f64().unwrap() as f32,
+        inner_steps: golden.get(&["inner_steps"]).as_u64().unwrap() as usize,
+        method: InversionMethod::NullText,
+    };
+    let file = golden.get(&["images"])[0]["file"].as_str().unwrap().to_string();
+    let image = RgbImage::read_png(&dir.join(file)).unwrap();
+    let inversion = sd.invert(&[image], &settings, &ProgressBar::hidden()).unwrap().remove(0);
+    (settings, inversion)
+}
+
+/// Asserts that `half` is within [`HALF_TOLERANCE`] of `full`, printing the error.
+fn assert_near(what: &str, half: &lfvoid::Tensor, full: &lfvoid::Tensor) {
+    let error = relative_max_error(&half.to_vec_f32().unwrap(), &full.to_vec_f32().unwrap());
+    println!("{what}: f16 against f32, relative max error {error:.3e} (tolerance {HALF_TOLERANCE:.0e})");
+    assert!(error <= HALF_TOLERANCE, "{what}: relative max error {error:.3e}");
+}
+
+fn inversion(config: &str) {
+    if !has_f16(config) {
+        return;
+    }
+    let (half, full) = (model_as(config, DType::F16), model_as(config, DType::F32));
+    let (settings, half_inversion) = null_text(half, config);
+    let (_, full_inversion) = null_text(full, config);
+    assert_near(&format!("{config} inverted latents"), &half_inversion.latent_t, &full_inversion.latent_t);
+    let request =
+        EditRequest { prompts: vec![settings.prompt.clone()], steps: settings.steps, guidance: settings.guidance };
+    let reconstruct = |sd: &StableDiffusion, inversion: &Inversion| {
+        sd.edit(inversion, &request, None, &ProgressBar::hidden()).unwrap()
+    };
+    let error = relative_max_error(
+        &reconstruct(half, &half_inversion).to_vec_f32().unwrap(),
+        &reconstruct(full, &full_inversion).to_vec_f32().unwrap(),
+    );
+    println!("{config} null-text round trip: f16 against f32, relative max error {error:.3e} (tolerance {ROUND_TRIP_TOLERANCE:.0e})");
+    assert!(error <= ROUND_TRIP_TOLERANCE, "{config} round trip: relative max error {error:.3e}");
+}
+
+fn edits(config: &str) {
+    if !has_f16(config) {
+        return;
+    }
+    let golden = Golden::read_files(&edit_fixture_dir(config), "edits");
+    let inversion = reference_inversion(config);
+    for (name, case) in golden.get(&["cases"]).as_object().unwrap() {
+        let spec = spec_of(&case["spec"]);
+        let run = |sd: &StableDiffusion| {
+            let mut controller = EditController::new(&spec, sd.tokenizer(), sd.gpu()).unwrap();
+            let prompts = std::iter::once(&spec.source_prompt).chain(&spec.target_prompts).cloned().collect();
+            let request = EditRequest { prompts, steps: spec.num_steps, guidance: 7.5 };
+            sd.edit(&inversion, &request, Some(&mut controller), &ProgressBar::hidden()).unwrap()
+        };
+        assert_near(
+            &format!("{config} {name}"),
+            &run(model_as(config, DType::F16)),
+            &run(model_as(config, DType::F32)),
+        );
+    }
+}
+
+#[test]
+fn tiny_a_null_text_inversion_at_f16() {
+    inversion("tiny-a");
+}
+
+#[test]
+fn tiny_b_null_text_inversion_at_f16() {
+    inversion("tiny-b");
+}
+
+#[test]
+fn tiny_a_edits_at_f16() {
+    edits("tiny-a");
+}
+
+#[test]
+fn tiny_b_edits_at_f16() {
+    edits("tiny-b");
 }
