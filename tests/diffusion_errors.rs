@@ -1,6 +1,7 @@
 //! Bad input gives a typed error that names the file or setting: missing and corrupt weight
 //! files, unsupported config values, a config that does not match its weights, over-long
-//! prompts (a warning, not an error) and initial latents of the wrong shape.
+//! prompts (a warning, not an error), initial latents of the wrong shape, and f16 asked of a
+//! device without it.
 
 mod diffusion_fixture;
 
@@ -184,4 +185,29 @@ fn weights_the_config_does_not_use_are_reported_with_their_keys() {
         matches!(&error, lfvoid::Error::UnusedWeights { keys, .. } if keys == std::slice::from_ref(&extra)),
         "{error:?}"
     );
+}
+
+/// On a device without SHADER_F16 (the feature left out on purpose here) models default to f32,
+/// asking for f16 is refused with the fix, and so is converting a tensor to f16.
+#[test]
+fn without_shader_f16_models_run_at_f32_and_f16_is_refused_with_the_fix() {
+    use lfvoid::gpu::{GpuOptions, WANTED_FEATURES};
+    use lfvoid::jobs::precision::{model_dtype, ModelDType};
+    use lfvoid::{DType, Gpu};
+    let device = GpuOptions { features: WANTED_FEATURES - wgpu::Features::SHADER_F16, ..GpuOptions::default() };
+    let gpu = Gpu::new(&device).unwrap();
+    assert!(!gpu.features().contains(wgpu::Features::SHADER_F16));
+    assert_eq!(model_dtype(&gpu, None).unwrap(), DType::F32, "the default follows the device");
+    assert_eq!(model_dtype(&gpu, Some(ModelDType::F32)).unwrap(), DType::F32);
+    let message = model_dtype(&gpu, Some(ModelDType::F16)).unwrap_err().to_string();
+    assert!(message.contains("--dtype") && message.contains("SHADER_F16") && message.contains("f32"), "{message}");
+    let message = Tensor::from_f32(&gpu, &[1.0], [1]).unwrap().to_dtype(DType::F16).unwrap_err().to_string();
+    assert!(message.contains("SHADER_F16") && message.contains("--dtype f32"), "{message}");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.png");
+    let options = GenerateOptions { save_latents: None, ..options(dir.path(), out.clone(), None) };
+    generate(&gpu, &options, &ProgressBar::hidden(), &ProgressBar::hidden()).unwrap();
+    assert!(out.is_file(), "the default run works at f32");
+    let refused = GenerateOptions { dtype: Some(ModelDType::F16), ..options };
+    assert!(generate(&gpu, &refused, &ProgressBar::hidden(), &ProgressBar::hidden()).is_err());
 }

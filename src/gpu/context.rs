@@ -29,11 +29,20 @@ pub struct GpuOptions {
     /// The kernel form (default `None`: the one `LFVOID_KERNELS` forces, else
     /// [`KernelForm::default_for`] the adapter's type).
     pub kernel_form: Option<KernelForm>,
+    /// The optional features to ask for, of [`WANTED_FEATURES`] (default all of them); the
+    /// device gets those the adapter has. Fewer run the paths of an adapter that lacks them,
+    /// e.g. f32 models where there is no `SHADER_F16`.
+    pub features: wgpu::Features,
 }
 
 impl Default for GpuOptions {
     fn default() -> Self {
-        Self { adapter: AdapterChoice::from_env(), dispatches_per_submit: 256, kernel_form: None }
+        Self {
+            adapter: AdapterChoice::from_env(),
+            dispatches_per_submit: 256,
+            kernel_form: None,
+            features: WANTED_FEATURES,
+        }
     }
 }
 
@@ -84,7 +93,7 @@ impl Gpu {
             None => KernelForm::from_env(adapter.features())?,
         };
         let form = forced.unwrap_or_else(|| KernelForm::default_for(adapter_info.device_type));
-        let features = adapter.features() & WANTED_FEATURES;
+        let features = adapter.features() & WANTED_FEATURES & options.features;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("lfvoid"),
             required_features: features,
