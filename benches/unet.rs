@@ -3,8 +3,8 @@
 //! baseline in the same run the materialised path an AttentionStore forces at every site. It
 //! also prints each call's kernel dispatches and device memory, for tiny-a and, when
 //! `LFVOID_SD15` names a folder written by `tools/reference/make_sd15_shaped.py`, for SD-1.5's
-//! shapes at 256 px, whose guided call it then times too (fused attention; diffusers' own is
-//! timed by that script's `--time 256`).
+//! shapes at 256 px, whose guided call it then times too, at f32 and, where the adapter has
+//! SHADER_F16, at f16 (fused attention; diffusers' own is timed by that script's `--time 256`).
 
 use std::path::Path;
 
@@ -14,7 +14,7 @@ use lfvoid::diffusion::control::{AttentionHook, AttentionStore, StoreFilter};
 use lfvoid::diffusion::pipeline::StableDiffusion;
 use lfvoid::diffusion::tokenizer::CONTEXT_LENGTH;
 use lfvoid::ops::random::{random, Distribution, RandomKey};
-use lfvoid::{Gpu, Tensor};
+use lfvoid::{DType, Gpu, Tensor};
 
 /// A guided call's inputs at `pixels`: latents and context of batch 2, random.
 fn call_inputs(gpu: &Gpu, sd: &StableDiffusion, pixels: usize) -> (Tensor, Tensor) {
@@ -48,14 +48,6 @@ fn unet_step(c: &mut Criterion) {
     let dir = Path::new("tests/fixtures/sd/tiny-a");
     let sd = StableDiffusion::load(&gpu, dir, &ProgressBar::hidden()).expect("tiny-a loads");
     print_counts(&gpu, &sd, 64, "tiny-a");
-    // SD-1.5's call comes second: the peak so far is then its own, give or take tiny-a's few MB.
-    let sd15 = std::env::var_os("LFVOID_SD15").map(|dir| {
-        StableDiffusion::load(&gpu, Path::new(&dir), &ProgressBar::hidden()).expect("the SD-1.5 folder loads")
-    });
-    match &sd15 {
-        Some(sd15) => print_counts(&gpu, sd15, 256, "SD-1.5 shapes"),
-        None => println!("LFVOID_SD15 unset: make an SD-1.5-shaped folder with tools/reference/make_sd15_shaped.py"),
-    }
     let unet = sd.unet();
     let (sample, context) = call_inputs(&gpu, &sd, 64);
     let (h, w) = (sample.dims()[2], sample.dims()[3]);
@@ -76,8 +68,24 @@ fn unet_step(c: &mut Criterion) {
         })
     });
     group.finish();
-    if let Some(sd15) = &sd15 {
-        sd15_call(c, &gpu, sd15, 256);
+    let Some(dir) = std::env::var_os("LFVOID_SD15") else {
+        println!("LFVOID_SD15 unset: make an SD-1.5-shaped folder with tools/reference/make_sd15_shaped.py");
+        return;
+    };
+    let mut dtypes = vec![DType::F32];
+    if gpu.features().contains(wgpu::Features::SHADER_F16) {
+        dtypes.push(DType::F16);
+    }
+    // One precision at a time, the other's weights freed: each peak is then its own, give or
+    // take tiny-a's few MB.
+    for dtype in dtypes {
+        let sd15 = StableDiffusion::load_as(&gpu, Path::new(&dir), dtype, &ProgressBar::hidden())
+            .expect("the SD-1.5 folder loads");
+        gpu.reset_peak_memory();
+        print_counts(&gpu, &sd15, 256, &format!("SD-1.5 shapes at {dtype:?}"));
+        sd15_call(c, &gpu, &sd15, 256);
+        drop(sd15);
+        gpu.trim_memory();
     }
 }
 
@@ -89,7 +97,7 @@ fn sd15_call(c: &mut Criterion, gpu: &Gpu, sd: &StableDiffusion, pixels: usize) 
     let mut group =
         c.benchmark_group(format!("unet SD-1.5 shapes batch 2 {h}x{w} latents ({})", gpu.adapter_info().name));
     group.sample_size(10).sampling_mode(SamplingMode::Flat);
-    group.bench_function("fused attention", |b| {
+    group.bench_function(format!("fused attention {:?}", sd.unet().dtype()).to_lowercase(), |b| {
         b.iter(|| {
             sd.unet().forward(&sample, &[501.0], &context, &mut AttentionHook::none()).unwrap().to_vec_f32().unwrap()
         })

@@ -169,6 +169,12 @@ impl Gpu {
         self.inner.pool.stats()
     }
 
+    /// Starts the peak of [`Self::memory`] afresh from what is held now: the next peak is then
+    /// that of the work that follows (one model of several, one phase of a job).
+    pub fn reset_peak_memory(&self) {
+        self.inner.pool.reset_peak()
+    }
+
     /// Kernel dispatches recorded since the context opened (a measure of per-call overhead:
     /// each costs a bind group and a pass whatever its size).
     pub fn dispatch_count(&self) -> u64 {

@@ -89,6 +89,12 @@ impl BufferPool {
         state.stats.idle_bytes = 0;
     }
 
+    /// Starts the peak afresh from what the pool holds now, so the next peak is one phase's.
+    pub fn reset_peak(&self) {
+        let mut state = self.state.lock().expect("buffer pool poisoned");
+        state.stats.peak_bytes = state.stats.live_bytes + state.stats.idle_bytes;
+    }
+
     /// Current and peak memory.
     pub fn stats(&self) -> PoolStats {
         self.state.lock().expect("buffer pool poisoned").stats

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # lfvoid against PyTorch on one GPU, in one go: the kernel bench (GFLOP/s and the share of the
-# float32 peak PyTorch reaches), an SD-1.5-shaped U-Net CFG call (f32 in lfvoid, f32 and f16 in
+# float32 peak PyTorch reaches), an SD-1.5-shaped U-Net CFG call (f32 and f16, in lfvoid and in
 # diffusers), a DrQ-v2 update at batch 256 and a classifier round, each next to PyTorch's run on
 # the same device in the same run. It writes the raw logs and figures.json (every figure) to $OUT
 # when set (else a temporary folder) and prints a markdown table last. Meant to take under 8
@@ -134,13 +134,6 @@ if [ "$quick" = 0 ] && grep -q '^device type  Cpu' "$out/info.log"; then
   exit 1
 fi
 echo "adapter: $adapter"
-# The bench times lfvoid's U-Net in f32; f16 needs a --dtype option first.
-if "$bin/lfvoid" generate --help 2>&1 | grep -e '--dtype' >/dev/null; then
-  lfvoid_f16="not timed: benches/unet.rs times f32"
-else
-  lfvoid_f16="f32 only (no --dtype)"
-fi
-echo "lfvoid U-Net in f16: $lfvoid_f16"
 
 if [ "$quick" = 0 ]; then
   # Only lfvoid's side of the kernel bench: PyTorch on the same device is the baseline here.
@@ -188,7 +181,7 @@ echo "done in $SECONDS s; logs and figures.json in $out"
 if [ "${#failed[@]}" -gt 0 ]; then echo "failed steps: ${failed[*]}"; fi
 note_args=()
 for note in "${notes[@]}"; do note_args+=(--note "$note"); done
-"$PYTHON" tools/gpu/summarize.py --criterion "$CRITERION_HOME" --adapter "$adapter" --lfvoid-f16 "$lfvoid_f16" \
+"$PYTHON" tools/gpu/summarize.py --criterion "$CRITERION_HOME" --adapter "$adapter" \
   --torch-kernels "$work/torch_kernels.json" --torch-unet "$work/torch_unet.json" \
   --torch-agent "$work/torch_agent.json" --json "$out/figures.json" "${note_args[@]}" | tee "$out/table.md"
 [ "${#failed[@]}" -eq 0 ]

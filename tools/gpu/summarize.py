@@ -3,7 +3,7 @@ estimate in each benchmark's new/estimates.json, FLOPs from its new/benchmark.js
 PyTorch's from the JSON files the reference scripts wrote in the same run. Writes every figure to
 one JSON file and prints a markdown table last.
 
-    python tools/gpu/summarize.py --criterion DIR [--adapter NAME] [--lfvoid-f16 TEXT]
+    python tools/gpu/summarize.py --criterion DIR [--adapter NAME]
         [--torch-kernels F] [--torch-unet F] [--torch-agent F] [--json OUT] [--note TEXT ...]
 """
 
@@ -75,7 +75,6 @@ def main():
     parser.add_argument("--torch-kernels", help="bench_kernels_torch.py's JSON")
     parser.add_argument("--torch-unet", help="make_sd15_shaped.py --json's file")
     parser.add_argument("--torch-agent", help="bench_agent_torch.py --json's file")
-    parser.add_argument("--lfvoid-f16", default=DASH, help="lfvoid's cell in the f16 U-Net row (why it is empty)")
     parser.add_argument("--json", help="write every figure here")
     parser.add_argument("--note", action="append", default=[], help="a line printed under the heading")
     args = parser.parse_args()
@@ -93,11 +92,11 @@ def main():
                      f"{torch_kernels['peak_gflops']:.1f}", DASH))
     unet_seconds = (torch_unet or {}).get("seconds", {})
     pixels = (torch_unet or {}).get("pixels", 256)
-    ours = find(results, "unet SD-1.5 shapes", "fused attention")
-    theirs = unet_seconds.get("f32", {}).get("mean")
-    rows.append((f"SD-1.5-shaped U-Net CFG call, {pixels} px, f32", fmt_time(ours), fmt_time(theirs), ratio(ours, theirs)))
-    theirs16 = unet_seconds.get("f16", {}).get("mean")
-    rows.append((f"SD-1.5-shaped U-Net CFG call, {pixels} px, f16", args.lfvoid_f16, fmt_time(theirs16), DASH))
+    for dtype in ("f32", "f16"):
+        ours = find(results, "unet SD-1.5 shapes", f"fused attention {dtype}")
+        theirs = unet_seconds.get(dtype, {}).get("mean")
+        rows.append((f"SD-1.5-shaped U-Net CFG call, {pixels} px, {dtype}", fmt_time(ours), fmt_time(theirs),
+                     ratio(ours, theirs)))
     agent_seconds = (torch_agent or {}).get("seconds", {})
     for label, function, name in [("DrQ-v2 update, batch 256", "update batch", "update"),
                                   ("classifier round (10 steps, 128+128)", "classifier round", "classifier round")]:
