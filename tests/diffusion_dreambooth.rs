@@ -519,8 +519,9 @@ fn the_memory_breakdown_counts_a_gradient_and_two_moments_per_parameter_and_prin
 /// linearly with the pixels (the fused attention keeps no probabilities), which a third size
 /// checks, with the U-Net's layers recorded and checkpointed; the fits then give the memory of a
 /// 512 px run, printed with and without the text encoder trained, as the job ran before (the
-/// frozen pipeline kept beside the trained copy, activations recorded) and as it runs with
-/// `--gradient-checkpointing` (the pipeline freed once its work is done).
+/// frozen pipeline kept beside the trained copy, activations recorded), as it runs with
+/// `--gradient-checkpointing` (the pipeline freed once its work is done), and so in mixed
+/// precision (`--dtype f16`: f16 activations over the same f32 weights, gradients and moments).
 #[test]
 #[ignore = "SD-1.5-sized: about 4.5 GiB and minutes on the software adapter; run with --ignored"]
 fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
@@ -533,12 +534,14 @@ fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
     let mut unet_params = ParamStore::new(gpu(), 0, constant);
     let mut unet = UNet2DConditionModel::new(&mut Weights::new(&mut unet_params), &config.unet).unwrap();
     let mut encoder_params = ParamStore::new(gpu(), 0, constant);
-    let encoder = ClipTextModel::new(&mut Weights::new(&mut encoder_params), &config.text_encoder).unwrap();
+    let mut encoder = ClipTextModel::new(&mut Weights::new(&mut encoder_params), &config.text_encoder).unwrap();
     let mut vae_params = ParamStore::new(gpu(), 0, constant);
     AutoencoderKL::new(&mut Weights::new(&mut vae_params), &config.vae).unwrap();
     let ids = Tensor::from_u32(gpu(), &[1; 2 * 77], [2, 77]).unwrap();
-    let mut kept = |pixels: usize, checkpointing: bool| -> (u64, u64) {
+    let mut kept = |pixels: usize, checkpointing: bool, compute: DType| -> (u64, u64) {
         unet.set_gradient_checkpointing(checkpointing);
+        unet.set_compute_dtype(compute);
+        encoder.set_compute_dtype(compute);
         let live = || gpu().memory().live_bytes;
         let before = live();
         let context = encoder.forward(&ids).unwrap();
@@ -553,11 +556,12 @@ fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
     };
     let sizes = [64, 128, 192];
     let pixels = |i: usize| (sizes[i] * sizes[i]) as f64;
-    let mut at_512 = |checkpointing: bool| -> (u64, u64) {
-        let measured: Vec<(u64, u64)> = sizes.iter().map(|&p| kept(p, checkpointing)).collect();
+    let mut at_512 = |checkpointing: bool, compute: DType| -> (u64, u64) {
+        let measured: Vec<(u64, u64)> = sizes.iter().map(|&p| kept(p, checkpointing, compute)).collect();
         for (size, (text, unet_kept)) in sizes.iter().zip(&measured) {
             println!(
-                "{size} px, checkpointing {checkpointing}: text encoder keeps {text} B, U-Net keeps {unet_kept} B"
+                "{size} px, checkpointing {checkpointing}, {compute:?}: text encoder keeps {text} B, U-Net keeps \
+                 {unet_kept} B"
             );
         }
         let slope = |i: usize, j: usize| (measured[j].1 - measured[i].1) as f64 / (pixels(j) - pixels(i));
@@ -574,8 +578,9 @@ fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
         assert_eq!(measured.iter().map(|m| m.0).max(), Some(text), "the text encoder keeps the same at every size");
         ((measured[2].1 as f64 + large * (512.0 * 512.0 - pixels(2))) as u64, text)
     };
-    let (recorded, text) = at_512(false);
-    let (checkpointed, _) = at_512(true);
+    let (recorded, text) = at_512(false, DType::F32);
+    let (checkpointed, _) = at_512(true, DType::F32);
+    let mixed = gpu().features().contains(wgpu::Features::SHADER_F16).then(|| at_512(true, DType::F16));
     assert!(checkpointed * 4 < recorded, "checkpointing keeps {checkpointed} B at 512 px, recording {recorded} B");
     let encoder_numel = encoder_params.numel() + (vocab - shorter) * config.text_encoder.hidden_size;
     let unet_numel = unet_params.numel();
@@ -603,7 +608,14 @@ fn sd_v1_5_activations_grow_linearly_with_the_pixels() {
         ),
         ("pipeline freed, gradient checkpointing, text encoder trained", 4 * both as u64, both, checkpointed + text),
     ];
-    for (what, weights, trained, activations) in rows {
+    let mixed_rows = mixed.map(|(kept, text)| {
+        [
+            ("pipeline freed, gradient checkpointing, mixed precision, text encoder frozen", unet_numel, kept),
+            ("pipeline freed, gradient checkpointing, mixed precision, text encoder trained", both, kept + text),
+        ]
+        .map(|(what, trained, activations)| (what, 4 * trained as u64, trained, activations))
+    });
+    for (what, weights, trained, activations) in rows.into_iter().chain(mixed_rows.into_iter().flatten()) {
         println!("SD-1.5 at 512 px, batch 1 + 1, {what}: {}", MemoryBreakdown::new(weights, trained, activations));
     }
 }

@@ -25,6 +25,8 @@ impl std::fmt::Display for GpuReport<'_> {
             yes_no(wgpu::Features::TIMESTAMP_QUERY),
             yes_no(wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX)
         )?;
+        let precision = if features.contains(wgpu::Features::SHADER_F16) { "f16" } else { "f32 (no shader-f16)" };
+        writeln!(f, "precision    {precision} for diffusion models by default (--dtype f16|f32 chooses)")?;
         writeln!(f, "limits")?;
         let rows: [(&str, u64); 9] = [
             ("max_buffer_size", limits.max_buffer_size),
