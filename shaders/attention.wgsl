@@ -162,6 +162,73 @@ fn attention_fused_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_work
     }
 }
 
+// Keys per tile of the workgroup-tiled kernel: its K and V tiles take 2 × 8 × MAX_D f32, 16 KiB
+// of workgroup memory (every adapter offers at least that).
+const TILE_KEYS: u32 = 8u;
+var<workgroup> key_tile: array<f32, TILE_KEYS * MAX_D>;
+var<workgroup> value_tile: array<f32, TILE_KEYS * MAX_D>;
+
+// The same online softmax with K and V shared through workgroup memory: a workgroup takes 64
+// consecutive queries of one (batch, head) (workgroup (x, y) = (query block, b · H + h)), loads
+// each tile of TILE_KEYS keys and values once for all of them, and every thread runs its query
+// against the tile. Threads past the last query still load and meet the barriers.
+@compute @workgroup_size(64)
+fn attention_fused_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let h = wid.y % params.heads;
+    let b = wid.y / params.heads;
+    let qi = wid.x * WG + lid;
+    let valid = qi < params.q_len;
+    let d = params.head_dim;
+    let k_len = params.k_len;
+    let k_base = b * params.k.batch + h * params.k.head;
+    let v_base = b * params.v.batch + h * params.v.head;
+    let m_base = b * params.mask.batch + h * params.mask.head + qi * params.mask.query;
+    var keys = k_len;
+    if (CAUSAL) { keys = min(keys, qi + 1u); }
+    var q: array<f32, MAX_D>;
+    var acc: array<f32, MAX_D>;
+    if (valid) {
+        let q_base = b * params.q.batch + h * params.q.head + qi * params.q.row;
+        for (var c = 0u; c < d; c++) {
+            q[c] = f32(query[q_base + c]) * params.scale;
+            acc[c] = 0.0;
+        }
+    }
+    var running_max = -3.4028235e38;
+    var normaliser = 0.0;
+    for (var first = 0u; first < k_len; first += TILE_KEYS) {
+        for (var e = lid; e < TILE_KEYS * d; e += WG) {
+            let j = first + e / d;
+            let c = e % d;
+            var k_value = 0.0;
+            var v_value = 0.0;
+            if (j < k_len) {
+                k_value = f32(key[k_base + j * params.k.row + c]);
+                v_value = f32(value[v_base + j * params.v.row + c]);
+            }
+            key_tile[e] = k_value;
+            value_tile[e] = v_value;
+        }
+        workgroupBarrier();
+        if (valid && first < keys) {
+            let count = min(TILE_KEYS, keys - first);
+            for (var t = 0u; t < count; t++) {
+                var s = 0.0;
+                for (var c = 0u; c < d; c++) { s += q[c] * key_tile[t * d + c]; }
+                if (HAS_MASK) { s += f32(mask[m_base + (first + t) * params.mask.key]); }
+                let w = online_update(s, &running_max, &normaliser);
+                for (var c = 0u; c < d; c++) { acc[c] = acc[c] * w.x + w.y * value_tile[t * d + c]; }
+            }
+        }
+        workgroupBarrier();
+    }
+    if (valid) {
+        let o_base = b * params.o.batch + h * params.o.head + qi * params.o.row;
+        let inv = 1.0 / normaliser;
+        for (var c = 0u; c < d; c++) { dst[o_base + c] = ET(acc[c] * inv); }
+    }
+}
+
 // The fused backward: the gradients of Q, K and V from the output gradient G (binding 8,
 // contiguous [B, H, Lq, D]) without any [Lq, Lk] map, recomputing the probabilities
 // P = exp(s - max) / normaliser one logit at a time. `attention_backward_query` (one thread per

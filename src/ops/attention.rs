@@ -8,11 +8,12 @@ use super::layout::{gather_strided, permute, scatter_strided};
 use super::matmul::{matmul_with, strided_matmul, MatmulOptions, OperandLayout, StridedProduct};
 use super::softmax::{softmax, softmax_backward};
 use crate::autograd::record;
-use crate::gpu::{Grid, Kernel, Shader};
+use crate::gpu::{Grid, Kernel, KernelForm, Shader, MAX_WORKGROUPS_PER_DIMENSION};
 use crate::{DType, Error, Result, Shape, Tensor};
 
 pub(super) const ATTENTION_FUSED: Kernel = Kernel::new(Shader::Attention, "attention_fused");
 pub(super) const ATTENTION_FUSED_VEC4: Kernel = Kernel::new(Shader::Attention, "attention_fused_vec4");
+pub(super) const ATTENTION_FUSED_TILED: Kernel = Kernel::new(Shader::Attention, "attention_fused_tiled");
 /// The largest head width the fused kernel keeps in registers.
 pub const MAX_HEAD_DIM: usize = 256;
 
@@ -353,8 +354,18 @@ fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> R
     let mask = input.mask.unwrap_or(input.query.tensor);
     let aligned = |layout: &HeadLayout| layout.strides.iter().all(|s| s % 4 == 0);
     let vec4 = d % 4 == 0 && aligned(&input.key.layout) && aligned(&input.value.layout);
-    let (kernel, key_slot, value_slot) =
-        if vec4 { (ATTENTION_FUSED_VEC4, slot::KEY4, slot::VALUE4) } else { (ATTENTION_FUSED, slot::KEY, slot::VALUE) };
+    let rows = Grid::covering((b * h * lq) as u64, 64);
+    let (kernel, key_slot, value_slot, grid) = match gpu.kernel_form() {
+        // One workgroup per 64 queries of one (batch, head), which share each K/V tile.
+        KernelForm::Tiled => {
+            let heads = u32::try_from(b * h).ok().filter(|&n| n <= MAX_WORKGROUPS_PER_DIMENSION).ok_or_else(|| {
+                Error::InvalidArgument { op: "attention_fused", why: format!("{b} × {h} heads exceed one grid axis") }
+            })?;
+            (ATTENTION_FUSED_TILED, slot::KEY, slot::VALUE, Grid::Dims([lq.div_ceil(64) as u32, heads, 1]))
+        }
+        KernelForm::Portable if vec4 => (ATTENTION_FUSED_VEC4, slot::KEY4, slot::VALUE4, rows),
+        KernelForm::Portable => (ATTENTION_FUSED, slot::KEY, slot::VALUE, rows),
+    };
     let bindings = [
         (slot::DST, out.buffer()),
         (slot::QUERY, input.query.tensor.buffer()),
@@ -367,7 +378,7 @@ fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> R
         ("CAUSAL", if input.causal { 1.0 } else { 0.0 }),
         ("HEAD_DIM", d as f64),
     ];
-    out.gpu().dispatch(kernel.at(dtype), &constants, &params, &bindings, Grid::covering((b * h * lq) as u64, 64))?;
+    out.gpu().dispatch(kernel.at(dtype), &constants, &params, &bindings, grid)?;
     Ok(out)
 }
 

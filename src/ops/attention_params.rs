@@ -88,7 +88,7 @@ pub(super) mod slot {
 mod tests {
     use super::super::attention::{
         ATTENTION_BACKWARD_KEY, ATTENTION_BACKWARD_QUERY, ATTENTION_BACKWARD_VALUE, ATTENTION_FUSED,
-        ATTENTION_FUSED_VEC4,
+        ATTENTION_FUSED_TILED, ATTENTION_FUSED_VEC4,
     };
     use super::*;
     use crate::ops::shader_layout::assert_params_mirror;
@@ -100,6 +100,7 @@ mod tests {
             [
                 ATTENTION_FUSED,
                 ATTENTION_FUSED_VEC4,
+                ATTENTION_FUSED_TILED,
                 ATTENTION_BACKWARD_QUERY,
                 ATTENTION_BACKWARD_KEY,
                 ATTENTION_BACKWARD_VALUE

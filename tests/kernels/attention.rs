@@ -84,6 +84,58 @@ fn awkward_shapes_and_layouts() {
     }
 }
 
+/// The tiled form's kernel (K and V tiles of 8 keys in workgroup memory, one workgroup per 64
+/// queries of a head) against the reference: queries past one block and not a multiple of 64,
+/// keys not a multiple of the tile, masks, causal masking, both head layouts, batch 1.
+#[test]
+fn the_tiled_form_shares_key_tiles_across_awkward_shapes() {
+    let gpu = lfvoid::Gpu::with_kernel_form(gpu(), lfvoid::gpu::KernelForm::Tiled);
+    for (b, h, lq, lk, d, masked, causal) in [
+        (1, 1, 1, 1, 1, false, false),
+        (2, 3, 65, 77, 40, true, false),
+        (1, 2, 130, 9, 3, false, false),
+        (1, 8, 64, 64, 160, false, false),
+        (1, 3, 77, 77, 16, false, true),
+    ] {
+        for blhd in [false, true] {
+            let (q, k, v) = (data(b * h * lq * d, 11), data(b * h * lk * d, 12), data(b * h * lk * d, 13));
+            let mask: Vec<f32> = data(lq * lk, 14).iter().map(|m| m * 2.0).collect();
+            let causal_mask: Vec<f32> = (0..lq * lk).map(|i| if i % lk > i / lk { -1e9 } else { 0.0 }).collect();
+            let reference_mask: Option<Vec<f32>> = match (masked, causal) {
+                (true, _) => Some(mask.clone()),
+                (_, true) => Some(causal_mask),
+                _ => None,
+            };
+            let full: Option<Vec<f32>> = reference_mask.map(|m| (0..b * h).flat_map(|_| m.clone()).collect());
+            let scale = 1.0 / (d as f32).sqrt();
+            let dims = HeadDims { bh: b * h, lq, lk, d };
+            let (want, _) = reference::attention::attention(&q, &k, &v, dims, scale, full.as_deref());
+            let upload = |x: &[f32], l: usize| {
+                let (t, layout) = upload_heads(x, [b, h, l, d], blhd);
+                (Tensor::from_f32(&gpu, &t.to_vec_f32().unwrap(), t.dims()).unwrap(), layout)
+            };
+            let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
+            let mask_tensor = Tensor::from_f32(&gpu, &mask, [lq, lk]).unwrap();
+            let input = AttentionInput {
+                batch: b,
+                heads: h,
+                head_dim: d,
+                query: Heads { tensor: &qt, layout: ql, len: lq },
+                key: Heads { tensor: &kt, layout: kl, len: lk },
+                value: Heads { tensor: &vt, layout: vl, len: lk },
+                scale,
+                mask: masked.then_some(&mask_tensor),
+                causal,
+            };
+            let what = format!("tiled b{b} h{h} lq{lq} lk{lk} d{d} mask={masked} causal={causal} blhd={blhd}");
+            let got = attention_fused(&input).unwrap();
+            assert_close(&what, &got.to_vec_f32().unwrap(), &want, 0.0, ATOL);
+        }
+    }
+    let tiled = gpu.dispatches_by_kernel().iter().any(|(kernel, _)| kernel.entry == "attention_fused_tiled");
+    assert!(tiled, "the tiled form ran its own kernel");
+}
+
 #[test]
 fn causal_masking_matches_an_explicit_mask() {
     let (h, l, d) = (3, 19, 16);
