@@ -1,9 +1,10 @@
 //! Kernel throughput in GFLOP/s at Stable Diffusion and DrQ-v2 shapes, each next to a CPU
 //! baseline of the same op measured in the same run (the `gemm` crate: matmul directly, conv as
-//! im2col + gemm, attention as gemm + softmax + gemm). Matmul and conv run in both kernel forms:
+//! im2col + gemm, attention as gemm + softmax + gemm). Every op runs in both kernel forms:
 //! `lfvoid` is the adapter's default form (portable on a CPU adapter, tiled elsewhere), the other
-//! form is `lfvoid-portable` or `lfvoid-tiled`. Criterion reports elements/s with one element per
-//! FLOP; a summary table with both forms and their ratios is printed at the end.
+//! form is `lfvoid-portable` or `lfvoid-tiled`; matmul also runs on f16 tensors (`lfvoid-f16`,
+//! the default form) where the adapter has SHADER_F16. Criterion reports elements/s with one
+//! element per FLOP; a summary table with the forms, f16 and their ratios is printed at the end.
 //!
 //! `cargo bench --bench kernels` (add `-- matmul` etc. to filter). On the software adapter each
 //! large case takes seconds per iteration, so samples are few.
@@ -16,9 +17,12 @@ use lfvoid::ops::attention::{attention_fused, AttentionInput, HeadLayout, Heads}
 use lfvoid::ops::conv::{conv2d, Conv2dOptions, Epilogue};
 use lfvoid::ops::matmul::matmul;
 use lfvoid::reference::attention::HeadDims;
-use lfvoid::{Gpu, Tensor};
+use lfvoid::{DType, Gpu, Tensor};
 
 const FORMS: [KernelForm; 2] = [KernelForm::Portable, KernelForm::Tiled];
+
+/// The criterion function name of the f16 runs (the adapter's default form).
+const HALF: &str = "lfvoid-f16";
 
 /// The criterion function name of a kernel form: `lfvoid` for the adapter's default form, as
 /// before there were two.
@@ -135,6 +139,17 @@ fn bench_matmul(c: &mut Criterion, gpu: &Gpu) {
                 })
             });
         }
+        if gpu.features().contains(wgpu::Features::SHADER_F16) {
+            let half = |x: &[f32], dims: [usize; 2]| Tensor::from_f32_as(gpu, x, dims, DType::F16).unwrap();
+            let (ta, tb) = (half(&a, [m, k]), half(&b, [k, n]));
+            group.bench_function(BenchmarkId::new(HALF, name), |bench| {
+                bench.iter(|| {
+                    let out = matmul(&ta, &tb).unwrap();
+                    gpu.synchronize().unwrap();
+                    out
+                })
+            });
+        }
         let mut out = vec![0.0; m * n];
         group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| {
             bench.iter(|| cpu_matmul(&a, &b, &mut out, m, n, k))
@@ -233,29 +248,32 @@ fn bench_attention(c: &mut Criterion, gpu: &Gpu) {
     {
         group.throughput(Throughput::Elements((4 * heads * lq * lk * d) as u64));
         let (q, k, v) = (values(heads * lq * d), values(heads * lk * d), values(heads * lk * d));
-        let (qt, kt, vt) = (
-            Tensor::from_f32(gpu, &q, [1, heads, lq, d]).unwrap(),
-            Tensor::from_f32(gpu, &k, [1, heads, lk, d]).unwrap(),
-            Tensor::from_f32(gpu, &v, [1, heads, lk, d]).unwrap(),
-        );
-        let input = AttentionInput {
-            batch: 1,
-            heads,
-            head_dim: d,
-            query: Heads { tensor: &qt, layout: HeadLayout::bhld(heads, lq, d), len: lq },
-            key: Heads { tensor: &kt, layout: HeadLayout::bhld(heads, lk, d), len: lk },
-            value: Heads { tensor: &vt, layout: HeadLayout::bhld(heads, lk, d), len: lk },
-            scale: 1.0 / (d as f32).sqrt(),
-            mask: None,
-            causal: false,
-        };
-        group.bench_function(BenchmarkId::new("lfvoid", name), |bench| {
-            bench.iter(|| {
-                let out = attention_fused(&input).unwrap();
-                gpu.synchronize().unwrap();
-                out
-            })
-        });
+        for form in FORMS {
+            let on = gpu.with_kernel_form(form);
+            let (qt, kt, vt) = (
+                Tensor::from_f32(&on, &q, [1, heads, lq, d]).unwrap(),
+                Tensor::from_f32(&on, &k, [1, heads, lk, d]).unwrap(),
+                Tensor::from_f32(&on, &v, [1, heads, lk, d]).unwrap(),
+            );
+            let input = AttentionInput {
+                batch: 1,
+                heads,
+                head_dim: d,
+                query: Heads { tensor: &qt, layout: HeadLayout::bhld(heads, lq, d), len: lq },
+                key: Heads { tensor: &kt, layout: HeadLayout::bhld(heads, lk, d), len: lk },
+                value: Heads { tensor: &vt, layout: HeadLayout::bhld(heads, lk, d), len: lk },
+                scale: 1.0 / (d as f32).sqrt(),
+                mask: None,
+                causal: false,
+            };
+            group.bench_function(BenchmarkId::new(form_id(gpu, form), name), |bench| {
+                bench.iter(|| {
+                    let out = attention_fused(&input).unwrap();
+                    gpu.synchronize().unwrap();
+                    out
+                })
+            });
+        }
         let mut out = vec![0.0; heads * lq * d];
         let mut scores = vec![0.0; lq * lk];
         group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| {
@@ -291,8 +309,8 @@ fn summary(_: &mut Criterion) {
     }
     println!("\nGFLOP/s; ratio = lfvoid / CPU; default kernel form: {}", gpu.kernel_form().name());
     println!(
-        "{:<10} {:<26} {:>10} {:>10} {:>10} {:>14} {:>11}",
-        "op", "case", "portable", "tiled", "CPU", "ratio portable", "ratio tiled"
+        "{:<10} {:<26} {:>10} {:>10} {:>10} {:>10} {:>14} {:>11} {:>9}",
+        "op", "case", "portable", "tiled", "f16", "CPU", "ratio portable", "ratio tiled", "ratio f16"
     );
     let cell = |value: Option<f64>, precision: usize, width: usize| match value {
         Some(v) => format!("{v:>width$.precision$}"),
@@ -303,25 +321,20 @@ fn summary(_: &mut Criterion) {
             continue;
         };
         let g_theirs = flops as f64 / theirs * 1e-9;
-        // Attention has one form: it is listed under the default one.
-        let ours = FORMS.map(|form| {
-            let function = form_id(&gpu, form);
-            let seconds = if group == "attention" && function != "lfvoid" {
-                None
-            } else {
-                recorded_seconds(&group, &function, &case)
-            };
-            seconds.map(|s| flops as f64 / s * 1e-9)
-        });
+        let gflops = |function: &str| recorded_seconds(&group, function, &case).map(|s| flops as f64 / s * 1e-9);
+        let ours = FORMS.map(|form| gflops(&form_id(&gpu, form)));
+        let half = gflops(HALF);
         if ours.iter().all(Option::is_none) {
             continue;
         }
         println!(
-            "{group:<10} {case:<26} {} {} {g_theirs:>10.2} {} {}",
+            "{group:<10} {case:<26} {} {} {} {g_theirs:>10.2} {} {} {}",
             cell(ours[0], 2, 10),
             cell(ours[1], 2, 10),
+            cell(half, 2, 10),
             cell(ours[0].map(|g| g / g_theirs), 3, 14),
             cell(ours[1].map(|g| g / g_theirs), 3, 11),
+            cell(half.map(|g| g / g_theirs), 3, 9),
         );
     }
 }
