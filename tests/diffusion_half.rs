@@ -13,9 +13,9 @@
 mod diffusion_fixture;
 
 use diffusion_fixture::edits::{edit_fixture_dir, reference_inversion, spec_of};
-use diffusion_fixture::{assert_parity, model_as, relative_max_error, Golden};
+use diffusion_fixture::{assert_parity, golden_unet_out, model_as, relative_max_error, Golden};
 use indicatif::ProgressBar;
-use lfvoid::diffusion::control::{AttentionHook, EditController};
+use lfvoid::diffusion::control::EditController;
 use lfvoid::diffusion::edit_sampling::EditRequest;
 use lfvoid::diffusion::image::RgbImage;
 use lfvoid::diffusion::inversion::{Inversion, InversionMethod, InversionSettings};
@@ -52,16 +52,7 @@ fn models(config: &str) {
     let hidden = sd.text_encoder().forward(&golden.ids("text.input_ids")).unwrap();
     assert_eq!(hidden.dtype(), DType::F32, "models speak f32 at their edges");
     assert_parity(config, &golden, "text.last_hidden_state", &hidden, HALF_TOLERANCE);
-    let timesteps: Vec<f32> = golden.values("unet.timestep").1.clone();
-    let out = sd
-        .unet()
-        .forward(
-            &golden.tensor("unet.sample"),
-            &timesteps,
-            &golden.tensor("unet.encoder_hidden_states"),
-            &mut AttentionHook::none(),
-        )
-        .unwrap();
+    let out = golden_unet_out(sd, &golden);
     assert_parity(config, &golden, "unet.out", &out, HALF_TOLERANCE);
     let vae = sd.vae();
     let posterior = vae.encode(&golden.tensor("vae.image")).unwrap();

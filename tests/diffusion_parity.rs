@@ -11,9 +11,8 @@
 
 mod diffusion_fixture;
 
-use diffusion_fixture::{assert_parity, model, Golden};
+use diffusion_fixture::{assert_parity, golden_unet_out, model, Golden};
 use indicatif::ProgressBar;
-use lfvoid::diffusion::control::AttentionHook;
 use lfvoid::diffusion::ddim_step::ddim_step;
 use lfvoid::diffusion::pipeline::SampleRequest;
 use lfvoid::ops::random::RandomKey;
@@ -30,16 +29,7 @@ fn text_encoder(config: &str) {
 
 fn unet(config: &str) {
     let golden = Golden::read(config);
-    let timesteps: Vec<f32> = golden.values("unet.timestep").1.clone();
-    let out = model(config)
-        .unet()
-        .forward(
-            &golden.tensor("unet.sample"),
-            &timesteps,
-            &golden.tensor("unet.encoder_hidden_states"),
-            &mut AttentionHook::none(),
-        )
-        .unwrap();
+    let out = golden_unet_out(model(config), &golden);
     assert_parity(config, &golden, "unet.out", &out, STAGE_TOLERANCE);
 }
 
@@ -154,16 +144,7 @@ fn single_file_checkpoint_matches_the_folder() {
     .unwrap();
     let hidden = sd.text_encoder().forward(&golden.ids("text.input_ids")).unwrap();
     assert_parity(config, &golden, "text.last_hidden_state", &hidden, STAGE_TOLERANCE);
-    let timesteps = golden.values("unet.timestep").1.clone();
-    let out = sd
-        .unet()
-        .forward(
-            &golden.tensor("unet.sample"),
-            &timesteps,
-            &golden.tensor("unet.encoder_hidden_states"),
-            &mut AttentionHook::none(),
-        )
-        .unwrap();
+    let out = golden_unet_out(&sd, &golden);
     assert_parity(config, &golden, "unet.out", &out, STAGE_TOLERANCE);
     let image = sd.vae().decode(&golden.tensor("vae.decode_in")).unwrap();
     assert_parity(config, &golden, "vae.decode_out", &image, STAGE_TOLERANCE);

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use indicatif::ProgressBar;
+use lfvoid::diffusion::control::AttentionHook;
 use lfvoid::diffusion::pipeline::StableDiffusion;
 use lfvoid::{DType, Gpu, Tensor};
 use safetensors::{Dtype, SafeTensors};
@@ -115,6 +116,13 @@ pub fn model_as(name: &str, dtype: DType) -> &'static StableDiffusion {
         CONFIGS.iter().map(|c| load(c).unwrap()).collect()
     });
     &models[CONFIGS.iter().position(|c| *c == name).expect("a known config")]
+}
+
+/// The U-Net output of `sd` on the golden's U-Net inputs (sample, timesteps, text context).
+pub fn golden_unet_out(sd: &StableDiffusion, golden: &Golden) -> Tensor {
+    let timesteps = golden.values("unet.timestep").1.clone();
+    let (sample, context) = (golden.tensor("unet.sample"), golden.tensor("unet.encoder_hidden_states"));
+    sd.unet().forward(&sample, &timesteps, &context, &mut AttentionHook::none()).unwrap()
 }
 
 /// max |ours − reference| / max |reference|, the measure every parity tolerance is stated in.

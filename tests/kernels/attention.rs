@@ -1,15 +1,16 @@
-//! Fused and materialised attention against the reference, in both head layouts, with masks;
-//! the fused kernel also with its heads merged on output.
+//! Fused and materialised attention against the reference, in both head layouts, with masks and
+//! causal masking, in both kernel forms (the tiled form's fused kernel shares K/V tiles through
+//! workgroup memory); the fused kernel also with its heads merged on output.
 
 use lfvoid::ops::attention::{
     attention_fused, attention_fused_merged, attention_materialised, causal_mask, AttentionInput, HeadLayout, Heads,
 };
 use lfvoid::reference;
 use lfvoid::reference::attention::HeadDims;
-use lfvoid::Tensor;
+use lfvoid::{Gpu, Tensor};
 use proptest::prelude::*;
 
-use crate::common::{assert_close, data, gpu, tensor};
+use crate::common::{assert_close, data, forms, gpu, tensor, tensor_on};
 
 /// Softmax weights sum to 1 and values lie in [-1, 1]; the logits' f32 dot products carry
 /// ~2e-6 sqrt(D) error into exp, so 5e-6 absolute on outputs and probabilities.
@@ -20,16 +21,16 @@ fn to_blhd(x: &[f32], b: usize, h: usize, l: usize, d: usize) -> Vec<f32> {
     reference::layout::permute(x, &[b, h, l, d], &[0, 2, 1, 3])
 }
 
-/// Reference heads [B·H, L, D] uploaded as [B, H, L, D] or, with `blhd`, as [B, L, H·D].
-fn upload_heads(x: &[f32], [b, h, l, d]: [usize; 4], blhd: bool) -> (Tensor, HeadLayout) {
+/// Reference heads [B·H, L, D] uploaded to `on` as [B, H, L, D] or, with `blhd`, as [B, L, H·D].
+fn upload_heads(on: &Gpu, x: &[f32], [b, h, l, d]: [usize; 4], blhd: bool) -> (Tensor, HeadLayout) {
     if blhd {
-        (tensor(&to_blhd(x, b, h, l, d), &[b, l, h * d]), HeadLayout::blhd(h, l, d))
+        (tensor_on(on, &to_blhd(x, b, h, l, d), &[b, l, h * d]), HeadLayout::blhd(h, l, d))
     } else {
-        (tensor(x, &[b, h, l, d]), HeadLayout::bhld(h, l, d))
+        (tensor_on(on, x, &[b, h, l, d]), HeadLayout::bhld(h, l, d))
     }
 }
 
-fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd: bool) {
+fn check(on: &Gpu, [b, h, lq, lk, d]: [usize; 5], masked: bool, blhd: bool) {
     let (q, k, v) = (data(b * h * lq * d, 1), data(b * h * lk * d, 2), data(b * h * lk * d, 3));
     // Large negative entries mask keys; key 0 stays visible so no row is fully masked (a fully
     // masked row's logits all round to -1e9 in f32, which the f64 reference would not see).
@@ -45,9 +46,9 @@ fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd:
         scale,
         masked.then_some(&full_mask[..]),
     );
-    let upload = |x: &[f32], l: usize| upload_heads(x, [b, h, l, d], blhd);
+    let upload = |x: &[f32], l: usize| upload_heads(on, x, [b, h, l, d], blhd);
     let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
-    let mask_tensor = tensor(&mask, &[lq, lk]);
+    let mask_tensor = tensor_on(on, &mask, &[lq, lk]);
     let input = AttentionInput {
         batch: b,
         heads: h,
@@ -76,64 +77,15 @@ fn check(b: usize, h: usize, lq: usize, lk: usize, d: usize, masked: bool, blhd:
 #[test]
 fn awkward_shapes_and_layouts() {
     for blhd in [false, true] {
-        check(1, 1, 1, 1, 1, false, blhd);
-        check(2, 8, 17, 77, 40, true, blhd);
-        check(1, 3, 77, 77, 64, false, blhd);
-        check(7, 2, 5, 3, 3, true, blhd);
-        check(1, 1, 300, 1000, 8, false, blhd);
-    }
-}
-
-/// The tiled form's kernel (K and V tiles of 8 keys in workgroup memory, one workgroup per 64
-/// queries of a head) against the reference: queries past one block and not a multiple of 64,
-/// keys not a multiple of the tile, masks, causal masking, both head layouts, batch 1.
-#[test]
-fn the_tiled_form_shares_key_tiles_across_awkward_shapes() {
-    let gpu = lfvoid::Gpu::with_kernel_form(gpu(), lfvoid::gpu::KernelForm::Tiled);
-    for (b, h, lq, lk, d, masked, causal) in [
-        (1, 1, 1, 1, 1, false, false),
-        (2, 3, 65, 77, 40, true, false),
-        (1, 2, 130, 9, 3, false, false),
-        (1, 8, 64, 64, 160, false, false),
-        (1, 3, 77, 77, 16, false, true),
-    ] {
-        for blhd in [false, true] {
-            let (q, k, v) = (data(b * h * lq * d, 11), data(b * h * lk * d, 12), data(b * h * lk * d, 13));
-            let mask: Vec<f32> = data(lq * lk, 14).iter().map(|m| m * 2.0).collect();
-            let causal_mask: Vec<f32> = (0..lq * lk).map(|i| if i % lk > i / lk { -1e9 } else { 0.0 }).collect();
-            let reference_mask: Option<Vec<f32>> = match (masked, causal) {
-                (true, _) => Some(mask.clone()),
-                (_, true) => Some(causal_mask),
-                _ => None,
-            };
-            let full: Option<Vec<f32>> = reference_mask.map(|m| (0..b * h).flat_map(|_| m.clone()).collect());
-            let scale = 1.0 / (d as f32).sqrt();
-            let dims = HeadDims { bh: b * h, lq, lk, d };
-            let (want, _) = reference::attention::attention(&q, &k, &v, dims, scale, full.as_deref());
-            let upload = |x: &[f32], l: usize| {
-                let (t, layout) = upload_heads(x, [b, h, l, d], blhd);
-                (Tensor::from_f32(&gpu, &t.to_vec_f32().unwrap(), t.dims()).unwrap(), layout)
-            };
-            let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
-            let mask_tensor = Tensor::from_f32(&gpu, &mask, [lq, lk]).unwrap();
-            let input = AttentionInput {
-                batch: b,
-                heads: h,
-                head_dim: d,
-                query: Heads { tensor: &qt, layout: ql, len: lq },
-                key: Heads { tensor: &kt, layout: kl, len: lk },
-                value: Heads { tensor: &vt, layout: vl, len: lk },
-                scale,
-                mask: masked.then_some(&mask_tensor),
-                causal,
-            };
-            let what = format!("tiled b{b} h{h} lq{lq} lk{lk} d{d} mask={masked} causal={causal} blhd={blhd}");
-            let got = attention_fused(&input).unwrap();
-            assert_close(&what, &got.to_vec_f32().unwrap(), &want, 0.0, ATOL);
+        for on in forms() {
+            check(&on, [1, 1, 1, 1, 1], false, blhd);
+            check(&on, [2, 8, 17, 77, 40], true, blhd);
+            check(&on, [1, 3, 77, 77, 64], false, blhd);
+            check(&on, [7, 2, 5, 3, 3], true, blhd);
+            check(&on, [1, 1, 300, 1000, 8], false, blhd);
+            check(&on, [1, 2, 130, 9, 160], false, blhd);
         }
     }
-    let tiled = gpu.dispatches_by_kernel().iter().any(|(kernel, _)| kernel.entry == "attention_fused_tiled");
-    assert!(tiled, "the tiled form ran its own kernel");
 }
 
 #[test]
@@ -141,37 +93,45 @@ fn causal_masking_matches_an_explicit_mask() {
     let (h, l, d) = (3, 19, 16);
     let (q, k, v) = (data(h * l * d, 5), data(h * l * d, 6), data(h * l * d, 7));
     let layout = HeadLayout::bhld(h, l, d);
-    let (qt, kt, vt) = (tensor(&q, &[1, h, l, d]), tensor(&k, &[1, h, l, d]), tensor(&v, &[1, h, l, d]));
-    let mask = causal_mask(gpu(), l, l).unwrap();
-    let heads = |t| Heads { tensor: t, layout, len: l };
-    let mut input = AttentionInput {
-        batch: 1,
-        heads: h,
-        head_dim: d,
-        query: heads(&qt),
-        key: heads(&kt),
-        value: heads(&vt),
-        scale: 0.25,
-        mask: None,
-        causal: true,
-    };
-    let causal_fused = attention_fused(&input).unwrap().to_vec_f32().unwrap();
-    let (causal_materialised, _) = attention_materialised(&input).unwrap();
-    input.causal = false;
-    input.mask = Some(&mask);
-    let full_mask: Vec<f32> = (0..h).flat_map(|_| mask.to_vec_f32().unwrap()).collect();
-    let (want, _) =
-        reference::attention::attention(&q, &k, &v, HeadDims { bh: h, lq: l, lk: l, d }, 0.25, Some(&full_mask));
-    assert_close("causal fused", &causal_fused, &want, 0.0, ATOL);
-    assert_close("causal materialised", &causal_materialised.to_vec_f32().unwrap(), &want, 0.0, ATOL);
-    assert_close("explicit mask", &attention_fused(&input).unwrap().to_vec_f32().unwrap(), &want, 0.0, ATOL);
+    for on in forms() {
+        let upload = |x: &[f32]| tensor_on(&on, x, &[1, h, l, d]);
+        let (qt, kt, vt) = (upload(&q), upload(&k), upload(&v));
+        let mask = causal_mask(&on, l, l).unwrap();
+        let heads = |t| Heads { tensor: t, layout, len: l };
+        let mut input = AttentionInput {
+            batch: 1,
+            heads: h,
+            head_dim: d,
+            query: heads(&qt),
+            key: heads(&kt),
+            value: heads(&vt),
+            scale: 0.25,
+            mask: None,
+            causal: true,
+        };
+        let causal_fused = attention_fused(&input).unwrap().to_vec_f32().unwrap();
+        let (causal_materialised, _) = attention_materialised(&input).unwrap();
+        input.causal = false;
+        input.mask = Some(&mask);
+        let full_mask: Vec<f32> = (0..h).flat_map(|_| mask.to_vec_f32().unwrap()).collect();
+        let (want, _) =
+            reference::attention::attention(&q, &k, &v, HeadDims { bh: h, lq: l, lk: l, d }, 0.25, Some(&full_mask));
+        let form = on.kernel_form().name();
+        assert_close(&format!("{form} causal fused"), &causal_fused, &want, 0.0, ATOL);
+        let materialised = causal_materialised.to_vec_f32().unwrap();
+        assert_close(&format!("{form} causal materialised"), &materialised, &want, 0.0, ATOL);
+        let explicit = attention_fused(&input).unwrap().to_vec_f32().unwrap();
+        assert_close(&format!("{form} explicit mask"), &explicit, &want, 0.0, ATOL);
+    }
+    let tiled = gpu().dispatches_by_kernel().iter().any(|(kernel, _)| kernel.entry == "attention_fused_tiled");
+    assert!(tiled, "the tiled form ran its own fused kernel");
 }
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(16))]
     #[test]
     fn random_shapes(b in 1usize..3, h in 1usize..5, lq in 1usize..90, lk in 1usize..90, d in 1usize..70, masked: bool, blhd: bool) {
-        check(b, h, lq, lk, d, masked, blhd);
+        check(gpu(), [b, h, lq, lk, d], masked, blhd);
     }
 }
 
@@ -197,7 +157,7 @@ fn check_backward([b, h, lq, lk, d]: [usize; 5], masked: bool, blhd: bool, causa
     let explicit = (masked || causal).then_some(&full_mask[..]);
     let (dq, dk, dv) = reference::attention::attention_backward((&q, &k, &v), &g, dims, scale, explicit);
     let upload = |x: &[f32], l: usize| {
-        let (t, layout) = upload_heads(x, [b, h, l, d], blhd);
+        let (t, layout) = upload_heads(gpu(), x, [b, h, l, d], blhd);
         (t.requires_grad(), layout)
     };
     let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
