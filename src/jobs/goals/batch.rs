@@ -95,7 +95,7 @@ pub fn shard_sources(dir: &Path, shard: (usize, usize)) -> Result<Vec<PathBuf>> 
 
 /// Every setting of a run, as the manifest records it: the settings asked for, and what they
 /// come to on this model (the DDIM timesteps, the edit's step windows, mappers and token
-/// positions), checked before any image is inverted.
+/// positions, the precision), checked before any image is inverted.
 fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> Result<serde_json::Value> {
     let s = &options.inversion;
     if let Some(instruct) = &options.instruct {
@@ -107,6 +107,7 @@ fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> Result<serde_json
             "guidance": s.guidance,
             "timesteps": sd.scheduler().timesteps(s.steps)?,
             "agent_size": AGENT_SIZE,
+            "dtype": dtype_name(sd),
         }));
     }
     if sd.config().image_channels() > 0 {
@@ -127,7 +128,13 @@ fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> Result<serde_json
         "edit": options.spec,
         "effective_edit": controller.effective(),
         "agent_size": AGENT_SIZE,
+        "dtype": dtype_name(sd),
     }))
+}
+
+/// The precision the U-Net ran at, as `--dtype` spells it.
+fn dtype_name(sd: &StableDiffusion) -> String {
+    format!("{:?}", sd.unet().dtype()).to_lowercase()
 }
 
 fn file_name(path: &Path) -> String {
