@@ -82,3 +82,19 @@ fn gated_activation_for_every_activation() {
         });
     }
 }
+
+/// Through f16 and back: the gradient is the identity's, carried back to f32. The finite
+/// difference sees the f16 rounding of the perturbed output (at most 2^-12 for |x| < 1, twice
+/// over a central difference of step 2 · 1e-2 against weights |r| ≤ 1): 0.025 absolute, so 0.03.
+/// A dropped or doubled gradient is off by |r|, which the eight coordinates' weights exceed.
+#[test]
+fn precision_round_trip() {
+    if !crate::common::gpu().features().contains(wgpu::Features::SHADER_F16) {
+        eprintln!("skipped: the adapter has no SHADER_F16");
+        return;
+    }
+    let rounding = crate::common::Tolerance { rtol: 0.0, atol: 0.03 };
+    check("f32 -> f16 -> f32", &[Input::new(&[5, 7], 31)], rounding, |t| {
+        t[0].to_dtype(lfvoid::DType::F16)?.to_dtype(lfvoid::DType::F32)
+    });
+}
