@@ -13,6 +13,7 @@ use indicatif::ProgressBar;
 use lfvoid::diffusion::control::{AttentionHook, AttentionStore, StoreFilter};
 use lfvoid::diffusion::pipeline::StableDiffusion;
 use lfvoid::diffusion::tokenizer::CONTEXT_LENGTH;
+use lfvoid::gpu::Precision;
 use lfvoid::ops::random::{random, Distribution, RandomKey};
 use lfvoid::{DType, Gpu, Tensor};
 
@@ -97,7 +98,7 @@ fn sd15_call(c: &mut Criterion, gpu: &Gpu, sd: &StableDiffusion, pixels: usize) 
     let mut group =
         c.benchmark_group(format!("unet SD-1.5 shapes batch 2 {h}x{w} latents ({})", gpu.adapter_info().name));
     group.sample_size(10).sampling_mode(SamplingMode::Flat);
-    group.bench_function(format!("fused attention {:?}", sd.unet().dtype()).to_lowercase(), |b| {
+    group.bench_function(format!("fused attention {}", Precision::of(sd.unet().dtype()).name()), |b| {
         b.iter(|| {
             sd.unet().forward(&sample, &[501.0], &context, &mut AttentionHook::none()).unwrap().to_vec_f32().unwrap()
         })

@@ -20,10 +20,10 @@ use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::vae::LatentPosterior;
 use crate::diffusion::weights::{load_component, Component};
 use crate::diffusion::{DiffusionError, Result};
-use crate::jobs::precision::{load_model, model_dtype};
+use crate::jobs::precision::load_model;
 use crate::ops::layout::concat;
 use crate::ops::random::{random, Distribution, RandomKey};
-use crate::Gpu;
+use crate::{DType, Gpu};
 use lfvoid_envs::output::{partial_folder, start_partial_folder, swap_in_folder};
 
 /// The progress bars a job advances (hidden ones for none).
@@ -95,15 +95,20 @@ fn prompt_input(sd: &StableDiffusion, options: &DreamBoothOptions, prompts: &[St
 }
 
 /// The trainable copies of the U-Net (and the text encoder when it trains), loaded afresh from
-/// the model folder with the architectures of `config`.
-fn trainable_models(gpu: &Gpu, config: &StableDiffusionConfig, options: &DreamBoothOptions) -> Result<TrainableModels> {
+/// the model folder with the architectures of `config`, computing at `dtype`.
+fn trainable_models(
+    gpu: &Gpu,
+    config: &StableDiffusionConfig,
+    options: &DreamBoothOptions,
+    dtype: DType,
+) -> Result<TrainableModels> {
     let weights = |component| load_component(&options.model, component, &ProgressBar::hidden());
     let mut models = TrainableModels::new(gpu, weights(Component::Unet)?, &config.unet)?;
     models.set_gradient_checkpointing(options.gradient_checkpointing);
     if options.train_text_encoder {
         models = models.with_text_encoder(weights(Component::TextEncoder)?, &config.text_encoder)?;
     }
-    models.set_compute_dtype(model_dtype(gpu, options.dtype)?);
+    models.set_compute_dtype(dtype);
     Ok(models)
 }
 
@@ -137,12 +142,12 @@ pub fn train(gpu: &Gpu, options: &DreamBoothOptions, progress: JobProgress<'_>) 
         ..TrainerConfig::default()
     };
     let prompts = prompt_input(&sd, options, &prompts)?;
-    let (model_config, scheduler) = (sd.config().clone(), sd.scheduler().clone());
+    let (model_config, scheduler, dtype) = (sd.config().clone(), sd.scheduler().clone(), sd.unet().dtype());
     // The pipeline's frozen models have done their part (class images, latents, prompts): free
     // them before the trainable copies load, so the run never holds two U-Nets.
     drop(sd);
     gpu.trim_memory();
-    let mut trainer = DreamBoothTrainer::new(trainable_models(gpu, &model_config, options)?, config);
+    let mut trainer = DreamBoothTrainer::new(trainable_models(gpu, &model_config, options, dtype)?, config);
     let weight_bytes = gpu.memory().live_bytes;
     let mut memory = None;
     let mut log = TrainLog::default();

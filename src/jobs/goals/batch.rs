@@ -16,6 +16,7 @@ use crate::diffusion::image::RgbImage;
 use crate::diffusion::inversion::{null_text_early_stop, null_text_learning_rate, InversionSettings};
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::{DiffusionError, Result};
+use crate::gpu::Precision;
 use crate::jobs::edit::edit_inversion;
 use crate::jobs::goals::baseline::{check_instruct_model, instruct_goal, InstructGoals};
 use crate::jobs::goals::manifest::{GoalEntry, Manifest};
@@ -134,7 +135,7 @@ fn parameters(sd: &StableDiffusion, options: &GoalsOptions) -> Result<serde_json
 
 /// The precision the U-Net ran at, as `--dtype` spells it.
 fn dtype_name(sd: &StableDiffusion) -> String {
-    format!("{:?}", sd.unet().dtype()).to_lowercase()
+    Precision::of(sd.unet().dtype()).name().to_string()
 }
 
 fn file_name(path: &Path) -> String {
