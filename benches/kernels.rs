@@ -5,6 +5,9 @@
 //! form is `lfvoid-portable` or `lfvoid-tiled`; matmul also runs on f16 tensors (`lfvoid-f16`,
 //! the default form) where the adapter has SHADER_F16. Criterion reports elements/s with one
 //! element per FLOP; a summary table with the forms, f16 and their ratios is printed at the end.
+//! The row reductions (softmax, GroupNorm + SiLU) count one element per input value instead and
+//! stand next to lfvoid's single-threaded CPU reference; their tiled form reduces in subgroups
+//! where the adapter has them.
 //!
 //! `cargo bench --bench kernels` (add `-- matmul` etc. to filter). On the software adapter each
 //! large case takes seconds per iteration, so samples are few.
@@ -16,6 +19,9 @@ use lfvoid::gpu::KernelForm;
 use lfvoid::ops::attention::{attention_fused, AttentionInput, HeadLayout, Heads};
 use lfvoid::ops::conv::{conv2d, Conv2dOptions, Epilogue};
 use lfvoid::ops::matmul::matmul;
+use lfvoid::ops::norm::group_norm_activated;
+use lfvoid::ops::softmax::softmax;
+use lfvoid::ops::Activation;
 use lfvoid::reference::attention::HeadDims;
 use lfvoid::{DType, Gpu, Tensor};
 
@@ -283,6 +289,72 @@ fn bench_attention(c: &mut Criterion, gpu: &Gpu) {
     group.finish();
 }
 
+/// The reduction cases: softmax rows (8 heads x 4096 queries of a cross-attention map over 77
+/// tokens, as prompt-to-prompt edits them; a self-attention map's 4096-wide rows) and GroupNorm +
+/// SiLU at the U-Net's 64 x 64 level (32 groups of 10 channels).
+enum ReductionCase {
+    Softmax { rows: usize, len: usize },
+    GroupNormSilu { dims: [usize; 4], groups: usize },
+}
+
+const REDUCTION_CASES: [(&str, ReductionCase); 3] = [
+    ("softmax 32768x77", ReductionCase::Softmax { rows: 8 * 4096, len: 77 }),
+    ("softmax 1024x4096", ReductionCase::Softmax { rows: 1024, len: 4096 }),
+    ("groupnorm+silu 2x320x64x64", ReductionCase::GroupNormSilu { dims: [2, 320, 64, 64], groups: 32 }),
+];
+
+impl ReductionCase {
+    fn elements(&self) -> usize {
+        match self {
+            Self::Softmax { rows, len } => rows * len,
+            Self::GroupNormSilu { dims, .. } => dims.iter().product(),
+        }
+    }
+
+    fn run(&self, gpu: &Gpu, x: &Tensor) -> Tensor {
+        let out = match *self {
+            Self::Softmax { .. } => softmax(x).unwrap(),
+            Self::GroupNormSilu { groups, .. } => group_norm_activated(x, groups, 1e-5, None, Activation::Silu).unwrap(),
+        };
+        gpu.synchronize().unwrap();
+        out
+    }
+
+    fn run_cpu(&self, x: &[f32]) -> Vec<f32> {
+        match *self {
+            Self::Softmax { len, .. } => lfvoid::reference::reduce::softmax(x, len, false),
+            Self::GroupNormSilu { dims, groups } => {
+                let spatial = dims[2] * dims[3];
+                let normed = lfvoid::reference::norm::normalize_groups(x, dims[1] / groups, spatial, groups, 1e-5, None);
+                normed.into_iter().map(|v| lfvoid::reference::elementwise::activate(Activation::Silu, v)).collect()
+            }
+        }
+    }
+
+    fn dims(&self) -> Vec<usize> {
+        match *self {
+            Self::Softmax { rows, len } => vec![rows, len],
+            Self::GroupNormSilu { dims, .. } => dims.to_vec(),
+        }
+    }
+}
+
+fn bench_reductions(c: &mut Criterion, gpu: &Gpu) {
+    let mut group = c.benchmark_group("reductions");
+    group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));
+    for (name, case) in &REDUCTION_CASES {
+        group.throughput(Throughput::Elements(case.elements() as u64));
+        let x = values(case.elements());
+        for form in FORMS {
+            let on = gpu.with_kernel_form(form);
+            let xt = Tensor::from_f32(&on, &x, case.dims()).unwrap();
+            group.bench_function(BenchmarkId::new(form_id(gpu, form), name), |bench| bench.iter(|| case.run(gpu, &xt)));
+        }
+        group.bench_function(BenchmarkId::new("cpu-reference", name), |bench| bench.iter(|| case.run_cpu(&x)));
+    }
+    group.finish();
+}
+
 /// Mean time per iteration criterion recorded for `group/function/case`, in seconds.
 fn recorded_seconds(group: &str, function: &str, case: &str) -> Option<f64> {
     let dir = std::env::var("CARGO_TARGET_DIR").unwrap_or_else(|_| "target".into());
@@ -307,12 +379,20 @@ fn summary(_: &mut Criterion) {
     {
         rows.push(("attention".into(), "cpu-gemm".into(), name.into(), (4 * heads * lq * lk * d) as u64));
     }
-    println!("\nGFLOP/s; ratio = lfvoid / CPU; default kernel form: {}", gpu.kernel_form().name());
+    for (name, case) in &REDUCTION_CASES {
+        rows.push(("reductions".into(), "cpu-reference".into(), (*name).into(), case.elements() as u64));
+    }
     println!(
-        "{:<10} {:<26} {:>10} {:>10} {:>10} {:>10} {:>14} {:>11} {:>9}",
+        "\nGFLOP/s (reductions: G elements/s); ratio = lfvoid / CPU; default kernel form: {}",
+        gpu.kernel_form().name()
+    );
+    println!(
+        "{:<10} {:<28} {:>10} {:>10} {:>10} {:>10} {:>14} {:>11} {:>9}",
         "op", "case", "portable", "tiled", "f16", "CPU", "ratio portable", "ratio tiled", "ratio f16"
     );
+    // Small rates keep three significant digits.
     let cell = |value: Option<f64>, precision: usize, width: usize| match value {
+        Some(v) if v < 0.1 => format!("{v:>width$.4}"),
         Some(v) => format!("{v:>width$.precision$}"),
         None => format!("{:>width$}", "-"),
     };
@@ -328,7 +408,7 @@ fn summary(_: &mut Criterion) {
             continue;
         }
         println!(
-            "{group:<10} {case:<26} {} {} {} {g_theirs:>10.2} {} {} {}",
+            "{group:<10} {case:<28} {} {} {} {g_theirs:>10.2} {} {} {}",
             cell(ours[0], 2, 10),
             cell(ours[1], 2, 10),
             cell(half, 2, 10),
@@ -345,6 +425,7 @@ fn benches(c: &mut Criterion) {
     bench_matmul(c, &gpu);
     bench_conv(c, &gpu);
     bench_attention(c, &gpu);
+    bench_reductions(c, &gpu);
 }
 
 criterion_group!(kernels, benches, summary);

@@ -2,7 +2,7 @@
 // probabilities [B, H, Lq, Lk]: rows up to and including `cond_start` (the unconditional half and
 // the conditional source) pass through; each target row cond_start + 1 + t is rewritten from itself
 // and the source row. One element per thread except `local_blend` (one workgroup per prompt).
-// `workgroup.wgsl` is prepended (WG, workgroup_max).
+// `workgroup.wgsl` or `subgroup.wgsl` is prepended (WG, Threads, workgroup_max).
 
 @group(0) @binding(1) var<storage, read_write> dst: array<ET>;
 // The probabilities [B, H, Lq, Lk].
@@ -170,7 +170,8 @@ fn pooled_at(p: u32, cell: u32) -> f32 {
 // pooled / max(pooled) > threshold on the latent grid (empty where the maximum is 0); prompt p's latents become
 // x_src + (mask_src ∪ mask_p) · (x_p − x_src) (the source's stay as they are).
 @compute @workgroup_size(256)
-fn local_blend(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+fn local_blend(@builtin(workgroup_id) wid: vec3<u32>, threads: Threads) {
+    let lid = threads.index;
     let p = wid.x;
     let cells = blend.height * blend.width;
     let plane = blend.channels * cells;
@@ -181,8 +182,8 @@ fn local_blend(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
         source_max = max(source_max, pooled_at(0u, c));
         own_max = max(own_max, pooled_at(p, c));
     }
-    source_max = workgroup_max(lid, source_max);
-    own_max = workgroup_max(lid, own_max);
+    source_max = workgroup_max(threads, source_max);
+    own_max = workgroup_max(threads, own_max);
     for (var i = lid; i < plane; i += WG) {
         let cell = i % cells;
         let inside = (source_max > 0.0 && pooled_at(0u, cell) / source_max > threshold)

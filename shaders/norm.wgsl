@@ -1,7 +1,8 @@
-// Normalisation over contiguous groups of a tensor (after activation.wgsl and workgroup.wgsl): group norm (a group = channels_per_group
-// channels x spatial positions of one sample) and layer norm (a group = one row, channels = row
-// length, spatial = 1). One workgroup per group; two-pass mean and variance (population variance,
-// as PyTorch's group_norm and layer_norm use). The affine scale and shift apply per channel,
+// Normalisation over contiguous groups of a tensor (after activation.wgsl and workgroup.wgsl or
+// subgroup.wgsl): group norm (a group = channels_per_group channels x spatial positions of one
+// sample) and layer norm (a group = one row, channels = row length, spatial = 1). One workgroup
+// per group; two-pass mean and variance (population variance, as PyTorch's group_norm and
+// layer_norm use). The affine scale and shift apply per channel,
 // then the activation ACT (e.g. the U-Net's GroupNorm + SiLU in one dispatch).
 
 // Whether gamma and beta are applied.
@@ -25,7 +26,8 @@ struct NormParams {
 
 @compute @workgroup_size(256)
 fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
-                    @builtin(local_invocation_index) lid: u32) {
+                    threads: Threads) {
+    let lid = threads.index;
     let group = wid.x + wid.y * nwg.x;
     if (group >= params.groups) { return; }
     let channels = params.channels_per_group;
@@ -35,13 +37,13 @@ fn normalize_groups(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgrou
     let eps = params.eps;
     var sum = 0.0;
     for (var j = lid; j < len; j += WG) { sum += f32(src[base + j]); }
-    let mean = workgroup_sum(lid, sum) / f32(len);
+    let mean = workgroup_sum(threads, sum) / f32(len);
     var squares = 0.0;
     for (var j = lid; j < len; j += WG) {
         let d = f32(src[base + j]) - mean;
         squares += d * d;
     }
-    let rstd = inverseSqrt(workgroup_sum(lid, squares) / f32(len) + eps);
+    let rstd = inverseSqrt(workgroup_sum(threads, squares) / f32(len) + eps);
     let first_channel = (group % params.groups_per_sample) * channels;
     for (var j = lid; j < len; j += WG) {
         var y = (f32(src[base + j]) - mean) * rstd;

@@ -1,5 +1,6 @@
-// Reductions along one axis of a tensor viewed as [outer, len, inner] (after workgroup.wgsl).
-// `reduce_rows` (inner = 1): one workgroup per row, a tree reduction in workgroup memory.
+// Reductions along one axis of a tensor viewed as [outer, len, inner] (after workgroup.wgsl or
+// subgroup.wgsl).
+// `reduce_rows` (inner = 1): one workgroup per row, a workgroup reduction.
 // `reduce_strided` (inner > 1): one thread per output, walking the axis.
 // Variance is two-pass (mean first, then squared deviations) for accuracy.
 
@@ -31,11 +32,11 @@ fn identity() -> f32 {
 }
 
 // Workgroup-wide sum, max or min of each thread's `value`, by OP.
-fn workgroup_combine(lid: u32, value: f32) -> f32 {
+fn workgroup_combine(threads: Threads, value: f32) -> f32 {
     switch OP {
-        case 2u: { return workgroup_max(lid, value); }
-        case 3u: { return workgroup_min(lid, value); }
-        default: { return workgroup_sum(lid, value); }
+        case 2u: { return workgroup_max(threads, value); }
+        case 3u: { return workgroup_min(threads, value); }
+        default: { return workgroup_sum(threads, value); }
     }
 }
 
@@ -54,7 +55,8 @@ fn row_index(wid: vec3<u32>, nwg: vec3<u32>) -> u32 {
 // sum/mean/max/min/variance
 @compute @workgroup_size(256)
 fn reduce_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
-               @builtin(local_invocation_index) lid: u32) {
+               threads: Threads) {
+    let lid = threads.index;
     let row = row_index(wid, nwg);
     if (row >= params.outputs) { return; }
     let len = params.len;
@@ -63,7 +65,7 @@ fn reduce_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
     for (var j = lid; j < len; j += WG) {
         acc = combine(acc, f32(src[base + j]));
     }
-    let total = workgroup_combine(lid, acc);
+    let total = workgroup_combine(threads, acc);
     if (OP != 4u) {
         if (lid == 0u) {
             dst[row] = ET(select(total, total / f32(len), OP == 1u));
@@ -76,7 +78,7 @@ fn reduce_rows(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) n
         let d = f32(src[base + j]) - mean;
         squares += d * d;
     }
-    let sum_squares = workgroup_combine(lid, squares);
+    let sum_squares = workgroup_combine(threads, squares);
     if (lid == 0u) {
         dst[row] = ET(sum_squares / (f32(len) - params.correction));
     }

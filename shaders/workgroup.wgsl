@@ -1,11 +1,19 @@
-// Workgroup-wide reductions shared by the reduce, softmax and norm kernels (prepended to each).
-// Every kernel using them runs 256 threads per workgroup; every thread gets the result.
+// Workgroup-wide reductions shared by the reduce, softmax and norm kernels (prepended to each),
+// as a tree in workgroup memory; `subgroup.wgsl` is the same interface over subgroup operations.
+// Every kernel using them runs 256 threads per workgroup, takes its `Threads` as an entry-point
+// argument and calls them in uniform control flow; every thread gets the result.
 
 const WG: u32 = 256u;
 
+// The invocation builtins the reductions need.
+struct Threads {
+    @builtin(local_invocation_index) index: u32,
+}
+
 var<workgroup> partial: array<f32, WG>;
 
-fn workgroup_sum(lid: u32, value: f32) -> f32 {
+fn workgroup_sum(threads: Threads, value: f32) -> f32 {
+    let lid = threads.index;
     partial[lid] = value;
     workgroupBarrier();
     for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
@@ -17,7 +25,8 @@ fn workgroup_sum(lid: u32, value: f32) -> f32 {
     return result;
 }
 
-fn workgroup_max(lid: u32, value: f32) -> f32 {
+fn workgroup_max(threads: Threads, value: f32) -> f32 {
+    let lid = threads.index;
     partial[lid] = value;
     workgroupBarrier();
     for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
@@ -29,6 +38,6 @@ fn workgroup_max(lid: u32, value: f32) -> f32 {
     return result;
 }
 
-fn workgroup_min(lid: u32, value: f32) -> f32 {
-    return -workgroup_max(lid, -value);
+fn workgroup_min(threads: Threads, value: f32) -> f32 {
+    return -workgroup_max(threads, -value);
 }

@@ -3,10 +3,10 @@
 
 use std::time::Instant;
 
-use crate::ops::{attention, conv, matmul};
+use crate::ops::{attention, conv, matmul, softmax};
 use crate::reference;
 use crate::reference::attention::HeadDims;
-use crate::{Gpu, Result, Tensor};
+use crate::{DType, Gpu, Result, Tensor};
 
 /// One kernel's agreement with its reference.
 #[derive(Debug, Clone)]
@@ -15,12 +15,18 @@ pub struct KernelCheck {
     pub name: String,
     /// max |gpu - reference| / max |reference|.
     pub relative_error: f32,
+    /// The largest relative error that passes.
+    pub tolerance: f32,
     /// Wall time of the GPU run including its first compile and readback.
     pub millis: f64,
 }
 
-/// Tolerance of the self check: f32 accumulation over K <= 1024 terms stays well below it.
+/// Tolerance of the f32 checks: f32 accumulation over K <= 1024 terms stays well below it.
 pub const SELF_CHECK_TOLERANCE: f32 = 1e-4;
+
+/// Tolerance of the f16 check: each stored f16 rounds by up to 2^-11 (4.9e-4) of itself, on
+/// f16-exact inputs accumulated in f32.
+pub const HALF_CHECK_TOLERANCE: f32 = 1e-3;
 
 fn relative_error(got: &[f32], want: &[f32]) -> f32 {
     let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(f32::MIN_POSITIVE);
@@ -32,16 +38,23 @@ fn pseudo_random(n: usize, salt: u32) -> Vec<f32> {
 }
 
 fn timed(name: &str, run: impl FnOnce() -> Result<(Vec<f32>, Vec<f32>)>) -> Result<KernelCheck> {
+    timed_within(name, SELF_CHECK_TOLERANCE, run)
+}
+
+fn timed_within(name: &str, tolerance: f32, run: impl FnOnce() -> Result<(Vec<f32>, Vec<f32>)>) -> Result<KernelCheck> {
     let start = Instant::now();
     let (got, want) = run()?;
     Ok(KernelCheck {
         name: name.to_string(),
         relative_error: relative_error(&got, &want),
+        tolerance,
         millis: start.elapsed().as_secs_f64() * 1e3,
     })
 }
 
-/// Runs a matmul, a convolution and an attention call and compares each with its reference.
+/// Runs a matmul, a convolution, an attention call, a softmax (a workgroup reduction) and, where
+/// the device has `SHADER_F16`, an f16 matmul (the cooperative-matrix one where that form runs),
+/// and compares each with its reference.
 pub fn self_check(gpu: &Gpu) -> Result<Vec<KernelCheck>> {
     let mut checks = Vec::new();
     let (m, n, k) = (192, 160, 256);
@@ -95,5 +108,21 @@ pub fn self_check(gpu: &Gpu) -> Result<Vec<KernelCheck>> {
         .0;
         Ok((out.to_vec_f32()?, want))
     })?);
+    let (rows, len) = (64, 300);
+    let logits = pseudo_random(rows * len, 8);
+    checks.push(timed(&format!("softmax {rows} rows of {len}"), || {
+        let p = softmax::softmax(&Tensor::from_f32(gpu, &logits, [rows, len])?)?;
+        Ok((p.to_vec_f32()?, reference::reduce::softmax(&logits, len, false)))
+    })?);
+    if gpu.features().contains(wgpu::Features::SHADER_F16) {
+        // f16-exact operands, so the reference sees what the kernel reads.
+        let exact = |v: Vec<f32>| -> Vec<f32> { v.into_iter().map(|x| half::f16::from_f32(x).to_f32()).collect() };
+        let (a, b) = (exact(a), exact(b));
+        checks.push(timed_within(&format!("matmul {m}x{k} @ {k}x{n} at f16"), HALF_CHECK_TOLERANCE, || {
+            let upload = |values: &[f32], dims: [usize; 2]| Tensor::from_f32_as(gpu, values, dims, DType::F16);
+            let c = matmul::matmul(&upload(&a, [m, k])?, &upload(&b, [k, n])?)?;
+            Ok((c.to_vec_f32()?, reference::matmul::matmul(&a, &b, 1, m, n, k)))
+        })?);
+    }
     Ok(checks)
 }

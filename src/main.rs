@@ -19,7 +19,7 @@ use std::process::ExitCode;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use cli::stdout::{is_broken_pipe, outln};
-use lfvoid::diagnostics::{self_check, SELF_CHECK_TOLERANCE};
+use lfvoid::diagnostics::self_check;
 use lfvoid::gpu::{Gpu, GpuReport};
 
 /// Visual goals from a text-to-image model, and visual RL from those goals alone.
@@ -78,15 +78,16 @@ enum Command {
 fn info() -> Result<()> {
     let gpu = Gpu::from_env().context("opening the GPU")?;
     outln!("{}", GpuReport(&gpu).to_string().trim_end())?;
-    outln!("self check (relative error, tolerance {SELF_CHECK_TOLERANCE:e})")?;
+    outln!("self check (relative error / tolerance)")?;
     let mut failed = false;
     for check in self_check(&gpu)? {
-        let ok = check.relative_error <= SELF_CHECK_TOLERANCE;
+        let ok = check.relative_error <= check.tolerance;
         failed |= !ok;
         outln!(
-            "  {:<40} {:>9.2e}  {:>8.1} ms  {}",
+            "  {:<40} {:>9.2e} / {:.0e}  {:>8.1} ms  {}",
             check.name,
             check.relative_error,
+            check.tolerance,
             check.millis,
             if ok { "ok" } else { "FAILED" }
         )?;

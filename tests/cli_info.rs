@@ -8,7 +8,7 @@ fn info_prints_adapter_limits_and_a_passing_self_check() {
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "stdout: {stdout}\nstderr: {}", String::from_utf8_lossy(&output.stderr));
     for expected in
-        ["adapter", "backend", "max_storage_buffer_binding_size", "self check", "matmul", "conv2d", "attention"]
+        ["adapter", "backend", "max_storage_buffer_binding_size", "self check", "matmul", "conv2d", "attention", "softmax"]
     {
         assert!(stdout.contains(expected), "missing {expected:?} in:\n{stdout}");
     }
@@ -58,10 +58,13 @@ fn the_kernel_form_is_shown_and_can_be_forced() {
     let stdout = String::from_utf8_lossy(&tiled.stdout);
     assert!(tiled.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&tiled.stderr));
     assert!(stdout.contains("kernels      tiled") && !stdout.contains("FAILED"), "{stdout}");
+    // Its reductions run in subgroups where the adapter has them (lavapipe does).
+    let reductions = if stdout.contains("subgroup: yes") { "subgroup" } else { "workgroup" };
+    assert!(stdout.contains(&format!("tiled with {reductions} reductions")), "{stdout}");
     let unknown = run(Some("fastest"));
     assert!(!unknown.status.success());
     let stderr = String::from_utf8_lossy(&unknown.stderr);
-    assert!(stderr.contains("LFVOID_KERNELS") && stderr.contains("`portable` or `tiled`"), "{stderr}");
+    assert!(stderr.contains("LFVOID_KERNELS") && stderr.contains("`portable`, `tiled` or `coopmat`"), "{stderr}");
     // The software adapter has no cooperative matrices: the refusal says so and what to use.
     assert!(stdout.contains("cooperative-matrix: no"), "{stdout}");
     let coopmat = run(Some("coopmat"));

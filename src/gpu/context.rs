@@ -7,9 +7,9 @@ use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
 use super::adapter::{choose_adapter, describe_adapter, AdapterChoice};
-use super::form::KernelForm;
+use super::form::{CoopmatSupport, KernelForm, KERNELS_ENV};
 use super::grid::Grid;
-use super::kernel::Kernel;
+use super::kernel::{Kernel, Reductions};
 use super::pipeline::{Constants, PipelineCache};
 use super::pool::{BufferPool, PoolStats};
 use crate::{Error, Result};
@@ -66,6 +66,8 @@ struct GpuInner {
     device_error: Arc<Mutex<Option<String>>>,
     /// Kernel dispatches recorded since the context opened, by kernel.
     dispatched: Mutex<HashMap<Kernel, u64>>,
+    /// Whether the adapter can run the cooperative-matrix form.
+    coopmat: CoopmatSupport,
 }
 
 #[derive(Default)]
@@ -88,16 +90,27 @@ impl Gpu {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = choose_adapter(&instance, &options.adapter)?;
         let adapter_info = adapter.get_info();
+        let coopmat = KernelForm::coopmat_support(&adapter);
         let forced = match options.kernel_form {
             Some(form) => Some(form),
-            None => KernelForm::from_env(adapter.features())?,
+            None => KernelForm::from_env(coopmat)?,
         };
         let form = forced.unwrap_or_else(|| KernelForm::default_for(adapter_info.device_type));
-        let features = adapter.features() & WANTED_FEATURES & options.features;
+        let mut features = adapter.features() & WANTED_FEATURES & options.features;
+        let mut experimental_features = wgpu::ExperimentalFeatures::disabled();
+        if form == KernelForm::Coopmat {
+            coopmat.map_err(|why| Error::Unavailable { variable: KERNELS_ENV, value: form.name().into(), why })?;
+            features |= wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX | wgpu::Features::SHADER_F16;
+            // SAFETY: wgpu's experimental features may have bugs of their own; the cooperative
+            // matrix form runs only where a user forces it, and `lfvoid info` and
+            // tests/kernels/coopmat.rs check its kernel against the reference on the device.
+            experimental_features = unsafe { wgpu::ExperimentalFeatures::enabled() };
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("lfvoid"),
             required_features: features,
             required_limits: adapter.limits(),
+            experimental_features,
             ..Default::default()
         }))
         .map_err(|source| Error::DeviceRequest { adapter: adapter_info.name.clone(), source })?;
@@ -118,6 +131,7 @@ impl Gpu {
                 dispatches_per_submit: options.dispatches_per_submit.max(1),
                 device_error,
                 dispatched: Mutex::new(HashMap::new()),
+                coopmat,
             }),
             form,
         })
@@ -131,6 +145,17 @@ impl Gpu {
     /// The kernel form ops on this handle's tensors use.
     pub fn kernel_form(&self) -> KernelForm {
         self.form
+    }
+
+    /// How kernels on this handle reduce across a workgroup: through subgroup operations where
+    /// the device has `SUBGROUP` and the form is one of the GPU forms ([`KernelForm::tiles`]),
+    /// through a tree in workgroup memory otherwise.
+    pub fn reductions(&self) -> Reductions {
+        if self.form.tiles() && self.features().contains(wgpu::Features::SUBGROUP) {
+            Reductions::Subgroup
+        } else {
+            Reductions::Workgroup
+        }
     }
 
     /// A handle to the same device, pipelines and buffers whose ops use `form`: lets a test or a
@@ -152,6 +177,11 @@ impl Gpu {
     /// Name, backend, device type and driver of the adapter in use.
     pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
         &self.inner.adapter_info
+    }
+
+    /// Whether the adapter can run [`KernelForm::Coopmat`], and if not, why.
+    pub fn coopmat_support(&self) -> CoopmatSupport {
+        self.inner.coopmat
     }
 
     /// The optional features that were turned on.
@@ -219,6 +249,7 @@ impl Gpu {
         if workgroups[0] == 0 {
             return Ok(());
         }
+        let kernel = kernel.reducing(self.reductions());
         let device = &self.inner.device;
         let pipeline = self.inner.pipelines.get(device, kernel, constants)?;
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {

@@ -16,14 +16,22 @@ impl std::fmt::Display for GpuReport<'_> {
         writeln!(f, "backend      {:?}", info.backend)?;
         writeln!(f, "device type  {:?}", info.device_type)?;
         writeln!(f, "driver       {} {}", info.driver, info.driver_info)?;
-        writeln!(f, "kernels      {} ({KERNELS_ENV}=portable|tiled forces one)", gpu.kernel_form().name())?;
         writeln!(
             f,
-            "features     shader-f16: {}, subgroup: {}, timestamp-query: {}, cooperative-matrix: {}",
+            "kernels      {} with {} reductions ({KERNELS_ENV}=portable|tiled|coopmat forces one)",
+            gpu.kernel_form().name(),
+            gpu.reductions().name()
+        )?;
+        let coopmat = match gpu.coopmat_support() {
+            Ok(()) => "yes".to_string(),
+            Err(why) => format!("no ({why})"),
+        };
+        writeln!(
+            f,
+            "features     shader-f16: {}, subgroup: {}, timestamp-query: {}, cooperative-matrix: {coopmat}",
             yes_no(wgpu::Features::SHADER_F16),
             yes_no(wgpu::Features::SUBGROUP),
             yes_no(wgpu::Features::TIMESTAMP_QUERY),
-            yes_no(wgpu::Features::EXPERIMENTAL_COOPERATIVE_MATRIX)
         )?;
         let precision = if features.contains(wgpu::Features::SHADER_F16) { "f16" } else { "f32 (no shader-f16)" };
         writeln!(f, "precision    {precision} for diffusion models by default (--dtype f16|f32 chooses)")?;

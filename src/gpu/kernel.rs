@@ -6,6 +6,7 @@ use crate::DType;
 
 const ACTIVATIONS: &str = include_str!("../../shaders/activation.wgsl");
 const WORKGROUP_REDUCTIONS: &str = include_str!("../../shaders/workgroup.wgsl");
+const SUBGROUP_REDUCTIONS: &str = include_str!("../../shaders/subgroup.wgsl");
 
 /// One WGSL source file in `shaders/`, one op family each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -40,10 +41,14 @@ pub enum Shader {
     AttentionEdit,
     /// Conversion between f32 and f16 tensors.
     Cast,
+    /// The cooperative-matrix matmul (`matmul.wgsl` plus `matmul_coopmat.wgsl`): f16 only, and
+    /// only where the device has `EXPERIMENTAL_COOPERATIVE_MATRIX`, so not in [`Shader::ALL`].
+    MatmulCoopmat,
 }
 
 impl Shader {
-    /// Every shader, for the test that compiles them all.
+    /// Every shader that compiles on every adapter (at f16 where it has `SHADER_F16`), for the
+    /// test that compiles them all.
     pub const ALL: [Shader; 15] = [
         Shader::Elementwise,
         Shader::Layout,
@@ -62,18 +67,32 @@ impl Shader {
         Shader::Cast,
     ];
 
-    /// The WGSL text for tensors of `precision`, compiled into the binary: the precision's type
-    /// names first, then `activation.wgsl` for kernels with fused activations, `workgroup.wgsl`
+    /// The WGSL text for tensors of `precision` whose workgroup reductions take the form
+    /// `reductions`, compiled into the binary: the precision's type names first, then
+    /// `activation.wgsl` for kernels with fused activations, `workgroup.wgsl` or `subgroup.wgsl`
     /// for kernels with workgroup reductions, the norms both (WGSL has no includes).
-    pub fn source(self, precision: Precision) -> Cow<'static, str> {
+    pub fn source(self, precision: Precision, reductions: Reductions) -> Cow<'static, str> {
         let own = self.own_source();
+        let reduce = match reductions {
+            Reductions::Workgroup => WORKGROUP_REDUCTIONS,
+            Reductions::Subgroup => SUBGROUP_REDUCTIONS,
+        };
         let shared = match self {
             Shader::Elementwise | Shader::Matmul | Shader::Conv => ACTIVATIONS.to_string(),
-            Shader::Norm => format!("{ACTIVATIONS}\n{WORKGROUP_REDUCTIONS}"),
-            Shader::Reduce | Shader::Softmax | Shader::AttentionEdit => WORKGROUP_REDUCTIONS.to_string(),
+            Shader::MatmulCoopmat => format!("{ACTIVATIONS}\n{}", Shader::Matmul.own_source()),
+            Shader::Norm => format!("{ACTIVATIONS}\n{reduce}"),
+            _ if self.reduces() => reduce.to_string(),
             _ => String::new(),
         };
-        Cow::Owned(format!("{}\n{shared}\n{own}", precision.prelude()))
+        // Enable directives come before every declaration.
+        let enable = if self == Shader::MatmulCoopmat { "enable wgpu_cooperative_matrix;\n" } else { "" };
+        Cow::Owned(format!("{enable}{}\n{shared}\n{own}", precision.prelude()))
+    }
+
+    /// Whether the shader's kernels combine values across a workgroup (so come in both
+    /// [`Reductions`] forms).
+    pub fn reduces(self) -> bool {
+        matches!(self, Shader::Norm | Shader::Reduce | Shader::Softmax | Shader::AttentionEdit)
     }
 
     fn own_source(self) -> &'static str {
@@ -93,6 +112,7 @@ impl Shader {
             Shader::Optim => include_str!("../../shaders/optim.wgsl"),
             Shader::AttentionEdit => include_str!("../../shaders/attention_edit.wgsl"),
             Shader::Cast => include_str!("../../shaders/cast.wgsl"),
+            Shader::MatmulCoopmat => include_str!("../../shaders/matmul_coopmat.wgsl"),
         }
     }
 
@@ -114,6 +134,7 @@ impl Shader {
             Shader::Optim => "optim.wgsl",
             Shader::AttentionEdit => "attention_edit.wgsl",
             Shader::Cast => "cast.wgsl",
+            Shader::MatmulCoopmat => "matmul_coopmat.wgsl",
         }
     }
 }
@@ -159,7 +180,28 @@ impl Precision {
     }
 }
 
-/// An entry point of a shader, at one precision.
+/// How a kernel's threads combine one value each into a workgroup-wide sum or maximum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Reductions {
+    /// A tree in workgroup memory, one barrier per halving: runs on every adapter.
+    Workgroup,
+    /// Each subgroup reduces in registers (`subgroupAdd`, `subgroupMax`), then one partial per
+    /// subgroup meets in workgroup memory: two barriers instead of nine. Needs the adapter's
+    /// `SUBGROUP`.
+    Subgroup,
+}
+
+impl Reductions {
+    /// A short name for labels and messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Reductions::Workgroup => "workgroup",
+            Reductions::Subgroup => "subgroup",
+        }
+    }
+}
+
+/// An entry point of a shader, at one precision, with one form of workgroup reduction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Kernel {
     /// The file it lives in.
@@ -168,16 +210,28 @@ pub struct Kernel {
     pub entry: &'static str,
     /// The element type of the tensors it reads and writes.
     pub precision: Precision,
+    /// How it reduces across its workgroup; always [`Reductions::Workgroup`] for shaders that
+    /// do not (see [`Shader::reduces`]), so they compile once.
+    pub reductions: Reductions,
 }
 
 impl Kernel {
     /// Names an entry point over f32 tensors; the pipeline cache compiles it on first use.
     pub const fn new(shader: Shader, entry: &'static str) -> Self {
-        Self { shader, entry, precision: Precision::F32 }
+        Self { shader, entry, precision: Precision::F32, reductions: Reductions::Workgroup }
     }
 
     /// The same entry point over tensors of `dtype`.
     pub fn at(self, dtype: DType) -> Self {
         Self { precision: Precision::of(dtype), ..self }
+    }
+
+    /// The same entry point reducing in the form `reductions`, where its shader reduces at all.
+    pub fn reducing(self, reductions: Reductions) -> Self {
+        if self.shader.reduces() {
+            Self { reductions, ..self }
+        } else {
+            self
+        }
     }
 }

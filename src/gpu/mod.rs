@@ -11,9 +11,9 @@ mod pool;
 
 pub use adapter::{AdapterChoice, ADAPTER_ENV};
 pub use context::{Gpu, GpuOptions, WANTED_FEATURES};
-pub use form::{KernelForm, KERNELS_ENV};
+pub use form::{CoopmatSupport, KernelForm, KERNELS_ENV};
 pub use grid::{Grid, MAX_WORKGROUPS_PER_DIMENSION};
 pub use info::GpuReport;
-pub use kernel::{Kernel, Precision, Shader};
+pub use kernel::{Kernel, Precision, Reductions, Shader};
 pub use pipeline::{Constants, PipelineCache};
 pub use pool::{size_class, BufferPool, PoolStats};

@@ -3,7 +3,7 @@
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
-use super::kernel::{Kernel, Precision, Shader};
+use super::kernel::{Kernel, Precision, Reductions, Shader};
 use crate::{Error, Result};
 
 /// Values for a kernel's `override` constants (tile sizes, op selectors).
@@ -14,7 +14,7 @@ type PipelineKey = (Kernel, Vec<(&'static str, u64)>);
 /// Shader modules and pipelines, compiled lazily and kept for the life of the device.
 #[derive(Default)]
 pub struct PipelineCache {
-    modules: Mutex<HashMap<(Shader, Precision), Arc<wgpu::ShaderModule>>>,
+    modules: Mutex<HashMap<(Shader, Precision, Reductions), Arc<wgpu::ShaderModule>>>,
     pipelines: Mutex<HashMap<PipelineKey, Arc<wgpu::ComputePipeline>>>,
 }
 
@@ -30,7 +30,7 @@ impl PipelineCache {
         if let Some(pipeline) = self.pipelines.lock().expect("pipeline cache poisoned").get(&key) {
             return Ok(pipeline.clone());
         }
-        let module = self.module(device, kernel.shader, kernel.precision)?;
+        let module = self.module(device, kernel.shader, kernel.precision, kernel.reductions)?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(kernel.entry),
@@ -54,30 +54,33 @@ impl PipelineCache {
         Ok(pipeline)
     }
 
-    /// The compiled module of a shader file at one precision.
+    /// The compiled module of a shader file at one precision with one form of reduction.
     pub fn module(
         &self,
         device: &wgpu::Device,
         shader: Shader,
         precision: Precision,
+        reductions: Reductions,
     ) -> Result<Arc<wgpu::ShaderModule>> {
+        let key = (shader, precision, reductions);
         let mut modules = self.modules.lock().expect("module cache poisoned");
-        if let Some(module) = modules.get(&(shader, precision)) {
+        if let Some(module) = modules.get(&key) {
             return Ok(module.clone());
         }
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(shader.file_name()),
-            source: wgpu::ShaderSource::Wgsl(shader.source(precision)),
+            source: wgpu::ShaderSource::Wgsl(shader.source(precision, reductions)),
         });
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu {
                 during: "shader compilation",
-                source: format!("{} ({}): {error}", shader.file_name(), precision.name()).into(),
+                source: format!("{} ({}, {} reductions): {error}", shader.file_name(), precision.name(), reductions.name())
+                    .into(),
             });
         }
         let module = Arc::new(module);
-        modules.insert((shader, precision), module.clone());
+        modules.insert(key, module.clone());
         Ok(module)
     }
 }

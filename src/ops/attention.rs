@@ -357,7 +357,7 @@ fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> R
     let rows = Grid::covering((b * h * lq) as u64, 64);
     let (kernel, key_slot, value_slot, grid) = match gpu.kernel_form() {
         // One workgroup per 64 queries of one (batch, head), which share each K/V tile.
-        KernelForm::Tiled => {
+        KernelForm::Tiled | KernelForm::Coopmat => {
             let heads = u32::try_from(b * h).ok().filter(|&n| n <= MAX_WORKGROUPS_PER_DIMENSION).ok_or_else(|| {
                 Error::InvalidArgument { op: "attention_fused", why: format!("{b} × {h} heads exceed one grid axis") }
             })?;

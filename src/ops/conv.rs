@@ -448,7 +448,7 @@ fn conv2d_kernel(x: &Tensor, weight: &Tensor, options: &Conv2dOptions, epilogue:
     constants.extend(extra_constants(epilogue));
     let (kernel, block) = match x.gpu().kernel_form() {
         KernelForm::Portable => (CONV2D, (4 * WG_X, 4 * WG_Y)),
-        KernelForm::Tiled => {
+        KernelForm::Tiled | KernelForm::Coopmat => {
             // weight4 aliases the weight; vec4 loads need rows of a multiple of 4 taps.
             bindings.push((slot::WEIGHT4, weight.buffer()));
             constants.push(("W_VEC4", if (cin_g * kh * kw).is_multiple_of(4) { 1.0 } else { 0.0 }));

@@ -8,7 +8,7 @@ use super::layout::broadcast_to;
 use super::params::count;
 use crate::autograd::{is_tracking, no_backward, record};
 use crate::gpu::{Grid, Kernel, KernelForm, Shader};
-use crate::{Error, Result, Shape, Tensor};
+use crate::{DType, Error, Result, Shape, Tensor};
 
 const MATMUL_STRIDED: Kernel = Kernel::new(Shader::Matmul, "matmul_strided");
 const MATMUL_NT_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nt_vec4");
@@ -16,6 +16,11 @@ const MATMUL_NN_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nn_vec4");
 /// The [`KernelForm::Tiled`] kernel: 64x64 blocks of C from 16-deep tiles in workgroup memory.
 /// Every layout tiles (scalar loads where vec4 loads do not fit), so it never falls back.
 const MATMUL_TILED: Kernel = Kernel::new(Shader::Matmul, "matmul_tiled");
+/// The [`KernelForm::Coopmat`] kernel for f16 tensors: 32x32 blocks of C from f16 16x16x16
+/// cooperative-matrix products accumulating in f32.
+const MATMUL_COOPMAT: Kernel = Kernel::new(Shader::MatmulCoopmat, "matmul_coopmat");
+/// The side of the block of C one `matmul_coopmat` workgroup computes.
+const COOPMAT_BLOCK: usize = 32;
 /// Threads per workgroup along N and M; each thread computes a 4x4 block (both forms).
 const WG_X: usize = 16;
 const WG_Y: usize = 16;
@@ -219,6 +224,9 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
         ("BIAS_ROWS", flag(options.bias_rows)),
         ("RESIDUAL", flag(options.residual.is_some())),
     ];
+    // One workgroup per 4 WG_Y x 4 WG_X block of C in the portable and tiled forms (matmul_tiled's
+    // 64 x 64), per 32 x 32 block in the cooperative-matrix one.
+    let mut block = (4 * WG_X, 4 * WG_Y);
     let kernel = match a.gpu().kernel_form() {
         KernelForm::Portable => {
             let kernel = product.kernel();
@@ -227,7 +235,12 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
             bindings.extend([(a_slot, a.buffer()), (b_slot, b.buffer())]);
             kernel
         }
-        KernelForm::Tiled => {
+        KernelForm::Coopmat if dtype == DType::F16 => {
+            bindings.extend([(slot::LHS, a.buffer()), (slot::RHS, b.buffer())]);
+            block = (COOPMAT_BLOCK, COOPMAT_BLOCK);
+            MATMUL_COOPMAT
+        }
+        KernelForm::Tiled | KernelForm::Coopmat => {
             // Both views of each operand are in the layout; the load modes pick one.
             bindings.extend([
                 (slot::LHS, a.buffer()),
@@ -240,10 +253,9 @@ fn strided_kernel(a: &Tensor, b: &Tensor, product: &StridedProduct, options: &Ma
             MATMUL_TILED
         }
     };
-    // One workgroup per 4 WG_Y x 4 WG_X block of C in both forms (matmul_tiled's 64 x 64).
     let grid = Grid::Dims([
-        n.div_ceil(4 * WG_X) as u32,
-        m.div_ceil(4 * WG_Y) as u32,
+        n.div_ceil(block.0) as u32,
+        m.div_ceil(block.1) as u32,
         u32::try_from(batches).unwrap_or(u32::MAX),
     ]);
     a.gpu().dispatch(kernel.at(dtype), &constants, &params, &bindings, grid)?;

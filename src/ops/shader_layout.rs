@@ -3,11 +3,11 @@
 
 use wgpu::naga;
 
-use crate::gpu::{Kernel, Precision, Shader};
+use crate::gpu::{Kernel, Precision, Reductions, Shader};
 
 /// The parsed and validated module of `shader` at `precision`.
 fn module(shader: Shader, precision: Precision) -> (naga::Module, naga::valid::ModuleInfo) {
-    let source = shader.source(precision);
+    let source = shader.source(precision, Reductions::Workgroup);
     let module = naga::front::wgsl::parse_str(&source)
         .unwrap_or_else(|e| panic!("{}: {}", shader.file_name(), e.emit_to_string(&source)));
     let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::all())

@@ -5,7 +5,7 @@ use lfvoid::ops::attention_edit::{blend_accumulate, edit_cross, inject_self, loc
 use lfvoid::ops::edit_args::{BlendDims, BoxCells, CrossEdit, Directed, ProbsDims};
 use lfvoid::reference::attention_edit as reference;
 
-use crate::common::{assert_close, data, tensor};
+use crate::common::{assert_close, data, forms, tensor, tensor_on};
 
 /// Each replaced entry is a 77-term f32 dot product summed in the same order as the reference;
 /// the GPU may contract multiply-adds into fma, a rounding difference of a few ulp per term.
@@ -153,16 +153,19 @@ fn local_blend_matches_the_reference() {
             (0..prompts * cells).map(|i| if (i % cells + 7 * (i / cells)) % 11 == 0 { 1.0 } else { 0.05 }).collect();
         let latents = data(prompts * channels * latent.0 * latent.1, 11);
         let (want, masks) = reference::local_blend(&latents, &sums, dims, 0.3);
-        let got = local_blend(
-            &tensor(&latents, &[prompts, channels, latent.0, latent.1]),
-            &tensor(&sums, &[prompts, map.0 * map.1]),
-            map,
-            0.3,
-        )
-        .unwrap()
-        .to_vec_f32()
-        .unwrap();
-        assert_eq!(got, want, "{dims:?}");
+        // Both forms: the tiled one takes the maxima with subgroup operations where it can.
+        for gpu in forms() {
+            let got = local_blend(
+                &tensor_on(&gpu, &latents, &[prompts, channels, latent.0, latent.1]),
+                &tensor_on(&gpu, &sums, &[prompts, map.0 * map.1]),
+                map,
+                0.3,
+            )
+            .unwrap()
+            .to_vec_f32()
+            .unwrap();
+            assert_eq!(got, want, "{dims:?} ({})", gpu.kernel_form().name());
+        }
         assert!(masks.contains(&1.0), "{dims:?}: some cells take the target");
         assert!(masks.contains(&0.0) || map == (1, 1), "{dims:?}: some cells keep the source");
     }

@@ -25,7 +25,7 @@ use lfvoid::{reference, DType, Gpu, Tensor};
 use crate::common::{assert_close, data, forms, gpu};
 
 /// Twice the f16 store's rounding (half an ulp, 2^-11 relative).
-const RTOL: f32 = 1e-3;
+pub const RTOL: f32 = 1e-3;
 
 /// Whether this adapter runs f16 kernels; prints why a test skips where it does not.
 fn has_f16(test: &str) -> bool {

@@ -10,6 +10,7 @@ mod backward;
 mod common;
 mod compile;
 mod conv;
+mod coopmat;
 mod elementwise;
 mod errors;
 mod half;

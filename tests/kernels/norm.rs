@@ -1,4 +1,6 @@
-//! Group norm and layer norm, with and without affine; group norm with a fused activation.
+//! Group norm and layer norm, with and without affine; group norm with a fused activation. Each
+//! check runs in both kernel forms (the tiled one reduces with subgroup operations where the
+//! adapter has them).
 
 use lfvoid::ops::norm::{group_norm, group_norm_activated, layer_norm, Affine};
 use lfvoid::ops::Activation;
@@ -7,7 +9,7 @@ use lfvoid::reference::norm::normalize_groups;
 use lfvoid::{Gpu, Tensor};
 use proptest::prelude::*;
 
-use crate::common::{assert_close, data, tensor};
+use crate::common::{assert_close, data, forms, tensor_on};
 
 /// Normalised outputs are O(1)-O(10); two-pass f32 statistics over up to ~10^5 elements stay
 /// within 2e-5 relative of the f64 reference.
@@ -19,16 +21,19 @@ fn check_group(dims: &[usize], groups: usize, affine: bool) {
     let spatial: usize = dims[2..].iter().product();
     let x: Vec<f32> = data(dims.iter().product(), c as u64).iter().map(|v| v * 3.0 + 0.5).collect();
     let (gamma, beta) = (data(c, 1), data(c, 2));
-    let (g, b) = (tensor(&gamma, &[c]), tensor(&beta, &[c]));
-    let got = group_norm(&tensor(&x, dims), groups, 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
     let want = normalize_groups(&x, c / groups, spatial, groups, 1e-5, affine.then_some((&gamma[..], &beta[..])));
-    assert_close(
-        &format!("group_norm {dims:?} g{groups} affine={affine}"),
-        &got.to_vec_f32().unwrap(),
-        &want,
-        RTOL,
-        ATOL,
-    );
+    for gpu in forms() {
+        let (g, b) = (tensor_on(&gpu, &gamma, &[c]), tensor_on(&gpu, &beta, &[c]));
+        let affinity = affine.then_some(Affine { weight: &g, bias: &b });
+        let got = group_norm(&tensor_on(&gpu, &x, dims), groups, 1e-5, affinity).unwrap();
+        assert_close(
+            &format!("group_norm {dims:?} g{groups} affine={affine} ({})", gpu.kernel_form().name()),
+            &got.to_vec_f32().unwrap(),
+            &want,
+            RTOL,
+            ATOL,
+        );
+    }
 }
 
 /// A fused activation moves the norm's error by at most its slope (below 1.2 for every
@@ -41,32 +46,34 @@ fn check_group_activated(dims: &[usize], groups: usize, affine: bool, activation
     let spatial: usize = dims[2..].iter().product();
     let x: Vec<f32> = data(dims.iter().product(), c as u64 + 5).iter().map(|v| v * 2.0 - 0.4).collect();
     let (gamma, beta) = (data(c, 6), data(c, 7));
-    let (g, b) = (tensor(&gamma, &[c]), tensor(&beta, &[c]));
-    let got = group_norm_activated(
-        &tensor(&x, dims),
-        groups,
-        1e-5,
-        affine.then_some(Affine { weight: &g, bias: &b }),
-        activation,
-    )
-    .unwrap();
     let want: Vec<f32> =
         normalize_groups(&x, c / groups, spatial, groups, 1e-5, affine.then_some((&gamma[..], &beta[..])))
             .into_iter()
             .map(|v| activate(activation, v))
             .collect();
-    let what = format!("group_norm + {activation:?} {dims:?} g{groups} affine={affine}");
-    assert_close(&what, &got.to_vec_f32().unwrap(), &want, ACTIVATED * RTOL, ACTIVATED * ATOL);
+    for gpu in forms() {
+        let (g, b) = (tensor_on(&gpu, &gamma, &[c]), tensor_on(&gpu, &beta, &[c]));
+        let affinity = affine.then_some(Affine { weight: &g, bias: &b });
+        let got = group_norm_activated(&tensor_on(&gpu, &x, dims), groups, 1e-5, affinity, activation).unwrap();
+        let what = format!(
+            "group_norm + {activation:?} {dims:?} g{groups} affine={affine} ({})",
+            gpu.kernel_form().name()
+        );
+        assert_close(&what, &got.to_vec_f32().unwrap(), &want, ACTIVATED * RTOL, ACTIVATED * ATOL);
+    }
 }
 
 fn check_layer(dims: &[usize], affine: bool) {
     let width = *dims.last().unwrap();
     let x: Vec<f32> = data(dims.iter().product(), width as u64).iter().map(|v| v * 2.0 - 0.3).collect();
     let (gamma, beta) = (data(width, 3), data(width, 4));
-    let (g, b) = (tensor(&gamma, &[width]), tensor(&beta, &[width]));
-    let got = layer_norm(&tensor(&x, dims), 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
     let want = normalize_groups(&x, width, 1, 1, 1e-5, affine.then_some((&gamma[..], &beta[..])));
-    assert_close(&format!("layer_norm {dims:?} affine={affine}"), &got.to_vec_f32().unwrap(), &want, RTOL, ATOL);
+    for gpu in forms() {
+        let (g, b) = (tensor_on(&gpu, &gamma, &[width]), tensor_on(&gpu, &beta, &[width]));
+        let got = layer_norm(&tensor_on(&gpu, &x, dims), 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
+        let what = format!("layer_norm {dims:?} affine={affine} ({})", gpu.kernel_form().name());
+        assert_close(&what, &got.to_vec_f32().unwrap(), &want, RTOL, ATOL);
+    }
 }
 
 #[test]

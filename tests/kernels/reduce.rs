@@ -1,9 +1,10 @@
-//! Reductions along every axis, both kernel paths (rows and strided).
+//! Reductions along every axis, both kernel paths (rows and strided), in both kernel forms (the
+//! tiled form reduces rows with subgroup operations where the adapter has them).
 
 use lfvoid::ops::reduce::{argmax, reduce, ReduceOp};
 use lfvoid::reference::reduce as reference;
 
-use crate::common::{assert_close, data, tensor};
+use crate::common::{assert_close, data, forms, tensor, tensor_on};
 
 /// Sums of up to 10^5 values in [-1, 1] in f32 (tree order) against f64: 1e-5 relative to the
 /// reduced length covers the growth; max/min are exact.
@@ -25,9 +26,9 @@ fn every_axis_of_awkward_shapes() {
         ReduceOp::Variance { correction: 1.0 },
     ];
     let shapes: [&[usize]; 6] = [&[1], &[3, 17], &[7, 1, 5], &[2, 77, 3], &[1000, 3], &[4, 100_000]];
-    for dims in shapes {
+    for (gpu, dims) in forms().iter().flat_map(|gpu| shapes.map(|dims| (gpu, dims))) {
         let x = data(dims.iter().product(), dims.len() as u64 * 13 + dims[0] as u64);
-        let t = tensor(&x, dims);
+        let t = tensor_on(gpu, &x, dims);
         for axis in 0..dims.len() {
             for op in ops {
                 if matches!(op, ReduceOp::Variance { correction } if correction >= dims[axis] as f32) {
@@ -39,7 +40,7 @@ fn every_axis_of_awkward_shapes() {
                 assert_eq!(got.dims(), want_dims.as_slice());
                 let want = reference::reduce(&x, dims, axis, op);
                 assert_close(
-                    &format!("{op:?} {dims:?} axis {axis}"),
+                    &format!("{op:?} {dims:?} axis {axis} ({})", gpu.kernel_form().name()),
                     &got.to_vec_f32().unwrap(),
                     &want,
                     0.0,
