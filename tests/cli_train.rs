@@ -23,19 +23,19 @@ fn train(out: &Path, frames: &str, extra: &[&str]) -> Output {
 /// A tiny LED run: 24x24 frames, batch `batch`, 12 seed frames, an evaluation and a checkpoint
 /// every 20 frames.
 fn train_with(out: &Path, frames: &str, batch: &str, reward: &[&str], extra: &[&str]) -> Output {
-    let args = run_args(out, frames, batch, reward, "20", extra);
+    let args = run_args(out, frames, batch, reward, Cadence { eval_every: "20", checkpoint_every: "20" }, extra);
     lfvoid(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
 /// The arguments of [`train_with`], a checkpoint every `checkpoint_every` frames.
-fn run_args(
-    out: &Path,
-    frames: &str,
-    batch: &str,
-    reward: &[&str],
-    checkpoint_every: &str,
-    extra: &[&str],
-) -> Vec<String> {
+/// How often a test run evaluates and checkpoints, in frames (`0`: never checkpoints).
+#[derive(Clone, Copy)]
+struct Cadence<'a> {
+    eval_every: &'a str,
+    checkpoint_every: &'a str,
+}
+
+fn run_args(out: &Path, frames: &str, batch: &str, reward: &[&str], cadence: Cadence<'_>, extra: &[&str]) -> Vec<String> {
     let out = out.to_str().unwrap();
     let mut args = vec!["train", "--task", "led"];
     args.extend_from_slice(reward);
@@ -51,11 +51,11 @@ fn run_args(
         "--seed-frames",
         "12",
         "--eval-every",
-        "20",
+        cadence.eval_every,
         "--eval-episodes",
         "1",
         "--checkpoint-every",
-        checkpoint_every,
+        cadence.checkpoint_every,
         "--replay-capacity",
         "400",
         "--hidden-dim",
@@ -148,14 +148,16 @@ fn train_takes_a_goal_manifest_and_refuses_missing_goals() {
     let manifest = rl_goal_set::goal_set(&dir.path().join("goals"), &[[250, 40, 40], [40, 250, 40], [40, 40, 250]], 1);
     let run = dir.path().join("run");
     let goals = ["--reward", "goals", "--goals", manifest.to_str().unwrap()];
-    ok(&train_with(&run, "120", "8", &goals, &[]));
+    // Evaluations cost an episode each; three cover the cadence.
+    let cadence = Cadence { eval_every: "60", checkpoint_every: "20" };
+    ok(&lfvoid(&run_args(&run, "120", "8", &goals, cadence, &[]).iter().map(String::as_str).collect::<Vec<_>>()));
     let config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
     assert_eq!(config["goals"].as_str(), manifest.to_str(), "{config}");
     let evals = evaluations(&run);
     assert_eq!(
         evals.iter().map(|e| e["frames"].as_u64().unwrap()).collect::<Vec<_>>(),
-        (0..=120).step_by(20).collect::<Vec<_>>()
+        (0..=120).step_by(60).collect::<Vec<_>>()
     );
     assert!(evals.iter().all(|e| e["mean_learned_reward"].as_f64().is_some_and(f64::is_finite)), "{evals:?}");
     let last: serde_json::Value =
@@ -264,9 +266,11 @@ fn checkpoints_interrupts_and_resumes_change_nothing() {
     // A learned reward from a small goal set (real goals would render 1024 images per run).
     let manifest = rl_goal_set::goal_set(&dir.path().join("goals"), &[[250, 40, 40], [40, 250, 40]], 1);
     let goals = ["--reward", "goals", "--goals", manifest.to_str().unwrap()];
-    let run = |name: &str, frames: &str, every: &str, extra: &[&str]| {
+    // Evaluated at the start and the end only: every run below ends at 40 frames.
+    let cadence = |checkpoint_every| Cadence { eval_every: "40", checkpoint_every };
+    let run = |name: &str, frames: &str, every: &'static str, extra: &[&str]| {
         let out = dir.path().join(name);
-        let args = run_args(&out, frames, "8", &goals, every, extra);
+        let args = run_args(&out, frames, "8", &goals, cadence(every), extra);
         (out, lfvoid(&args.iter().map(String::as_str).collect::<Vec<_>>()))
     };
     // LED's episodes last 100 agent steps: every checkpoint of these runs falls inside one.
@@ -283,7 +287,7 @@ fn checkpoints_interrupts_and_resumes_change_nothing() {
 
     // The stop flag a signal handler sets, set before the run: it stops after its first step.
     let interrupted = dir.path().join("interrupted");
-    let args = run_args(&interrupted, "40", "8", &goals, "0", &[]);
+    let args = run_args(&interrupted, "40", "8", &goals, cadence("0"), &[]);
     let parsed = Parsed::try_parse_from(&args).unwrap();
     let gpu = lfvoid::Gpu::from_env().expect("a GPU or the software adapter");
     match lfvoid::rl::run::train(&parsed.config, &parsed.out, false, &gpu, &AtomicBool::new(true)) {
@@ -296,7 +300,7 @@ fn checkpoints_interrupts_and_resumes_change_nothing() {
 
     // A real SIGTERM once the run has logged, wherever that lands.
     let killed = dir.path().join("killed");
-    let args = run_args(&killed, "40", "8", &goals, "0", &[]);
+    let args = run_args(&killed, "40", "8", &goals, cadence("0"), &[]);
     let mut child = Command::new(env!("CARGO_BIN_EXE_lfvoid"))
         .args(&args)
         .stderr(std::process::Stdio::piped())

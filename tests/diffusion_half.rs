@@ -7,8 +7,10 @@
 //! worst, and ten guided steps mostly average them out. The bars: 2e-2 for each model alone and
 //! for ten-step sampling. A wrong layer moves these outputs by far more (the fixtures' weights
 //! are scaled up so every stage matters), so the bars still fail on any real defect. Null-text
-//! inversion's latents and every reference edit at f16 are held to the same 2e-2 against our own
-//! f32; the null-text round trip to [`ROUND_TRIP_TOLERANCE`].
+//! inversion's latents and every reference edit at f16 are held to the same 2e-2 against the
+//! goldens' f32 inversion and edits (which lfvoid's f32 matches to 1e-6 and 1.1e-5); the
+//! null-text round trip, reconstructed at f16 and at f32 from each precision's own inversion, to
+//! [`ROUND_TRIP_TOLERANCE`].
 
 mod diffusion_fixture;
 
@@ -25,7 +27,7 @@ use lfvoid::DType;
 const HALF_TOLERANCE: f32 = 2e-2;
 
 /// A null-text round trip (inversion, then the guided reconstruction from it) at f16 against the
-/// same at f32. The null embeddings are an Adam fit whose first updates move each entry by about
+/// same at f32 from the goldens' inversion. The null embeddings are an Adam fit whose first updates move each entry by about
 /// ±lr whatever its gradient's size, so entries whose gradient is within f16's noise of zero
 /// settle on other, equally good values (the fitted losses agree to 2e-3); the tiny models'
 /// guided steps then amplify the difference (their f32 stages agree with diffusers to 1e-6, their
@@ -132,7 +134,7 @@ fn inversion(config: &str) {
     }
     let (half, full) = (model_as(config, DType::F16), model_as(config, DType::F32));
     let (settings, half_inversion) = null_text(half, config);
-    let (_, full_inversion) = null_text(full, config);
+    let full_inversion = reference_inversion(config);
     assert_near(&format!("{config} inverted latents"), &half_inversion.latent_t, &full_inversion.latent_t);
     let request =
         EditRequest { prompts: vec![settings.prompt.clone()], steps: settings.steps, guidance: settings.guidance };
@@ -161,11 +163,10 @@ fn edits(config: &str) {
             let request = EditRequest { prompts, steps: spec.num_steps, guidance: 7.5 };
             sd.edit(&inversion, &request, Some(&mut controller), &ProgressBar::hidden()).unwrap()
         };
-        assert_near(
-            &format!("{config} {name}"),
-            &run(model_as(config, DType::F16)),
-            &run(model_as(config, DType::F32)),
-        );
+        let reference = &golden.values(&format!("{name}.latents")).1;
+        let error = relative_max_error(&run(model_as(config, DType::F16)).to_vec_f32().unwrap(), reference);
+        println!("{config} {name}: f16 against the f32 golden, relative max error {error:.3e} (tolerance {HALF_TOLERANCE:.0e})");
+        assert!(error <= HALF_TOLERANCE, "{config} {name}: relative max error {error:.3e}");
     }
 }
 

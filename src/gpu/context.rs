@@ -33,6 +33,10 @@ pub struct GpuOptions {
     /// device gets those the adapter has. Fewer run the paths of an adapter that lacks them,
     /// e.g. f32 models where there is no `SHADER_F16`.
     pub features: wgpu::Features,
+    /// Allocate every tensor and count every dispatch, but run no kernel (default: false): the
+    /// memory and dispatch profile of a workload at sizes whose compute would take hours on the
+    /// software adapter. Every result reads back as zeros, so nothing computed is meaningful.
+    pub dry_run: bool,
 }
 
 impl Default for GpuOptions {
@@ -42,6 +46,7 @@ impl Default for GpuOptions {
             dispatches_per_submit: 256,
             kernel_form: None,
             features: WANTED_FEATURES,
+            dry_run: false,
         }
     }
 }
@@ -68,6 +73,8 @@ struct GpuInner {
     dispatched: Mutex<HashMap<Kernel, u64>>,
     /// Whether the adapter can run the cooperative-matrix form.
     coopmat: CoopmatSupport,
+    /// Kernels are compiled and counted but not run (see [`GpuOptions::dry_run`]).
+    dry_run: bool,
 }
 
 #[derive(Default)]
@@ -132,6 +139,7 @@ impl Gpu {
                 device_error,
                 dispatched: Mutex::new(HashMap::new()),
                 coopmat,
+                dry_run: options.dry_run,
             }),
             form,
         })
@@ -252,6 +260,10 @@ impl Gpu {
         let kernel = kernel.reducing(self.reductions());
         let device = &self.inner.device;
         let pipeline = self.inner.pipelines.get(device, kernel, constants)?;
+        *self.inner.dispatched.lock().expect("dispatch counts poisoned").entry(kernel).or_default() += 1;
+        if self.inner.dry_run {
+            return Ok(());
+        }
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(params),
@@ -276,7 +288,6 @@ impl Gpu {
             pass.set_bind_group(0, &bind_group, &[]);
             pass.dispatch_workgroups(workgroups[0], workgroups[1], workgroups[2]);
         });
-        *self.inner.dispatched.lock().expect("dispatch counts poisoned").entry(kernel).or_default() += 1;
         self.check_device_error("dispatch")
     }
 

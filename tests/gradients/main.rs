@@ -13,4 +13,5 @@ mod engine;
 mod matmul;
 mod norm;
 mod resample;
+mod row_blocks;
 mod shapes;

@@ -3,7 +3,7 @@
 
 use crate::diffusion::control::{AttentionHook, Location};
 use crate::diffusion::multi_head::multi_head_attention;
-use crate::nn::{params_for, Conv2d, GroupNorm, LayerNorm, Linear, Weights};
+use crate::nn::{map_row_blocks, params_for, rows_per_binding, Conv2d, GroupNorm, LayerNorm, Linear, Weights};
 use crate::ops::conv::Epilogue;
 use crate::ops::gated::gated_activation;
 use crate::ops::layout::permute;
@@ -77,6 +77,7 @@ impl Attention {
 struct GegluFeedForward {
     proj: Linear,
     out: Linear,
+    inner: usize,
 }
 
 impl GegluFeedForward {
@@ -85,13 +86,24 @@ impl GegluFeedForward {
         Ok(Self {
             proj: Linear::load(&mut w.at("net.0.proj"), dim, 2 * inner, true)?,
             out: Linear::load(&mut w.at("net.2"), inner, dim, true)?,
+            inner,
         })
     }
 
-    /// `residual` plus the feed-forward of x; the add runs in the last layer's kernel.
+    /// `residual` plus the feed-forward of x [.., dim]; the add runs in the last layer's kernel.
+    /// The projection's 2·inner wide rows run in blocks where all of them would outgrow one
+    /// binding (SD-1.5's 64 × 64 level at 8 rows of a guided batch on the software adapter).
     fn forward(&self, x: &Tensor, residual: &Tensor) -> Result<Tensor> {
-        let gated = gated_activation(&self.proj.forward(x)?, Activation::GeluErf)?;
-        self.out.forward_residual(&gated, residual)
+        let dims = x.dims().to_vec();
+        let width = dims.last().copied().unwrap_or(1);
+        let rows = x.numel() / width.max(1);
+        let per_block = rows_per_binding(x.gpu(), rows, (2 * self.inner * x.dtype().size()) as u64);
+        let (x, residual) = (x.reshape([rows, width])?, residual.reshape([rows, width])?);
+        let out = map_row_blocks(&[&x, &residual], per_block, |block| {
+            let gated = gated_activation(&self.proj.forward(&block[0])?, Activation::GeluErf)?;
+            self.out.forward_residual(&gated, &block[1])
+        })?;
+        out.reshape(dims)
     }
 }
 

@@ -1,0 +1,106 @@
+//! Device memory of SD-1.5-shaped work at the paper's 512 px, by kind, at f32 and at f16: guided
+//! sampling of 4 prompts (as an edit guides its source and target prompts, 8 U-Net rows per call),
+//! their VAE decode, and one null-text inversion step (the DDIM inversion's step, then one Adam
+//! update of the null embedding through the U-Net's backward).
+//!
+//! The work runs on a dry-run context (`GpuOptions::dry_run`): every tensor is allocated exactly
+//! as a real run allocates it and every dispatch is counted, but no kernel runs, so the figures
+//! take seconds where the compute would take hours on the software adapter. The allocations do
+//! not depend on the values, so the peaks are those of a real run.
+//!
+//! `LFVOID_SD15=DIR cargo test --release --test diffusion_memory -- --ignored --nocapture`, DIR
+//! an SD-1.5-shaped folder (`tools/reference/make_sd15_shaped.py DIR --tokenizer
+//! tests/fixtures/sd/tiny-a/tokenizer`).
+
+use std::path::PathBuf;
+
+use indicatif::ProgressBar;
+use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
+use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
+use lfvoid::diffusion::error::DiffusionError;
+use lfvoid::diffusion::image::RgbImage;
+use lfvoid::gpu::GpuOptions;
+use lfvoid::{DType, Gpu, Tensor};
+
+const GIB: f64 = (1u64 << 30) as f64;
+
+/// Peak bytes above what was live before `work`, and its dispatches; or why it cannot run here
+/// (a tensor larger than one binding of the adapter).
+fn peak_of<T>(gpu: &Gpu, work: impl FnOnce() -> Result<T, DiffusionError>) -> Result<(u64, u64, T), String> {
+    gpu.trim_memory();
+    gpu.reset_peak_memory();
+    let (before, dispatches) = (gpu.memory().live_bytes, gpu.dispatch_count());
+    match work() {
+        Ok(value) => Ok((gpu.memory().peak_bytes - before, gpu.dispatch_count() - dispatches, value)),
+        Err(error) if error.to_string().contains("allows at most") => Err(error.to_string()),
+        Err(error) => panic!("{error}"),
+    }
+}
+
+fn cell(measured: &Result<(u64, u64, impl Sized), String>) -> String {
+    match measured {
+        Ok((bytes, _, _)) => format!("+{:.2} GiB", *bytes as f64 / GIB),
+        Err(why) => format!("does not bind: {why}"),
+    }
+}
+
+#[test]
+#[ignore = "needs an SD-1.5-shaped folder in LFVOID_SD15; run with --ignored --nocapture"]
+fn sd_v1_5_memory_at_512_px() {
+    let dir = PathBuf::from(std::env::var("LFVOID_SD15").expect("LFVOID_SD15: an SD-1.5-shaped folder"));
+    let gpu = Gpu::new(&GpuOptions { dry_run: true, ..GpuOptions::default() }).unwrap();
+    let size = 512;
+    let image = RgbImage { width: size, height: size, pixels: vec![128; size * size * 3] };
+    let prompt = "a photo of a red cube on a table".to_string();
+    println!("| precision | weights | sampling, 4 prompts guided | VAE decode of 4 | VAE encode of 1 | null-text step, 1 image |");
+    println!("| --- | --- | --- | --- | --- | --- |");
+    let mut totals = Vec::new();
+    for dtype in [DType::F32, DType::F16] {
+        let live = gpu.memory().live_bytes;
+        let sd = StableDiffusion::load_as(&gpu, &dir, dtype, &ProgressBar::hidden()).unwrap();
+        let weights = gpu.memory().live_bytes - live;
+        let request = SampleRequest {
+            prompts: vec![prompt.clone(); 4],
+            steps: 1,
+            size: (size, size),
+            ..SampleRequest::default()
+        };
+        let sampling = peak_of(&gpu, || sd.sample(&request, None, &ProgressBar::hidden())).unwrap();
+        let latents = &sampling.2.latents;
+        let decode = peak_of(&gpu, || Ok(sd.vae().decode(latents)?));
+        let settings = InversionSettings {
+            prompt: prompt.clone(),
+            steps: 1,
+            guidance: 7.5,
+            inner_steps: 1,
+            method: InversionMethod::NullText,
+        };
+        // From latents: the VAE encoder's input at 512 px does not bind on the software adapter.
+        let null_text = peak_of(&gpu, || {
+            let z0 = Tensor::zeros(&gpu, [1, 4, size / 8, size / 8], DType::F32)?;
+            let cond = sd.encode_prompts(std::slice::from_ref(&prompt))?.hidden_states;
+            let empty = sd.encode_prompts(&[String::new()])?.hidden_states;
+            let trajectory = sd.ddim_inversion(&z0, &cond, settings.steps, &ProgressBar::hidden())?;
+            sd.null_text_inversion(&trajectory, &cond, &empty, &settings, &ProgressBar::hidden())
+        });
+        let encode = peak_of(&gpu, || sd.encode_images(std::slice::from_ref(&image)));
+        println!(
+            "| {dtype:?} | {:.2} GiB | {} ({} dispatches) | {} | {} | {} |",
+            weights as f64 / GIB,
+            cell(&Ok::<_, String>((sampling.0, sampling.1, ()))),
+            sampling.1,
+            cell(&decode),
+            cell(&encode),
+            cell(&null_text)
+        );
+        totals.push((weights, sampling.0, null_text.map(|m| m.0).ok()));
+        drop(sd);
+        gpu.trim_memory();
+    }
+    let (full, half) = (totals[0], totals[1]);
+    assert!(half.0 * 3 < full.0 * 2, "f16 weights take about half the bytes: {} against {}", half.0, full.0);
+    assert!(half.1 < full.1, "f16 sampling takes fewer bytes: {half:?} against {full:?}");
+    if let (Some(h), Some(f)) = (half.2, full.2) {
+        assert!(h < f, "an f16 null-text step takes fewer bytes: {h} against {f}");
+    }
+}
