@@ -8,6 +8,14 @@ use crate::gpu::{Grid, Kernel, Shader};
 use crate::{Error, Result, Tensor};
 
 const SOFTMAX_ROWS: Kernel = Kernel::new(Shader::Softmax, "softmax_rows");
+/// One thread per row, for rows of at most [`SHORT_ROW`] (cross-attention maps over 77 tokens).
+const SOFTMAX_SHORT_ROWS: Kernel = Kernel::new(Shader::Softmax, "softmax_short_rows");
+/// The longest row `softmax_short_rows` takes. On the software adapter one thread per 77-wide
+/// row runs about 100 times faster than a 256-thread workgroup per row (`cargo bench --bench
+/// kernels -- reductions`); past a few hundred values a row's workgroup has work for its threads.
+const SHORT_ROW: usize = 128;
+/// Threads per workgroup of `softmax_short_rows`.
+const SHORT_ROWS_PER_WORKGROUP: u64 = 64;
 
 /// `softmax_rows`' parameters, mirrored by `SoftmaxParams` in softmax.wgsl.
 #[repr(C)]
@@ -32,12 +40,17 @@ fn softmax_kind(x: &Tensor, log: bool) -> Result<Tensor> {
     let rows = x.numel() / len.max(1);
     let out = Tensor::empty(x.gpu(), x.shape().clone(), dtype)?;
     let params = SoftmaxParams { rows: count(rows)?, len: count(len)? };
+    let (kernel, grid) = if len <= SHORT_ROW {
+        (SOFTMAX_SHORT_ROWS, Grid::covering(rows as u64, SHORT_ROWS_PER_WORKGROUP))
+    } else {
+        (SOFTMAX_ROWS, Grid::Linear(rows as u64))
+    };
     x.gpu().dispatch(
-        SOFTMAX_ROWS.at(dtype),
+        kernel.at(dtype),
         &[("LOG", if log { 1.0 } else { 0.0 })],
         &params,
         &[(slot::DST, out.buffer()), (slot::SRC, x.buffer())],
-        Grid::Linear(rows as u64),
+        grid,
     )?;
     Ok(out)
 }
@@ -73,6 +86,6 @@ mod tests {
 
     #[test]
     fn params_mirror_the_shader() {
-        assert_params_mirror!(SoftmaxParams, [SOFTMAX_ROWS], [rows, len]);
+        assert_params_mirror!(SoftmaxParams, [SOFTMAX_ROWS, SOFTMAX_SHORT_ROWS], [rows, len]);
     }
 }

@@ -11,7 +11,9 @@ use crate::common::{assert_close, data, forms, tensor_on};
 /// are O(log L), 1e-5.
 #[test]
 fn rows_of_awkward_lengths() {
-    let shapes = [(1, 1), (3, 17), (7, 77), (2, 1000), (1, 4096), (77, 4096)];
+    // Rows up to 128 take the one-thread-per-row kernel (more rows than one workgroup's 64 among
+    // them), longer ones a workgroup per row.
+    let shapes = [(1, 1), (3, 17), (7, 77), (1000, 77), (65, 128), (3, 129), (2, 1000), (1, 4096), (77, 4096)];
     for (gpu, (rows, len)) in forms().iter().flat_map(|gpu| shapes.map(|shape| (gpu, shape))) {
         let x: Vec<f32> = data(rows * len, len as u64).iter().map(|v| v * 8.0).collect();
         let t = tensor_on(gpu, &x, &[rows, len]);
