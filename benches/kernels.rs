@@ -3,7 +3,8 @@
 //! im2col + gemm, attention as gemm + softmax + gemm). Every op runs in both kernel forms:
 //! `lfvoid` is the adapter's default form (portable on a CPU adapter, tiled elsewhere), the other
 //! form is `lfvoid-portable` or `lfvoid-tiled`; matmul also runs on f16 tensors (`lfvoid-f16`,
-//! the default form) where the adapter has SHADER_F16. Criterion reports elements/s with one
+//! the default form) where the adapter has SHADER_F16, and on the tensor cores (`lfvoid-coopmat-f16`)
+//! when run under `LFVOID_KERNELS=coopmat`. Criterion reports elements/s with one
 //! element per FLOP; a summary table with the forms, f16 and their ratios is printed at the end.
 //! The row reductions (softmax, GroupNorm + SiLU) count one element per input value instead and
 //! stand next to lfvoid's single-threaded CPU reference; their tiled form reduces in subgroups
@@ -29,6 +30,18 @@ const FORMS: [KernelForm; 2] = [KernelForm::Portable, KernelForm::Tiled];
 
 /// The criterion function name of the f16 runs (the adapter's default form).
 const HALF: &str = "lfvoid-f16";
+
+/// The criterion function name of the f16 matmul under `LFVOID_KERNELS=coopmat` (the tensor cores).
+const COOPMAT_HALF: &str = "lfvoid-coopmat-f16";
+
+/// The function name of this context's f16 runs.
+fn half_id(gpu: &Gpu) -> &'static str {
+    if gpu.kernel_form() == KernelForm::Coopmat {
+        COOPMAT_HALF
+    } else {
+        HALF
+    }
+}
 
 /// The criterion function name of a kernel form: `lfvoid` for the adapter's default form, as
 /// before there were two.
@@ -148,7 +161,7 @@ fn bench_matmul(c: &mut Criterion, gpu: &Gpu) {
         if gpu.features().contains(wgpu::Features::SHADER_F16) {
             let half = |x: &[f32], dims: [usize; 2]| Tensor::from_f32_as(gpu, x, dims, DType::F16).unwrap();
             let (ta, tb) = (half(&a, [m, k]), half(&b, [k, n]));
-            group.bench_function(BenchmarkId::new(HALF, name), |bench| {
+            group.bench_function(BenchmarkId::new(half_id(gpu), name), |bench| {
                 bench.iter(|| {
                     let out = matmul(&ta, &tb).unwrap();
                     gpu.synchronize().unwrap();
@@ -387,8 +400,8 @@ fn summary(_: &mut Criterion) {
         gpu.kernel_form().name()
     );
     println!(
-        "{:<10} {:<28} {:>10} {:>10} {:>10} {:>10} {:>14} {:>11} {:>9}",
-        "op", "case", "portable", "tiled", "f16", "CPU", "ratio portable", "ratio tiled", "ratio f16"
+        "{:<10} {:<28} {:>10} {:>10} {:>10} {:>10} {:>14} {:>11} {:>9} {:>13}",
+        "op", "case", "portable", "tiled", "f16", "CPU", "ratio portable", "ratio tiled", "ratio f16", "ratio coopmat"
     );
     // Small rates keep three significant digits.
     let cell = |value: Option<f64>, precision: usize, width: usize| match value {
@@ -404,17 +417,19 @@ fn summary(_: &mut Criterion) {
         let gflops = |function: &str| recorded_seconds(&group, function, &case).map(|s| flops as f64 / s * 1e-9);
         let ours = FORMS.map(|form| gflops(&form_id(&gpu, form)));
         let half = gflops(HALF);
+        let coopmat = gflops(COOPMAT_HALF);
         if ours.iter().all(Option::is_none) {
             continue;
         }
         println!(
-            "{group:<10} {case:<28} {} {} {} {g_theirs:>10.2} {} {} {}",
+            "{group:<10} {case:<28} {} {} {} {g_theirs:>10.2} {} {} {} {}",
             cell(ours[0], 2, 10),
             cell(ours[1], 2, 10),
             cell(half, 2, 10),
             cell(ours[0].map(|g| g / g_theirs), 3, 14),
             cell(ours[1].map(|g| g / g_theirs), 3, 11),
             cell(half.map(|g| g / g_theirs), 3, 9),
+            cell(coopmat.map(|g| g / g_theirs), 3, 13),
         );
     }
 }

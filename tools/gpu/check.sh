@@ -148,6 +148,15 @@ if [ "$torch" = 1 ]; then
     --json "$work/torch_kernels.json"
 fi
 step "lfvoid kernels" kernels.log "$bin/kernels" --bench "$kernel_filter" "${criterion[@]}"
+# Where the adapter has cooperative matrices: their self check, then the f16 matmul on them (the
+# kernel bench's summary prints it as "ratio coopmat").
+if grep -q 'cooperative-matrix: yes' "$out/info.log"; then
+  step "lfvoid cooperative-matrix self check" coopmat.log env LFVOID_KERNELS=coopmat "$bin/lfvoid" info
+  step "lfvoid cooperative-matrix f16 matmul" coopmat.log env LFVOID_KERNELS=coopmat "$bin/kernels" \
+    --bench '^matmul/lfvoid-coopmat-f16/' "${criterion[@]}"
+else
+  notes+=("no cooperative-matrix run: $(grep -o 'cooperative-matrix: no.*' "$out/info.log" | head -1)")
+fi
 
 if [ "$quick" = 0 ] && [ "$torch" = 1 ]; then
   step "SD-1.5-shaped folder, diffusers' U-Net call" torch.log "$PYTHON" tools/reference/make_sd15_shaped.py "$work/sd15" \
