@@ -168,6 +168,24 @@ const TILE_KEYS: u32 = 8u;
 var<workgroup> key_tile: array<f32, TILE_KEYS * MAX_D>;
 var<workgroup> value_tile: array<f32, TILE_KEYS * MAX_D>;
 
+// Loads keys and values first .. first + TILE_KEYS - 1 of one head (zero past the last) into the
+// tiles, each thread a share.
+fn stage_keys_and_values(lid: u32, first: u32, k_base: u32, v_base: u32) {
+    let d = params.head_dim;
+    for (var e = lid; e < TILE_KEYS * d; e += WG) {
+        let j = first + e / d;
+        let c = e % d;
+        var k_value = 0.0;
+        var v_value = 0.0;
+        if (j < params.k_len) {
+            k_value = f32(key[k_base + j * params.k.row + c]);
+            v_value = f32(value[v_base + j * params.v.row + c]);
+        }
+        key_tile[e] = k_value;
+        value_tile[e] = v_value;
+    }
+}
+
 // The same online softmax with K and V shared through workgroup memory: a workgroup takes 64
 // consecutive queries of one (batch, head) (workgroup (x, y) = (query block, b · H + h)), loads
 // each tile of TILE_KEYS keys and values once for all of them, and every thread runs its query
@@ -197,18 +215,7 @@ fn attention_fused_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_i
     var running_max = -3.4028235e38;
     var normaliser = 0.0;
     for (var first = 0u; first < k_len; first += TILE_KEYS) {
-        for (var e = lid; e < TILE_KEYS * d; e += WG) {
-            let j = first + e / d;
-            let c = e % d;
-            var k_value = 0.0;
-            var v_value = 0.0;
-            if (j < k_len) {
-                k_value = f32(key[k_base + j * params.k.row + c]);
-                v_value = f32(value[v_base + j * params.v.row + c]);
-            }
-            key_tile[e] = k_value;
-            value_tile[e] = v_value;
-        }
+        stage_keys_and_values(lid, first, k_base, v_base);
         workgroupBarrier();
         if (valid && first < keys) {
             let count = min(TILE_KEYS, keys - first);
@@ -393,4 +400,212 @@ fn attention_backward_key(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_wo
         for (var c = 0u; c < d; c++) { dk[c] += ds * f32(query[l.q_row + c]); }
     }
     for (var c = 0u; c < d; c++) { dst[col.k_row + c] = ET(dk[c]); }
+}
+
+// The tiled form of the backward: the forward's tiling applied to each pass. A workgroup takes 64
+// consecutive queries (`attention_backward_query_tiled`) or keys (`..._key_tiled`,
+// `..._value_tiled`) of one (batch, head), workgroup (x, y) = (block, b · H + h), and stages the
+// rows its threads all sweep TILE_KEYS at a time in workgroup memory: keys and values for the
+// query kernel; queries (unscaled, in key_tile), output gradients (in value_tile) and their
+// statistics for the key kernels. Every sum runs over the same products in the same order as in
+// the untiled kernels, so both forms give the same gradients. Threads past the last row still
+// load and meet the barriers.
+
+var<workgroup> stats_tile: array<f32, 3u * TILE_KEYS>;
+
+// Key `t` of the staged tile: its logit for the query `q` (scaled) and dP = G . V (`g`).
+fn tile_logit_and_dp(t: u32, q: ptr<function, array<f32, MAX_D>>, g: ptr<function, array<f32, MAX_D>>,
+                     mask_at: u32) -> vec2<f32> {
+    var s = 0.0;
+    var dp = 0.0;
+    for (var c = 0u; c < params.head_dim; c++) {
+        s += (*q)[c] * key_tile[t * params.head_dim + c];
+        dp += (*g)[c] * value_tile[t * params.head_dim + c];
+    }
+    if (HAS_MASK) { s += f32(mask[mask_at]); }
+    return vec2<f32>(s, dp);
+}
+
+@compute @workgroup_size(64)
+fn attention_backward_query_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let h = wid.y % params.heads;
+    let b = wid.y / params.heads;
+    let qi = wid.x * WG + lid;
+    let valid = qi < params.q_len;
+    let d = params.head_dim;
+    let scale = params.scale;
+    let k_len = params.k_len;
+    let k_base = b * params.k.batch + h * params.k.head;
+    let v_base = b * params.v.batch + h * params.v.head;
+    let m_base = b * params.mask.batch + h * params.mask.head + qi * params.mask.query;
+    let q_base = b * params.q.batch + h * params.q.head + qi * params.q.row;
+    let row = wid.y * params.q_len + qi;
+    var keys = k_len;
+    if (CAUSAL) { keys = min(keys, qi + 1u); }
+    var q: array<f32, MAX_D>;
+    var g: array<f32, MAX_D>;
+    var dq: array<f32, MAX_D>;
+    if (valid) {
+        for (var c = 0u; c < d; c++) {
+            q[c] = f32(query[q_base + c]) * scale;
+            g[c] = f32(out_grad[row * d + c]);
+            dq[c] = 0.0;
+        }
+    }
+    var running_max = -3.4028235e38;
+    var normaliser = 0.0;
+    var weighted = 0.0;
+    for (var first = 0u; first < k_len; first += TILE_KEYS) {
+        stage_keys_and_values(lid, first, k_base, v_base);
+        workgroupBarrier();
+        if (valid && first < keys) {
+            for (var t = 0u; t < min(TILE_KEYS, keys - first); t++) {
+                let sd = tile_logit_and_dp(t, &q, &g, m_base + (first + t) * params.mask.key);
+                let w = online_update(sd.x, &running_max, &normaliser);
+                weighted = weighted * w.x + w.y * sd.y;
+            }
+        }
+        workgroupBarrier();
+    }
+    let mean_dp = weighted / normaliser;
+    for (var first = 0u; first < k_len; first += TILE_KEYS) {
+        stage_keys_and_values(lid, first, k_base, v_base);
+        workgroupBarrier();
+        if (valid && first < keys) {
+            for (var t = 0u; t < min(TILE_KEYS, keys - first); t++) {
+                let sd = tile_logit_and_dp(t, &q, &g, m_base + (first + t) * params.mask.key);
+                let ds = exp(sd.x - running_max) / normaliser * (sd.y - mean_dp) * scale;
+                for (var c = 0u; c < d; c++) { dq[c] += ds * key_tile[t * d + c]; }
+            }
+        }
+        workgroupBarrier();
+    }
+    if (valid) {
+        for (var c = 0u; c < d; c++) { dst[q_base + c] = ET(dq[c]); }
+        row_stats[3u * row] = running_max;
+        row_stats[3u * row + 1u] = normaliser;
+        row_stats[3u * row + 2u] = mean_dp;
+    }
+}
+
+// Loads queries first .. first + TILE_KEYS - 1 of head `head` (= b · H + h; zero past the last):
+// their Q rows into key_tile, their output gradients into value_tile, their statistics into
+// stats_tile.
+fn stage_queries(lid: u32, first: u32, head: u32) {
+    let d = params.head_dim;
+    let h = head % params.heads;
+    let b = head / params.heads;
+    let q_base = b * params.q.batch + h * params.q.head;
+    for (var e = lid; e < TILE_KEYS * d; e += WG) {
+        let i = first + e / d;
+        let c = e % d;
+        var q_value = 0.0;
+        var g_value = 0.0;
+        if (i < params.q_len) {
+            q_value = f32(query[q_base + i * params.q.row + c]);
+            g_value = f32(out_grad[(head * params.q_len + i) * d + c]);
+        }
+        key_tile[e] = q_value;
+        value_tile[e] = g_value;
+    }
+    for (var e = lid; e < 3u * TILE_KEYS; e += WG) {
+        let i = first + e / 3u;
+        var stat = 0.0;
+        if (i < params.q_len) { stat = row_stats[3u * (head * params.q_len + i) + e % 3u]; }
+        stats_tile[e] = stat;
+    }
+}
+
+// One key of a key-column workgroup: its column, and whether it exists.
+fn tiled_key_column(wid: vec3<u32>, lid: u32) -> KeyColumn {
+    let kj = wid.x * WG + lid;
+    let h = wid.y % params.heads;
+    let b = wid.y / params.heads;
+    var c: KeyColumn;
+    c.valid = kj < params.k_len;
+    c.kj = kj;
+    c.head = wid.y;
+    c.k_row = b * params.k.batch + h * params.k.head + kj * params.k.row;
+    c.v_row = b * params.v.batch + h * params.v.head + kj * params.v.row;
+    c.first = 0u;
+    if (CAUSAL) { c.first = kj; }
+    return c;
+}
+
+// Staged query `t`'s (query i = first + t) logit for key column `col` (its K row in `k`) and
+// probability, as query_logit and probability compute them.
+fn tile_probability(col: KeyColumn, i: u32, t: u32, k: ptr<function, array<f32, MAX_D>>) -> f32 {
+    var s = 0.0;
+    for (var c = 0u; c < params.head_dim; c++) { s += key_tile[t * params.head_dim + c] * params.scale * (*k)[c]; }
+    if (HAS_MASK) {
+        let h = col.head % params.heads;
+        let b = col.head / params.heads;
+        s += f32(mask[b * params.mask.batch + h * params.mask.head + i * params.mask.query + col.kj * params.mask.key]);
+    }
+    return exp(s - stats_tile[3u * t]) / stats_tile[3u * t + 1u];
+}
+
+@compute @workgroup_size(64)
+fn attention_backward_value_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let col = tiled_key_column(wid, lid);
+    let d = params.head_dim;
+    var k: array<f32, MAX_D>;
+    var dv: array<f32, MAX_D>;
+    if (col.valid) {
+        for (var c = 0u; c < d; c++) {
+            k[c] = f32(key[col.k_row + c]);
+            dv[c] = 0.0;
+        }
+    }
+    for (var first = 0u; first < params.q_len; first += TILE_KEYS) {
+        stage_queries(lid, first, col.head);
+        workgroupBarrier();
+        if (col.valid) {
+            for (var t = 0u; t < min(TILE_KEYS, params.q_len - first); t++) {
+                let i = first + t;
+                if (i < col.first) { continue; }
+                let p = tile_probability(col, i, t, &k);
+                for (var c = 0u; c < d; c++) { dv[c] += p * value_tile[t * d + c]; }
+            }
+        }
+        workgroupBarrier();
+    }
+    if (col.valid) {
+        for (var c = 0u; c < d; c++) { dst[col.v_row + c] = ET(dv[c]); }
+    }
+}
+
+@compute @workgroup_size(64)
+fn attention_backward_key_tiled(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
+    let col = tiled_key_column(wid, lid);
+    let d = params.head_dim;
+    let scale = params.scale;
+    var k: array<f32, MAX_D>;
+    var v: array<f32, MAX_D>;
+    var dk: array<f32, MAX_D>;
+    if (col.valid) {
+        for (var c = 0u; c < d; c++) {
+            k[c] = f32(key[col.k_row + c]);
+            v[c] = f32(value[col.v_row + c]);
+            dk[c] = 0.0;
+        }
+    }
+    for (var first = 0u; first < params.q_len; first += TILE_KEYS) {
+        stage_queries(lid, first, col.head);
+        workgroupBarrier();
+        if (col.valid) {
+            for (var t = 0u; t < min(TILE_KEYS, params.q_len - first); t++) {
+                let i = first + t;
+                if (i < col.first) { continue; }
+                var dp = 0.0;
+                for (var c = 0u; c < d; c++) { dp += value_tile[t * d + c] * v[c]; }
+                let ds = tile_probability(col, i, t, &k) * (dp - stats_tile[3u * t + 2u]) * scale;
+                for (var c = 0u; c < d; c++) { dk[c] += ds * key_tile[t * d + c]; }
+            }
+        }
+        workgroupBarrier();
+    }
+    if (col.valid) {
+        for (var c = 0u; c < d; c++) { dst[col.k_row + c] = ET(dk[c]); }
+    }
 }

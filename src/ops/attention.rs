@@ -261,6 +261,21 @@ pub const MAP_BLOCK_BYTES: usize = 32 << 20;
 pub(super) const ATTENTION_BACKWARD_QUERY: Kernel = Kernel::new(Shader::Attention, "attention_backward_query");
 pub(super) const ATTENTION_BACKWARD_KEY: Kernel = Kernel::new(Shader::Attention, "attention_backward_key");
 pub(super) const ATTENTION_BACKWARD_VALUE: Kernel = Kernel::new(Shader::Attention, "attention_backward_value");
+/// The tiled form's backward: each kernel's workgroup takes 64 rows of one (batch, head) and
+/// shares the rows they all sweep through workgroup memory.
+pub(super) const ATTENTION_BACKWARD_QUERY_TILED: Kernel =
+    Kernel::new(Shader::Attention, "attention_backward_query_tiled");
+pub(super) const ATTENTION_BACKWARD_KEY_TILED: Kernel = Kernel::new(Shader::Attention, "attention_backward_key_tiled");
+pub(super) const ATTENTION_BACKWARD_VALUE_TILED: Kernel =
+    Kernel::new(Shader::Attention, "attention_backward_value_tiled");
+
+/// The tiled kernels' grid axis over the `b` × `h` heads (one workgroup row per head).
+fn heads_axis(b: usize, h: usize, op: &'static str) -> Result<u32> {
+    u32::try_from(b * h)
+        .ok()
+        .filter(|&n| n <= MAX_WORKGROUPS_PER_DIMENSION)
+        .ok_or_else(|| Error::InvalidArgument { op, why: format!("{b} × {h} heads exceed one grid axis") })
+}
 
 /// What the fused attention's backward recomputes from: the operands' layouts and the call's
 /// scale, causality and mask.
@@ -307,26 +322,35 @@ impl FusedBackward {
             (slot::OUT_GRAD, grad.buffer()),
             (slot::ROW_STATS, stats.buffer()),
         ];
-        let run = |kernel: Kernel, out: &Tensor, rows: usize, with_value: bool| -> Result<()> {
+        let tiled = gpu.kernel_form().tiles();
+        // One thread per row (`rows` = len of every head), or a workgroup per 64 rows of a head.
+        let grid = |len: usize| -> Result<Grid> {
+            if !tiled {
+                return Ok(Grid::covering((b * h * len) as u64, 64));
+            }
+            Ok(Grid::Dims([len.div_ceil(64) as u32, heads_axis(b, h, "attention backward")?, 1]))
+        };
+        let run = |kernels: [Kernel; 2], out: &Tensor, len: usize, with_value: bool| -> Result<()> {
             let mut bindings = vec![(slot::DST, out.buffer())];
             bindings.extend(shared);
             if with_value {
                 bindings.push((slot::VALUE, value.buffer()));
             }
-            gpu.dispatch(kernel.at(dtype), &constants, &params, &bindings, Grid::covering(rows as u64, 64))
+            let kernel = kernels[usize::from(tiled)];
+            gpu.dispatch(kernel.at(dtype), &constants, &params, &bindings, grid(len)?)
         };
-        run(ATTENTION_BACKWARD_QUERY, &dq, b * h * q.len, true)?;
+        run([ATTENTION_BACKWARD_QUERY, ATTENTION_BACKWARD_QUERY_TILED], &dq, q.len, true)?;
         let dk = needs[1]
             .then(|| -> Result<Tensor> {
                 let dk = Tensor::zeros(gpu, key.shape().clone(), dtype)?;
-                run(ATTENTION_BACKWARD_KEY, &dk, b * h * k.len, true)?;
+                run([ATTENTION_BACKWARD_KEY, ATTENTION_BACKWARD_KEY_TILED], &dk, k.len, true)?;
                 Ok(dk)
             })
             .transpose()?;
         let dv = needs[2]
             .then(|| -> Result<Tensor> {
                 let dv = Tensor::zeros(gpu, value.shape().clone(), dtype)?;
-                run(ATTENTION_BACKWARD_VALUE, &dv, b * h * k.len, false)?;
+                run([ATTENTION_BACKWARD_VALUE, ATTENTION_BACKWARD_VALUE_TILED], &dv, k.len, false)?;
                 Ok(dv)
             })
             .transpose()?;
@@ -358,9 +382,7 @@ fn attention_fused_kernel(input: &AttentionInput<'_>, output: OutputLayout) -> R
     let (kernel, key_slot, value_slot, grid) = match gpu.kernel_form() {
         // One workgroup per 64 queries of one (batch, head), which share each K/V tile.
         KernelForm::Tiled | KernelForm::Coopmat => {
-            let heads = u32::try_from(b * h).ok().filter(|&n| n <= MAX_WORKGROUPS_PER_DIMENSION).ok_or_else(|| {
-                Error::InvalidArgument { op: "attention_fused", why: format!("{b} × {h} heads exceed one grid axis") }
-            })?;
+            let heads = heads_axis(b, h, "attention_fused")?;
             (ATTENTION_FUSED_TILED, slot::KEY, slot::VALUE, Grid::Dims([lq.div_ceil(64) as u32, heads, 1]))
         }
         KernelForm::Portable if vec4 => (ATTENTION_FUSED_VEC4, slot::KEY4, slot::VALUE4, rows),

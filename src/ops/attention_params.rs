@@ -87,8 +87,9 @@ pub(super) mod slot {
 #[cfg(test)]
 mod tests {
     use super::super::attention::{
-        ATTENTION_BACKWARD_KEY, ATTENTION_BACKWARD_QUERY, ATTENTION_BACKWARD_VALUE, ATTENTION_FUSED,
-        ATTENTION_FUSED_TILED, ATTENTION_FUSED_VEC4,
+        ATTENTION_BACKWARD_KEY, ATTENTION_BACKWARD_KEY_TILED, ATTENTION_BACKWARD_QUERY, ATTENTION_BACKWARD_QUERY_TILED,
+        ATTENTION_BACKWARD_VALUE, ATTENTION_BACKWARD_VALUE_TILED, ATTENTION_FUSED, ATTENTION_FUSED_TILED,
+        ATTENTION_FUSED_VEC4,
     };
     use super::*;
     use crate::ops::shader_layout::assert_params_mirror;
@@ -103,7 +104,10 @@ mod tests {
                 ATTENTION_FUSED_TILED,
                 ATTENTION_BACKWARD_QUERY,
                 ATTENTION_BACKWARD_KEY,
-                ATTENTION_BACKWARD_VALUE
+                ATTENTION_BACKWARD_VALUE,
+                ATTENTION_BACKWARD_QUERY_TILED,
+                ATTENTION_BACKWARD_KEY_TILED,
+                ATTENTION_BACKWARD_VALUE_TILED
             ],
             [batch, heads, q_len, k_len, head_dim, scale, q, k, v, o, mask]
         );

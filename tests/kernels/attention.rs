@@ -10,7 +10,7 @@ use lfvoid::reference::attention::HeadDims;
 use lfvoid::{Gpu, Tensor};
 use proptest::prelude::*;
 
-use crate::common::{assert_close, data, forms, gpu, tensor, tensor_on};
+use crate::common::{assert_close, data, forms, gpu, tensor_on};
 
 /// Softmax weights sum to 1 and values lie in [-1, 1]; the logits' f32 dot products carry
 /// ~2e-6 sqrt(D) error into exp, so 5e-6 absolute on outputs and probabilities.
@@ -142,7 +142,7 @@ const GRAD_ATOL: f32 = 5e-6;
 
 /// One fused call's dq, dk and dv ([B, H, Lq, Lk, D]) for an output gradient against the
 /// reference, in either head layout, with a mask or causality (checked against the same mask made
-/// explicit).
+/// explicit), in both kernel forms (the tiled one shares rows through workgroup memory).
 fn check_backward([b, h, lq, lk, d]: [usize; 5], masked: bool, blhd: bool, causal: bool) {
     let (q, k, v, g) =
         (data(b * h * lq * d, 11), data(b * h * lk * d, 12), data(b * h * lk * d, 13), data(b * h * lq * d, 14));
@@ -156,29 +156,32 @@ fn check_backward([b, h, lq, lk, d]: [usize; 5], masked: bool, blhd: bool, causa
     let dims = HeadDims { bh: b * h, lq, lk, d };
     let explicit = (masked || causal).then_some(&full_mask[..]);
     let (dq, dk, dv) = reference::attention::attention_backward((&q, &k, &v), &g, dims, scale, explicit);
-    let upload = |x: &[f32], l: usize| {
-        let (t, layout) = upload_heads(gpu(), x, [b, h, l, d], blhd);
-        (t.requires_grad(), layout)
-    };
-    let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
-    let mask_tensor = tensor(&mask, &[lq, lk]);
-    let input = AttentionInput {
-        batch: b,
-        heads: h,
-        head_dim: d,
-        query: Heads { tensor: &qt, layout: ql, len: lq },
-        key: Heads { tensor: &kt, layout: kl, len: lk },
-        value: Heads { tensor: &vt, layout: vl, len: lk },
-        scale,
-        mask: (masked && !causal).then_some(&mask_tensor),
-        causal,
-    };
-    let grads = attention_fused(&input).unwrap().backward_with(&tensor(&g, &[b, h, lq, d])).unwrap();
-    let what = format!("b{b} h{h} lq{lq} lk{lk} d{d} mask={masked} blhd={blhd} causal={causal}");
-    for (name, t, want, l) in [("dq", &qt, dq, lq), ("dk", &kt, dk, lk), ("dv", &vt, dv, lk)] {
-        let want = if blhd { to_blhd(&want, b, h, l, d) } else { want };
-        let got = grads.get(t).expect("a gradient").to_vec_f32().unwrap();
-        assert_close(&format!("fused backward {name} {what}"), &got, &want, 0.0, GRAD_ATOL);
+    for gpu in forms() {
+        let form = gpu.kernel_form().name();
+        let upload = |x: &[f32], l: usize| {
+            let (t, layout) = upload_heads(&gpu, x, [b, h, l, d], blhd);
+            (t.requires_grad(), layout)
+        };
+        let ((qt, ql), (kt, kl), (vt, vl)) = (upload(&q, lq), upload(&k, lk), upload(&v, lk));
+        let mask_tensor = tensor_on(&gpu, &mask, &[lq, lk]);
+        let input = AttentionInput {
+            batch: b,
+            heads: h,
+            head_dim: d,
+            query: Heads { tensor: &qt, layout: ql, len: lq },
+            key: Heads { tensor: &kt, layout: kl, len: lk },
+            value: Heads { tensor: &vt, layout: vl, len: lk },
+            scale,
+            mask: (masked && !causal).then_some(&mask_tensor),
+            causal,
+        };
+        let grads = attention_fused(&input).unwrap().backward_with(&tensor_on(&gpu, &g, &[b, h, lq, d])).unwrap();
+        let what = format!("b{b} h{h} lq{lq} lk{lk} d{d} mask={masked} blhd={blhd} causal={causal} ({form})");
+        for (name, t, want, l) in [("dq", &qt, &dq, lq), ("dk", &kt, &dk, lk), ("dv", &vt, &dv, lk)] {
+            let want = if blhd { to_blhd(want, b, h, l, d) } else { want.clone() };
+            let got = grads.get(t).expect("a gradient").to_vec_f32().unwrap();
+            assert_close(&format!("fused backward {name} {what}"), &got, &want, 0.0, GRAD_ATOL);
+        }
     }
 }
 
@@ -192,5 +195,8 @@ fn fused_backward_matches_reference() {
         check_backward([1, 1, 300, 100, 8], false, blhd, false);
         check_backward([1, 2, 9, 7, 256], false, blhd, false);
         check_backward([2, 3, 19, 19, 16], false, blhd, true);
+        check_backward([1, 1, 130, 70, 40], false, blhd, true);
     }
+    let ran = gpu().dispatches_by_kernel().iter().any(|(kernel, _)| kernel.entry == "attention_backward_key_tiled");
+    assert!(ran, "the tiled backward ran");
 }
