@@ -6,7 +6,9 @@
 //! The work runs on a dry-run context (`GpuOptions::dry_run`): every tensor is allocated exactly
 //! as a real run allocates it and every dispatch is counted, but no kernel runs, so the figures
 //! take seconds where the compute would take hours on the software adapter. The allocations do
-//! not depend on the values, so the peaks are those of a real run.
+//! not depend on the values, so the peaks are those of a real run on a GPU whose bindings hold
+//! whole buffers (the dry run's bindings do; the software adapter's hold 128 MiB, too few for
+//! SD-1.5's VAE at 512 px).
 //!
 //! `LFVOID_SD15=DIR cargo test --release --test diffusion_memory -- --ignored --nocapture`, DIR
 //! an SD-1.5-shaped folder (`tools/reference/make_sd15_shaped.py DIR --tokenizer
@@ -40,7 +42,7 @@ fn peak_of<T>(gpu: &Gpu, work: impl FnOnce() -> Result<T, DiffusionError>) -> Re
 fn cell(measured: &Result<(u64, u64, impl Sized), String>) -> String {
     match measured {
         Ok((bytes, _, _)) => format!("+{:.2} GiB", *bytes as f64 / GIB),
-        Err(why) => format!("does not bind: {why}"),
+        Err(why) => format!("does not fit: {why}"),
     }
 }
 
@@ -75,7 +77,8 @@ fn sd_v1_5_memory_at_512_px() {
             inner_steps: 1,
             method: InversionMethod::NullText,
         };
-        // From latents: the VAE encoder's input at 512 px does not bind on the software adapter.
+        let encode = peak_of(&gpu, || sd.encode_images(std::slice::from_ref(&image)));
+        // The U-Net's part alone: from latents, with the prompt encoded first.
         let null_text = peak_of(&gpu, || {
             let z0 = Tensor::zeros(&gpu, [1, 4, size / 8, size / 8], DType::F32)?;
             let cond = sd.encode_prompts(std::slice::from_ref(&prompt))?.hidden_states;
@@ -83,7 +86,6 @@ fn sd_v1_5_memory_at_512_px() {
             let trajectory = sd.ddim_inversion(&z0, &cond, settings.steps, &ProgressBar::hidden())?;
             sd.null_text_inversion(&trajectory, &cond, &empty, &settings, &ProgressBar::hidden())
         });
-        let encode = peak_of(&gpu, || sd.encode_images(std::slice::from_ref(&image)));
         println!(
             "| {dtype:?} | {:.2} GiB | {} ({} dispatches) | {} | {} | {} |",
             weights as f64 / GIB,

@@ -6,7 +6,7 @@ use crate::diffusion::unet::attention::{Attention, AttentionShape};
 use crate::diffusion::unet::blocks::Upsample2D;
 use crate::diffusion::unet::is_feature_map;
 use crate::diffusion::unet::resnet::{conv1x1, conv3x3, ResnetBlock2D, ResnetShape};
-use crate::nn::{Conv2d, Conv2dShape, GroupNorm, Weights};
+use crate::nn::{map_row_blocks, Conv2d, Conv2dShape, GroupNorm, Weights};
 use crate::ops::conv::Conv2dOptions;
 use crate::ops::elementwise::{unary, UnaryOp};
 use crate::ops::layout::{concat, full, narrow, permute};
@@ -314,14 +314,18 @@ impl AutoencoderKL {
     }
 
     /// The image [B, 3, H, W] (about [-1, 1], f32) of unscaled latents `z` [B, latent, h, w].
+    /// The images decode one at a time (diffusers' VAE slicing, the same values): at SD-1.5's
+    /// 512 px one decoder pass holds 1.7 GiB, a batch of 4 at once 6.8 GiB.
     pub fn decode(&self, z: &Tensor) -> Result<Tensor> {
         self.check(z, self.config.latent_channels, 1, "the latents")?;
-        let d = &self.decoder;
-        let z = z.to_dtype(self.dtype())?;
-        let mut h = d.mid_block.forward(&d.conv_in.forward(&d.post_quant_conv.forward(&z)?)?)?;
-        for block in &d.up_blocks {
-            h = block.forward(&h, |up, x| up.forward(x))?;
-        }
-        d.head.forward(&h)?.to_dtype(DType::F32)
+        map_row_blocks(&[z], 1, |one| {
+            let d = &self.decoder;
+            let z = one[0].to_dtype(self.dtype())?;
+            let mut h = d.mid_block.forward(&d.conv_in.forward(&d.post_quant_conv.forward(&z)?)?)?;
+            for block in &d.up_blocks {
+                h = block.forward(&h, |up, x| up.forward(x))?;
+            }
+            d.head.forward(&h)?.to_dtype(DType::F32)
+        })
     }
 }

@@ -35,7 +35,8 @@ pub struct GpuOptions {
     pub features: wgpu::Features,
     /// Allocate every tensor and count every dispatch, but run no kernel (default: false): the
     /// memory and dispatch profile of a workload at sizes whose compute would take hours on the
-    /// software adapter. Every result reads back as zeros, so nothing computed is meaningful.
+    /// software adapter, with bindings as large as buffers (see [`Gpu::limits`]). Every result
+    /// reads back as zeros, so nothing computed is meaningful.
     pub dry_run: bool,
 }
 
@@ -197,9 +198,15 @@ impl Gpu {
         self.inner.device.features()
     }
 
-    /// The limits in force (the adapter's own).
+    /// The limits in force: the adapter's own, except that a dry run's bindings hold whole
+    /// buffers (no kernel binds anything), so it measures the work as a GPU with large bindings
+    /// runs it rather than as this adapter would split or refuse it.
     pub fn limits(&self) -> wgpu::Limits {
-        self.inner.device.limits()
+        let mut limits = self.inner.device.limits();
+        if self.inner.dry_run {
+            limits.max_storage_buffer_binding_size = limits.max_buffer_size;
+        }
+        limits
     }
 
     /// Current and peak device memory held by tensors.
