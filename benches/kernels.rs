@@ -327,7 +327,9 @@ impl ReductionCase {
     fn run(&self, gpu: &Gpu, x: &Tensor) -> Tensor {
         let out = match *self {
             Self::Softmax { .. } => softmax(x).unwrap(),
-            Self::GroupNormSilu { groups, .. } => group_norm_activated(x, groups, 1e-5, None, Activation::Silu).unwrap(),
+            Self::GroupNormSilu { groups, .. } => {
+                group_norm_activated(x, groups, 1e-5, None, Activation::Silu).unwrap()
+            }
         };
         gpu.synchronize().unwrap();
         out
@@ -338,7 +340,8 @@ impl ReductionCase {
             Self::Softmax { len, .. } => lfvoid::reference::reduce::softmax(x, len, false),
             Self::GroupNormSilu { dims, groups } => {
                 let spatial = dims[2] * dims[3];
-                let normed = lfvoid::reference::norm::normalize_groups(x, dims[1] / groups, spatial, groups, 1e-5, None);
+                let normed =
+                    lfvoid::reference::norm::normalize_groups(x, dims[1] / groups, spatial, groups, 1e-5, None);
                 normed.into_iter().map(|v| lfvoid::reference::elementwise::activate(Activation::Silu, v)).collect()
             }
         }

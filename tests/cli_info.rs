@@ -7,9 +7,16 @@ fn info_prints_adapter_limits_and_a_passing_self_check() {
     let output = Command::new(env!("CARGO_BIN_EXE_lfvoid")).arg("info").output().expect("run lfvoid");
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "stdout: {stdout}\nstderr: {}", String::from_utf8_lossy(&output.stderr));
-    for expected in
-        ["adapter", "backend", "max_storage_buffer_binding_size", "self check", "matmul", "conv2d", "attention", "softmax"]
-    {
+    for expected in [
+        "adapter",
+        "backend",
+        "max_storage_buffer_binding_size",
+        "self check",
+        "matmul",
+        "conv2d",
+        "attention",
+        "softmax",
+    ] {
         assert!(stdout.contains(expected), "missing {expected:?} in:\n{stdout}");
     }
     assert!(!stdout.contains("FAILED"), "{stdout}");

@@ -35,7 +35,14 @@ struct Cadence<'a> {
     checkpoint_every: &'a str,
 }
 
-fn run_args(out: &Path, frames: &str, batch: &str, reward: &[&str], cadence: Cadence<'_>, extra: &[&str]) -> Vec<String> {
+fn run_args(
+    out: &Path,
+    frames: &str,
+    batch: &str,
+    reward: &[&str],
+    cadence: Cadence<'_>,
+    extra: &[&str],
+) -> Vec<String> {
     let out = out.to_str().unwrap();
     let mut args = vec!["train", "--task", "led"];
     args.extend_from_slice(reward);

@@ -17,10 +17,10 @@
 use std::path::PathBuf;
 
 use indicatif::ProgressBar;
-use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
-use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::diffusion::error::DiffusionError;
 use lfvoid::diffusion::image::RgbImage;
+use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
+use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::gpu::GpuOptions;
 use lfvoid::{DType, Gpu, Tensor};
 

@@ -111,7 +111,8 @@ impl KernelForm {
 mod tests {
     use super::*;
 
-    const ABSENT: CoopmatSupport = Err("this adapter does not expose EXPERIMENTAL_COOPERATIVE_MATRIX; use portable or tiled");
+    const ABSENT: CoopmatSupport =
+        Err("this adapter does not expose EXPERIMENTAL_COOPERATIVE_MATRIX; use portable or tiled");
 
     #[test]
     fn parses_user_text() {

@@ -75,8 +75,13 @@ impl PipelineCache {
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu {
                 during: "shader compilation",
-                source: format!("{} ({}, {} reductions): {error}", shader.file_name(), precision.name(), reductions.name())
-                    .into(),
+                source: format!(
+                    "{} ({}, {} reductions): {error}",
+                    shader.file_name(),
+                    precision.name(),
+                    reductions.name()
+                )
+                .into(),
             });
         }
         let module = Arc::new(module);

@@ -18,8 +18,8 @@ pub use init::Init;
 pub use layers::{params_for, Conv2d, Conv2dShape, Embedding, GroupNorm, LayerNorm, Linear};
 pub use loss_scale::LossScaler;
 pub use mlp::Mlp;
-pub use row_blocks::{map_row_blocks, rows_per_binding};
 pub use optim::{clip_grad_norm, scale_grads, Adam, AdamConfig, LrSchedule, Optimizer, Sgd, SgdConfig};
+pub use row_blocks::{map_row_blocks, rows_per_binding};
 pub use store::{InitPolicy, ParamStore};
 pub use weights::{
     join_key, nearest_keys, read_tensors, GpuWeights, HostTensor, HostTensors, Route, Routed, SafetensorsFile,

@@ -34,8 +34,8 @@ fn the_shader_validates_and_translates_to_spirv() {
     // The overrides (tile sizes, epilogue switches) at their defaults, as a pipeline with no
     // constants would have them.
     let stage = Some((naga::ShaderStage::Compute, "matmul_coopmat"));
-    let (module, info) =
-        naga::back::pipeline_constants::process_overrides(&module, &info, stage, &Default::default()).expect("overrides");
+    let (module, info) = naga::back::pipeline_constants::process_overrides(&module, &info, stage, &Default::default())
+        .expect("overrides");
     let options = naga::back::spv::Options::default();
     let words = naga::back::spv::write_vec(&module, &info, &options, None).expect("SPIR-V");
     assert!(words.len() > 100);

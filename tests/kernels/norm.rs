@@ -55,10 +55,8 @@ fn check_group_activated(dims: &[usize], groups: usize, affine: bool, activation
         let (g, b) = (tensor_on(&gpu, &gamma, &[c]), tensor_on(&gpu, &beta, &[c]));
         let affinity = affine.then_some(Affine { weight: &g, bias: &b });
         let got = group_norm_activated(&tensor_on(&gpu, &x, dims), groups, 1e-5, affinity, activation).unwrap();
-        let what = format!(
-            "group_norm + {activation:?} {dims:?} g{groups} affine={affine} ({})",
-            gpu.kernel_form().name()
-        );
+        let what =
+            format!("group_norm + {activation:?} {dims:?} g{groups} affine={affine} ({})", gpu.kernel_form().name());
         assert_close(&what, &got.to_vec_f32().unwrap(), &want, ACTIVATED * RTOL, ACTIVATED * ATOL);
     }
 }
@@ -70,7 +68,8 @@ fn check_layer(dims: &[usize], affine: bool) {
     let want = normalize_groups(&x, width, 1, 1, 1e-5, affine.then_some((&gamma[..], &beta[..])));
     for gpu in forms() {
         let (g, b) = (tensor_on(&gpu, &gamma, &[width]), tensor_on(&gpu, &beta, &[width]));
-        let got = layer_norm(&tensor_on(&gpu, &x, dims), 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
+        let got =
+            layer_norm(&tensor_on(&gpu, &x, dims), 1e-5, affine.then_some(Affine { weight: &g, bias: &b })).unwrap();
         let what = format!("layer_norm {dims:?} affine={affine} ({})", gpu.kernel_form().name());
         assert_close(&what, &got.to_vec_f32().unwrap(), &want, RTOL, ATOL);
     }

@@ -1,7 +1,7 @@
 //! Softmax and log-softmax along the last axis, including huge logits, in both kernel forms.
 
-use lfvoid::ops::softmax::{log_softmax, softmax};
 use lfvoid::gpu::{KernelForm, Reductions};
+use lfvoid::ops::softmax::{log_softmax, softmax};
 use lfvoid::reference::reduce::softmax as reference;
 use lfvoid::Gpu;
 
@@ -57,7 +57,9 @@ fn the_tiled_form_reduces_in_subgroups_where_the_device_can() {
         softmax(&tensor_on(&gpu.with_kernel_form(form), &x, &[3, 300])).unwrap().to_vec_f32().unwrap();
     }
     let ran = |reductions| {
-        gpu.dispatches_by_kernel().iter().any(|(kernel, _)| kernel.entry == "softmax_rows" && kernel.reductions == reductions)
+        gpu.dispatches_by_kernel()
+            .iter()
+            .any(|(kernel, _)| kernel.entry == "softmax_rows" && kernel.reductions == reductions)
     };
     assert!(ran(Reductions::Workgroup));
     if gpu.features().contains(wgpu::Features::SUBGROUP) {
