@@ -87,9 +87,9 @@ fn sd_v1_5_memory_at_512_px() {
             sd.null_text_inversion(&trajectory, &cond, &empty, &settings, &ProgressBar::hidden())
         });
         println!(
-            "| {dtype:?} | {:.2} GiB | {} ({} dispatches) | {} | {} | {} |",
+            "| {dtype:?} | {:.2} GiB | +{:.2} GiB ({} dispatches) | {} | {} | {} |",
             weights as f64 / GIB,
-            cell(&Ok::<_, String>((sampling.0, sampling.1, ()))),
+            sampling.0 as f64 / GIB,
             sampling.1,
             cell(&decode),
             cell(&encode),

@@ -13,11 +13,8 @@ use lfvoid::ops::Activation;
 use lfvoid::{reference, DType, Error, Gpu, Tensor};
 use wgpu::naga;
 
-use crate::common::{assert_close, data};
-
-fn halves(n: usize, salt: u64) -> Vec<f32> {
-    data(n, salt).into_iter().map(|v| half::f16::from_f32(v).to_f32()).collect()
-}
+use crate::common::assert_close;
+use crate::half::halves;
 
 #[test]
 fn the_shader_validates_and_translates_to_spirv() {

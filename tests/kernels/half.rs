@@ -37,7 +37,7 @@ fn has_f16(test: &str) -> bool {
 }
 
 /// Values rounded to the nearest f16, as the kernel will read them.
-fn halves(n: usize, salt: u64) -> Vec<f32> {
+pub fn halves(n: usize, salt: u64) -> Vec<f32> {
     data(n, salt).into_iter().map(|v| half::f16::from_f32(v).to_f32()).collect()
 }
 
