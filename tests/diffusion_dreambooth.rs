@@ -36,8 +36,8 @@ use lfvoid::{DType, Tensor};
 /// to about 5e-5 (AdamW's first step lr·g/(|g|+ε) amplifies differences where g is near zero).
 const TOLERANCE: f32 = 1e-4;
 
-/// A mixed-precision step against the same f32 reference (see
-/// `one_mixed_precision_step_stays_near_pytorch`).
+/// A mixed-precision step against PyTorch's autocast step (see
+/// `one_mixed_precision_step_matches_pytorch_autocast`).
 const MIXED_TOLERANCE: f32 = 1e-2;
 
 /// AdamW's first step moves each entry by lr·g/(|g|+ε) (plus the decay): ±lr wherever |g| ≫ ε,
@@ -136,6 +136,12 @@ fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool, c
     models.set_compute_dtype(compute);
     let mut trainer = DreamBoothTrainer::new(models, config);
     let report = trainer.step(sd.scheduler(), &batch).unwrap();
+    assert!(!report.skipped, "the step was skipped: its gradients overflowed");
+    let mixed = golden.get(&["mixed_precision"]).as_bool().unwrap();
+    assert_eq!(mixed, compute == DType::F16, "{stem} is the reference of this precision");
+    if mixed {
+        assert_eq!(report.loss_scale.map(f64::from), Some(json("loss_scale")), "the first step's loss scale");
+    }
     for (name, ours) in [
         ("loss", report.loss),
         ("instance_loss", report.instance_loss),
@@ -187,7 +193,7 @@ fn one_step_matches(stem: &str, train_text_encoder: bool, checkpointing: bool, c
         if compute == DType::F16 {
             // The first AdamW step moves each entry with a gradient by ±lr (plus its decay). An
             // entry whose gradient cancels to below f16's rounding of its neighbours (a channel
-            // bias ahead of a GroupNorm) takes no step where PyTorch's f32 takes one, taking lr²
+            // bias ahead of a GroupNorm) takes no step where PyTorch's takes one, taking lr²
             // from the squared norm. Whole such entries, at most 1% of those that moved (one in
             // a small tensor), are taken out of the reference; the rest must match.
             let lr = f64::from(config.lr);
@@ -213,18 +219,20 @@ fn one_step_matches_pytorch() {
     one_step_matches("step", false, false, DType::F32);
 }
 
-/// Mixed precision against PyTorch's f32 step: f16 activations carry 2^-11 relative rounding
-/// through the forward and the backward (the loss scale keeps small gradients above f16's
-/// underflow), a few 1e-3 of the gradient norm measured; 1e-2 is the bar torch's own autocast
-/// step meets against its f32 step.
+/// Mixed precision against PyTorch's step under float16 autocast with GradScaler (diffusers'
+/// fp16 recipe). Both round activations to f16 (2^-11 relative) through the forward and the
+/// backward, but not at the same places (autocast keeps the norms' outputs, the softmax and
+/// the loss in f32; lfvoid stores every activation between kernels in f16), so each is about
+/// 1e-4 from PyTorch's f32 step on the loss and gradient norm and a few 1e-3 on whole updated
+/// tensors; 1e-2 is the bar.
 #[test]
-fn one_mixed_precision_step_stays_near_pytorch() {
+fn one_mixed_precision_step_matches_pytorch_autocast() {
     if !gpu().features().contains(wgpu::Features::SHADER_F16) {
         eprintln!("skipped: the adapter has no SHADER_F16");
         return;
     }
-    one_step_matches("step", false, true, DType::F16);
-    one_step_matches("text_encoder_step", true, false, DType::F16);
+    one_step_matches("autocast_step", false, true, DType::F16);
+    one_step_matches("autocast_text_encoder_step", true, false, DType::F16);
 }
 
 /// With gradient checkpointing the U-Net recomputes the same function, so the step still matches

@@ -1,6 +1,10 @@
 """Writes one DreamBooth training step of a diffusers folder as fixtures, in two cases: the U-Net
 alone (OUT_DIR/step.json and step.safetensors) and the U-Net with the text encoder trained too
-(OUT_DIR/text_encoder_step.json and text_encoder_step.safetensors). The step follows the recipe
+(OUT_DIR/text_encoder_step.json and text_encoder_step.safetensors), and both again in mixed
+precision as diffusers' train_dreambooth.py --mixed_precision fp16 runs them (OUT_DIR/autocast_step.*
+and autocast_text_encoder_step.*: float32 master weights, the forward and backward under
+torch.autocast float16, the loss scaled by torch.amp's GradScaler from 2^16, unscaled before the
+clipping; a frozen text encoder is cast to float16). The step follows the recipe
 written down in issue 9: instance and class examples in one batch, noisy latents by the DDPM
 forward process, loss = MSE on the instance half + prior_weight * MSE on the class half,
 gradient clipping at global norm 1.0, one AdamW step; with the text encoder trained (diffusers'
@@ -29,6 +33,8 @@ PRIOR_WEIGHT = 1.0
 LEARNING_RATE = 1e-3
 WEIGHT_DECAY = 1e-2
 MAX_GRAD_NORM = 1.0
+# GradScaler's default first scale, which lfvoid's loss scaler starts from too.
+INITIAL_LOSS_SCALE = 2.0**16
 # Whole updated tensors kept in the fixture: one of each kind of layer.
 KEPT = [
     "conv_in.weight",
@@ -61,9 +67,10 @@ def text_encoder_key(name):
     return TEXT_ENCODER_PREFIX + name.removeprefix("text_model.")
 
 
-def train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, train_text_encoder):
-    """One DreamBooth step in place; returns the losses, the norm before clipping and the
-    trained parameters before and after by fixture key."""
+def train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, train_text_encoder, mixed=False):
+    """One DreamBooth step in place, in float32 or (`mixed`) under float16 autocast with loss
+    scaling; returns the losses, the norm before clipping and the trained parameters before and
+    after by fixture key."""
     named = {name: p for name, p in unet.named_parameters()}
     if train_text_encoder:
         named.update({text_encoder_key(name): p for name, p in text_encoder.named_parameters()})
@@ -74,32 +81,42 @@ def train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, tr
     optimizer = torch.optim.AdamW(
         params, lr=LEARNING_RATE, betas=(0.9, 0.999), weight_decay=WEIGHT_DECAY, eps=1e-8, foreach=False
     )
-    if train_text_encoder:
-        context = text_encoder(ids)[0]
-    else:
-        with torch.no_grad():
+    scaler = torch.amp.GradScaler("cpu", init_scale=INITIAL_LOSS_SCALE, enabled=mixed)
+    with torch.autocast("cpu", dtype=torch.float16, enabled=mixed):
+        if train_text_encoder:
             context = text_encoder(ids)[0]
-    noisy = scheduler.add_noise(latents, noise, timesteps)
-    prediction = unet(noisy, timesteps, context).sample
+        else:
+            with torch.no_grad():
+                context = text_encoder(ids)[0]
+        noisy = scheduler.add_noise(latents, noise, timesteps)
+        prediction = unet(noisy, timesteps, context).sample
     if scheduler.config.prediction_type == "v_prediction":
         target = scheduler.get_velocity(latents, noise, timesteps)
     else:
         target = noise
-    instance_pred, class_pred = prediction.chunk(2)
-    instance_target, class_target = target.chunk(2)
+    instance_pred, class_pred = prediction.float().chunk(2)
+    instance_target, class_target = target.float().chunk(2)
     instance_loss = torch.nn.functional.mse_loss(instance_pred, instance_target)
     prior_loss = torch.nn.functional.mse_loss(class_pred, class_target)
     loss = instance_loss + PRIOR_WEIGHT * prior_loss
-    loss.backward()
+    scaler.scale(loss).backward()
+    scaler.unscale_(optimizer)
     grad_norm = torch.nn.utils.clip_grad_norm_(params, MAX_GRAD_NORM)
-    optimizer.step()
+    scale = scaler.get_scale()
+    scaler.step(optimizer)
+    scaler.update()
+    if mixed:
+        assert scaler.get_scale() == scale, "the first mixed step overflowed: no update to compare"
     after = {name: p.detach().clone() for name, p in named.items()}
     results = {
+        "mixed_precision": mixed,
         "loss": float(loss.detach()),
         "instance_loss": float(instance_loss.detach()),
         "prior_loss": float(prior_loss.detach()),
         "grad_norm": float(grad_norm),
     }
+    if mixed:
+        results["loss_scale"] = scale
     return results, before, after
 
 
@@ -160,15 +177,20 @@ def main():
         return_tensors="pt",
     ).input_ids
 
-    results, before, after = train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, False)
-    write_case(args.out_dir, "step", inputs, timesteps, KEPT, results, before, after)
+    kept_with_encoder = KEPT + [TEXT_ENCODER_PREFIX + name for name in KEPT_TEXT_ENCODER]
+    for prefix, mixed in [("", False), ("autocast_", True)]:
+        unet, text_encoder, scheduler = load(args.folder)
+        if mixed:
+            # diffusers keeps a frozen text encoder in the training precision.
+            text_encoder.half()
+        text_encoder.requires_grad_(False)
+        results, before, after = train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, False, mixed)
+        write_case(args.out_dir, f"{prefix}step", inputs, timesteps, KEPT, results, before, after)
 
-    unet, text_encoder, scheduler = load(args.folder)
-    text_encoder.train()
-    results, before, after = train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, True)
-    kept = KEPT + [TEXT_ENCODER_PREFIX + name for name in KEPT_TEXT_ENCODER]
-    write_case(args.out_dir, "text_encoder_step", inputs, timesteps, kept, results, before, after)
-
+        unet, text_encoder, scheduler = load(args.folder)
+        text_encoder.train()
+        results, before, after = train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, True, mixed)
+        write_case(args.out_dir, f"{prefix}text_encoder_step", inputs, timesteps, kept_with_encoder, results, before, after)
 
 if __name__ == "__main__":
     main()
