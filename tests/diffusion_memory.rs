@@ -1,7 +1,9 @@
 //! Device memory of SD-1.5-shaped work at the paper's 512 px, by kind, at f32 and at f16: guided
 //! sampling of 4 prompts (as an edit guides its source and target prompts, 8 U-Net rows per call),
 //! their VAE decode, and one null-text inversion step (the DDIM inversion's step, then one Adam
-//! update of the null embedding through the U-Net's backward).
+//! update of the null embedding through the U-Net's backward). Then the null embedding's gradient
+//! alone, through the fused attention backward and through attention whose probabilities are
+//! materialised in every layer (as every layer ran before the fused backward existed).
 //!
 //! The work runs on a dry-run context (`GpuOptions::dry_run`): every tensor is allocated exactly
 //! as a real run allocates it and every dispatch is counted, but no kernel runs, so the figures
@@ -17,11 +19,14 @@
 use std::path::PathBuf;
 
 use indicatif::ProgressBar;
+use lfvoid::autograd::no_grad;
+use lfvoid::diffusion::control::{AttentionControl, AttentionHook, Site};
 use lfvoid::diffusion::error::DiffusionError;
 use lfvoid::diffusion::image::RgbImage;
 use lfvoid::diffusion::inversion::{InversionMethod, InversionSettings};
 use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::gpu::GpuOptions;
+use lfvoid::nn::{Init, ParamStore, WeightSource};
 use lfvoid::{DType, Gpu, Tensor};
 
 const GIB: f64 = (1u64 << 30) as f64;
@@ -46,6 +51,48 @@ fn cell(measured: &Result<(u64, u64, impl Sized), String>) -> String {
     }
 }
 
+/// Wants every attention call's probabilities and leaves them as they are: the unfused path
+/// everywhere, the same values.
+struct MaterialiseEverywhere;
+
+impl AttentionControl for MaterialiseEverywhere {
+    fn wants(&self, _: &Site) -> bool {
+        true
+    }
+
+    fn edit(&mut self, _: &Site, _: &mut Tensor) -> lfvoid::Result<()> {
+        Ok(())
+    }
+
+    fn end_step(&mut self, _: usize, _: &mut Tensor) -> lfvoid::Result<()> {
+        Ok(())
+    }
+}
+
+/// The gradient of a guided DDIM step's squared error with respect to one image's null
+/// embedding (the core of a null-text update), with `control` on the unconditional branch.
+fn null_embedding_gradient(
+    sd: &StableDiffusion,
+    prompt: &str,
+    size: usize,
+    control: Option<&mut dyn AttentionControl>,
+) -> Result<(), DiffusionError> {
+    let gpu = sd.gpu();
+    let latents = Tensor::zeros(gpu, [1, 4, size / 8, size / 8], DType::F32)?;
+    let cond = sd.encode_prompts(&[prompt.to_string()])?.hidden_states;
+    let empty = sd.encode_prompts(&[String::new()])?.hidden_states;
+    let t = sd.scheduler().timesteps(1)?[0];
+    let cond_eps = no_grad(|| sd.unet().forward(&latents, &[t as f32], &cond, &mut AttentionHook::none()))?;
+    let mut params = ParamStore::new(gpu, 0, |_, _| Init::Constant(0.0));
+    params.tensor("null", empty.dims())?;
+    params.write("null", &empty.to_vec_f32()?)?;
+    let null = params.get("null").expect("created above");
+    let uncond_eps = sd.unet().forward(&latents, &[t as f32], null, &mut AttentionHook::new(control, 0, 1, 0))?;
+    let eps = uncond_eps.add(&cond_eps.sub(&uncond_eps)?.scale(7.5)?)?;
+    eps.square()?.sum_all()?.backward()?;
+    Ok(())
+}
+
 #[test]
 #[ignore = "needs an SD-1.5-shaped folder in LFVOID_SD15; run with --ignored --nocapture"]
 fn sd_v1_5_memory_at_512_px() {
@@ -56,7 +103,7 @@ fn sd_v1_5_memory_at_512_px() {
     let prompt = "a photo of a red cube on a table".to_string();
     println!("| precision | weights | sampling, 4 prompts guided | VAE decode of 4 | VAE encode of 1 | null-text step, 1 image |");
     println!("| --- | --- | --- | --- | --- | --- |");
-    let mut totals = Vec::new();
+    let (mut totals, mut gradients) = (Vec::new(), Vec::new());
     for dtype in [DType::F32, DType::F16] {
         let live = gpu.memory().live_bytes;
         let sd = StableDiffusion::load_as(&gpu, &dir, dtype, &ProgressBar::hidden()).unwrap();
@@ -95,9 +142,32 @@ fn sd_v1_5_memory_at_512_px() {
             cell(&encode),
             cell(&null_text)
         );
+        let fused = peak_of(&gpu, || null_embedding_gradient(&sd, &prompt, size, None));
+        let materialised =
+            peak_of(&gpu, || null_embedding_gradient(&sd, &prompt, size, Some(&mut MaterialiseEverywhere)));
+        if let (Ok(fused), Ok(materialised)) = (&fused, &materialised) {
+            assert!(
+                fused.0 < materialised.0,
+                "the fused backward keeps no maps: {} against {}",
+                fused.0,
+                materialised.0
+            );
+        }
+        gradients.push(format!(
+            "| {dtype:?} | {} ({} dispatches) | {} |",
+            cell(&fused),
+            fused.as_ref().map_or(0, |m| m.1),
+            cell(&materialised)
+        ));
         totals.push((weights, sampling.0, null_text.map(|m| m.0).ok()));
         drop(sd);
         gpu.trim_memory();
+    }
+    println!();
+    println!("| precision | null-embedding gradient, fused attention backward | every map materialised |");
+    println!("| --- | --- | --- |");
+    for row in &gradients {
+        println!("{row}");
     }
     let (full, half) = (totals[0], totals[1]);
     assert!(half.0 * 3 < full.0 * 2, "f16 weights take about half the bytes: {} against {}", half.0, full.0);
