@@ -31,8 +31,10 @@ const HALF_TOLERANCE: f32 = 2e-2;
 /// ±lr whatever its gradient's size, so entries whose gradient is within f16's noise of zero
 /// settle on other, equally good values (the fitted losses agree to 2e-3); the tiny models'
 /// guided steps then amplify the difference (their f32 stages agree with diffusers to 1e-6, their
-/// ten-step runs to 1e-3). Measured: 3.1e-2 (tiny-a) and 3.9e-2 (tiny-b); 6e-2 holds them
-/// with a margin.
+/// ten-step runs to 1e-3). Measured: 3.1e-2 (tiny-a) and 3.9e-2 (tiny-b). PyTorch's own round
+/// trip under float16 autocast is 4.2e-2 from its float32 on both models
+/// (`tools/reference/half_round_trip.py`), so this is float16's cost, not lfvoid's; 6e-2 holds
+/// both with a margin.
 const ROUND_TRIP_TOLERANCE: f32 = 6e-2;
 
 /// Whether this adapter runs f16 kernels; prints why a test skips where it does not.
