@@ -3,7 +3,8 @@
 //! their VAE decode, and one null-text inversion step (the DDIM inversion's step, then one Adam
 //! update of the null embedding through the U-Net's backward). Then the null embedding's gradient
 //! alone, through the fused attention backward and through attention whose probabilities are
-//! materialised in every layer (as every layer ran before the fused backward existed).
+//! materialised in every layer and kept for the backward (as autograd keeps them for an attention
+//! without a fused backward).
 //!
 //! The work runs on a dry-run context (`GpuOptions::dry_run`): every tensor is allocated exactly
 //! as a real run allocates it and every dispatch is counted, but no kernel runs, so the figures
