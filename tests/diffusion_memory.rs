@@ -165,7 +165,7 @@ fn sd_v1_5_memory_at_512_px() {
         gpu.trim_memory();
     }
     println!();
-    println!("| precision | null-embedding gradient, fused attention backward | every map materialised |");
+    println!("| precision | null-embedding gradient, fused attention backward | every map kept for the backward |");
     println!("| --- | --- | --- |");
     for row in &gradients {
         println!("{row}");

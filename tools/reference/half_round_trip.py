@@ -14,6 +14,7 @@ from pathlib import Path
 import torch
 from diffusers import StableDiffusionPipeline
 
+from magnitudes import relative
 from make_inversion_golden import STEPS, Schedule, invert, source_images
 
 
@@ -27,10 +28,6 @@ def under_half_autocast(unet):
         return type(out)(sample=out.sample.float())
 
     unet.forward = half_forward
-
-
-def relative_max_error(ours, reference):
-    return float((ours - reference).abs().max() / reference.abs().max())
 
 
 def main():
@@ -47,9 +44,9 @@ def main():
         under_half_autocast(pipe.unet)
         half, _, _ = invert(pipe, Schedule(pipe.scheduler, STEPS), image)
         errors = {
-            "inverted latents": relative_max_error(half["ddim_latents"][-1], full["ddim_latents"][-1]),
-            "null embeddings": relative_max_error(half["null_embeddings"], full["null_embeddings"]),
-            "round trip": relative_max_error(half["reconstruction"], full["reconstruction"]),
+            "inverted latents": relative(half["ddim_latents"][-1], full["ddim_latents"][-1]),
+            "null embeddings": relative(half["null_embeddings"], full["null_embeddings"]),
+            "round trip": relative(half["reconstruction"], full["reconstruction"]),
         }
         print(f"{folder.name}: float16 autocast against float32, " + ", ".join(f"{k} {v:.2e}" for k, v in errors.items()))
 

@@ -105,8 +105,6 @@ def train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, tr
     scale = scaler.get_scale()
     scaler.step(optimizer)
     scaler.update()
-    if mixed:
-        assert scaler.get_scale() == scale, "the first mixed step overflowed: no update to compare"
     after = {name: p.detach().clone() for name, p in named.items()}
     results = {
         "mixed_precision": mixed,
@@ -116,6 +114,7 @@ def train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, tr
         "grad_norm": float(grad_norm),
     }
     if mixed:
+        assert scaler.get_scale() == scale, "the first mixed step overflowed: no update to compare"
         results["loss_scale"] = scale
     return results, before, after
 
@@ -158,9 +157,8 @@ def main():
     parser.add_argument("out_dir", type=pathlib.Path)
     args = parser.parse_args()
     torch.manual_seed(0)
-    unet, text_encoder, scheduler = load(args.folder)
+    unet, _, scheduler = load(args.folder)
     tokenizer = CLIPTokenizer.from_pretrained(args.folder / "tokenizer")
-    text_encoder.requires_grad_(False)
 
     size = unet.config.sample_size
     generator = torch.Generator().manual_seed(9)
@@ -191,6 +189,7 @@ def main():
         text_encoder.train()
         results, before, after = train_step(unet, text_encoder, ids, scheduler, latents, noise, timesteps, True, mixed)
         write_case(args.out_dir, f"{prefix}text_encoder_step", inputs, timesteps, kept_with_encoder, results, before, after)
+
 
 if __name__ == "__main__":
     main()
