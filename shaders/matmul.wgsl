@@ -177,6 +177,29 @@ fn matmul_nn_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocati
     store_block(t, acc);
 }
 
+// A contiguous along M and B contiguous along N (C = At @ B, e.g. a weight gradient x^T @ dy):
+// per step of K one vec4 of A's column and one of B's row, their outer product added to the
+// block. Needs M, N, A's K stride, B's row stride and the batch strides to be multiples of 4.
+@compute @workgroup_size(WG_X, WG_Y)
+fn matmul_tn_vec4(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let t = tile_of(wid, lid);
+    if (t.m0 >= params.m || t.n0 >= params.n) { return; }
+    let a_sk4 = params.a.col / 4u;
+    let b_sk4 = params.b.row / 4u;
+    let a_col4 = (t.a_base + t.m0) / 4u;
+    let b_row4 = (t.b_base + t.n0) / 4u;
+    var acc: array<vec4<f32>, 4>;
+    for (var kk = 0u; kk < params.k; kk++) {
+        let a = vec4<f32>(lhs4[a_col4 + kk * a_sk4]);
+        let b = vec4<f32>(rhs4[b_row4 + kk * b_sk4]);
+        acc[0] += a.x * b;
+        acc[1] += a.y * b;
+        acc[2] += a.z * b;
+        acc[3] += a.w * b;
+    }
+    store_block(t, acc);
+}
+
 // The tiled form (`matmul_tiled`): each workgroup of 16 x 16 threads computes a 64 x 64 block of
 // C, stepping through K 16 at a time. Every step stages a 64 x 16 tile of A and a 16 x 64 tile of
 // B in workgroup memory (K-major, so a thread reads 4 rows of A and 4 columns of B as two vec4s),

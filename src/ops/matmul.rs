@@ -13,6 +13,7 @@ use crate::{DType, Error, Result, Shape, Tensor};
 const MATMUL_STRIDED: Kernel = Kernel::new(Shader::Matmul, "matmul_strided");
 const MATMUL_NT_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nt_vec4");
 const MATMUL_NN_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_nn_vec4");
+const MATMUL_TN_VEC4: Kernel = Kernel::new(Shader::Matmul, "matmul_tn_vec4");
 /// The [`KernelForm::Tiled`] kernel: 64x64 blocks of C from 16-deep tiles in workgroup memory.
 /// Every layout tiles (scalar loads where vec4 loads do not fit), so it never falls back.
 const MATMUL_TILED: Kernel = Kernel::new(Shader::Matmul, "matmul_tiled");
@@ -138,13 +139,18 @@ impl StridedProduct {
         let aligned = |v: usize| v.is_multiple_of(4);
         let batch_aligned = self.a.batch_strides.iter().chain(&self.b.batch_strides).all(|&s| aligned(s));
         let a_rows_k = self.a.col_stride == 1 && aligned(self.a.row_stride);
+        let b_rows_n = self.b.col_stride == 1 && aligned(self.b.row_stride) && aligned(self.n);
         if aligned(self.k) && batch_aligned && a_rows_k {
             if self.b.row_stride == 1 && aligned(self.b.col_stride) {
                 return MATMUL_NT_VEC4;
             }
-            if self.b.col_stride == 1 && aligned(self.b.row_stride) && aligned(self.n) {
+            if b_rows_n {
                 return MATMUL_NN_VEC4;
             }
+        }
+        let a_cols_m = self.a.row_stride == 1 && aligned(self.a.col_stride) && aligned(self.m);
+        if batch_aligned && a_cols_m && b_rows_n {
+            return MATMUL_TN_VEC4;
         }
         MATMUL_STRIDED
     }
@@ -415,7 +421,7 @@ mod tests {
     fn params_mirror_the_shader() {
         assert_params_mirror!(
             MatmulParams,
-            [MATMUL_STRIDED, MATMUL_NT_VEC4, MATMUL_NN_VEC4, MATMUL_TILED],
+            [MATMUL_STRIDED, MATMUL_NT_VEC4, MATMUL_NN_VEC4, MATMUL_TN_VEC4, MATMUL_TILED],
             [m, n, k, batch_inner, a, b, alpha]
         );
     }

@@ -17,7 +17,8 @@ pub struct ColumnChunks {
 impl ColumnChunks {
     /// The fewest chunks, of near-equal width, whose weight [heads, width, hidden] and mixed
     /// features [heads, rows, width] (f32) each take at most `limit` bytes; one chunk when the
-    /// whole layer fits.
+    /// whole layer fits. Widths are multiples of 4 where the limit allows, so that the chunks'
+    /// products and weight gradients take the matmul kernels' vec4 loads.
     pub fn fitting(limit: u64, heads: usize, hidden: usize, rows: usize, in_dim: usize) -> Result<Self> {
         let column_bytes = (heads * hidden.max(rows) * std::mem::size_of::<f32>()) as u64;
         let widest = (limit / column_bytes.max(1)) as usize;
@@ -28,8 +29,10 @@ impl ColumnChunks {
                 limit,
             });
         }
+        let widest = if widest >= 4 { widest - widest % 4 } else { widest };
         let count = in_dim.div_ceil(widest).max(1);
-        Ok(Self::of_width(in_dim, in_dim.div_ceil(count)))
+        let width = in_dim.div_ceil(count);
+        Ok(Self::of_width(in_dim, if widest >= 4 { width.next_multiple_of(4) } else { width }))
     }
 
     /// Chunks of `width` columns (at least one); the whole input when `width >= in_dim`.
@@ -61,6 +64,7 @@ mod tests {
         let chunks = ColumnChunks::fitting(limit, 10, 1024, 256, 32 * 35 * 35).unwrap();
         assert!(chunks.count() > 1);
         assert!((10 * chunks.width * 1024 * 4) as u64 <= limit);
+        assert_eq!(chunks.width % 4, 0, "vec4-aligned chunks: {chunks:?}");
         let covered: Vec<(usize, usize)> = chunks.ranges().collect();
         assert_eq!(covered.iter().map(|r| r.1).sum::<usize>(), 32 * 35 * 35);
         assert!(covered.windows(2).all(|w| w[0].0 + w[0].1 == w[1].0), "{covered:?}");

@@ -1,5 +1,5 @@
-//! Batched matmul in both kernel forms: the portable form's three paths (strided, NT vec4, NN
-//! vec4) and the tiled form's load modes (scalar or vec4, per operand), transposes, bias and
+//! Batched matmul in both kernel forms: the portable form's four paths (strided, NT vec4, NN
+//! vec4, TN vec4) and the tiled form's load modes (scalar or vec4, per operand), transposes, bias and
 //! activation epilogues, batch broadcasting, (outer, inner) strided batches, randomised shapes.
 
 use lfvoid::gpu::KernelForm;
@@ -36,7 +36,8 @@ fn check(gpu: &Gpu, batch: usize, m: usize, n: usize, k: usize, transpose_a: boo
 
 /// Between them the shapes and transposes take every portable path and every tiled load mode:
 /// K and M, N multiples of 4 or not (vec4 or scalar loads), sizes below, at and past the 64 x 64
-/// tile, K past many 16-deep steps (1000, 4096), batch 1, 2, 3 and 7.
+/// tile, K past many 16-deep steps (1000, 4096), batch 1, 2, 3 and 7. The TN path (A transposed,
+/// M and N multiples of 4, any K) takes (2, 68, 36, 77) and (1, 132, 8, 1000).
 #[test]
 fn awkward_shapes_on_every_path() {
     let shapes = [
@@ -48,7 +49,10 @@ fn awkward_shapes_on_every_path() {
         (1, 1, 1000, 3),
         (3, 64, 64, 64),
         (1, 129, 4, 4096),
+        (2, 68, 36, 77),
+        (1, 132, 8, 1000),
     ];
+    let before = portable_matmul_dispatches(gpu());
     for gpu in forms() {
         for (batch, m, n, k) in shapes {
             for (ta, tb) in [(false, false), (false, true), (true, false), (true, true)] {
@@ -56,6 +60,19 @@ fn awkward_shapes_on_every_path() {
             }
         }
     }
+    let after = portable_matmul_dispatches(gpu());
+    for (entry, (was, now)) in PORTABLE_PATHS.iter().zip(before.iter().zip(&after)) {
+        assert!(now > was, "the shapes never took the portable path {entry}");
+    }
+}
+
+/// The portable form's matmul entry points.
+const PORTABLE_PATHS: [&str; 4] = ["matmul_strided", "matmul_nt_vec4", "matmul_nn_vec4", "matmul_tn_vec4"];
+
+/// Dispatches so far of each of [`PORTABLE_PATHS`].
+fn portable_matmul_dispatches(gpu: &Gpu) -> [u64; 4] {
+    let counts = gpu.dispatches_by_kernel();
+    PORTABLE_PATHS.map(|entry| counts.iter().filter(|(kernel, _)| kernel.entry == entry).map(|(_, count)| count).sum())
 }
 
 #[test]
