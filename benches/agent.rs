@@ -14,7 +14,7 @@ use lfvoid::philox::PhiloxStream;
 use lfvoid::rl::agent::{Agent, AgentConfig, UpdateNoise};
 use lfvoid::rl::batch::GpuBatch;
 use lfvoid::rl::discriminator::{ClassifierBatch, Ensemble, EnsembleConfig, Mixup};
-use lfvoid::rl::env::{ActionRepeat, TaskEnvs};
+use lfvoid::rl::env::{ActionRepeat, PixelEnvs, TaskEnvs};
 use lfvoid::rl::networks::NetworkConfig;
 use lfvoid::rl::replay::{Batch, ReplayBuffer};
 use lfvoid::rl::trainer::{LoopSettings, Trainer};
@@ -24,11 +24,14 @@ use lfvoid_envs::{EnvConfig, TaskKind};
 const BATCH: usize = 256;
 const SIZE: usize = 84;
 const STACK: usize = 9;
+/// Action components of the update's batch, as tools/reference/bench_agent_torch.py has them.
+const ACTIONS: usize = 3;
 
-fn networks() -> NetworkConfig {
+/// DrQ-v2's networks on 84x84x9 stacks driving `action_dim` components.
+fn networks(action_dim: usize) -> NetworkConfig {
     NetworkConfig {
         obs: [STACK, SIZE, SIZE],
-        action_dim: 3,
+        action_dim,
         conv_channels: NetworkConfig::DRQ_V2_CONV_CHANNELS,
         feature_dim: NetworkConfig::DRQ_V2_FEATURE_DIM,
         hidden_dim: NetworkConfig::DRQ_V2_HIDDEN_DIM,
@@ -42,7 +45,7 @@ fn batch(rng: &mut PhiloxStream) -> Batch {
     Batch {
         size: BATCH,
         obs: pixels(rng),
-        action: (0..BATCH * 3).map(|_| rng.uniform() * 2.0 - 1.0).collect(),
+        action: (0..BATCH * ACTIONS).map(|_| rng.uniform() * 2.0 - 1.0).collect(),
         reward: (0..BATCH).map(|_| rng.normal()).collect(),
         discount: vec![0.99f32.powi(3); BATCH],
         next_obs: pixels(rng),
@@ -63,7 +66,7 @@ fn group<'a>(c: &'a mut Criterion, name: &str) -> criterion::BenchmarkGroup<'a, 
 
 fn agent_update(c: &mut Criterion) {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
-    let mut agent = Agent::new(&gpu, AgentConfig::drq_v2(networks(), 1)).expect("agent");
+    let mut agent = Agent::new(&gpu, AgentConfig::drq_v2(networks(ACTIONS), 1)).expect("agent");
     let mut rng = PhiloxStream::new(1, 0);
     let host = batch(&mut rng);
     let mut update = 0u64;
@@ -72,7 +75,7 @@ fn agent_update(c: &mut Criterion) {
     group.bench_function(format!("update batch {BATCH} ({name})"), |b| {
         b.iter(|| {
             let on_gpu = GpuBatch::upload(&gpu, &host, [STACK, SIZE, SIZE], None).unwrap();
-            let noise = UpdateNoise::draw(&gpu, BATCH, 3, 4, 1, update).unwrap();
+            let noise = UpdateNoise::draw(&gpu, BATCH, ACTIONS, 4, 1, update).unwrap();
             update += 1;
             agent.update(&on_gpu, &noise, 0).unwrap().critic_loss.to_scalar().unwrap()
         })
@@ -123,8 +126,11 @@ fn loop_frames(c: &mut Criterion) {
         frame_stack: 3,
         seed: 1,
     };
-    let replay = ReplayBuffer::in_memory(Trainer::<TaskEnvs>::replay_config(&settings, [3, SIZE, SIZE], 3, 20_000), 8);
-    let mut trainer = Trainer::new(&gpu, settings, AgentConfig::drq_v2(networks(), 1), None, replay, envs).unwrap();
+    let action_dim = envs.action_dim();
+    let replay =
+        ReplayBuffer::in_memory(Trainer::<TaskEnvs>::replay_config(&settings, [3, SIZE, SIZE], action_dim, 20_000), 8);
+    let agent = AgentConfig::drq_v2(networks(action_dim), 1);
+    let mut trainer = Trainer::new(&gpu, settings, agent, None, replay, envs).unwrap();
     let mut group = group(c, "loop");
     group.throughput(Throughput::Elements(16));
     group.bench_function("seed-phase agent step, 8 LED envs, action repeat 2 (frames)", |b| {
