@@ -270,3 +270,40 @@ fn goals_make_a_goal_set_and_a_rerun_skips_it() {
     let output = lfvoid(&other);
     assert!(!output.status.success() && stderr(&output).contains("other settings"), "{}", stderr(&output));
 }
+
+/// An appearance preset's LocalBlend on a model whose only cross-attention level is too large at
+/// this size (tiny-a at 512 px: 64 × 64 queries) fails at once, naming the fix, instead of after
+/// the source's inversion.
+#[test]
+fn a_blend_the_model_cannot_make_fails_before_inverting() {
+    let dir = tempfile::tempdir().unwrap();
+    let images = dir.path().join("sources");
+    std::fs::create_dir_all(&images).unwrap();
+    let side = 512;
+    let pixels = (0..side * side * 3).map(|i| (i % 251) as u8).collect();
+    lfvoid::diffusion::image::RgbImage { width: side, height: side, pixels }
+        .write_png(&images.join("big.png"))
+        .unwrap();
+    let out = dir.path().join("goals");
+    let model = fixture_dir("tiny-a");
+    let output = lfvoid(&[
+        "goals",
+        "--preset",
+        "wipe-sim",
+        "--model",
+        model.to_str().unwrap(),
+        "--images",
+        images.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--steps",
+        "2",
+        "--inner-steps",
+        "1",
+    ]);
+    let message = stderr(&output);
+    assert!(!output.status.success(), "{message}");
+    assert!(message.contains("big.png") && message.contains("drop the blend words"), "{message}");
+    assert!(message.contains("64x64 latents"), "refused before inverting, with the size: {message}");
+    assert!(!out.join("inversions/big.safetensors").exists(), "nothing inverted");
+}

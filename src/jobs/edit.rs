@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use indicatif::ProgressBar;
 
+use crate::diffusion::control::local_blend::check_maps;
 use crate::diffusion::control::{EditController, EditSpec, MapperKind};
 use crate::diffusion::edit_sampling::EditRequest;
 use crate::diffusion::image::{from_decoded, RgbImage};
@@ -52,6 +53,16 @@ pub struct EditedImages {
     pub dispatches: u64,
 }
 
+/// Refuses, before any inversion or sampling, an edit of latents of `latent` (height, width)
+/// whose LocalBlend would find no maps on this model; the error would otherwise come at the
+/// blend's first step.
+pub fn check_blend_fits(sd: &StableDiffusion, spec: &EditSpec, latent: (usize, usize)) -> Result<()> {
+    if spec.blend_words.is_empty() {
+        return Ok(());
+    }
+    Ok(check_maps(&sd.config().unet, latent)?)
+}
+
 /// Runs `spec` on an inversion with `sd` and decodes both branches; `progress` counts steps.
 pub fn edit_inversion(
     sd: &StableDiffusion,
@@ -60,6 +71,8 @@ pub fn edit_inversion(
     guidance: f32,
     progress: &ProgressBar,
 ) -> Result<EditedImages> {
+    let dims = record.inversion.latent_t.dims();
+    check_blend_fits(sd, spec, (dims[2], dims[3]))?;
     let mut controller = EditController::new(spec, sd.tokenizer(), sd.gpu())?;
     let mappers = controller.mappers().to_vec();
     let prompts: Vec<String> = std::iter::once(&spec.source_prompt).chain(&spec.target_prompts).cloned().collect();

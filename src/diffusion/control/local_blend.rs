@@ -12,6 +12,7 @@ use std::collections::BTreeMap;
 use super::steps::fraction_of;
 use super::words::PromptTokens;
 use super::{Place, Site};
+use crate::diffusion::config::UNetConfig;
 use crate::diffusion::tokenizer::CONTEXT_LENGTH;
 use crate::diffusion::DiffusionError;
 use crate::ops::attention_edit::{blend_accumulate, local_blend};
@@ -23,6 +24,31 @@ pub const THRESHOLD: f32 = 0.3;
 pub const START: f32 = 0.2;
 /// Queries of the largest map summed (the reference store keeps maps of at most 32×32).
 const MAX_PIXELS: usize = 32 * 32;
+
+/// Why a run cannot blend: the U-Net has no map LocalBlend reads at this size.
+const NO_MAPS: &str = "the U-Net gives no cross-attention maps outside its middle block of at most 32x32 queries \
+                       at this size; drop the blend words for this model, or edit smaller images";
+
+/// Whether a U-Net of `config` gives LocalBlend's maps on latents of `latent` (height, width):
+/// cross-attention outside the middle block at a level of at most 32×32 queries. Down block i
+/// and up block `levels - 1 - i` run at the latents halved i times.
+pub fn finds_maps(config: &UNetConfig, latent: (usize, usize)) -> bool {
+    let levels = config.down_block_types.len();
+    let down = config.down_block_types.iter().enumerate().filter(|(_, kind)| kind.has_attention()).map(|(i, _)| i);
+    let up =
+        config.up_block_types.iter().enumerate().filter(|(_, kind)| kind.has_attention()).map(|(i, _)| levels - 1 - i);
+    down.chain(up).any(|level| (latent.0 >> level) * (latent.1 >> level) <= MAX_PIXELS)
+}
+
+/// [`finds_maps`] as a check before a run: the error a blend would otherwise meet at its start
+/// step, after the inversion and the first steps.
+pub fn check_maps(config: &UNetConfig, latent: (usize, usize)) -> Result<()> {
+    if finds_maps(config, latent) {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument { op: "LocalBlend", why: format!("{NO_MAPS} ({}x{} latents)", latent.0, latent.1) })
+    }
+}
 
 /// LocalBlend's state over one run.
 pub struct LocalBlend {
@@ -112,13 +138,43 @@ impl LocalBlend {
                 why: format!("latents must be [P, C, H, W], got {}", latents.shape()),
             });
         }
-        let (map, sums) = self.sums.iter().min_by_key(|((h, w), _)| h * w).ok_or_else(|| Error::InvalidArgument {
-            op: "LocalBlend",
-            why: "the U-Net gave no cross-attention maps outside its middle block of at most 32x32 queries; drop \
-                  the blend words for this model"
-                .into(),
-        })?;
+        let (map, sums) = self
+            .sums
+            .iter()
+            .min_by_key(|((h, w), _)| h * w)
+            .ok_or_else(|| Error::InvalidArgument { op: "LocalBlend", why: NO_MAPS.into() })?;
         *latents = local_blend(latents, sums, *map, THRESHOLD)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diffusion::config::{DownBlockType, UpBlockType};
+
+    /// SD 1.x's U-Net cut to two levels with cross-attention only at the first, as the tiny test
+    /// models have it.
+    fn first_level_only() -> UNetConfig {
+        UNetConfig {
+            down_block_types: vec![DownBlockType::CrossAttnDownBlock2D, DownBlockType::DownBlock2D],
+            up_block_types: vec![UpBlockType::UpBlock2D, UpBlockType::CrossAttnUpBlock2D],
+            block_out_channels: vec![32, 64],
+            attention_heads: vec![2, 2],
+            ..UNetConfig::sd_v1_5()
+        }
+    }
+
+    #[test]
+    fn maps_are_found_where_a_cross_attention_level_has_at_most_32x32_queries() {
+        let sd = UNetConfig::sd_v1_5();
+        assert!(finds_maps(&sd, (64, 64)), "512 px: down block 2 at 16x16");
+        assert!(finds_maps(&sd, (128, 128)), "1024 px: down block 2 at 32x32");
+        assert!(!finds_maps(&sd, (256, 256)), "2048 px: down block 2 at 64x64, the smallest level with attention");
+        let tiny = first_level_only();
+        assert!(finds_maps(&tiny, (32, 32)) && finds_maps(&tiny, (16, 48)));
+        assert!(!finds_maps(&tiny, (64, 64)) && !finds_maps(&tiny, (32, 40)));
+        let message = check_maps(&tiny, (64, 64)).unwrap_err().to_string();
+        assert!(message.contains("drop the blend words") && message.contains("64x64 latents"), "{message}");
     }
 }

@@ -17,7 +17,7 @@ use crate::diffusion::inversion::{null_text_early_stop, null_text_learning_rate,
 use crate::diffusion::pipeline::StableDiffusion;
 use crate::diffusion::{DiffusionError, Result};
 use crate::gpu::Precision;
-use crate::jobs::edit::edit_inversion;
+use crate::jobs::edit::{check_blend_fits, edit_inversion};
 use crate::jobs::goals::baseline::{check_instruct_model, instruct_goal, InstructGoals};
 use crate::jobs::goals::manifest::{GoalEntry, Manifest};
 use crate::jobs::goals::presets::Preset;
@@ -246,7 +246,10 @@ fn goals_of_chunk(sd: &StableDiffusion, options: &GoalsOptions, chunk: &[PathBuf
         .iter()
         .map(|source| match cached(source) {
             Some(record) => Slot::Done(Ok(record)),
-            None => match read_source(source) {
+            None => match read_source(source).and_then(|image| {
+                let latent = sd.latent_size((image.height, image.width))?;
+                check_blend_fits(sd, &options.spec, latent).map(|()| image)
+            }) {
                 Ok(image) => Slot::Invert(image),
                 Err(error) => Slot::Done(Err(error)),
             },
