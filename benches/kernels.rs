@@ -19,7 +19,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use lfvoid::gpu::KernelForm;
 use lfvoid::ops::attention::{attention_fused, AttentionInput, HeadLayout, Heads};
 use lfvoid::ops::conv::{conv2d, Conv2dOptions, Epilogue};
-use lfvoid::ops::matmul::matmul;
+use lfvoid::ops::matmul::{matmul_with, MatmulOptions};
 use lfvoid::ops::norm::group_norm_activated;
 use lfvoid::ops::softmax::softmax;
 use lfvoid::ops::Activation;
@@ -59,7 +59,13 @@ fn values(n: usize) -> Vec<f32> {
 
 /// C[m, n] = A[m, k] @ B[k, n] on all cores, row-major.
 fn cpu_matmul(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize, k: usize) {
-    // SAFETY: the slices hold m*k, k*n and m*n elements laid out row-major as the strides say.
+    cpu_matmul_strided(a, [1, k as isize], b, c, m, n, k);
+}
+
+/// [`cpu_matmul`] with A read through its (column, row) strides: [1, k] for A stored [m, k],
+/// [m, 1] for A stored transposed as [k, m].
+fn cpu_matmul_strided(a: &[f32], a_strides: [isize; 2], b: &[f32], c: &mut [f32], m: usize, n: usize, k: usize) {
+    // SAFETY: the slices hold m*k, k*n and m*n elements laid out as the strides say.
     unsafe {
         gemm::gemm(
             m,
@@ -70,8 +76,8 @@ fn cpu_matmul(a: &[f32], b: &[f32], c: &mut [f32], m: usize, n: usize, k: usize)
             n as isize,
             false,
             a.as_ptr(),
-            1,
-            k as isize,
+            a_strides[0],
+            a_strides[1],
             b.as_ptr(),
             1,
             n as isize,
@@ -134,25 +140,45 @@ const CONV_CASES: [ConvCase; 5] = [
     ConvCase { name: "drq 32->32 41x41 b256", batch: 256, cin: 32, cout: 32, size: 41, stride: 1, padding: 0 },
 ];
 
-const MATMUL_CASES: [(&str, usize, usize, usize); 4] = [
-    ("1024^3", 1024, 1024, 1024),
-    ("4096x320x320", 4096, 320, 320),
-    ("4096x320x1280", 4096, 1280, 320),
-    ("1024x640x640", 1024, 640, 640),
+/// One matmul case: C[m, n] = A[m, k] @ B[k, n], with A stored transposed ([k, m]) where
+/// `transpose_a`, as a weight gradient xᵀ·dy reads its input.
+struct MatmulCase {
+    name: &'static str,
+    m: usize,
+    n: usize,
+    k: usize,
+    transpose_a: bool,
+}
+
+const fn case(name: &'static str, m: usize, n: usize, k: usize, transpose_a: bool) -> MatmulCase {
+    MatmulCase { name, m, n, k, transpose_a }
+}
+
+/// SD's projections, and one head of the discriminator's first layer at 84x84 (a column chunk of
+/// the 39200 features, 256 mixed rows, 1024 hidden): its forward and its weight gradient.
+const MATMUL_CASES: [MatmulCase; 6] = [
+    case("1024^3", 1024, 1024, 1024, false),
+    case("4096x320x320", 4096, 320, 320, false),
+    case("4096x320x1280", 4096, 1280, 320, false),
+    case("1024x640x640", 1024, 640, 640, false),
+    case("drq head 256x1024x3268", 256, 1024, 3268, false),
+    case("drq grad At 3268x1024x256", 3268, 1024, 256, true),
 ];
 
 fn bench_matmul(c: &mut Criterion, gpu: &Gpu) {
     let mut group = c.benchmark_group("matmul");
     group.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(4));
-    for (name, m, n, k) in MATMUL_CASES {
+    for &MatmulCase { name, m, n, k, transpose_a } in &MATMUL_CASES {
         group.throughput(Throughput::Elements((2 * m * n * k) as u64));
         let (a, b) = (values(m * k), values(k * n));
+        let a_dims = if transpose_a { [k, m] } else { [m, k] };
+        let options = MatmulOptions { transpose_a, ..Default::default() };
         for form in FORMS {
             let on = gpu.with_kernel_form(form);
-            let (ta, tb) = (Tensor::from_f32(&on, &a, [m, k]).unwrap(), Tensor::from_f32(&on, &b, [k, n]).unwrap());
+            let (ta, tb) = (Tensor::from_f32(&on, &a, a_dims).unwrap(), Tensor::from_f32(&on, &b, [k, n]).unwrap());
             group.bench_function(BenchmarkId::new(form_id(gpu, form), name), |bench| {
                 bench.iter(|| {
-                    let out = matmul(&ta, &tb).unwrap();
+                    let out = matmul_with(&ta, &tb, &options).unwrap();
                     gpu.synchronize().unwrap();
                     out
                 })
@@ -160,18 +186,19 @@ fn bench_matmul(c: &mut Criterion, gpu: &Gpu) {
         }
         if gpu.features().contains(wgpu::Features::SHADER_F16) {
             let half = |x: &[f32], dims: [usize; 2]| Tensor::from_f32_as(gpu, x, dims, DType::F16).unwrap();
-            let (ta, tb) = (half(&a, [m, k]), half(&b, [k, n]));
+            let (ta, tb) = (half(&a, a_dims), half(&b, [k, n]));
             group.bench_function(BenchmarkId::new(half_id(gpu), name), |bench| {
                 bench.iter(|| {
-                    let out = matmul(&ta, &tb).unwrap();
+                    let out = matmul_with(&ta, &tb, &options).unwrap();
                     gpu.synchronize().unwrap();
                     out
                 })
             });
         }
         let mut out = vec![0.0; m * n];
+        let a_strides = if transpose_a { [m as isize, 1] } else { [1, k as isize] };
         group.bench_function(BenchmarkId::new("cpu-gemm", name), |bench| {
-            bench.iter(|| cpu_matmul(&a, &b, &mut out, m, n, k))
+            bench.iter(|| cpu_matmul_strided(&a, a_strides, &b, &mut out, m, n, k))
         });
     }
     group.finish();
@@ -384,8 +411,8 @@ fn recorded_seconds(group: &str, function: &str, case: &str) -> Option<f64> {
 fn summary(_: &mut Criterion) {
     let gpu = Gpu::from_env().expect("a GPU or the software adapter");
     let mut rows: Vec<(String, String, String, u64)> = Vec::new();
-    for (name, m, n, k) in MATMUL_CASES {
-        rows.push(("matmul".into(), "cpu-gemm".into(), name.into(), (2 * m * n * k) as u64));
+    for MatmulCase { name, m, n, k, .. } in &MATMUL_CASES {
+        rows.push(("matmul".into(), "cpu-gemm".into(), (*name).into(), (2 * m * n * k) as u64));
     }
     for case in &CONV_CASES {
         rows.push(("conv3x3".into(), "cpu-im2col-gemm".into(), case.name.into(), case.flops()));

@@ -17,9 +17,10 @@ import time
 import torch
 import torch.nn.functional as F
 
-# (name, m, n, k): C[m, n] = A[m, k] @ B[k, n].
-MATMUL = [("1024^3", 1024, 1024, 1024), ("4096x320x320", 4096, 320, 320), ("4096x320x1280", 4096, 1280, 320),
-          ("1024x640x640", 1024, 640, 640)]
+# (name, m, n, k, A stored transposed): C[m, n] = A[m, k] @ B[k, n].
+MATMUL = [("1024^3", 1024, 1024, 1024, False), ("4096x320x320", 4096, 320, 320, False),
+          ("4096x320x1280", 4096, 1280, 320, False), ("1024x640x640", 1024, 640, 640, False),
+          ("drq head 256x1024x3268", 256, 1024, 3268, False), ("drq grad At 3268x1024x256", 3268, 1024, 256, True)]
 # (name, batch, in channels, out channels, size, stride, padding) of a 3x3 convolution.
 CONV = [("sd 320ch 64x64", 1, 320, 320, 64, 1, 1), ("sd 640ch 32x32", 1, 640, 640, 32, 1, 1),
         ("sd 1280ch 16x16", 1, 1280, 1280, 16, 1, 1), ("drq 9->32 s2 84x84 b256", 256, 9, 32, 84, 2, 0),
@@ -51,8 +52,8 @@ def seconds_per_call(fn, device, budget):
 def cases(device):
     """(group, name, flops, call) for every case of benches/kernels.rs."""
     rand = lambda *shape: torch.rand(*shape, device=device) * 2 - 1
-    for name, m, n, k in MATMUL:
-        a, b = rand(m, k), rand(k, n)
+    for name, m, n, k, transpose_a in MATMUL:
+        a, b = (rand(k, m).t() if transpose_a else rand(m, k)), rand(k, n)
         yield "matmul", name, 2 * m * n * k, lambda a=a, b=b: a @ b
     for name, batch, cin, cout, size, stride, padding in CONV:
         x, w = rand(batch, cin, size, size), rand(cout, cin, 3, 3)
