@@ -208,6 +208,29 @@ fn invert_then_edit_on_a_folder_as_downloaded() {
     }
 }
 
+/// `lfvoid goals` with `preset` on `model`, from `images` into `out`: 3 steps, one inner step,
+/// batches of 2.
+fn goals_args<'a>(preset: &'a str, model: &'a Path, images: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    let path = |p: &'a Path| p.to_str().unwrap();
+    vec![
+        "goals",
+        "--preset",
+        preset,
+        "--model",
+        path(model),
+        "--images",
+        path(images),
+        "--out",
+        path(out),
+        "--steps",
+        "3",
+        "--inner-steps",
+        "1",
+        "--batch",
+        "2",
+    ]
+}
+
 #[test]
 fn goals_make_a_goal_set_and_a_rerun_skips_it() {
     let dir = tempfile::tempdir().unwrap();
@@ -218,23 +241,7 @@ fn goals_make_a_goal_set_and_a_rerun_skips_it() {
         std::fs::copy(sources().join(file), images.join(file)).unwrap();
     }
     let out = dir.path().join("goals");
-    let args = [
-        "goals",
-        "--preset",
-        "push-sim",
-        "--model",
-        model.to_str().unwrap(),
-        "--images",
-        images.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--steps",
-        "3",
-        "--inner-steps",
-        "1",
-        "--batch",
-        "2",
-    ];
+    let args = goals_args("push-sim", &model, &images, &out);
     let output = lfvoid(&args);
     assert!(output.status.success(), "goals failed: {}", stderr(&output));
     for stem in ["source0", "source1"] {
@@ -265,7 +272,7 @@ fn goals_make_a_goal_set_and_a_rerun_skips_it() {
     );
     assert_eq!(std::fs::metadata(out.join("source0.png")).unwrap().modified().unwrap(), before, "not rewritten");
 
-    let mut other = args.to_vec();
+    let mut other = args.clone();
     other[2] = "led-sim";
     let output = lfvoid(&other);
     assert!(!output.status.success() && stderr(&output).contains("other settings"), "{}", stderr(&output));
@@ -285,22 +292,7 @@ fn a_blend_the_model_cannot_make_fails_before_inverting() {
         .write_png(&images.join("big.png"))
         .unwrap();
     let out = dir.path().join("goals");
-    let model = fixture_dir("tiny-a");
-    let output = lfvoid(&[
-        "goals",
-        "--preset",
-        "wipe-sim",
-        "--model",
-        model.to_str().unwrap(),
-        "--images",
-        images.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--steps",
-        "2",
-        "--inner-steps",
-        "1",
-    ]);
+    let output = lfvoid(&goals_args("wipe-sim", &fixture_dir("tiny-a"), &images, &out));
     let message = stderr(&output);
     assert!(!output.status.success(), "{message}");
     assert!(message.contains("big.png") && message.contains("drop the blend words"), "{message}");
