@@ -1,13 +1,15 @@
 //! The attention hook: an AttentionStore sees exactly the U-Net's attention sites with the right
-//! shapes, materialising the probabilities does not change the result, and what a controller
-//! hands back is what multiplies V.
+//! shapes, materialising the probabilities does not change the result, what a controller
+//! hands back is what multiplies V, and heads edited in groups give what one map gives.
 
 mod diffusion_fixture;
 
 use diffusion_fixture::{model, relative_max_error, Golden};
 use indicatif::ProgressBar;
 use lfvoid::diffusion::config::UNetConfig;
-use lfvoid::diffusion::control::{AttentionControl, AttentionStore, Chain, Location, Place, Site, StoreFilter};
+use lfvoid::diffusion::control::{
+    controlled_attention, AttentionControl, AttentionStore, Chain, Location, Place, Site, StoreFilter,
+};
 use lfvoid::diffusion::pipeline::{SampleRequest, StableDiffusion};
 use lfvoid::diffusion::tokenizer::CONTEXT_LENGTH;
 use lfvoid::{Result, Tensor};
@@ -157,4 +159,96 @@ fn chained_controllers_see_what_the_previous_ones_left() {
         );
     }
     assert!(uniform.calls > 0);
+}
+
+/// Prompt-to-prompt's self injection on every call (the conditional source row's maps copied to
+/// the target rows), which treats every head alike; counts its calls.
+struct InjectSelf {
+    calls: usize,
+}
+
+impl AttentionControl for InjectSelf {
+    fn wants(&self, _site: &Site) -> bool {
+        true
+    }
+
+    fn edit(&mut self, site: &Site, probs: &mut Tensor) -> Result<()> {
+        self.calls += 1;
+        *probs = lfvoid::ops::attention_edit::inject_self(probs, site.cond_start)?;
+        Ok(())
+    }
+
+    fn end_step(&mut self, _step: usize, _latents: &mut Tensor) -> Result<()> {
+        Ok(())
+    }
+
+    fn edits_heads_alike(&self, _site: &Site) -> bool {
+        true
+    }
+}
+
+/// A map too large for one binding is edited in groups of heads: 5 heads in groups of 2 (three
+/// edit calls, the last of one head) give what one map of every head gives, and the edit did
+/// change the result. Each head's scores and products are the same arithmetic either way, so
+/// the outputs agree to f32 rounding (1e-6 on values of order 1).
+#[test]
+fn heads_in_groups_give_what_one_map_of_every_head_gives() {
+    let gpu = diffusion_fixture::gpu();
+    let (batch, lq, lk, heads, head_dim) = (4, 12, 7, 5, 8);
+    let random = |rows: usize, salt: u64| {
+        let values: Vec<f32> = (0..batch * rows * heads * head_dim)
+            .map(|i| lfvoid::reference::random::uniform(i as u32, 0xface, salt) * 2.0 - 1.0)
+            .collect();
+        Tensor::from_f32(gpu, &values, [batch, rows, heads * head_dim]).unwrap()
+    };
+    let (q, k, v) = (random(lq, 1), random(lk, 2), random(lk, 3));
+    let site = Site {
+        step: 0,
+        num_steps: 1,
+        at: Location { place: Place::Up, block: 0, layer: 0 },
+        cross: false,
+        res: (3, 4),
+        heads,
+        cond_start: 2,
+    };
+    let run = |group: usize| {
+        let mut control = InjectSelf { calls: 0 };
+        let out = controlled_attention(&mut control, &site, [&q, &k, &v], group).unwrap();
+        assert_eq!(out.dims(), &[batch, lq, heads * head_dim]);
+        (out.to_vec_f32().unwrap(), control.calls)
+    };
+    let (whole, one_call) = run(heads);
+    let (grouped, calls) = run(2);
+    assert_eq!((one_call, calls), (1, 3));
+    let error = whole.iter().zip(&grouped).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(error <= 1e-6, "grouped heads differ by {error:e}");
+    let plain = lfvoid::diffusion::multi_head::multi_head_attention(&q, &k, &v, heads, false).unwrap();
+    let changed = relative_max_error(&whole, &plain.to_vec_f32().unwrap());
+    assert!(changed > 1e-2, "the injection changed the output by only {changed:e}");
+}
+
+/// A chain splits heads only where every controller that wants the call edits heads alike: an
+/// AttentionStore keeps per-head maps, so a chain with one runs whole.
+#[test]
+fn a_chain_splits_heads_only_if_every_wanting_controller_allows_it() {
+    let site = Site {
+        step: 0,
+        num_steps: 1,
+        at: Location { place: Place::Down, block: 0, layer: 0 },
+        cross: false,
+        res: (4, 4),
+        heads: 8,
+        cond_start: 1,
+    };
+    let mut inject = InjectSelf { calls: 0 };
+    assert!(Chain::new().then(&mut inject).edits_heads_alike(&site));
+    let mut store = AttentionStore::new(StoreFilter { cross: false, self_attention: true, max_pixels: 1024 });
+    let mut inject = InjectSelf { calls: 0 };
+    assert!(!Chain::new().then(&mut inject).then(&mut store).edits_heads_alike(&site));
+    let mut cross_only = AttentionStore::new(StoreFilter { cross: true, self_attention: false, max_pixels: 1024 });
+    let mut inject = InjectSelf { calls: 0 };
+    assert!(
+        Chain::new().then(&mut inject).then(&mut cross_only).edits_heads_alike(&site),
+        "the store does not want it"
+    );
 }

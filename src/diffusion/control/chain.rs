@@ -42,4 +42,8 @@ impl AttentionControl for Chain<'_> {
         }
         Ok(())
     }
+
+    fn edits_heads_alike(&self, site: &Site) -> bool {
+        self.controls.iter().filter(|c| c.wants(site)).all(|c| c.edits_heads_alike(site))
+    }
 }

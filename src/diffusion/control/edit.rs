@@ -317,6 +317,12 @@ impl AttentionControl for EditController {
             _ => Ok(()),
         }
     }
+
+    /// Every edit here is per head: self injection copies each head's map, the cross edits and
+    /// Directed Diffusion rewrite each head's rows alike, and LocalBlend sums over heads.
+    fn edits_heads_alike(&self, _site: &Site) -> bool {
+        true
+    }
 }
 
 /// The token map of `target` on `source`: Replace when the prompts have the same number of words,

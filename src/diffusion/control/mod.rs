@@ -34,6 +34,7 @@ pub use words::{PromptTokens, Word};
 
 use crate::diffusion::multi_head::{merge_heads, Projections};
 use crate::ops::attention::{attend, attention_probabilities};
+use crate::ops::layout::{concat, narrow};
 use crate::{Result, Tensor};
 
 /// Which part of the U-Net an attention layer sits in.
@@ -89,6 +90,12 @@ pub trait AttentionControl {
     /// controller may replace them (LocalBlend writes the blended latents back) or fold this
     /// step's maps into a running store.
     fn end_step(&mut self, step: usize, latents: &mut Tensor) -> Result<()>;
+    /// Whether `edit` at `site` treats every head alike, so that a map larger than one storage
+    /// binding may come in groups of heads: one `edit` call per group, the site's `heads` the
+    /// group's. A controller that keeps per-head maps leaves this false (the default).
+    fn edits_heads_alike(&self, _site: &Site) -> bool {
+        false
+    }
 }
 
 /// The controller in force for one U-Net evaluation, with the step it belongs to.
@@ -127,17 +134,80 @@ impl<'a> AttentionHook<'a> {
     }
 
     /// Multi-head attention of projections q [B, Lq, H·D], k and v [B, Lk, H·D] at `site`, giving
-    /// [B, Lq, H·D]: fused unless the controller wants the probabilities.
+    /// [B, Lq, H·D]: fused unless the controller wants the probabilities, which are then
+    /// materialised in as few groups of heads as the storage binding limit allows where the
+    /// controller edits heads alike (whole otherwise).
     pub fn attend(&mut self, site: &Site, q: &Tensor, k: &Tensor, v: &Tensor) -> Result<Tensor> {
         match self.control.as_deref_mut() {
             Some(control) if control.wants(site) => {
-                let projections = Projections::new(q, k, v, site.heads)?;
-                let input = projections.input(false);
-                let mut probs = attention_probabilities(&input)?;
-                control.edit(site, &mut probs)?;
-                merge_heads(&attend(&probs, &input.value, projections.head_dim)?)
+                let group = if control.edits_heads_alike(site) {
+                    let per_head = (q.dims()[0] * q.dims()[1] * k.dims()[1] * q.dtype().size()) as u64;
+                    heads_per_binding(q.gpu().limits().max_storage_buffer_binding_size, per_head, site.heads)
+                } else {
+                    site.heads
+                };
+                controlled_attention(control, site, [q, k, v], group)
             }
             _ => crate::diffusion::multi_head::multi_head_attention(q, k, v, site.heads, false),
         }
+    }
+}
+
+/// The most of `heads` heads whose maps of `per_head` bytes each fit one binding of `limit`
+/// bytes; at least one (a single head over the limit then fails where its map is made, naming
+/// the limit).
+fn heads_per_binding(limit: u64, per_head: u64, heads: usize) -> usize {
+    (limit / per_head.max(1)).clamp(1, heads.max(1) as u64) as usize
+}
+
+/// Attention of projections `[q, k, v]` ([B, L, H·D]) whose probabilities `control` edits,
+/// `group` heads at a time: each group's map [B, group, Lq, Lk] is materialised, edited with the
+/// site's `heads` set to the group's, and multiplied into its values; [B, Lq, H·D] as one map
+/// of every head gives it.
+pub fn controlled_attention(
+    control: &mut dyn AttentionControl,
+    site: &Site,
+    [q, k, v]: [&Tensor; 3],
+    group: usize,
+) -> Result<Tensor> {
+    let heads = site.heads;
+    if group == 0 || group >= heads {
+        return edited_attention(control, site, [q, k, v]);
+    }
+    let width = q.dims()[2] / heads.max(1);
+    let parts = (0..heads)
+        .step_by(group)
+        .map(|first| {
+            let count = group.min(heads - first);
+            let columns = |t: &Tensor| narrow(t, 2, first * width, count * width);
+            let part = Site { heads: count, ..*site };
+            edited_attention(control, &part, [&columns(q)?, &columns(k)?, &columns(v)?])
+        })
+        .collect::<Result<Vec<Tensor>>>()?;
+    concat(&parts.iter().collect::<Vec<_>>(), 2)
+}
+
+/// One materialised map of `site.heads` heads, edited by `control`, times V.
+fn edited_attention(control: &mut dyn AttentionControl, site: &Site, [q, k, v]: [&Tensor; 3]) -> Result<Tensor> {
+    let projections = Projections::new(q, k, v, site.heads)?;
+    let input = projections.input(false);
+    let mut probs = attention_probabilities(&input)?;
+    control.edit(site, &mut probs)?;
+    merge_heads(&attend(&probs, &input.value, projections.head_dim)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::heads_per_binding;
+
+    #[test]
+    fn heads_split_only_where_their_maps_outgrow_one_binding() {
+        let limit = 128 << 20;
+        // SD-1.5's 32 x 32 self-attention maps at f32: 32 MiB per head for 8 rows.
+        let per_head = 8 * 1024 * 1024 * 4;
+        assert_eq!(heads_per_binding(limit, per_head, 8), 4);
+        assert_eq!(heads_per_binding(limit, per_head / 2, 8), 8, "8 heads of 16 MiB bind whole");
+        assert_eq!(heads_per_binding(limit, 3 * per_head, 8), 1, "96 MiB heads one at a time");
+        assert_eq!(heads_per_binding(limit, 5 * per_head, 8), 1, "a head over the limit stays whole");
     }
 }
