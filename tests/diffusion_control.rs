@@ -187,6 +187,12 @@ impl AttentionControl for InjectSelf {
     }
 }
 
+/// A one-step run's self-attention call in the first layer of `place`'s first block.
+fn self_attention_site(place: Place, res: (usize, usize), heads: usize, cond_start: usize) -> Site {
+    let at = Location { place, block: 0, layer: 0 };
+    Site { step: 0, num_steps: 1, at, cross: false, res, heads, cond_start }
+}
+
 /// A map too large for one binding is edited in groups of heads: 5 heads in groups of 2 (three
 /// edit calls, the last of one head) give what one map of every head gives, and the edit did
 /// change the result. Each head's scores and products are the same arithmetic either way, so
@@ -202,15 +208,7 @@ fn heads_in_groups_give_what_one_map_of_every_head_gives() {
         Tensor::from_f32(gpu, &values, [batch, rows, heads * head_dim]).unwrap()
     };
     let (q, k, v) = (random(lq, 1), random(lk, 2), random(lk, 3));
-    let site = Site {
-        step: 0,
-        num_steps: 1,
-        at: Location { place: Place::Up, block: 0, layer: 0 },
-        cross: false,
-        res: (3, 4),
-        heads,
-        cond_start: 2,
-    };
+    let site = self_attention_site(Place::Up, (3, 4), heads, 2);
     let run = |group: usize| {
         let mut control = InjectSelf { calls: 0 };
         let out = controlled_attention(&mut control, &site, [&q, &k, &v], group).unwrap();
@@ -231,15 +229,7 @@ fn heads_in_groups_give_what_one_map_of_every_head_gives() {
 /// AttentionStore keeps per-head maps, so a chain with one runs whole.
 #[test]
 fn a_chain_splits_heads_only_if_every_wanting_controller_allows_it() {
-    let site = Site {
-        step: 0,
-        num_steps: 1,
-        at: Location { place: Place::Down, block: 0, layer: 0 },
-        cross: false,
-        res: (4, 4),
-        heads: 8,
-        cond_start: 1,
-    };
+    let site = self_attention_site(Place::Down, (4, 4), 8, 1);
     let mut inject = InjectSelf { calls: 0 };
     assert!(Chain::new().then(&mut inject).edits_heads_alike(&site));
     let mut store = AttentionStore::new(StoreFilter { cross: false, self_attention: true, max_pixels: 1024 });

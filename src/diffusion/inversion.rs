@@ -132,6 +132,14 @@ pub struct Inversion {
     pub losses: Vec<f32>,
 }
 
+impl Inversion {
+    /// The latents' (height, width).
+    pub fn latent_size(&self) -> (usize, usize) {
+        let dims = self.latent_t.dims();
+        (dims[2], dims[3])
+    }
+}
+
 impl StableDiffusion {
     /// The scaled latent means [B, C, h, w] of equal-sized images: x = u8/127.5 − 1, then the
     /// VAE posterior's mean × scaling_factor (the mean, not a draw, so an inversion is exact).

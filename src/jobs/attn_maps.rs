@@ -96,8 +96,7 @@ pub fn attn_maps(
     let sd = load_model(gpu, &options.model, options.dtype, load_progress)?;
     let spec = &options.spec;
     let warning = record.meta.check_fits(&options.inversion, &sd, &model_name(&options.model), spec.num_steps)?;
-    let dims = record.inversion.latent_t.dims();
-    check_blend_fits(&sd, spec, (dims[2], dims[3]))?;
+    check_blend_fits(&sd, spec, record.inversion.latent_size())?;
     let mut controller = EditController::new(spec, sd.tokenizer(), sd.gpu())?;
     let mut recorder = StepMaps { side: options.res, sum: None, calls: 0, res: (0, 0), steps: Vec::new() };
     let prompts: Vec<String> = std::iter::once(&spec.source_prompt).chain(&spec.target_prompts).cloned().collect();

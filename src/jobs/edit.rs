@@ -71,8 +71,7 @@ pub fn edit_inversion(
     guidance: f32,
     progress: &ProgressBar,
 ) -> Result<EditedImages> {
-    let dims = record.inversion.latent_t.dims();
-    check_blend_fits(sd, spec, (dims[2], dims[3]))?;
+    check_blend_fits(sd, spec, record.inversion.latent_size())?;
     let mut controller = EditController::new(spec, sd.tokenizer(), sd.gpu())?;
     let mappers = controller.mappers().to_vec();
     let prompts: Vec<String> = std::iter::once(&spec.source_prompt).chain(&spec.target_prompts).cloned().collect();

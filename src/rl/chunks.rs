@@ -29,10 +29,10 @@ impl ColumnChunks {
                 limit,
             });
         }
-        let widest = if widest >= 4 { widest - widest % 4 } else { widest };
+        let align = if widest >= 4 { 4 } else { 1 };
+        let widest = widest - widest % align;
         let count = in_dim.div_ceil(widest).max(1);
-        let width = in_dim.div_ceil(count);
-        Ok(Self::of_width(in_dim, if widest >= 4 { width.next_multiple_of(4) } else { width }))
+        Ok(Self::of_width(in_dim, in_dim.div_ceil(count).next_multiple_of(align)))
     }
 
     /// Chunks of `width` columns (at least one); the whole input when `width >= in_dim`.
